@@ -1,0 +1,207 @@
+//! The HQP cascade, solved level by level with Clarabel (interior point).
+//!
+//! One Clarabel solver is kept per level. When the next tick's level has the same
+//! structure (same rows, same finite bounds), its numbers are written into the existing
+//! solver instead of building a new one: no allocation, no new symbolic factorisation.
+//! A status other than solved never panics: the level is reported as failed and the
+//! command falls back to the solution of the last level that did solve — for level 2
+//! that is [`JointBox::safest`], the smallest command the joint box allows.
+
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+use nalgebra::DVector;
+
+use super::assembly::{assemble, FixedRows, LevelQp};
+use super::{JointBox, Stack};
+use crate::error::Result;
+
+/// Tuning of the cascade.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HqpSettings {
+    /// Joint-velocity regularisation ε (Q_u = ε I). Small enough not to bias tracking
+    /// (it costs ≈ ε/(w·σ²) relative error for slack weight w and singular value σ).
+    pub regularization: f64,
+    /// Clarabel's iteration cap per level.
+    pub max_iterations: u32,
+    /// Clarabel's feasibility / gap tolerance.
+    pub tolerance: f64,
+    /// Accept Clarabel's `AlmostSolved` (reduced accuracy) as a usable solution.
+    pub accept_almost_solved: bool,
+}
+
+impl Default for HqpSettings {
+    fn default() -> Self {
+        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true }
+    }
+}
+
+/// How one level ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LevelStatus {
+    /// Solved to full accuracy.
+    Solved,
+    /// Solved to reduced accuracy and accepted (see [`HqpSettings::accept_almost_solved`]).
+    AlmostSolved,
+    /// Not solved; the text says why (Clarabel's status or a setup error).
+    Failed(String),
+    /// Not attempted because a higher level failed.
+    Skipped,
+}
+
+/// What happened on one level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LevelReport {
+    /// The level's name.
+    pub name: String,
+    /// How it ended.
+    pub status: LevelStatus,
+    /// Optimal slack w_i* (empty unless solved).
+    pub slack: DVector<f64>,
+    /// The slack cost ½ w*ᵀ Q_w w* this level could not avoid.
+    pub slack_cost: f64,
+    /// Interior-point iterations.
+    pub iterations: u32,
+}
+
+/// The command of one tick and how it was obtained.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HqpSolution {
+    /// Joint-velocity command, always inside the joint box.
+    pub qdot: DVector<f64>,
+    /// One report per task level (level 1, the box, needs none).
+    pub levels: Vec<LevelReport>,
+    /// Index (into `levels`) of the first level that failed, if any: the command then
+    /// comes from the levels above it only.
+    pub failed_level: Option<usize>,
+}
+
+impl HqpSolution {
+    /// Whether every level solved.
+    pub fn ok(&self) -> bool {
+        self.failed_level.is_none()
+    }
+}
+
+struct CachedLevel {
+    qp: LevelQp,
+    solver: DefaultSolver<f64>,
+}
+
+/// Solves [`Stack`]s. Keep one per control loop: it caches a solver per level.
+pub struct HqpSolver {
+    settings: HqpSettings,
+    cache: Vec<Option<CachedLevel>>,
+}
+
+impl HqpSolver {
+    /// A solver with the given settings.
+    pub fn new(settings: HqpSettings) -> Self {
+        Self { settings, cache: Vec::new() }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &HqpSettings {
+        &self.settings
+    }
+
+    /// Runs the cascade. An invalid stack is an error; a level that cannot be solved is
+    /// a value in the returned solution.
+    pub fn solve(&mut self, stack: &Stack) -> Result<HqpSolution> {
+        stack.validate()?;
+        let box1: &JointBox = &stack.joint_box;
+        let mut qdot = box1.safest();
+        let mut fixed: Vec<FixedRows> = Vec::with_capacity(stack.levels.len());
+        let mut reports = Vec::with_capacity(stack.levels.len());
+        let mut failed_level = None;
+        if self.cache.len() < stack.levels.len() {
+            self.cache.resize_with(stack.levels.len(), || None);
+        }
+        for (i, level) in stack.levels.iter().enumerate() {
+            let skipped = || LevelReport {
+                name: level.name.clone(),
+                status: LevelStatus::Skipped,
+                slack: DVector::zeros(0),
+                slack_cost: 0.0,
+                iterations: 0,
+            };
+            if failed_level.is_some() {
+                reports.push(skipped());
+                continue;
+            }
+            let qp = assemble(box1, &fixed, &level.rows, self.settings.regularization);
+            let (status, x, iterations) = self.solve_level(i, qp);
+            match status {
+                LevelStatus::Solved | LevelStatus::AlmostSolved => {
+                    let n = box1.dim();
+                    qdot = box1.clamp(&DVector::from_column_slice(&x[..n]));
+                    let slack = DVector::from_column_slice(&x[n..]);
+                    let slack_cost =
+                        0.5 * slack.iter().zip(level.rows.weight.iter()).map(|(w, q)| q * w * w).sum::<f64>();
+                    fixed.push(FixedRows::new(&level.rows, &qdot));
+                    reports.push(LevelReport { name: level.name.clone(), status, slack, slack_cost, iterations });
+                }
+                failed => {
+                    failed_level = Some(i);
+                    reports.push(LevelReport { status: failed, iterations, ..skipped() });
+                }
+            }
+        }
+        Ok(HqpSolution { qdot, levels: reports, failed_level })
+    }
+
+    /// Solves one level, reusing the cached solver when the structure is unchanged.
+    fn solve_level(&mut self, i: usize, qp: LevelQp) -> (LevelStatus, Vec<f64>, u32) {
+        let reusable = self.cache[i].as_ref().is_some_and(|c| c.qp.same_structure(&qp));
+        if reusable {
+            if let Some(cached) = self.cache[i].as_mut() {
+                let s = &mut cached.solver;
+                let updated = s
+                    .update_P(&qp.p.nzval)
+                    .and_then(|_| s.update_q(&qp.q))
+                    .and_then(|_| s.update_A(&qp.a.nzval))
+                    .and_then(|_| s.update_b(&qp.b));
+                if updated.is_err() {
+                    self.cache[i] = None;
+                } else {
+                    cached.qp = qp;
+                    return self.run(i);
+                }
+            }
+        }
+        let settings = DefaultSettings::<f64> {
+            verbose: false,
+            max_iter: self.settings.max_iterations,
+            tol_feas: self.settings.tolerance,
+            tol_gap_abs: self.settings.tolerance,
+            tol_gap_rel: self.settings.tolerance,
+            // Keep the problem's structure exactly as assembled so that data updates are allowed.
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            ..DefaultSettings::default()
+        };
+        match DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones(), settings) {
+            Ok(solver) => {
+                self.cache[i] = Some(CachedLevel { qp, solver });
+                self.run(i)
+            }
+            Err(e) => {
+                self.cache[i] = None;
+                (LevelStatus::Failed(format!("solver setup: {e}")), Vec::new(), 0)
+            }
+        }
+    }
+
+    fn run(&mut self, i: usize) -> (LevelStatus, Vec<f64>, u32) {
+        let Some(cached) = self.cache[i].as_mut() else {
+            return (LevelStatus::Failed("no solver".into()), Vec::new(), 0);
+        };
+        cached.solver.solve();
+        let sol = &cached.solver.solution;
+        let finite = sol.x.iter().all(|v| v.is_finite());
+        let status = match sol.status {
+            SolverStatus::Solved if finite => LevelStatus::Solved,
+            SolverStatus::AlmostSolved if finite && self.settings.accept_almost_solved => LevelStatus::AlmostSolved,
+            other => LevelStatus::Failed(format!("{other:?}")),
+        };
+        (status, sol.x.clone(), sol.iterations)
+    }
+}

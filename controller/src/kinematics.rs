@@ -1,0 +1,117 @@
+//! Per-tick kinematics: forward kinematics and the geometric Jacobian of one chain.
+//!
+//! The Jacobian `j_be` maps q̇ to the twist of the tip E expressed in the base frame B,
+//! rows `[v; ω]` (linear velocity of E's origin, then angular velocity):
+//! for a revolute joint with unit axis z_i through o_i, column i is `[z_i × (p_e − o_i); z_i]`;
+//! for a prismatic joint it is `[z_i; 0]`. A mimic joint adds its column, times its
+//! multiplier, to the column of the joint it follows.
+
+use nalgebra::{DVector, Isometry3, Matrix6xX, Point3, Translation3, UnitQuaternion, Vector3};
+
+use crate::error::{ControllerError, Result};
+use crate::model::{FrameId, JointKind, RobotModel};
+
+/// Kinematic state of the chain at one configuration q.
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    q: DVector<f64>,
+    /// Pose in B of the child link of each segment; entry 0 is the base (identity).
+    link_poses: Vec<Isometry3<f64>>,
+    /// Joint axes and origins in B, one per segment.
+    axes_b: Vec<Vector3<f64>>,
+    origins_b: Vec<Point3<f64>>,
+    x_be: Isometry3<f64>,
+    j_be: Matrix6xX<f64>,
+}
+
+impl Kinematics {
+    /// Forward kinematics and the tip Jacobian at q.
+    pub fn new(model: &RobotModel, q: &DVector<f64>) -> Result<Self> {
+        if let Some(i) = q.iter().position(|v| !v.is_finite()) {
+            return Err(ControllerError::InvalidParameter {
+                name: format!("q[{i}] ({})", model.joint_names()[i.min(model.dof().saturating_sub(1))]),
+                problem: format!("{} is not finite", q[i]),
+            });
+        }
+        if q.len() != model.dof() {
+            return Err(ControllerError::Dimension {
+                what: "joint positions q".into(),
+                expected: model.dof(),
+                got: q.len(),
+            });
+        }
+        let segments = &model.segments;
+        let mut link_poses = Vec::with_capacity(segments.len() + 1);
+        let mut axes_b = Vec::with_capacity(segments.len());
+        let mut origins_b = Vec::with_capacity(segments.len());
+        let mut pose = Isometry3::identity();
+        link_poses.push(pose);
+        for s in segments {
+            pose *= s.origin;
+            axes_b.push(pose.rotation * s.axis.into_inner());
+            origins_b.push(Point3::from(pose.translation.vector));
+            let value = s.multiplier * q[s.coordinate] + s.offset;
+            pose *= match s.kind {
+                JointKind::Revolute => Isometry3::from_parts(
+                    Translation3::identity(),
+                    UnitQuaternion::from_axis_angle(&s.axis, value),
+                ),
+                JointKind::Prismatic => Isometry3::from_parts(
+                    Translation3::from(s.axis.into_inner() * value),
+                    UnitQuaternion::identity(),
+                ),
+            };
+            link_poses.push(pose);
+        }
+        let mut k = Self {
+            q: q.clone(),
+            link_poses,
+            axes_b,
+            origins_b,
+            x_be: Isometry3::identity(),
+            j_be: Matrix6xX::zeros(model.dof()),
+        };
+        k.x_be = k.frame_pose(model, model.tip());
+        k.j_be = k.frame_jacobian(model, model.tip());
+        Ok(k)
+    }
+
+    /// The configuration these kinematics were computed at.
+    pub fn q(&self) -> &DVector<f64> {
+        &self.q
+    }
+
+    /// Pose of the tip E in the base B.
+    pub fn x_be(&self) -> &Isometry3<f64> {
+        &self.x_be
+    }
+
+    /// Geometric Jacobian of E in B, 6×n, rows [linear; angular].
+    pub fn j_be(&self) -> &Matrix6xX<f64> {
+        &self.j_be
+    }
+
+    /// Pose in B of any frame rigidly attached to the chain.
+    pub fn frame_pose(&self, model: &RobotModel, frame: FrameId) -> Isometry3<f64> {
+        let f = &model.frames[frame.0];
+        self.link_poses[f.after_segments] * f.offset
+    }
+
+    /// Geometric Jacobian in B of any frame rigidly attached to the chain, 6×n.
+    pub fn frame_jacobian(&self, model: &RobotModel, frame: FrameId) -> Matrix6xX<f64> {
+        let f = &model.frames[frame.0];
+        let p = (self.link_poses[f.after_segments] * f.offset).translation.vector;
+        let mut j = Matrix6xX::zeros(model.dof());
+        for (i, s) in model.segments.iter().enumerate().take(f.after_segments) {
+            let z = self.axes_b[i];
+            let (lin, ang) = match s.kind {
+                JointKind::Revolute => (z.cross(&(p - self.origins_b[i].coords)), z),
+                JointKind::Prismatic => (z, Vector3::zeros()),
+            };
+            let mut col = j.column_mut(s.coordinate);
+            col.fixed_rows_mut::<3>(0).axpy(s.multiplier, &lin, 1.0);
+            col.fixed_rows_mut::<3>(3).axpy(s.multiplier, &ang, 1.0);
+        }
+        j
+    }
+}

@@ -1,0 +1,29 @@
+//! # vinebench-controller
+//!
+//! The on-board half of vinebench: everything the paper's robot would run to turn task
+//! references into joint velocities. It knows nothing about simulation or logging.
+//!
+//! * [`model`] — an immutable serial-chain model cut from any URDF.
+//! * [`kinematics`] — forward kinematics and the 6×n geometric Jacobian `j_be`
+//!   (twist of the TCP E in the base B, rows `[v; ω]`), the paper's eq. (2).
+//! * [`hqp`] — the strict-priority cascade of eq. (3), assembled as data and solved
+//!   with Clarabel.
+//! * [`tasks`] — level 1 (joint-limit CBFs ∩ velocity limits), admittance (eq. 12 with
+//!   corrected signs), hand-guiding (eq. 14–15), teleoperation position, wrist-camera
+//!   centring and posture.
+//! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
+//!
+//! Units are SI; frames follow DESIGN.md: W world, B robot base, E TCP, S F/T sensor,
+//! C wrist camera (optical: z forward, x right, y down).
+
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod hqp;
+pub mod kinematics;
+pub mod model;
+pub mod spatial;
+pub mod tasks;
+pub mod tick;
+
+pub use error::{ControllerError, Result};

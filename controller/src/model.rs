@@ -1,0 +1,403 @@
+//! The immutable robot model: one serial chain (base link → tip frame) cut out of a URDF.
+//!
+//! Any URDF loads: links and joints off the chain are ignored, fixed joints on the path
+//! are folded into the next moving joint's origin, and a movable joint on the path that
+//! mimics a chain joint (`<mimic joint=… multiplier=… offset=…/>`) moves as
+//! `q_mimic = multiplier · q_leader + offset`. Mesh file names are never opened here, so
+//! `package://` URIs cannot break loading.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use crate::error::{ControllerError, Result};
+
+/// Which joints form the chain, from the base link to the tip (TCP) link.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ChainSpec {
+    /// Link the Jacobian and all poses are expressed in (frame B).
+    pub base_link: String,
+    /// Link at the chain's end (frame E, the TCP).
+    pub tip_link: String,
+    /// The actuated joints, in the order of the joint vector q (base → tip).
+    pub joints: Vec<String>,
+}
+
+impl ChainSpec {
+    /// The paper's harvesting chain on vinebench's own robot: torso lift + yaw + the
+    /// seven right-arm joints (n = 9), from `base_link` to `right_tcp`.
+    pub fn vinebench_right_arm() -> Self {
+        let mut joints = vec!["torso_lift_joint".to_string(), "torso_yaw_joint".to_string()];
+        joints.extend((1..=7).map(|i| format!("arm_right_{i}_joint")));
+        Self { base_link: "base_link".into(), tip_link: "right_tcp".into(), joints }
+    }
+}
+
+/// Position, velocity and effort limits of one chain joint. Infinite where the URDF
+/// gives none (continuous joints, or a velocity/effort of 0, which URDFs use for "unset").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    /// Lowest position, rad or m.
+    pub position_min: f64,
+    /// Highest position, rad or m.
+    pub position_max: f64,
+    /// Largest speed |q̇|, rad/s or m/s.
+    pub velocity_max: f64,
+    /// Largest effort, N·m or N.
+    pub effort_max: f64,
+}
+
+/// How a segment's joint moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointKind {
+    /// Rotation about the axis (revolute and continuous URDF joints).
+    Revolute,
+    /// Translation along the axis.
+    Prismatic,
+}
+
+/// One moving joint of the path with everything rigid before it folded into `origin`.
+#[derive(Debug, Clone)]
+pub(crate) struct Segment {
+    /// URDF name of the joint.
+    pub name: String,
+    /// Pose of the joint frame in the previous segment's child-link frame.
+    pub origin: Isometry3<f64>,
+    pub kind: JointKind,
+    /// Unit axis in the joint frame.
+    pub axis: Unit<Vector3<f64>>,
+    /// Index into q of the coordinate driving this joint.
+    pub coordinate: usize,
+    /// `q_joint = multiplier · q[coordinate] + offset` (1 and 0 unless a mimic joint).
+    pub multiplier: f64,
+    pub offset: f64,
+}
+
+/// A link or frame rigidly attached to the chain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FrameId(pub(crate) usize);
+
+#[derive(Debug, Clone)]
+pub(crate) struct AttachedFrame {
+    /// Number of segments between the base and the link the frame is fixed to.
+    pub after_segments: usize,
+    /// Pose of the frame in that link.
+    pub offset: Isometry3<f64>,
+}
+
+/// Immutable kinematic model of one chain. Build it once; compute a
+/// [`Kinematics`](crate::kinematics::Kinematics) from it every tick.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    source: PathBuf,
+    robot_name: String,
+    spec: ChainSpec,
+    limits: Vec<JointLimits>,
+    pub(crate) segments: Vec<Segment>,
+    pub(crate) frames: Vec<AttachedFrame>,
+    frame_names: HashMap<String, FrameId>,
+    tip: FrameId,
+}
+
+/// URDF `xyz` + `rpy` (fixed-axis roll, pitch, yaw: R = Rz·Ry·Rx) as an isometry.
+pub(crate) fn urdf_pose(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = pose.xyz.0;
+    let [r, p, yaw] = pose.rpy.0;
+    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, p, yaw))
+}
+
+impl RobotModel {
+    /// Reads a URDF file and cuts out the chain.
+    pub fn from_urdf_file(path: impl AsRef<Path>, spec: &ChainSpec) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ControllerError::UrdfRead { path: path.to_path_buf(), source })?;
+        Self::from_urdf_str(&text, path, spec)
+    }
+
+    /// Parses URDF text; `source` names it in errors (a file path, or e.g. `<inline>`).
+    pub fn from_urdf_str(text: &str, source: impl AsRef<Path>, spec: &ChainSpec) -> Result<Self> {
+        let source = source.as_ref().to_path_buf();
+        let robot = urdf_rs::read_from_string(text)
+            .map_err(|e| ControllerError::UrdfParse { path: source.clone(), message: e.to_string() })?;
+        Self::from_urdf(&robot, source, spec)
+    }
+
+    /// Builds the model from an already parsed URDF.
+    pub fn from_urdf(robot: &urdf_rs::Robot, source: PathBuf, spec: &ChainSpec) -> Result<Self> {
+        let tree = Tree::new(robot, &source)?;
+        for link in [&spec.base_link, &spec.tip_link] {
+            if !tree.has_link(link) {
+                return Err(ControllerError::UnknownLink { path: source, link: link.clone() });
+            }
+        }
+        for name in &spec.joints {
+            if !robot.joints.iter().any(|j| &j.name == name) {
+                return Err(ControllerError::UnknownJoint { path: source, joint: name.clone() });
+            }
+        }
+        let path_joints = tree.path(&spec.base_link, &spec.tip_link).ok_or_else(|| {
+            ControllerError::FrameNotOnChain {
+                path: source.clone(),
+                frame: spec.tip_link.clone(),
+                base: spec.base_link.clone(),
+                tip: spec.tip_link.clone(),
+            }
+        })?;
+        let coordinate_of = |name: &str| spec.joints.iter().position(|j| j == name);
+
+        // Every listed joint must be on the path, in order.
+        let mut last = None;
+        for name in &spec.joints {
+            let on_path = path_joints.iter().position(|&j| robot.joints[j].name == *name);
+            match on_path {
+                Some(p) if last.is_none_or(|l| p > l) => last = Some(p),
+                _ => {
+                    return Err(ControllerError::JointNotOnChain {
+                        path: source,
+                        joint: name.clone(),
+                        base: spec.base_link.clone(),
+                        tip: spec.tip_link.clone(),
+                    })
+                }
+            }
+        }
+
+        let mut segments = Vec::new();
+        let mut limits = vec![None; spec.joints.len()];
+        let mut pending = Isometry3::identity();
+        // Links rigidly attached to the path so far: name → (segments before it, offset).
+        let mut attached: Vec<(String, usize, Isometry3<f64>)> =
+            vec![(spec.base_link.clone(), 0, Isometry3::identity())];
+        for &ji in &path_joints {
+            let joint = &robot.joints[ji];
+            let bad = |problem: String| ControllerError::BadJoint {
+                path: source.clone(),
+                joint: joint.name.clone(),
+                problem,
+            };
+            let origin = urdf_pose(&joint.origin);
+            if !origin.translation.vector.iter().all(|v| v.is_finite())
+                || !origin.rotation.coords.iter().all(|v| v.is_finite())
+            {
+                return Err(bad("origin is not finite".into()));
+            }
+            let kind = match joint.joint_type {
+                urdf_rs::JointType::Fixed => {
+                    pending *= origin;
+                    attached.push((joint.child.link.clone(), segments.len(), pending));
+                    continue;
+                }
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                ref other => {
+                    return Err(ControllerError::UnsupportedJoint {
+                        path: source.clone(),
+                        joint: joint.name.clone(),
+                        kind: format!("{other:?}").to_lowercase(),
+                    })
+                }
+            };
+            let axis = Vector3::from(joint.axis.xyz.0);
+            let axis = Unit::try_new(axis, 1e-9)
+                .filter(|a| a.iter().all(|v| v.is_finite()))
+                .ok_or_else(|| bad(format!("axis {:?} is zero or not finite", joint.axis.xyz.0)))?;
+            let (coordinate, multiplier, offset) = if let Some(c) = coordinate_of(&joint.name) {
+                limits[c] = Some(joint_limits(joint).map_err(bad)?);
+                (c, 1.0, 0.0)
+            } else {
+                let unlisted = || ControllerError::UnlistedJoint {
+                    path: source.clone(),
+                    joint: joint.name.clone(),
+                    base: spec.base_link.clone(),
+                    tip: spec.tip_link.clone(),
+                };
+                let mimic = joint.mimic.as_ref().ok_or_else(unlisted)?;
+                let c = coordinate_of(&mimic.joint).ok_or_else(unlisted)?;
+                (c, mimic.multiplier.unwrap_or(1.0), mimic.offset.unwrap_or(0.0))
+            };
+            segments.push(Segment {
+                name: joint.name.clone(),
+                origin: pending * origin,
+                kind,
+                axis,
+                coordinate,
+                multiplier,
+                offset,
+            });
+            pending = Isometry3::identity();
+            attached.push((joint.child.link.clone(), segments.len(), Isometry3::identity()));
+        }
+        let limits = limits.into_iter().map(|l| l.unwrap_or(UNLIMITED)).collect();
+
+        // Every link hanging off the path through fixed joints only is a usable frame.
+        let mut frames = Vec::new();
+        let mut frame_names = HashMap::new();
+        let mut queue: Vec<(String, usize, Isometry3<f64>)> = attached;
+        while let Some((link, after_segments, offset)) = queue.pop() {
+            if frame_names.contains_key(&link) {
+                continue;
+            }
+            frame_names.insert(link.clone(), FrameId(frames.len()));
+            frames.push(AttachedFrame { after_segments, offset });
+            for &ci in tree.children(&link) {
+                let child = &robot.joints[ci];
+                if child.joint_type == urdf_rs::JointType::Fixed {
+                    queue.push((child.child.link.clone(), after_segments, offset * urdf_pose(&child.origin)));
+                }
+            }
+        }
+        let tip = frame_names[&spec.tip_link];
+        Ok(Self {
+            source,
+            robot_name: robot.name.clone(),
+            spec: spec.clone(),
+            limits,
+            segments,
+            frames,
+            frame_names,
+            tip,
+        })
+    }
+
+    /// The chain's degrees of freedom n (length of q).
+    pub fn dof(&self) -> usize {
+        self.spec.joints.len()
+    }
+
+    /// The chain this model was built for.
+    pub fn chain(&self) -> &ChainSpec {
+        &self.spec
+    }
+
+    /// Names of the joints of q, in order.
+    pub fn joint_names(&self) -> &[String] {
+        &self.spec.joints
+    }
+
+    /// Limits of every joint of q, in order.
+    pub fn limits(&self) -> &[JointLimits] {
+        &self.limits
+    }
+
+    /// The URDF's `<robot name>`.
+    pub fn robot_name(&self) -> &str {
+        &self.robot_name
+    }
+
+    /// Where the URDF came from.
+    pub fn source(&self) -> &Path {
+        &self.source
+    }
+
+    /// Names of the moving joints on the path, base to tip, mimic joints included.
+    pub fn moving_joints_on_path(&self) -> impl Iterator<Item = &str> {
+        self.segments.iter().map(|s| s.name.as_str())
+    }
+
+    /// The tip frame E.
+    pub fn tip(&self) -> FrameId {
+        self.tip
+    }
+
+    /// A link rigidly attached to the chain (sensor, camera, tool frames…).
+    pub fn frame(&self, name: &str) -> Result<FrameId> {
+        self.frame_names.get(name).copied().ok_or_else(|| ControllerError::FrameNotOnChain {
+            path: self.source.clone(),
+            frame: name.to_string(),
+            base: self.spec.base_link.clone(),
+            tip: self.spec.tip_link.clone(),
+        })
+    }
+
+    /// The midpoint of every joint's range (0 where unlimited): a safe default posture.
+    pub fn mid_range(&self) -> nalgebra::DVector<f64> {
+        nalgebra::DVector::from_iterator(
+            self.dof(),
+            self.limits.iter().map(|l| {
+                if l.position_min.is_finite() && l.position_max.is_finite() {
+                    0.5 * (l.position_min + l.position_max)
+                } else {
+                    0.0
+                }
+            }),
+        )
+    }
+}
+
+const UNLIMITED: JointLimits = JointLimits {
+    position_min: f64::NEG_INFINITY,
+    position_max: f64::INFINITY,
+    velocity_max: f64::INFINITY,
+    effort_max: f64::INFINITY,
+};
+
+fn joint_limits(joint: &urdf_rs::Joint) -> std::result::Result<JointLimits, String> {
+    let l = &joint.limit;
+    let positive_or_unset = |v: f64| if v.is_finite() && v > 0.0 { v } else { f64::INFINITY };
+    let (lo, hi) = if joint.joint_type == urdf_rs::JointType::Continuous {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        (l.lower, l.upper)
+    };
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return Err(format!("position limits [{lo}, {hi}] are empty or not numbers"));
+    }
+    Ok(JointLimits {
+        position_min: lo,
+        position_max: hi,
+        velocity_max: positive_or_unset(l.velocity),
+        effort_max: positive_or_unset(l.effort),
+    })
+}
+
+/// Parent/child structure of a URDF.
+struct Tree<'a> {
+    robot: &'a urdf_rs::Robot,
+    /// child link → index of the joint that has it as child
+    parent_joint: HashMap<&'a str, usize>,
+    children: HashMap<&'a str, Vec<usize>>,
+}
+
+impl<'a> Tree<'a> {
+    fn new(robot: &'a urdf_rs::Robot, source: &Path) -> Result<Self> {
+        let mut parent_joint = HashMap::new();
+        let mut children: HashMap<&str, Vec<usize>> = HashMap::new();
+        for (i, j) in robot.joints.iter().enumerate() {
+            if parent_joint.insert(j.child.link.as_str(), i).is_some() {
+                return Err(ControllerError::NotATree {
+                    path: source.to_path_buf(),
+                    link: j.child.link.clone(),
+                    problem: "is the child of more than one joint".into(),
+                });
+            }
+            children.entry(j.parent.link.as_str()).or_default().push(i);
+        }
+        Ok(Self { robot, parent_joint, children })
+    }
+
+    fn has_link(&self, name: &str) -> bool {
+        self.robot.links.iter().any(|l| l.name == name)
+    }
+
+    fn children(&self, link: &str) -> &[usize] {
+        self.children.get(link).map(Vec::as_slice).unwrap_or(&[])
+    }
+
+    /// Joint indices from `base` down to `tip`, or None if `tip` is not below `base`.
+    fn path(&self, base: &str, tip: &str) -> Option<Vec<usize>> {
+        let mut joints = Vec::new();
+        let mut link = tip;
+        while link != base {
+            let &j = self.parent_joint.get(link)?;
+            if joints.len() > self.robot.joints.len() {
+                return None; // a cycle
+            }
+            joints.push(j);
+            link = self.robot.joints[j].parent.link.as_str();
+        }
+        joints.reverse();
+        Some(joints)
+    }
+}
