@@ -21,7 +21,7 @@ def emit(s):
 
 
 def f(x):
-    return f"{x:.6g}"
+    return f"{x:.12g}"
 
 
 def v3(t):

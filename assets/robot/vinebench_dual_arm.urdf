@@ -8,7 +8,7 @@
   <material name="green"><color rgba="0.2 0.6 0.3 1"/></material>
   <link name="base_link"/>
   <link name="base_body_link">
-    <inertial><origin xyz="0 0 0.225" rpy="0 0 0"/><mass value="350"/><inertia ixx="24.5729" ixy="0" ixz="0" iyy="55.1979" iyz="0" izz="67.9583"/></inertial>
+    <inertial><origin xyz="0 0 0.225" rpy="0 0 0"/><mass value="350"/><inertia ixx="24.5729166667" ixy="0" ixz="0" iyy="55.1979166667" iyz="0" izz="67.9583333333"/></inertial>
     <visual><origin xyz="0 0 0.225" rpy="0 0 0"/><geometry><box size="1.3 0.8 0.45"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 0 0.225" rpy="0 0 0"/><geometry><box size="1.3 0.8 0.45"/></geometry></collision>
   </link>
@@ -17,7 +17,7 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
   <link name="torso_fixed_link">
-    <inertial><origin xyz="0 0 0.3" rpy="0 0 0"/><mass value="14"/><inertia ixx="0.525" ixy="0" ixz="0" iyy="0.476467" iyz="0" izz="0.161467"/></inertial>
+    <inertial><origin xyz="0 0 0.3" rpy="0 0 0"/><mass value="14"/><inertia ixx="0.525" ixy="0" ixz="0" iyy="0.476466666667" iyz="0" izz="0.161466666667"/></inertial>
     <visual><origin xyz="0 0 0.3" rpy="0 0 0"/><geometry><box size="0.22 0.3 0.6"/></geometry><material name="grey"/></visual>
     <collision><origin xyz="0 0 0.3" rpy="0 0 0"/><geometry><box size="0.22 0.3 0.6"/></geometry></collision>
   </link>
@@ -72,12 +72,12 @@
   <link name="head_camera"/>
   <joint name="head_camera_joint" type="fixed">
     <parent link="head_tilt_link"/><child link="head_camera"/>
-    <origin xyz="0.1 0 0.06" rpy="-1.5708 0 -1.5708"/>
+    <origin xyz="0.1 0 0.06" rpy="-1.57079632679 0 -1.57079632679"/>
   </joint>
   <link name="arm_left_1_link">
-    <inertial><origin xyz="0 0 0" rpy="1.5708 0 0"/><mass value="1.56"/><inertia ixx="0.00305175" ixy="0" ixz="0" iyy="0.00305175" iyz="0" izz="0.0023595"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry><material name="grey"/></visual>
-    <collision><origin xyz="0 0 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry></collision>
+    <inertial><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><mass value="1.56"/><inertia ixx="0.00305175" ixy="0" ixz="0" iyy="0.00305175" iyz="0" izz="0.0023595"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry></collision>
   </link>
   <joint name="arm_left_1_joint" type="revolute">
     <parent link="torso_yaw_link"/><child link="arm_left_1_link"/>
@@ -108,7 +108,7 @@
     <limit lower="-2.6" upper="2.6" velocity="2.35" effort="26"/>
   </joint>
   <link name="arm_left_4_link">
-    <inertial><origin xyz="0 0 -0.07" rpy="0 0 0"/><mass value="1.43"/><inertia ixx="0.0030596" ixy="0" ixz="0" iyy="0.0030596" iyz="0" izz="0.00144787"/></inertial>
+    <inertial><origin xyz="0 0 -0.07" rpy="0 0 0"/><mass value="1.43"/><inertia ixx="0.00305960416667" ixy="0" ixz="0" iyy="0.00305960416667" iyz="0" izz="0.001447875"/></inertial>
     <visual><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.14"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.14"/></geometry></collision>
   </link>
@@ -119,7 +119,7 @@
     <limit lower="0" upper="2.36" velocity="2.35" effort="26"/>
   </joint>
   <link name="arm_left_5_link">
-    <inertial><origin xyz="0 0 -0.08" rpy="0 0 0"/><mass value="1.66"/><inertia ixx="0.00420533" ixy="0" ixz="0" iyy="0.00420533" iyz="0" izz="0.001328"/></inertial>
+    <inertial><origin xyz="0 0 -0.08" rpy="0 0 0"/><mass value="1.66"/><inertia ixx="0.00420533333333" ixy="0" ixz="0" iyy="0.00420533333333" iyz="0" izz="0.001328"/></inertial>
     <visual><origin xyz="0 0 -0.08" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.16"/></geometry><material name="grey"/></visual>
     <collision><origin xyz="0 0 -0.08" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.16"/></geometry></collision>
   </link>
@@ -152,13 +152,13 @@
     <limit lower="-2.09" upper="2.09" velocity="1.76" effort="6.6"/>
   </joint>
   <link name="left_ft_sensor">
-    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="4.33333e-05" ixy="0" ixz="0" iyy="4.33333e-05" iyz="0" izz="8e-05"/></inertial>
+    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="4.33333333333e-05" ixy="0" ixz="0" iyy="4.33333333333e-05" iyz="0" izz="8e-05"/></inertial>
     <visual><origin xyz="0 0 0.01" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.02"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 0 0.01" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.02"/></geometry></collision>
   </link>
   <joint name="left_ft_sensor_joint" type="fixed">
     <parent link="arm_left_7_link"/><child link="left_ft_sensor"/>
-    <origin xyz="0 0 -0.03" rpy="3.14159 0 0"/>
+    <origin xyz="0 0 -0.03" rpy="3.14159265359 0 0"/>
   </joint>
   <link name="left_tool_link">
     <inertial><origin xyz="0 0 0.09" rpy="0 0 0"/><mass value="0.45"/><inertia ixx="0.00124875" ixy="0" ixz="0" iyy="0.001275" iyz="0" izz="9.375e-05"/></inertial>
@@ -180,9 +180,9 @@
     <origin xyz="0.065 0 0.03" rpy="0 -0.2 0"/>
   </joint>
   <link name="arm_right_1_link">
-    <inertial><origin xyz="0 0 0" rpy="1.5708 0 0"/><mass value="1.56"/><inertia ixx="0.00305175" ixy="0" ixz="0" iyy="0.00305175" iyz="0" izz="0.0023595"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry><material name="grey"/></visual>
-    <collision><origin xyz="0 0 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry></collision>
+    <inertial><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><mass value="1.56"/><inertia ixx="0.00305175" ixy="0" ixz="0" iyy="0.00305175" iyz="0" izz="0.0023595"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry><material name="grey"/></visual>
+    <collision><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><geometry><cylinder radius="0.055" length="0.12"/></geometry></collision>
   </link>
   <joint name="arm_right_1_joint" type="revolute">
     <parent link="torso_yaw_link"/><child link="arm_right_1_link"/>
@@ -213,7 +213,7 @@
     <limit lower="-2.6" upper="2.6" velocity="2.35" effort="26"/>
   </joint>
   <link name="arm_right_4_link">
-    <inertial><origin xyz="0 0 -0.07" rpy="0 0 0"/><mass value="1.43"/><inertia ixx="0.0030596" ixy="0" ixz="0" iyy="0.0030596" iyz="0" izz="0.00144787"/></inertial>
+    <inertial><origin xyz="0 0 -0.07" rpy="0 0 0"/><mass value="1.43"/><inertia ixx="0.00305960416667" ixy="0" ixz="0" iyy="0.00305960416667" iyz="0" izz="0.001447875"/></inertial>
     <visual><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.14"/></geometry><material name="steel"/></visual>
     <collision><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.14"/></geometry></collision>
   </link>
@@ -224,7 +224,7 @@
     <limit lower="0" upper="2.36" velocity="2.35" effort="26"/>
   </joint>
   <link name="arm_right_5_link">
-    <inertial><origin xyz="0 0 -0.08" rpy="0 0 0"/><mass value="1.66"/><inertia ixx="0.00420533" ixy="0" ixz="0" iyy="0.00420533" iyz="0" izz="0.001328"/></inertial>
+    <inertial><origin xyz="0 0 -0.08" rpy="0 0 0"/><mass value="1.66"/><inertia ixx="0.00420533333333" ixy="0" ixz="0" iyy="0.00420533333333" iyz="0" izz="0.001328"/></inertial>
     <visual><origin xyz="0 0 -0.08" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.16"/></geometry><material name="grey"/></visual>
     <collision><origin xyz="0 0 -0.08" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.16"/></geometry></collision>
   </link>
@@ -257,13 +257,13 @@
     <limit lower="-2.09" upper="2.09" velocity="1.76" effort="6.6"/>
   </joint>
   <link name="right_ft_sensor">
-    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="4.33333e-05" ixy="0" ixz="0" iyy="4.33333e-05" iyz="0" izz="8e-05"/></inertial>
+    <inertial><origin xyz="0 0 0.01" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="4.33333333333e-05" ixy="0" ixz="0" iyy="4.33333333333e-05" iyz="0" izz="8e-05"/></inertial>
     <visual><origin xyz="0 0 0.01" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.02"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 0 0.01" rpy="0 0 0"/><geometry><cylinder radius="0.04" length="0.02"/></geometry></collision>
   </link>
   <joint name="right_ft_sensor_joint" type="fixed">
     <parent link="arm_right_7_link"/><child link="right_ft_sensor"/>
-    <origin xyz="0 0 -0.03" rpy="3.14159 0 0"/>
+    <origin xyz="0 0 -0.03" rpy="3.14159265359 0 0"/>
   </joint>
   <link name="right_tool_link">
     <inertial><origin xyz="0 0 0.07" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.001105" ixy="0" ixz="0" iyy="0.0013" iyz="0" izz="0.000445"/></inertial>

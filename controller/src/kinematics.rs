@@ -27,17 +27,17 @@ pub struct Kinematics {
 impl Kinematics {
     /// Forward kinematics and the tip Jacobian at q.
     pub fn new(model: &RobotModel, q: &DVector<f64>) -> Result<Self> {
-        if let Some(i) = q.iter().position(|v| !v.is_finite()) {
-            return Err(ControllerError::InvalidParameter {
-                name: format!("q[{i}] ({})", model.joint_names()[i.min(model.dof().saturating_sub(1))]),
-                problem: format!("{} is not finite", q[i]),
-            });
-        }
         if q.len() != model.dof() {
             return Err(ControllerError::Dimension {
                 what: "joint positions q".into(),
                 expected: model.dof(),
                 got: q.len(),
+            });
+        }
+        if let Some(i) = q.iter().position(|v| !v.is_finite()) {
+            return Err(ControllerError::InvalidParameter {
+                name: format!("q[{i}] ({})", model.joint_names()[i]),
+                problem: format!("{} is not finite", q[i]),
             });
         }
         let segments = &model.segments;

@@ -132,11 +132,6 @@ impl RobotModel {
                 return Err(ControllerError::UnknownLink { path: source, link: link.clone() });
             }
         }
-        for name in &spec.joints {
-            if !robot.joints.iter().any(|j| &j.name == name) {
-                return Err(ControllerError::UnknownJoint { path: source, joint: name.clone() });
-            }
-        }
         let path_joints = tree.path(&spec.base_link, &spec.tip_link).ok_or_else(|| {
             ControllerError::FrameNotOnChain {
                 path: source.clone(),
@@ -147,12 +142,22 @@ impl RobotModel {
         })?;
         let coordinate_of = |name: &str| spec.joints.iter().position(|j| j == name);
 
-        // Every listed joint must be on the path, in order.
+        // Every listed joint is on the path, in order — or, for a joint that only drives
+        // mimic joints on the path (a gripper's actuated finger, say), led by one of them.
+        let mimic_leaders: Vec<&str> = path_joints
+            .iter()
+            .filter_map(|&j| robot.joints[j].mimic.as_ref().map(|m| m.joint.as_str()))
+            .collect();
         let mut last = None;
+        let mut limits = Vec::with_capacity(spec.joints.len());
         for name in &spec.joints {
+            let Some(joint) = robot.joints.iter().find(|j| &j.name == name) else {
+                return Err(ControllerError::UnknownJoint { path: source, joint: name.clone() });
+            };
             let on_path = path_joints.iter().position(|&j| robot.joints[j].name == *name);
             match on_path {
                 Some(p) if last.is_none_or(|l| p > l) => last = Some(p),
+                None if mimic_leaders.contains(&name.as_str()) => {}
                 _ => {
                     return Err(ControllerError::JointNotOnChain {
                         path: source,
@@ -162,10 +167,15 @@ impl RobotModel {
                     })
                 }
             }
+            let limit = joint_limits(joint).map_err(|problem| ControllerError::BadJoint {
+                path: source.clone(),
+                joint: name.clone(),
+                problem,
+            })?;
+            limits.push(limit);
         }
 
         let mut segments = Vec::new();
-        let mut limits = vec![None; spec.joints.len()];
         let mut pending = Isometry3::identity();
         // Links rigidly attached to the path so far: name → (segments before it, offset).
         let mut attached: Vec<(String, usize, Isometry3<f64>)> =
@@ -204,7 +214,6 @@ impl RobotModel {
                 .filter(|a| a.iter().all(|v| v.is_finite()))
                 .ok_or_else(|| bad(format!("axis {:?} is zero or not finite", joint.axis.xyz.0)))?;
             let (coordinate, multiplier, offset) = if let Some(c) = coordinate_of(&joint.name) {
-                limits[c] = Some(joint_limits(joint).map_err(bad)?);
                 (c, 1.0, 0.0)
             } else {
                 let unlisted = || ControllerError::UnlistedJoint {
@@ -229,7 +238,6 @@ impl RobotModel {
             pending = Isometry3::identity();
             attached.push((joint.child.link.clone(), segments.len(), Isometry3::identity()));
         }
-        let limits = limits.into_iter().map(|l| l.unwrap_or(UNLIMITED)).collect();
 
         // Every link hanging off the path through fixed joints only is a usable frame.
         let mut frames = Vec::new();
@@ -325,13 +333,6 @@ impl RobotModel {
         )
     }
 }
-
-const UNLIMITED: JointLimits = JointLimits {
-    position_min: f64::NEG_INFINITY,
-    position_max: f64::INFINITY,
-    velocity_max: f64::INFINITY,
-    effort_max: f64::INFINITY,
-};
 
 fn joint_limits(joint: &urdf_rs::Joint) -> std::result::Result<JointLimits, String> {
     let l = &joint.limit;
