@@ -3,10 +3,11 @@
 //! Clarabel solves `min ½ xᵀPx + qᵀx  s.t.  Ax + s = b, s ∈ K`. For level i the
 //! variables are `x = [q̇ (n); w_i (m_i)]` and the constraint rows are, in this order:
 //!
-//! * zero cone: fixed equality rows of higher levels `J_k q̇ = J_k q̇_k*`, then this
-//!   level's equality rows `J_i q̇ + w_i = b_i`;
-//! * non-negative cone: fixed inequality rows `J_k q̇ ≤ ū_k`, `−J_k q̇ ≤ −l̄_k`; this level's
-//!   `J_i q̇ + w_i ≤ u_i`, `−J_i q̇ − w_i ≤ −l_i`; the joint box `q̇ ≤ u`, `−q̇ ≤ −l`.
+//! * zero cone: the higher levels' equalities `E q̇ = E q̇*` (see [`HigherLevels`]), this
+//!   level's equality rows `J_i q̇ + w_i = b_i`, pinned box joints (level 2 only);
+//! * non-negative cone: the higher levels' satisfied inequality rows `J_k q̇ ≤ u_k`,
+//!   `−J_k q̇ ≤ −l_k`; this level's `J_i q̇ + w_i ≤ u_i`, `−J_i q̇ − w_i ≤ −l_i`; the joint
+//!   box `q̇ ≤ u`, `−q̇ ≤ −l`.
 //!
 //! Infinite bounds produce no row. Jacobian entries are always stored (explicit zeros
 //! included), so the sparsity pattern depends only on the stack's shape and a solver
@@ -18,35 +19,119 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{JointBox, Rows};
 
-/// The rows of a solved higher level, with bounds widened to contain its solution:
-/// equality rows pinned to `J q̇*`, inequality bounds extended to include `J q̇*`.
+/// Everything the solved higher levels impose on the next one (the w_k* of eq. 3).
+///
+/// After level k is solved at q̇*, each of its rows is fixed as follows:
+/// * an equality row, or an inequality row still violated at q̇* (its optimal slack is
+///   non-zero), becomes the equality `J_r q̇ = J_r q̇*` — every optimum of level k has
+///   that same value, so this is the same set as fixing w_k*;
+/// * a satisfied inequality row keeps its bounds, widened to contain `J_r q̇*` against
+///   round-off.
+///
+/// The equalities of all higher levels, and the joint-box rows pinned by lower = upper,
+/// are kept as one orthonormal basis `E q̇ = E q̇*` of their row space: stacked levels
+/// easily repeat a direction (two 6-D levels on a 9-joint arm share at least three),
+/// and redundant equalities would make the interior-point problem degenerate.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FixedRows {
-    /// The level's Jacobian.
-    pub jacobian: DMatrix<f64>,
-    /// Relaxed lower bounds.
-    pub lower: DVector<f64>,
-    /// Relaxed upper bounds.
-    pub upper: DVector<f64>,
+pub struct HigherLevels {
+    n: usize,
+    /// Raw equality rows and their targets, as fixed so far.
+    raw_rows: Vec<DVector<f64>>,
+    raw_targets: Vec<f64>,
+    /// Orthonormal basis of the raw equality rows (r×n) and its targets.
+    pub equality: DMatrix<f64>,
+    /// Targets of `equality`.
+    pub equality_target: DVector<f64>,
+    /// Satisfied inequality rows of higher levels.
+    pub inequality: DMatrix<f64>,
+    /// Their (widened) lower bounds.
+    pub inequality_lower: DVector<f64>,
+    /// Their (widened) upper bounds.
+    pub inequality_upper: DVector<f64>,
+    /// Joints whose box is pinned (lower = upper); their unit rows live in `equality`.
+    pub pinned_joints: Vec<usize>,
 }
 
-impl FixedRows {
-    /// Fixes `rows` at their optimal solution `qdot_star` (the w* of eq. 3).
-    pub fn new(rows: &Rows, qdot_star: &DVector<f64>) -> Self {
-        let y = &rows.jacobian * qdot_star;
-        let m = rows.dim();
-        let mut lower = DVector::zeros(m);
-        let mut upper = DVector::zeros(m);
-        for r in 0..m {
-            if rows.lower[r] == rows.upper[r] {
-                lower[r] = y[r];
-                upper[r] = y[r];
-            } else {
-                lower[r] = rows.lower[r].min(y[r]);
-                upper[r] = rows.upper[r].max(y[r]);
+/// Violation above which an inequality row counts as not satisfied by its level.
+const VIOLATED: f64 = 1e-7;
+/// Relative singular-value threshold for the rank of the higher-level equalities.
+const RANK_TOL: f64 = 1e-9;
+
+impl HigherLevels {
+    /// Nothing fixed yet (before level 2).
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            raw_rows: Vec::new(),
+            raw_targets: Vec::new(),
+            equality: DMatrix::zeros(0, n),
+            equality_target: DVector::zeros(0),
+            inequality: DMatrix::zeros(0, n),
+            inequality_lower: DVector::zeros(0),
+            inequality_upper: DVector::zeros(0),
+            pinned_joints: Vec::new(),
+        }
+    }
+
+    /// Fixes `rows`, solved at `qdot_star`, for every later level. The first call also
+    /// takes the box's pinned joints into the equality set.
+    pub fn fix(&mut self, joint_box: &JointBox, rows: &Rows, qdot_star: &DVector<f64>) {
+        if self.raw_rows.is_empty() {
+            for j in 0..self.n {
+                if joint_box.lower[j] == joint_box.upper[j] {
+                    self.pinned_joints.push(j);
+                    let mut unit = DVector::zeros(self.n);
+                    unit[j] = 1.0;
+                    self.raw_rows.push(unit);
+                    self.raw_targets.push(joint_box.lower[j]);
+                }
             }
         }
-        Self { jacobian: rows.jacobian.clone(), lower, upper }
+        let y = &rows.jacobian * qdot_star;
+        let mut ineq: Vec<(usize, f64, f64)> = Vec::new();
+        for r in 0..rows.dim() {
+            let (lo, up) = (rows.lower[r], rows.upper[r]);
+            let violation = (lo - y[r]).max(y[r] - up);
+            if lo == up || violation > VIOLATED {
+                self.raw_rows.push(rows.jacobian.row(r).transpose());
+                self.raw_targets.push(y[r]);
+            } else {
+                ineq.push((r, lo.min(y[r]), up.max(y[r])));
+            }
+        }
+        let m0 = self.inequality.nrows();
+        let m = m0 + ineq.len();
+        let mut jac = DMatrix::zeros(m, self.n);
+        jac.rows_mut(0, m0).copy_from(&self.inequality);
+        let mut lower = DVector::zeros(m);
+        let mut upper = DVector::zeros(m);
+        lower.rows_mut(0, m0).copy_from(&self.inequality_lower);
+        upper.rows_mut(0, m0).copy_from(&self.inequality_upper);
+        for (i, &(r, lo, up)) in ineq.iter().enumerate() {
+            jac.row_mut(m0 + i).copy_from(&rows.jacobian.row(r));
+            lower[m0 + i] = lo;
+            upper[m0 + i] = up;
+        }
+        self.inequality = jac;
+        self.inequality_lower = lower;
+        self.inequality_upper = upper;
+        self.orthonormalise(qdot_star);
+    }
+
+    /// Replaces the raw equality rows by an orthonormal basis of their row space (SVD),
+    /// with targets taken at q̇* (which satisfies all of them).
+    fn orthonormalise(&mut self, qdot_star: &DVector<f64>) {
+        let k = self.raw_rows.len();
+        if k == 0 {
+            return;
+        }
+        let stacked = DMatrix::from_fn(k, self.n, |r, c| self.raw_rows[r][c]);
+        let svd = stacked.svd(false, true);
+        let (Some(v_t), sigma) = (svd.v_t, svd.singular_values) else { return };
+        let sigma_max = sigma.max();
+        let keep: Vec<usize> = (0..sigma.len()).filter(|&i| sigma[i] > RANK_TOL * sigma_max.max(1.0)).collect();
+        self.equality = DMatrix::from_fn(keep.len(), self.n, |r, c| v_t[(keep[r], c)]);
+        self.equality_target = &self.equality * qdot_star;
     }
 }
 
@@ -112,24 +197,29 @@ struct Constraint<'a> {
     rhs: f64,
 }
 
-/// Builds level i's QP from the joint box, the fixed higher levels and the level's rows.
+/// Builds level i's QP from the joint box, what the higher levels fixed, and the level's rows.
 /// `epsilon` is the joint-velocity regularisation (Q_u = ε I).
-pub fn assemble(joint_box: &JointBox, fixed: &[FixedRows], level: &Rows, epsilon: f64) -> LevelQp {
+pub fn assemble(joint_box: &JointBox, higher: &HigherLevels, level: &Rows, epsilon: f64) -> LevelQp {
     let n = joint_box.dim();
     let m = level.dim();
     let mut zero: Vec<Constraint> = Vec::new();
     let mut nonneg: Vec<Constraint> = Vec::new();
-    for f in fixed {
-        for r in 0..f.jacobian.nrows() {
-            let coeffs = Coeffs::Jacobian(&f.jacobian, r);
-            push_bounds(&mut zero, &mut nonneg, coeffs, None, f.lower[r], f.upper[r]);
-        }
+    for r in 0..higher.equality.nrows() {
+        let t = higher.equality_target[r];
+        push_bounds(&mut zero, &mut nonneg, Coeffs::Jacobian(&higher.equality, r), None, t, t);
+    }
+    for r in 0..higher.inequality.nrows() {
+        let (lo, up) = (higher.inequality_lower[r], higher.inequality_upper[r]);
+        push_bounds(&mut zero, &mut nonneg, Coeffs::Jacobian(&higher.inequality, r), None, lo, up);
     }
     for r in 0..m {
         let coeffs = Coeffs::Jacobian(&level.jacobian, r);
         push_bounds(&mut zero, &mut nonneg, coeffs, Some(r), level.lower[r], level.upper[r]);
     }
     for j in 0..n {
+        if higher.pinned_joints.contains(&j) {
+            continue; // already in `higher.equality`
+        }
         push_bounds(&mut zero, &mut nonneg, Coeffs::Unit(j), None, joint_box.lower[j], joint_box.upper[j]);
     }
     let zero_rows = zero.len();

@@ -14,10 +14,10 @@
 //! ```
 //!
 //! with a diagonal Q_w,i and a tiny ε (so every level is strictly convex). Fixing w_k*
-//! is implemented with the solution q̇_k* of level k, which is the same set in exact
-//! arithmetic and stays feasible under round-off: an equality row becomes
-//! `J_k q̇ = J_k q̇_k*`, an inequality row keeps its bounds widened to include
-//! `J_k q̇_k*`. A lower level therefore never changes the residual of a higher one.
+//! is implemented with the solution q̇_k* of level k — the same set in exact arithmetic,
+//! but one that stays feasible under round-off and has no redundant equalities (see
+//! [`assembly::HigherLevels`]). A lower level therefore never changes the residual of a
+//! higher one.
 //!
 //! [`assembly`] builds each level's QP as plain data (a pure function); [`solver`] runs
 //! the cascade with Clarabel and reports every level's status as a value.

@@ -3,15 +3,16 @@
 //! One Clarabel solver is kept per level. When the next tick's level has the same
 //! structure (same rows, same finite bounds), its numbers are written into the existing
 //! solver instead of building a new one: no allocation, no new symbolic factorisation.
-//! A status other than solved never panics: the level is reported as failed and the
+//! After the last level, a minimum-norm level picks the smallest command among its
+//! optima (closed form in the usual case). A status other than solved never panics: the level is reported as failed and the
 //! command falls back to the solution of the last level that did solve — for level 2
 //! that is [`JointBox::safest`], the smallest command the joint box allows.
 
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
-use super::assembly::{assemble, FixedRows, LevelQp};
-use super::{JointBox, Stack};
+use super::assembly::{assemble, HigherLevels, LevelQp};
+use super::{JointBox, Rows, Stack};
 use crate::error::Result;
 
 /// Tuning of the cascade.
@@ -72,6 +73,21 @@ pub struct HqpSolution {
     /// Index (into `levels`) of the first level that failed, if any: the command then
     /// comes from the levels above it only.
     pub failed_level: Option<usize>,
+    /// How the final minimum-norm selection was made.
+    pub min_norm: MinimumNorm,
+}
+
+/// How the command was picked among the optima of the last level.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MinimumNorm {
+    /// Projection of 0 onto the fixed equalities; it satisfied every other constraint.
+    ClosedForm,
+    /// A QP was needed (box or inequalities active).
+    Qp,
+    /// The QP failed (the text says why); the last level's own solution is used.
+    Failed(String),
+    /// Not run (a level failed, or there are no levels).
+    NotRun,
 }
 
 impl HqpSolution {
@@ -109,11 +125,12 @@ impl HqpSolver {
         stack.validate()?;
         let box1: &JointBox = &stack.joint_box;
         let mut qdot = box1.safest();
-        let mut fixed: Vec<FixedRows> = Vec::with_capacity(stack.levels.len());
+        let mut higher = HigherLevels::new(box1.dim());
         let mut reports = Vec::with_capacity(stack.levels.len());
         let mut failed_level = None;
-        if self.cache.len() < stack.levels.len() {
-            self.cache.resize_with(stack.levels.len(), || None);
+        // One cached solver per level, plus one for the minimum-norm level.
+        if self.cache.len() < stack.levels.len() + 1 {
+            self.cache.resize_with(stack.levels.len() + 1, || None);
         }
         for (i, level) in stack.levels.iter().enumerate() {
             let skipped = || LevelReport {
@@ -127,7 +144,7 @@ impl HqpSolver {
                 reports.push(skipped());
                 continue;
             }
-            let qp = assemble(box1, &fixed, &level.rows, self.settings.regularization);
+            let qp = assemble(box1, &higher, &level.rows, self.settings.regularization);
             let (status, x, iterations) = self.solve_level(i, qp);
             match status {
                 LevelStatus::Solved | LevelStatus::AlmostSolved => {
@@ -136,7 +153,7 @@ impl HqpSolver {
                     let slack = DVector::from_column_slice(&x[n..]);
                     let slack_cost =
                         0.5 * slack.iter().zip(level.rows.weight.iter()).map(|(w, q)| q * w * w).sum::<f64>();
-                    fixed.push(FixedRows::new(&level.rows, &qdot));
+                    higher.fix(box1, &level.rows, &qdot);
                     reports.push(LevelReport { name: level.name.clone(), status, slack, slack_cost, iterations });
                 }
                 failed => {
@@ -145,7 +162,46 @@ impl HqpSolver {
                 }
             }
         }
-        Ok(HqpSolution { qdot, levels: reports, failed_level })
+        let min_norm = if failed_level.is_none() && !stack.levels.is_empty() {
+            let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
+            qdot = q;
+            how
+        } else {
+            MinimumNorm::NotRun
+        };
+        Ok(HqpSolution { qdot, levels: reports, failed_level, min_norm })
+    }
+
+    /// The last, implicit level: the smallest ‖q̇‖ that keeps every level's optimum.
+    /// The tiny ε of the task levels makes them strictly convex but cannot pick the
+    /// command inside a level's optimal set accurately (its cost is below the solver's
+    /// tolerance); without this level the self-motion of a redundant arm would be
+    /// arbitrary. Closed form when the projection onto the fixed equalities already
+    /// satisfies the box and the inequalities (the usual case), a QP otherwise.
+    fn minimum_norm(
+        &mut self,
+        slot: usize,
+        joint_box: &JointBox,
+        higher: &HigherLevels,
+        qdot: DVector<f64>,
+    ) -> (DVector<f64>, MinimumNorm) {
+        let n = joint_box.dim();
+        let candidate = higher.equality.transpose() * &higher.equality_target;
+        let y = &higher.inequality * &candidate;
+        let inequalities_hold = (0..y.len())
+            .all(|r| y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9);
+        if inequalities_hold && joint_box.contains(&candidate, 1e-12) {
+            return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
+        }
+        let rows = Rows::equality(DMatrix::identity(n, n), DVector::zeros(n), DVector::from_element(n, 1.0));
+        let qp = assemble(joint_box, higher, &rows, self.settings.regularization);
+        match self.solve_level(slot, qp) {
+            (LevelStatus::Solved | LevelStatus::AlmostSolved, x, _) => {
+                (joint_box.clamp(&DVector::from_column_slice(&x[..n])), MinimumNorm::Qp)
+            }
+            (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
+            (LevelStatus::Skipped, _, _) => (qdot, MinimumNorm::NotRun),
+        }
     }
 
     /// Solves one level, reusing the cached solver when the structure is unchanged.

@@ -1,0 +1,147 @@
+//! HQP invariants: strict priority (a level's residual is the same with or without the
+//! levels below it), level-1 bounds always hold, a cached solver gives the same answer
+//! as a fresh one, and an unsolvable level comes back as a value with a safe command.
+
+mod common;
+
+use common::Rng;
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use vinebench_controller::hqp::solver::{HqpSettings, HqpSolver, LevelStatus};
+use vinebench_controller::hqp::{JointBox, Level, Rows, Stack};
+
+/// A random stack: 3–9 joints, 1–4 levels of 1–7 rows mixing equalities, two-sided,
+/// one-sided and free inequalities, targets large enough that levels conflict with
+/// each other and with the box, and sometimes a box that excludes q̇ = 0.
+fn random_stack(seed: u64) -> Stack {
+    let mut rng = Rng(seed);
+    let n = 3 + (rng.next_f64() * 7.0) as usize;
+    let lower = DVector::from_fn(n, |_, _| -rng.uniform(0.05, 2.0));
+    let upper = DVector::from_fn(n, |_, _| rng.uniform(0.05, 2.0));
+    let mut joint_box = JointBox { lower, upper };
+    if rng.next_f64() < 0.2 {
+        // A joint out of its range: the barrier forces it back (box excludes zero).
+        let j = (rng.next_f64() * n as f64) as usize;
+        joint_box.lower[j] = 0.3;
+        joint_box.upper[j] = 0.5;
+    }
+    let levels = (0..1 + (rng.next_f64() * 4.0) as usize)
+        .map(|l| {
+            let m = 1 + (rng.next_f64() * 7.0) as usize;
+            let jacobian = DMatrix::from_fn(m, n, |_, _| rng.uniform(-1.0, 1.0));
+            let mut lo = DVector::zeros(m);
+            let mut up = DVector::zeros(m);
+            for r in 0..m {
+                let t = rng.uniform(-3.0, 3.0);
+                match (rng.next_f64() * 4.0) as usize {
+                    0 | 1 => (lo[r], up[r]) = (t, t),
+                    2 => (lo[r], up[r]) = (t, t + rng.uniform(0.0, 1.0)),
+                    _ if rng.next_f64() < 0.5 => (lo[r], up[r]) = (t, f64::INFINITY),
+                    _ => (lo[r], up[r]) = (f64::NEG_INFINITY, t),
+                }
+            }
+            let weight = DVector::from_fn(m, |_, _| rng.uniform(0.1, 10.0));
+            Level::new(format!("level {}", l + 2), Rows::inequality(jacobian, lo, up, weight))
+        })
+        .collect();
+    Stack { joint_box, levels }
+}
+
+fn solve(stack: &Stack) -> vinebench_controller::hqp::solver::HqpSolution {
+    HqpSolver::new(HqpSettings::default()).solve(stack).expect("valid stack")
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// For every level k, its weighted violation under the full stack's command equals
+    /// its violation when levels below k are absent (within solver tolerance), and the
+    /// command always lies in the joint box.
+    #[test]
+    fn lower_levels_never_change_a_higher_levels_residual(seed in any::<u64>()) {
+        let stack = random_stack(seed);
+        let full = solve(&stack);
+        prop_assert!(full.ok(), "full stack: {:?}", full.levels);
+        prop_assert!(stack.joint_box.contains(&full.qdot, 1e-12));
+        for k in 1..=stack.levels.len() {
+            let truncated = solve(&stack.truncated(k));
+            prop_assert!(truncated.ok(), "stack of {k}: {:?}", truncated.levels);
+            prop_assert!(stack.joint_box.contains(&truncated.qdot, 1e-12));
+            let rows = &stack.levels[k - 1].rows;
+            let alone = rows.violation_cost(&truncated.qdot);
+            let under_lower_levels = rows.violation_cost(&full.qdot);
+            prop_assert!(
+                (alone - under_lower_levels).abs() <= 1e-6 * (1.0 + alone),
+                "level {k}: residual {alone} alone, {under_lower_levels} with the levels below"
+            );
+        }
+    }
+}
+
+/// Re-solving with the cached (updated-in-place) solvers gives the fresh solvers' answer,
+/// also after the numbers change and after the structure changes.
+#[test]
+fn cached_solvers_agree_with_fresh_ones() {
+    let mut cached = HqpSolver::new(HqpSettings::default());
+    for seed in 0..40u64 {
+        let mut stack = random_stack(seed / 4); // same structure four times in a row
+        for level in &mut stack.levels {
+            level.rows.jacobian *= 1.0 + 0.1 * (seed % 4) as f64; // new numbers
+        }
+        let a = cached.solve(&stack).unwrap();
+        let b = solve(&stack);
+        assert!((&a.qdot - &b.qdot).amax() < 1e-6, "seed {seed}: {} vs {}", a.qdot, b.qdot);
+    }
+}
+
+/// An infeasible equality in level 2 is relaxed through its slack (the paper's eq. 3),
+/// not reported as a failure; level 3 still gets the remaining freedom.
+#[test]
+fn conflicting_levels_are_relaxed_by_slack() {
+    let n = 2;
+    let joint_box = JointBox { lower: DVector::from_element(n, -1.0), upper: DVector::from_element(n, 1.0) };
+    // Level 2 asks q̇₀ = 3 (beyond the box): best is q̇₀ = 1 with slack 2.
+    let l2 = Rows::equality(DMatrix::from_row_slice(1, 2, &[1.0, 0.0]), DVector::from_element(1, 3.0), DVector::from_element(1, 1.0));
+    // Level 3 asks q̇₀ = −1 and q̇₁ = 0.5: only the second is compatible with level 2.
+    let l3 = Rows::equality(DMatrix::identity(2, 2), DVector::from_vec(vec![-1.0, 0.5]), DVector::from_element(2, 1.0));
+    let stack = Stack { joint_box, levels: vec![Level::new("a", l2), Level::new("b", l3)] };
+    let s = solve(&stack);
+    assert!(s.ok());
+    assert!((s.qdot[0] - 1.0).abs() < 1e-6 && (s.qdot[1] - 0.5).abs() < 1e-6, "{:?}", s.qdot);
+    assert!((s.levels[0].slack[0] - 2.0).abs() < 1e-6);
+}
+
+/// A level the solver cannot finish is a value: its status says why, the levels below
+/// are skipped, and the command is the safest one the box allows.
+#[test]
+fn a_failed_level_falls_back_to_the_safest_box_command() {
+    let stack = random_stack(42);
+    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, ..HqpSettings::default() });
+    let s = solver.solve(&stack).unwrap();
+    assert_eq!(s.failed_level, Some(0));
+    assert!(matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")), "{:?}", s.levels[0]);
+    assert!(s.levels[1..].iter().all(|l| l.status == LevelStatus::Skipped));
+    assert_eq!(s.qdot, stack.joint_box.safest());
+}
+
+/// Malformed stacks (NaN, empty bounds, wrong sizes, non-positive weights) are errors.
+#[test]
+fn malformed_stacks_are_errors() {
+    let good = random_stack(1);
+    let mut solver = HqpSolver::new(HqpSettings::default());
+    let mut nan = good.clone();
+    nan.levels[0].rows.jacobian[(0, 0)] = f64::NAN;
+    let mut empty = good.clone();
+    empty.levels[0].rows.lower[0] = 1.0;
+    empty.levels[0].rows.upper[0] = 0.0;
+    let mut size = good.clone();
+    size.levels[0].rows.weight = DVector::zeros(0);
+    let mut weight = good.clone();
+    weight.levels[0].rows.weight[0] = 0.0;
+    let mut bad_box = good.clone();
+    bad_box.joint_box.lower[0] = 1.0;
+    bad_box.joint_box.upper[0] = -1.0;
+    for (what, s) in [("nan", nan), ("empty", empty), ("size", size), ("weight", weight), ("box", bad_box)] {
+        assert!(solver.solve(&s).is_err(), "{what} accepted");
+    }
+}
