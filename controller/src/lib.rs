@@ -21,6 +21,7 @@
 pub mod error;
 pub mod hqp;
 pub mod kinematics;
+pub mod linalg;
 pub mod model;
 pub mod spatial;
 pub mod tasks;

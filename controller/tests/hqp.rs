@@ -78,6 +78,48 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// The closed form of all-equality levels and Clarabel agree: same command (within
+    /// solver tolerance) whether the closed form is tried or every level is a QP.
+    #[test]
+    fn closed_form_and_qp_agree(seed in any::<u64>()) {
+        let stack = equality_stack(seed);
+        let with = solve(&stack);
+        let without = HqpSolver::new(HqpSettings { closed_form: false, ..HqpSettings::default() }).solve(&stack).unwrap();
+        prop_assert!(with.ok() && without.ok());
+        prop_assert!((&with.qdot - &without.qdot).amax() < 1e-5, "{} vs {}", with.qdot, without.qdot);
+    }
+}
+
+/// An all-equality random stack with small targets, so that the box binds only sometimes.
+fn equality_stack(seed: u64) -> Stack {
+    let mut stack = random_stack(seed);
+    for level in &mut stack.levels {
+        level.rows.upper = level.rows.lower.map(|v| if v.is_finite() { 0.2 * v } else { 0.0 });
+        level.rows.lower = level.rows.upper.clone();
+    }
+    stack
+}
+
+/// The agreement test above covers both paths: on these stacks some levels are solved
+/// in closed form and some need the QP.
+#[test]
+fn both_paths_are_exercised() {
+    let (mut closed, mut qp) = (0, 0);
+    for seed in 0..200 {
+        for level in solve(&equality_stack(seed)).levels {
+            match level.status {
+                LevelStatus::ClosedForm => closed += 1,
+                LevelStatus::Solved | LevelStatus::AlmostSolved => qp += 1,
+                _ => {}
+            }
+        }
+    }
+    assert!(closed > 50 && qp > 50, "closed form {closed}, QP {qp}");
+}
+
 /// Re-solving with the cached (updated-in-place) solvers gives the fresh solvers' answer,
 /// also after the numbers change and after the structure changes.
 #[test]
@@ -116,7 +158,7 @@ fn conflicting_levels_are_relaxed_by_slack() {
 #[test]
 fn a_failed_level_falls_back_to_the_safest_box_command() {
     let stack = random_stack(42);
-    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, ..HqpSettings::default() });
+    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, closed_form: false, ..HqpSettings::default() });
     let s = solver.solve(&stack).unwrap();
     assert_eq!(s.failed_level, Some(0));
     assert!(matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")), "{:?}", s.levels[0]);
@@ -145,3 +187,4 @@ fn malformed_stacks_are_errors() {
         assert!(solver.solve(&s).is_err(), "{what} accepted");
     }
 }
+

@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, DVector, Isometry3, UnitQuaternion, Vector3, Vector6};
 use vinebench_controller::hqp::solver::{HqpSettings, HqpSolver, MinimumNorm};
 use vinebench_controller::hqp::{Level, Rows, Stack};
 use vinebench_controller::kinematics::Kinematics;
+use vinebench_controller::linalg::JacobiSvd;
 use vinebench_controller::spatial::{orientation_error, Twist, Wrench};
 use vinebench_controller::tasks::admittance::{AdmittanceGains, Reference};
 use vinebench_controller::tasks::joint_limits::JointLimitBox;
@@ -123,8 +124,7 @@ fn admittance_tracks_the_reference_velocity_exactly() {
         let v = out.kinematics.j_be() * &out.solution.qdot;
         worst = worst.max((v - v_d).norm() / v_d.norm().max(1e-3));
         let j = DMatrix::from_column_slice(6, 9, out.kinematics.j_be().as_slice());
-        let pinv = j.clone().pseudo_inverse(1e-12).unwrap();
-        let qdot_min_norm = pinv * DVector::from_column_slice(v_d.as_slice());
+        let qdot_min_norm = JacobiSvd::new(&j).solve(&DVector::from_column_slice(v_d.as_slice()), 1e-12);
         assert!((&qdot_min_norm - &out.solution.qdot).amax() < 1e-6, "tick {k}");
         q += &out.solution.qdot * TS;
         v_prev_d = v_d;

@@ -4,7 +4,7 @@
 //! variables are `x = [q̇ (n); w_i (m_i)]` and the constraint rows are, in this order:
 //!
 //! * zero cone: the higher levels' equalities `E q̇ = E q̇*` (see [`HigherLevels`]), this
-//!   level's equality rows `J_i q̇ + w_i = b_i`, pinned box joints (level 2 only);
+//!   level's equality rows `J_i q̇ + w_i = b_i` (pinned box joints are part of E);
 //! * non-negative cone: the higher levels' satisfied inequality rows `J_k q̇ ≤ u_k`,
 //!   `−J_k q̇ ≤ −l_k`; this level's `J_i q̇ + w_i ≤ u_i`, `−J_i q̇ − w_i ≤ −l_i`; the joint
 //!   box `q̇ ≤ u`, `−q̇ ≤ −l`.
@@ -18,6 +18,7 @@ use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector};
 
 use super::{JointBox, Rows};
+use crate::linalg::JacobiSvd;
 
 /// Everything the solved higher levels impose on the next one (the w_k* of eq. 3).
 ///
@@ -49,6 +50,8 @@ pub struct HigherLevels {
     /// Their (widened) upper bounds.
     pub inequality_upper: DVector<f64>,
     /// Joints whose box is pinned (lower = upper); their unit rows live in `equality`.
+    /// (Raw targets are kept for documentation of what was fixed; the orthonormal
+    /// targets are recomputed from q̇* each time.)
     pub pinned_joints: Vec<usize>,
 }
 
@@ -58,35 +61,34 @@ const VIOLATED: f64 = 1e-7;
 const RANK_TOL: f64 = 1e-9;
 
 impl HigherLevels {
-    /// Nothing fixed yet (before level 2).
-    pub fn new(n: usize) -> Self {
+    /// Before level 2: only the joint box's pinned joints (lower = upper) are fixed.
+    pub fn new(joint_box: &JointBox) -> Self {
+        let n = joint_box.dim();
+        let pinned_joints: Vec<usize> = (0..n).filter(|&j| joint_box.lower[j] == joint_box.upper[j]).collect();
+        let raw_rows: Vec<DVector<f64>> = pinned_joints
+            .iter()
+            .map(|&j| {
+                let mut unit = DVector::zeros(n);
+                unit[j] = 1.0;
+                unit
+            })
+            .collect();
+        let raw_targets: Vec<f64> = pinned_joints.iter().map(|&j| joint_box.lower[j]).collect();
         Self {
             n,
-            raw_rows: Vec::new(),
-            raw_targets: Vec::new(),
-            equality: DMatrix::zeros(0, n),
-            equality_target: DVector::zeros(0),
+            equality: DMatrix::from_fn(raw_rows.len(), n, |r, c| raw_rows[r][c]),
+            equality_target: DVector::from_column_slice(&raw_targets),
+            raw_rows,
+            raw_targets,
             inequality: DMatrix::zeros(0, n),
             inequality_lower: DVector::zeros(0),
             inequality_upper: DVector::zeros(0),
-            pinned_joints: Vec::new(),
+            pinned_joints,
         }
     }
 
-    /// Fixes `rows`, solved at `qdot_star`, for every later level. The first call also
-    /// takes the box's pinned joints into the equality set.
-    pub fn fix(&mut self, joint_box: &JointBox, rows: &Rows, qdot_star: &DVector<f64>) {
-        if self.raw_rows.is_empty() {
-            for j in 0..self.n {
-                if joint_box.lower[j] == joint_box.upper[j] {
-                    self.pinned_joints.push(j);
-                    let mut unit = DVector::zeros(self.n);
-                    unit[j] = 1.0;
-                    self.raw_rows.push(unit);
-                    self.raw_targets.push(joint_box.lower[j]);
-                }
-            }
-        }
+    /// Fixes `rows`, solved at `qdot_star`, for every later level.
+    pub fn fix(&mut self, rows: &Rows, qdot_star: &DVector<f64>) {
         let y = &rows.jacobian * qdot_star;
         let mut ineq: Vec<(usize, f64, f64)> = Vec::new();
         for r in 0..rows.dim() {
@@ -118,6 +120,30 @@ impl HigherLevels {
         self.orthonormalise(qdot_star);
     }
 
+    /// The exact optimum of an all-equality level over the affine set `E q̇ = t` when the
+    /// box and the higher inequalities do not bind: with W = diag(weight),
+    /// `q̇ = Eᵀt + (W^½ J P)⁺ W^½ (b − J Eᵀt)`, P = I − EᵀE. It is the ε → 0 limit of the
+    /// level's QP and the smallest-norm command among its optima. `None` when the level
+    /// has inequality rows or the result leaves the box or breaks a higher inequality:
+    /// then the QP must decide.
+    pub fn unconstrained_optimum(&self, joint_box: &JointBox, level: &Rows) -> Option<DVector<f64>> {
+        if (0..level.dim()).any(|r| level.lower[r] != level.upper[r]) {
+            return None;
+        }
+        let q_h = self.equality.transpose() * &self.equality_target;
+        let sqrt_w = level.weight.map(f64::sqrt);
+        let mut a = &level.jacobian * (DMatrix::identity(self.n, self.n) - self.equality.transpose() * &self.equality);
+        let mut c = &level.upper - &level.jacobian * &q_h;
+        for r in 0..level.dim() {
+            a.row_mut(r).scale_mut(sqrt_w[r]);
+            c[r] *= sqrt_w[r];
+        }
+        let qdot = q_h + JacobiSvd::new(&a).solve(&c, RANK_TOL);
+        let y = &self.inequality * &qdot;
+        let holds = (0..y.len()).all(|r| y[r] >= self.inequality_lower[r] - 1e-9 && y[r] <= self.inequality_upper[r] + 1e-9);
+        (holds && qdot.iter().all(|v| v.is_finite()) && joint_box.contains(&qdot, 0.0)).then_some(qdot)
+    }
+
     /// Replaces the raw equality rows by an orthonormal basis of their row space (SVD),
     /// with targets taken at q̇* (which satisfies all of them).
     fn orthonormalise(&mut self, qdot_star: &DVector<f64>) {
@@ -126,11 +152,7 @@ impl HigherLevels {
             return;
         }
         let stacked = DMatrix::from_fn(k, self.n, |r, c| self.raw_rows[r][c]);
-        let svd = stacked.svd(false, true);
-        let (Some(v_t), sigma) = (svd.v_t, svd.singular_values) else { return };
-        let sigma_max = sigma.max();
-        let keep: Vec<usize> = (0..sigma.len()).filter(|&i| sigma[i] > RANK_TOL * sigma_max.max(1.0)).collect();
-        self.equality = DMatrix::from_fn(keep.len(), self.n, |r, c| v_t[(keep[r], c)]);
+        self.equality = JacobiSvd::new(&stacked).row_space(RANK_TOL);
         self.equality_target = &self.equality * qdot_star;
     }
 }

@@ -27,19 +27,26 @@ pub struct HqpSettings {
     pub tolerance: f64,
     /// Accept Clarabel's `AlmostSolved` (reduced accuracy) as a usable solution.
     pub accept_almost_solved: bool,
+    /// Try the exact closed form of an all-equality level before its QP (see
+    /// [`HigherLevels::unconstrained_optimum`]). Off: every level goes to Clarabel.
+    pub closed_form: bool,
 }
 
 impl Default for HqpSettings {
     fn default() -> Self {
-        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true }
+        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true, closed_form: true }
     }
 }
 
 /// How one level ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LevelStatus {
-    /// Solved to full accuracy.
+    /// Solved to full accuracy by the QP.
     Solved,
+    /// An all-equality level whose exact least-squares optimum left the box and the
+    /// higher inequalities untouched: no QP was needed (see
+    /// [`HigherLevels::unconstrained_optimum`]).
+    ClosedForm,
     /// Solved to reduced accuracy and accepted (see [`HqpSettings::accept_almost_solved`]).
     AlmostSolved,
     /// Not solved; the text says why (Clarabel's status or a setup error).
@@ -80,7 +87,8 @@ pub struct HqpSolution {
 /// How the command was picked among the optima of the last level.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MinimumNorm {
-    /// Projection of 0 onto the fixed equalities; it satisfied every other constraint.
+    /// Closed form: the projection of 0 onto the fixed equalities satisfied every other
+    /// constraint, or the last level was itself solved in closed form (already minimal).
     ClosedForm,
     /// A QP was needed (box or inequalities active).
     Qp,
@@ -125,7 +133,9 @@ impl HqpSolver {
         stack.validate()?;
         let box1: &JointBox = &stack.joint_box;
         let mut qdot = box1.safest();
-        let mut higher = HigherLevels::new(box1.dim());
+        let mut higher = HigherLevels::new(box1);
+        // Whether the last level's command is already the smallest among its optima.
+        let mut min_norm_done = false;
         let mut reports = Vec::with_capacity(stack.levels.len());
         let mut failed_level = None;
         // One cached solver per level, plus one for the minimum-norm level.
@@ -144,16 +154,30 @@ impl HqpSolver {
                 reports.push(skipped());
                 continue;
             }
-            let qp = assemble(box1, &higher, &level.rows, self.settings.regularization);
-            let (status, x, iterations) = self.solve_level(i, qp);
+            let closed = if self.settings.closed_form { higher.unconstrained_optimum(box1, &level.rows) } else { None };
+            let (status, x, iterations) = match closed {
+                Some(qdot) => {
+                    min_norm_done = true;
+                    let mut x: Vec<f64> = qdot.iter().copied().collect();
+                    x.extend((&level.rows.upper - &level.rows.jacobian * &qdot).iter());
+                    (LevelStatus::ClosedForm, x, 0)
+                }
+                None => {
+                    min_norm_done = false;
+                    let qp = assemble(box1, &higher, &level.rows, self.settings.regularization);
+                    self.solve_level(i, qp)
+                }
+            };
             match status {
-                LevelStatus::Solved | LevelStatus::AlmostSolved => {
+                LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ClosedForm => {
                     let n = box1.dim();
                     qdot = box1.clamp(&DVector::from_column_slice(&x[..n]));
                     let slack = DVector::from_column_slice(&x[n..]);
                     let slack_cost =
                         0.5 * slack.iter().zip(level.rows.weight.iter()).map(|(w, q)| q * w * w).sum::<f64>();
-                    higher.fix(box1, &level.rows, &qdot);
+                    if i + 1 < stack.levels.len() || !min_norm_done {
+                        higher.fix(&level.rows, &qdot);
+                    }
                     reports.push(LevelReport { name: level.name.clone(), status, slack, slack_cost, iterations });
                 }
                 failed => {
@@ -162,12 +186,14 @@ impl HqpSolver {
                 }
             }
         }
-        let min_norm = if failed_level.is_none() && !stack.levels.is_empty() {
-            let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
-            qdot = q;
-            how
-        } else {
-            MinimumNorm::NotRun
+        let min_norm = match (failed_level, min_norm_done) {
+            (None, true) => MinimumNorm::ClosedForm,
+            (None, false) if !stack.levels.is_empty() => {
+                let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
+                qdot = q;
+                how
+            }
+            _ => MinimumNorm::NotRun,
         };
         Ok(HqpSolution { qdot, levels: reports, failed_level, min_norm })
     }
@@ -196,7 +222,7 @@ impl HqpSolver {
         let rows = Rows::equality(DMatrix::identity(n, n), DVector::zeros(n), DVector::from_element(n, 1.0));
         let qp = assemble(joint_box, higher, &rows, self.settings.regularization);
         match self.solve_level(slot, qp) {
-            (LevelStatus::Solved | LevelStatus::AlmostSolved, x, _) => {
+            (LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ClosedForm, x, _) => {
                 (joint_box.clamp(&DVector::from_column_slice(&x[..n])), MinimumNorm::Qp)
             }
             (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
