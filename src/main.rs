@@ -1,1 +1,124 @@
-fn main() {}
+//! `vinebench` command line. Until the simulator lands, `vinebench demo` runs the
+//! on-board controller alone on the paper's 9-DoF harvesting chain.
+
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use nalgebra::{DVector, Isometry3, Translation3, Vector3};
+use vinebench_controller::hqp::solver::LevelStatus;
+use vinebench_controller::kinematics::Kinematics;
+use vinebench_controller::model::{ChainSpec, RobotModel};
+use vinebench_controller::spatial::{Twist, Wrench};
+use vinebench_controller::tasks::admittance::Reference;
+use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
+
+const USAGE: &str = "usage: vinebench demo [--urdf PATH]
+
+  demo   run the HQP controller (joint-limit CBFs + admittance) on the right-arm chain:
+         an autonomous reach toward a bunch, then hand-guiding under a 10 N push,
+         and print what it measured";
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("demo") => {
+            let urdf = match args.get(1).map(String::as_str) {
+                Some("--urdf") => args.get(2).context("--urdf needs a path")?.clone(),
+                Some(other) => bail!("unknown argument `{other}`\n{USAGE}"),
+                None => concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robot/vinebench_dual_arm.urdf").to_string(),
+            };
+            demo(&urdf)
+        }
+        Some("-h" | "--help") | None => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => bail!("unknown command `{other}`\n{USAGE}"),
+    }
+}
+
+/// Quintic (minimum-jerk) blend s(τ), ṡ, s̈ for τ = t/T ∈ [0, 1].
+fn min_jerk(t: f64, duration: f64) -> (f64, f64, f64) {
+    let tau = (t / duration).clamp(0.0, 1.0);
+    let s = tau.powi(3) * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    let ds = 30.0 * tau * tau * (1.0 - tau).powi(2) / duration;
+    let dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration);
+    (s, ds, dds)
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn demo(urdf: &str) -> Result<()> {
+    let ts = 0.01;
+    let model = RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm())?;
+    let limits = model.limits().to_vec();
+    let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default())?;
+    let mut q = DVector::from_vec(vec![0.05, 0.0, 1.2, 0.3, 0.2, 1.0, 0.1, -0.6, 0.2]);
+    let start = *Kinematics::new(&model, &q)?.x_be();
+    let reach = Vector3::new(0.25, -0.05, 0.20); // toward a bunch: forward and up
+    let duration = 2.5;
+
+    println!("vinebench controller demo — {} ({} DoF chain {} → {})", model.robot_name(), model.dof(),
+        model.chain().base_link, model.chain().tip_link);
+    println!("paper gains: K_M = diag(20,20,20,3,3,3), K_D = diag(253,253,253,27,27,27), K_P = 0, Ts = 10 ms\n");
+
+    let mut tick_us = Vec::new();
+    let (mut peak_speed, mut worst_tracking) = (0.0f64, 0.0f64);
+    let mut how = std::collections::BTreeMap::<String, usize>::new();
+    let mut worst_margin = f64::INFINITY;
+    let zero = Wrench::zeros();
+    let mut last = (start, Twist::zeros());
+    for k in 0..=((duration + 0.5) / ts) as usize {
+        let (s, ds, dds) = min_jerk(k as f64 * ts, duration);
+        let pose = Isometry3::from_parts(Translation3::from(start.translation.vector + reach * s), start.rotation);
+        let mut twist = Twist::zeros();
+        let mut accel = Twist::zeros();
+        twist.fixed_rows_mut::<3>(0).copy_from(&(reach * ds));
+        accel.fixed_rows_mut::<3>(0).copy_from(&(reach * dds));
+        let reference = Reference { pose, twist, accel };
+        let t0 = Instant::now();
+        let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero })?;
+        tick_us.push(t0.elapsed().as_secs_f64() * 1e6);
+        let v = out.kinematics.j_be() * &out.solution.qdot;
+        peak_speed = peak_speed.max(v.fixed_rows::<3>(0).norm());
+        worst_tracking = worst_tracking.max((v - twist).fixed_rows::<3>(0).norm());
+        let level = match &out.solution.levels[0].status {
+            LevelStatus::ActiveSet { pinned_joints: 0 } => "active set, box free".to_string(),
+            LevelStatus::ActiveSet { pinned_joints } => format!("active set, {pinned_joints} joint(s) at a bound"),
+            other => format!("Clarabel QP ({other:?})"),
+        };
+        *how.entry(format!("{level}; min-norm {:?}", out.solution.min_norm)).or_default() += 1;
+        q += &out.solution.qdot * ts;
+        for (i, l) in limits.iter().enumerate() {
+            worst_margin = worst_margin.min(q[i] - l.position_min).min(l.position_max - q[i]);
+        }
+        last = (reference.pose, v);
+    }
+    let reached = Kinematics::new(&model, &q)?.x_be().translation.vector;
+    tick_us.sort_by(f64::total_cmp);
+    println!("autonomous reach of {:.0} cm in {duration} s (min-jerk reference, admittance level):", reach.norm() * 100.0);
+    println!("  final TCP error            {:8.3} mm", (reached - last.0.translation.vector).norm() * 1e3);
+    println!("  peak TCP speed             {:8.1} cm/s", peak_speed * 100.0);
+    println!("  worst |v − v^d| (linear)   {:8.2} cm/s  (non-zero only where the joint box binds)", worst_tracking * 100.0);
+    println!("  how the ticks were solved:");
+    for (what, count) in &how {
+        println!("    {count:4} × {what}");
+    }
+    println!("  worst joint-limit margin   {:8.4} rad|m", worst_margin);
+    println!("  tick time                  median {:.1} µs, p99 {:.1} µs (debug timing, not a benchmark)\n",
+        percentile(&tick_us, 0.5), percentile(&tick_us, 0.99));
+
+    let push = Wrench::new(0.0, 10.0, 0.0, 0.0, 0.0, 0.0);
+    let mut v = last.1;
+    for _ in 0..200 {
+        let out = ctl.tick(&q, ModeCommand::HandGuiding { wrench: &push })?;
+        v = out.kinematics.j_be() * &out.solution.qdot;
+        q += &out.solution.qdot * ts;
+    }
+    println!("hand-guiding, 10 N push along +y for 2 s:");
+    println!("  settled TCP velocity       ({:.2}, {:.2}, {:.2}) cm/s", v[0] * 100.0, v[1] * 100.0, v[2] * 100.0);
+    println!("  expected K_D⁻¹ h           (0.00, {:.2}, 0.00) cm/s", 10.0 / 253.0 * 100.0);
+    Ok(())
+}

@@ -5,30 +5,36 @@
 //! 7×3 rank-2 task matrix met by this crate's tests, reconstructed with 10 % error).
 //! The HQP relies on exact least-squares and row-space bases, so it uses this instead.
 //! One-sided (Hestenes) Jacobi rotates column pairs of A until they are orthogonal:
-//! A V = U Σ with V orthogonal; it is accurate to machine precision (it never forms
+//! it is accurate to machine precision (it never forms
 //! AᵀA) and fast enough for the ≤ 30-column matrices of a control tick.
 
 use nalgebra::{DMatrix, DVector};
 
-/// A V = B, where the columns of B are mutually orthogonal: B's column norms are the
-/// singular values of A and V holds the right singular vectors.
+/// The decomposition of A (m×n) as A = U Σ Vᵀ, stored as the rotated side B with
+/// orthogonal columns of norms σ_j and the accumulated rotations W:
+/// * if m ≥ n: A W = B, so V = W and U_j = B_j / σ_j;
+/// * if m < n (wide, as task Jacobians are): Aᵀ W = B, so U = W and V_j = B_j / σ_j.
+///
+/// Rotating the shorter side keeps the number of column pairs small and avoids chasing
+/// the exactly dependent columns a wide matrix must have.
 #[derive(Debug, Clone)]
 pub struct JacobiSvd {
-    /// A·V (m×n), orthogonal columns of norms σ_j.
     b: DMatrix<f64>,
-    /// Right singular vectors (n×n, orthogonal).
-    v: DMatrix<f64>,
-    /// Singular values σ_j = ‖B_j‖ (unsorted, paired with the columns of V).
+    w: DMatrix<f64>,
     sigma: DVector<f64>,
+    wide: bool,
 }
 
 impl JacobiSvd {
     /// Decomposes `a` (any shape).
     pub fn new(a: &DMatrix<f64>) -> Self {
-        let (m, n) = a.shape();
-        let mut b = a.clone();
-        let mut v = DMatrix::identity(n, n);
-        for _sweep in 0..60 {
+        let wide = a.nrows() < a.ncols();
+        let mut b = if wide { a.transpose() } else { a.clone() };
+        let (m, n) = b.shape();
+        let mut w = DMatrix::identity(n, n);
+        // Columns below this squared norm are zero for our purpose (round-off dust).
+        let dust = (f64::EPSILON * b.norm()).powi(2);
+        for _sweep in 0..40 {
             let mut rotated = false;
             for p in 0..n {
                 for q in p + 1..n {
@@ -39,7 +45,7 @@ impl JacobiSvd {
                         beta += bq * bq;
                         gamma += bp * bq;
                     }
-                    if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                    if alpha <= dust || beta <= dust || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
                         continue;
                     }
                     rotated = true;
@@ -53,9 +59,9 @@ impl JacobiSvd {
                         b[(i, q)] = s * bp + c * bq;
                     }
                     for i in 0..n {
-                        let (vp, vq) = (v[(i, p)], v[(i, q)]);
-                        v[(i, p)] = c * vp - s * vq;
-                        v[(i, q)] = s * vp + c * vq;
+                        let (wp, wq) = (w[(i, p)], w[(i, q)]);
+                        w[(i, p)] = c * wp - s * wq;
+                        w[(i, q)] = s * wp + c * wq;
                     }
                 }
             }
@@ -64,40 +70,87 @@ impl JacobiSvd {
             }
         }
         let sigma = DVector::from_fn(n, |j, _| b.column(j).norm());
-        Self { b, v, sigma }
+        Self { b, w, sigma, wide }
     }
 
-    /// The singular values (unsorted; n of them, zeros included).
+    /// The singular values (unsorted; min(m, n) of them, zeros included).
     pub fn singular_values(&self) -> &DVector<f64> {
         &self.sigma
     }
 
-    /// Indices of the singular values above `rel_tol · σ_max` (the numerical rank's).
-    fn significant(&self, rel_tol: f64) -> Vec<usize> {
-        let cut = rel_tol * self.sigma.max();
+    /// The cut for a relative tolerance, `rel_tol · σ_max`.
+    pub fn relative_cut(&self, rel_tol: f64) -> f64 {
+        rel_tol * self.sigma.max()
+    }
+
+    /// Indices of the singular values above `cut`.
+    fn significant(&self, cut: f64) -> Vec<usize> {
         (0..self.sigma.len()).filter(|&j| self.sigma[j] > cut && self.sigma[j] > 0.0).collect()
     }
 
     /// The numerical rank at relative tolerance `rel_tol`.
     pub fn rank(&self, rel_tol: f64) -> usize {
-        self.significant(rel_tol).len()
+        self.significant(self.relative_cut(rel_tol)).len()
+    }
+
+    /// The number of singular values above the absolute `cut`.
+    pub fn rank_above(&self, cut: f64) -> usize {
+        self.significant(cut).len()
     }
 
     /// Minimum-norm least-squares solution of A x = c, dropping singular values below
-    /// `rel_tol · σ_max`: x = Σ_j V_j (B_jᵀ c) / σ_j².
+    /// `rel_tol · σ_max`: x = Σ_j v_j (u_jᵀ c) / σ_j.
     pub fn solve(&self, c: &DVector<f64>, rel_tol: f64) -> DVector<f64> {
-        let mut x = DVector::zeros(self.v.nrows());
-        for j in self.significant(rel_tol) {
-            let coeff = self.b.column(j).dot(c) / (self.sigma[j] * self.sigma[j]);
-            x.axpy(coeff, &self.v.column(j), 1.0);
+        self.solve_above(c, self.relative_cut(rel_tol))
+    }
+
+    /// As [`Self::solve`], dropping singular values below the absolute `cut`: for
+    /// matrices whose scale is known (orthonormal rows, projections), where a relative
+    /// cut would keep round-off directions of an all-tiny spectrum.
+    pub fn solve_above(&self, c: &DVector<f64>, cut: f64) -> DVector<f64> {
+        let n_x = if self.wide { self.b.nrows() } else { self.w.nrows() };
+        let mut x = DVector::zeros(n_x);
+        for j in self.significant(cut) {
+            let s2 = self.sigma[j] * self.sigma[j];
+            if self.wide {
+                // v_j = B_j/σ, u_j = W_j: x += B_j (W_jᵀ c) / σ².
+                x.axpy(self.w.column(j).dot(c) / s2, &self.b.column(j), 1.0);
+            } else {
+                // v_j = W_j, u_j = B_j/σ: x += W_j (B_jᵀ c) / σ².
+                x.axpy(self.b.column(j).dot(c) / s2, &self.w.column(j), 1.0);
+            }
         }
         x
     }
 
-    /// An orthonormal basis of A's row space, one row per significant singular value.
+    /// An orthonormal basis of A's row space, one row per singular value above
+    /// `rel_tol · σ_max`.
     pub fn row_space(&self, rel_tol: f64) -> DMatrix<f64> {
-        let keep = self.significant(rel_tol);
-        DMatrix::from_fn(keep.len(), self.v.nrows(), |r, c| self.v[(c, keep[r])])
+        self.row_space_above(self.relative_cut(rel_tol))
+    }
+
+    /// As [`Self::row_space`] with an absolute cut.
+    pub fn row_space_above(&self, cut: f64) -> DMatrix<f64> {
+        let keep = self.significant(cut);
+        let n_x = if self.wide { self.b.nrows() } else { self.w.nrows() };
+        DMatrix::from_fn(keep.len(), n_x, |r, c| {
+            let j = keep[r];
+            if self.wide {
+                self.b[(c, j)] / self.sigma[j]
+            } else {
+                self.w[(c, j)]
+            }
+        })
+    }
+
+    /// U Σ Vᵀ, for checks.
+    pub fn recompose(&self) -> DMatrix<f64> {
+        let rotated_back = &self.b * self.w.transpose();
+        if self.wide {
+            rotated_back.transpose()
+        } else {
+            rotated_back
+        }
     }
 }
 
@@ -106,8 +159,7 @@ mod tests {
     use super::*;
 
     fn reconstruction_error(a: &DMatrix<f64>) -> f64 {
-        let svd = JacobiSvd::new(a);
-        (&svd.b * svd.v.transpose() - a).amax()
+        (JacobiSvd::new(a).recompose() - a).amax()
     }
 
     /// The inputs on which nalgebra's SVD fails (issue #1172) decompose exactly here.
@@ -115,12 +167,45 @@ mod tests {
     fn reconstructs_known_hard_inputs() {
         let ones = DMatrix::from_element(3, 5, 1.0);
         assert!(reconstruction_error(&ones) < 1e-14);
+        assert!(reconstruction_error(&ones.transpose()) < 1e-14);
         let svd = JacobiSvd::new(&ones);
         assert_eq!(svd.rank(1e-9), 1);
         assert!((svd.singular_values().max() - 15f64.sqrt()).abs() < 1e-14);
         let m = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 2.0, 2.0, -1.0, -1.0, 2.0, 1.0, -1.0]);
         let s2: f64 = JacobiSvd::new(&m).singular_values().iter().map(|s| s * s).sum();
         assert!((s2 - 21.0).abs() < 1e-12);
+    }
+
+    /// Every shape from 1×1 to 8×8, full rank and rank-deficient: U Σ Vᵀ recomposes A,
+    /// the row-space basis is orthonormal and spans A's rows, and `solve` is the
+    /// minimum-norm least-squares solution.
+    #[test]
+    fn random_shapes_and_ranks() {
+        let mut seed = 1u64;
+        let mut rand = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for m in 1..=8 {
+            for n in 1..=8 {
+                for rank in 1..=m.min(n) {
+                    let left = DMatrix::from_fn(m, rank, |_, _| rand());
+                    let right = DMatrix::from_fn(rank, n, |_, _| rand());
+                    let a = left * right;
+                    let svd = JacobiSvd::new(&a);
+                    assert!((svd.recompose() - &a).amax() < 1e-12, "{m}x{n} rank {rank}: recompose");
+                    assert_eq!(svd.rank(1e-9), rank, "{m}x{n} rank {rank}");
+                    let basis = svd.row_space(1e-9);
+                    assert!((&basis * basis.transpose() - DMatrix::identity(rank, rank)).amax() < 1e-12);
+                    let projected = &a * basis.transpose() * &basis;
+                    assert!((projected - &a).amax() < 1e-12, "{m}x{n} rank {rank}: rows outside the basis");
+                    let c = DVector::from_fn(m, |_, _| rand());
+                    let x = svd.solve(&c, 1e-9);
+                    assert!((a.transpose() * (&a * &x - &c)).amax() < 1e-10, "{m}x{n} rank {rank}: gradient");
+                    assert!((basis.transpose() * (&basis * &x) - &x).amax() < 1e-12, "{m}x{n}: not minimum norm");
+                }
+            }
+        }
     }
 
     /// Least squares: the residual is orthogonal to A's range and x is in its row space.

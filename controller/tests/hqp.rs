@@ -81,13 +81,14 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
-    /// The closed form of all-equality levels and Clarabel agree: same command (within
-    /// solver tolerance) whether the closed form is tried or every level is a QP.
+    /// The exact active-set solver of all-equality levels and Clarabel agree: same
+    /// command (within solver tolerance) whether the active set is tried or every level
+    /// is a QP.
     #[test]
     fn closed_form_and_qp_agree(seed in any::<u64>()) {
         let stack = equality_stack(seed);
         let with = solve(&stack);
-        let without = HqpSolver::new(HqpSettings { closed_form: false, ..HqpSettings::default() }).solve(&stack).unwrap();
+        let without = HqpSolver::new(HqpSettings { active_set: false, ..HqpSettings::default() }).solve(&stack).unwrap();
         prop_assert!(with.ok() && without.ok());
         prop_assert!((&with.qdot - &without.qdot).amax() < 1e-5, "{} vs {}", with.qdot, without.qdot);
     }
@@ -103,21 +104,24 @@ fn equality_stack(seed: u64) -> Stack {
     stack
 }
 
-/// The agreement test above covers both paths: on these stacks some levels are solved
-/// in closed form and some need the QP.
+/// The agreement test above covers the active set's cases: on these stacks levels are
+/// solved with no joint at a bound, with joints pinned at bounds, and (rarely,
+/// degenerate) by the QP.
 #[test]
-fn both_paths_are_exercised() {
-    let (mut closed, mut qp) = (0, 0);
+fn active_set_cases_are_exercised() {
+    let (mut free, mut pinned, mut qp) = (0, 0, 0);
     for seed in 0..200 {
         for level in solve(&equality_stack(seed)).levels {
             match level.status {
-                LevelStatus::ClosedForm => closed += 1,
+                LevelStatus::ActiveSet { pinned_joints: 0 } => free += 1,
+                LevelStatus::ActiveSet { .. } => pinned += 1,
                 LevelStatus::Solved | LevelStatus::AlmostSolved => qp += 1,
                 _ => {}
             }
         }
     }
-    assert!(closed > 50 && qp > 50, "closed form {closed}, QP {qp}");
+    eprintln!("levels: {free} active set without pinned joints, {pinned} with, {qp} by QP");
+    assert!(free > 50 && pinned > 50, "free {free}, pinned {pinned}, QP {qp}");
 }
 
 /// Re-solving with the cached (updated-in-place) solvers gives the fresh solvers' answer,
@@ -158,7 +162,7 @@ fn conflicting_levels_are_relaxed_by_slack() {
 #[test]
 fn a_failed_level_falls_back_to_the_safest_box_command() {
     let stack = random_stack(42);
-    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, closed_form: false, ..HqpSettings::default() });
+    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, active_set: false, ..HqpSettings::default() });
     let s = solver.solve(&stack).unwrap();
     assert_eq!(s.failed_level, Some(0));
     assert!(matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")), "{:?}", s.levels[0]);

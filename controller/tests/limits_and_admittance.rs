@@ -120,7 +120,7 @@ fn admittance_tracks_the_reference_velocity_exactly() {
         let reference = Reference { pose: x0, twist: v_d, accel: (v_d - v_prev_d) / TS };
         let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero }).unwrap();
         assert!(out.solution.ok());
-        assert_eq!(out.solution.min_norm, MinimumNorm::ClosedForm);
+        assert_eq!(out.solution.min_norm, MinimumNorm::Regularized);
         let v = out.kinematics.j_be() * &out.solution.qdot;
         worst = worst.max((v - v_d).norm() / v_d.norm().max(1e-3));
         let j = DMatrix::from_column_slice(6, 9, out.kinematics.j_be().as_slice());

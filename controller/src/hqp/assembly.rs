@@ -36,11 +36,16 @@ use crate::linalg::JacobiSvd;
 #[derive(Debug, Clone, PartialEq)]
 pub struct HigherLevels {
     n: usize,
-    /// Raw equality rows and their targets, as fixed so far.
+    /// Raw equality rows and their targets, as fixed so far (pinned box joints first).
     raw_rows: Vec<DVector<f64>>,
     raw_targets: Vec<f64>,
     /// Orthonormal basis of the raw equality rows (r×n) and its targets.
     pub equality: DMatrix<f64>,
+    /// The same for the task levels' equalities alone (without pinned box joints): what
+    /// the active-set solver needs, since it pins joints itself.
+    pub task_equality: DMatrix<f64>,
+    /// Targets of `task_equality`.
+    pub task_equality_target: DVector<f64>,
     /// Targets of `equality`.
     pub equality_target: DVector<f64>,
     /// Satisfied inequality rows of higher levels.
@@ -80,6 +85,8 @@ impl HigherLevels {
             equality_target: DVector::from_column_slice(&raw_targets),
             raw_rows,
             raw_targets,
+            task_equality: DMatrix::zeros(0, n),
+            task_equality_target: DVector::zeros(0),
             inequality: DMatrix::zeros(0, n),
             inequality_lower: DVector::zeros(0),
             inequality_upper: DVector::zeros(0),
@@ -120,30 +127,6 @@ impl HigherLevels {
         self.orthonormalise(qdot_star);
     }
 
-    /// The exact optimum of an all-equality level over the affine set `E q̇ = t` when the
-    /// box and the higher inequalities do not bind: with W = diag(weight),
-    /// `q̇ = Eᵀt + (W^½ J P)⁺ W^½ (b − J Eᵀt)`, P = I − EᵀE. It is the ε → 0 limit of the
-    /// level's QP and the smallest-norm command among its optima. `None` when the level
-    /// has inequality rows or the result leaves the box or breaks a higher inequality:
-    /// then the QP must decide.
-    pub fn unconstrained_optimum(&self, joint_box: &JointBox, level: &Rows) -> Option<DVector<f64>> {
-        if (0..level.dim()).any(|r| level.lower[r] != level.upper[r]) {
-            return None;
-        }
-        let q_h = self.equality.transpose() * &self.equality_target;
-        let sqrt_w = level.weight.map(f64::sqrt);
-        let mut a = &level.jacobian * (DMatrix::identity(self.n, self.n) - self.equality.transpose() * &self.equality);
-        let mut c = &level.upper - &level.jacobian * &q_h;
-        for r in 0..level.dim() {
-            a.row_mut(r).scale_mut(sqrt_w[r]);
-            c[r] *= sqrt_w[r];
-        }
-        let qdot = q_h + JacobiSvd::new(&a).solve(&c, RANK_TOL);
-        let y = &self.inequality * &qdot;
-        let holds = (0..y.len()).all(|r| y[r] >= self.inequality_lower[r] - 1e-9 && y[r] <= self.inequality_upper[r] + 1e-9);
-        (holds && qdot.iter().all(|v| v.is_finite()) && joint_box.contains(&qdot, 0.0)).then_some(qdot)
-    }
-
     /// Replaces the raw equality rows by an orthonormal basis of their row space (SVD),
     /// with targets taken at q̇* (which satisfies all of them).
     fn orthonormalise(&mut self, qdot_star: &DVector<f64>) {
@@ -154,6 +137,10 @@ impl HigherLevels {
         let stacked = DMatrix::from_fn(k, self.n, |r, c| self.raw_rows[r][c]);
         self.equality = JacobiSvd::new(&stacked).row_space(RANK_TOL);
         self.equality_target = &self.equality * qdot_star;
+        let pinned = self.pinned_joints.len();
+        let tasks = stacked.rows(pinned, k - pinned).into_owned();
+        self.task_equality = JacobiSvd::new(&tasks).row_space(RANK_TOL);
+        self.task_equality_target = &self.task_equality * qdot_star;
     }
 }
 

@@ -22,6 +22,7 @@
 //! [`assembly`] builds each level's QP as plain data (a pure function); [`solver`] runs
 //! the cascade with Clarabel and reports every level's status as a value.
 
+mod active_set;
 pub mod assembly;
 pub mod solver;
 

@@ -11,6 +11,7 @@
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::{DMatrix, DVector};
 
+use super::active_set::BoxedLeastSquares;
 use super::assembly::{assemble, HigherLevels, LevelQp};
 use super::{JointBox, Rows, Stack};
 use crate::error::Result;
@@ -27,14 +28,15 @@ pub struct HqpSettings {
     pub tolerance: f64,
     /// Accept Clarabel's `AlmostSolved` (reduced accuracy) as a usable solution.
     pub accept_almost_solved: bool,
-    /// Try the exact closed form of an all-equality level before its QP (see
-    /// [`HigherLevels::unconstrained_optimum`]). Off: every level goes to Clarabel.
-    pub closed_form: bool,
+    /// Solve all-equality levels under equality-only higher levels with the exact
+    /// active-set method (see [`super::active_set`]); Clarabel takes the rest, and any
+    /// case the active set cannot certify. Off: every level goes to Clarabel.
+    pub active_set: bool,
 }
 
 impl Default for HqpSettings {
     fn default() -> Self {
-        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true, closed_form: true }
+        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true, active_set: true }
     }
 }
 
@@ -43,10 +45,13 @@ impl Default for HqpSettings {
 pub enum LevelStatus {
     /// Solved to full accuracy by the QP.
     Solved,
-    /// An all-equality level whose exact least-squares optimum left the box and the
-    /// higher inequalities untouched: no QP was needed (see
-    /// [`HigherLevels::unconstrained_optimum`]).
-    ClosedForm,
+    /// An all-equality level under equality-only higher levels, solved exactly by the
+    /// active-set method of [`super::active_set`] (no QP); `pinned_joints` of them
+    /// ended at a bound of the joint box.
+    ActiveSet {
+        /// Joints at a bound of the box in the solution.
+        pinned_joints: usize,
+    },
     /// Solved to reduced accuracy and accepted (see [`HqpSettings::accept_almost_solved`]).
     AlmostSolved,
     /// Not solved; the text says why (Clarabel's status or a setup error).
@@ -87,11 +92,16 @@ pub struct HqpSolution {
 /// How the command was picked among the optima of the last level.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MinimumNorm {
+    /// The last level was solved by the active set with its ε‖q̇‖² tie-break, which
+    /// already is the smallest of its optima (to a relative 1e-12).
+    Regularized,
     /// Closed form: the projection of 0 onto the fixed equalities satisfied every other
-    /// constraint, or the last level was itself solved in closed form (already minimal).
+    /// constraint.
     ClosedForm,
     /// A QP was needed (box or inequalities active).
     Qp,
+    /// Solved by the exact active-set method.
+    ActiveSet,
     /// The QP failed (the text says why); the last level's own solution is used.
     Failed(String),
     /// Not run (a level failed, or there are no levels).
@@ -154,13 +164,13 @@ impl HqpSolver {
                 reports.push(skipped());
                 continue;
             }
-            let closed = if self.settings.closed_form { higher.unconstrained_optimum(box1, &level.rows) } else { None };
-            let (status, x, iterations) = match closed {
-                Some(qdot) => {
+            let exact = if self.settings.active_set { equality_level(box1, &higher, &level.rows, &qdot) } else { None };
+            let (status, x, iterations) = match exact {
+                Some((solution, pinned_joints)) => {
                     min_norm_done = true;
-                    let mut x: Vec<f64> = qdot.iter().copied().collect();
-                    x.extend((&level.rows.upper - &level.rows.jacobian * &qdot).iter());
-                    (LevelStatus::ClosedForm, x, 0)
+                    let mut x: Vec<f64> = solution.iter().copied().collect();
+                    x.extend((&level.rows.upper - &level.rows.jacobian * &solution).iter());
+                    (LevelStatus::ActiveSet { pinned_joints }, x, 0)
                 }
                 None => {
                     min_norm_done = false;
@@ -169,7 +179,7 @@ impl HqpSolver {
                 }
             };
             match status {
-                LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ClosedForm => {
+                LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. } => {
                     let n = box1.dim();
                     qdot = box1.clamp(&DVector::from_column_slice(&x[..n]));
                     let slack = DVector::from_column_slice(&x[n..]);
@@ -187,7 +197,7 @@ impl HqpSolver {
             }
         }
         let min_norm = match (failed_level, min_norm_done) {
-            (None, true) => MinimumNorm::ClosedForm,
+            (None, true) => MinimumNorm::Regularized,
             (None, false) if !stack.levels.is_empty() => {
                 let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
                 qdot = q;
@@ -212,6 +222,18 @@ impl HqpSolver {
         qdot: DVector<f64>,
     ) -> (DVector<f64>, MinimumNorm) {
         let n = joint_box.dim();
+        if self.settings.active_set && higher.inequality.nrows() == 0 {
+            let problem = BoxedLeastSquares {
+                a: &DMatrix::identity(n, n),
+                c: &DVector::zeros(n),
+                e: &higher.task_equality,
+                t: &higher.task_equality_target,
+                joint_box,
+            };
+            if let Some(solution) = problem.solve(&qdot) {
+                return (solution.x, MinimumNorm::ActiveSet);
+            }
+        }
         let candidate = higher.equality.transpose() * &higher.equality_target;
         let y = &higher.inequality * &candidate;
         let inequalities_hold = (0..y.len())
@@ -219,10 +241,11 @@ impl HqpSolver {
         if inequalities_hold && joint_box.contains(&candidate, 1e-12) {
             return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
         }
-        let rows = Rows::equality(DMatrix::identity(n, n), DVector::zeros(n), DVector::from_element(n, 1.0));
-        let qp = assemble(joint_box, higher, &rows, self.settings.regularization);
+        // No task rows and Q_u = I: the QP is min ½‖q̇‖² over everything fixed so far.
+        let no_rows = Rows::equality(DMatrix::zeros(0, n), DVector::zeros(0), DVector::zeros(0));
+        let qp = assemble(joint_box, higher, &no_rows, 1.0);
         match self.solve_level(slot, qp) {
-            (LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ClosedForm, x, _) => {
+            (LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. }, x, _) => {
                 (joint_box.clamp(&DVector::from_column_slice(&x[..n])), MinimumNorm::Qp)
             }
             (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
@@ -286,4 +309,44 @@ impl HqpSolver {
         };
         (status, sol.x.clone(), sol.iterations)
     }
+}
+
+/// The exact active-set solution of an all-equality level, when its structure allows
+/// (higher levels fixed only equalities): returns the command and the number of joints
+/// pinned at a bound, or None for Clarabel to decide.
+fn equality_level(
+    joint_box: &JointBox,
+    higher: &HigherLevels,
+    rows: &Rows,
+    start: &DVector<f64>,
+) -> Option<(DVector<f64>, usize)> {
+    let all_equalities = (0..rows.dim()).all(|r| rows.lower[r] == rows.upper[r]);
+    if !all_equalities || higher.inequality.nrows() > 0 {
+        return None;
+    }
+    // ½‖W^½ (J x − b)‖² is the level's slack cost with the slack eliminated; the rows
+    // √ε·I below it add the tie-break ½ε‖x‖² (ε = 1e-12·‖W^½J‖²): the problem becomes
+    // strictly convex, its multipliers unique, and its solution the smallest command
+    // among the level's optima up to a relative 1e-12 — no separate minimum-norm stage.
+    let (m, n) = (rows.dim(), joint_box.dim());
+    let sqrt_w = rows.weight.map(f64::sqrt);
+    let mut a = DMatrix::zeros(m + n, n);
+    let mut c = DVector::zeros(m + n);
+    for r in 0..m {
+        a.row_mut(r).copy_from(&(rows.jacobian.row(r) * sqrt_w[r]));
+        c[r] = rows.upper[r] * sqrt_w[r];
+    }
+    let sqrt_eps = 1e-6 * a.norm().max(f64::MIN_POSITIVE);
+    for j in 0..n {
+        a[(m + j, j)] = sqrt_eps;
+    }
+    let problem = BoxedLeastSquares {
+        a: &a,
+        c: &c,
+        e: &higher.task_equality,
+        t: &higher.task_equality_target,
+        joint_box,
+    };
+    let solution = problem.solve(start)?;
+    Some((solution.x, solution.pinned_joints))
 }
