@@ -25,7 +25,11 @@ fn main() -> Result<()> {
             let urdf = match args.get(1).map(String::as_str) {
                 Some("--urdf") => args.get(2).context("--urdf needs a path")?.clone(),
                 Some(other) => bail!("unknown argument `{other}`\n{USAGE}"),
-                None => concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robot/vinebench_dual_arm.urdf").to_string(),
+                None => concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/assets/robot/vinebench_dual_arm.urdf"
+                )
+                .to_string(),
             };
             demo(&urdf)
         }
@@ -60,8 +64,13 @@ fn demo(urdf: &str) -> Result<()> {
     let reach = Vector3::new(0.25, -0.05, 0.20); // toward a bunch: forward and up
     let duration = 2.5;
 
-    println!("vinebench controller demo — {} ({} DoF chain {} → {})", model.robot_name(), model.dof(),
-        model.chain().base_link, model.chain().tip_link);
+    println!(
+        "vinebench controller demo — {} ({} DoF chain {} → {})",
+        model.robot_name(),
+        model.dof(),
+        model.chain().base_link,
+        model.chain().tip_link
+    );
     println!("paper gains: K_M = diag(20,20,20,3,3,3), K_D = diag(253,253,253,27,27,27), K_P = 0, Ts = 10 ms\n");
 
     let mut tick_us = Vec::new();
@@ -72,36 +81,62 @@ fn demo(urdf: &str) -> Result<()> {
     let mut last = (start, Twist::zeros());
     for k in 0..=((duration + 0.5) / ts) as usize {
         let (s, ds, dds) = min_jerk(k as f64 * ts, duration);
-        let pose = Isometry3::from_parts(Translation3::from(start.translation.vector + reach * s), start.rotation);
+        let pose = Isometry3::from_parts(
+            Translation3::from(start.translation.vector + reach * s),
+            start.rotation,
+        );
         let mut twist = Twist::zeros();
         let mut accel = Twist::zeros();
         twist.fixed_rows_mut::<3>(0).copy_from(&(reach * ds));
         accel.fixed_rows_mut::<3>(0).copy_from(&(reach * dds));
         let reference = Reference { pose, twist, accel };
         let t0 = Instant::now();
-        let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero })?;
+        let out = ctl.tick(
+            &q,
+            ModeCommand::Autonomous {
+                reference: &reference,
+                wrench: &zero,
+            },
+        )?;
         tick_us.push(t0.elapsed().as_secs_f64() * 1e6);
         let v = out.kinematics.j_be() * &out.solution.qdot;
         peak_speed = peak_speed.max(v.fixed_rows::<3>(0).norm());
         worst_tracking = worst_tracking.max((v - twist).fixed_rows::<3>(0).norm());
         let level = match &out.solution.levels[0].status {
             LevelStatus::ActiveSet { pinned_joints: 0 } => "active set, box free".to_string(),
-            LevelStatus::ActiveSet { pinned_joints } => format!("active set, {pinned_joints} joint(s) at a bound"),
+            LevelStatus::ActiveSet { pinned_joints } => {
+                format!("active set, {pinned_joints} joint(s) at a bound")
+            }
             other => format!("Clarabel QP ({other:?})"),
         };
-        *how.entry(format!("{level}; min-norm {:?}", out.solution.min_norm)).or_default() += 1;
+        *how.entry(format!("{level}; min-norm {:?}", out.solution.min_norm))
+            .or_default() += 1;
         q += &out.solution.qdot * ts;
         for (i, l) in limits.iter().enumerate() {
-            worst_margin = worst_margin.min(q[i] - l.position_min).min(l.position_max - q[i]);
+            worst_margin = worst_margin
+                .min(q[i] - l.position_min)
+                .min(l.position_max - q[i]);
         }
         last = (reference.pose, v);
     }
     let reached = Kinematics::new(&model, &q)?.x_be().translation.vector;
     tick_us.sort_by(f64::total_cmp);
-    println!("autonomous reach of {:.0} cm in {duration} s (min-jerk reference, admittance level):", reach.norm() * 100.0);
-    println!("  final TCP error            {:8.3} mm", (reached - last.0.translation.vector).norm() * 1e3);
-    println!("  peak TCP speed             {:8.1} cm/s", peak_speed * 100.0);
-    println!("  worst |v − v^d| (linear)   {:8.2} cm/s  (non-zero only where the joint box binds)", worst_tracking * 100.0);
+    println!(
+        "autonomous reach of {:.0} cm in {duration} s (min-jerk reference, admittance level):",
+        reach.norm() * 100.0
+    );
+    println!(
+        "  final TCP error            {:8.3} mm",
+        (reached - last.0.translation.vector).norm() * 1e3
+    );
+    println!(
+        "  peak TCP speed             {:8.1} cm/s",
+        peak_speed * 100.0
+    );
+    println!(
+        "  worst |v − v^d| (linear)   {:8.2} cm/s  (non-zero only where the joint box binds)",
+        worst_tracking * 100.0
+    );
     println!("  how the ticks were solved:");
     for (what, count) in &how {
         println!("    {count:4} × {what}");
@@ -118,7 +153,15 @@ fn demo(urdf: &str) -> Result<()> {
         q += &out.solution.qdot * ts;
     }
     println!("hand-guiding, 10 N push along +y for 2 s:");
-    println!("  settled TCP velocity       ({:.2}, {:.2}, {:.2}) cm/s", v[0] * 100.0, v[1] * 100.0, v[2] * 100.0);
-    println!("  expected K_D⁻¹ h           (0.00, {:.2}, 0.00) cm/s", 10.0 / 253.0 * 100.0);
+    println!(
+        "  settled TCP velocity       ({:.2}, {:.2}, {:.2}) cm/s",
+        v[0] * 100.0,
+        v[1] * 100.0,
+        v[2] * 100.0
+    );
+    println!(
+        "  expected K_D⁻¹ h           (0.00, {:.2}, 0.00) cm/s",
+        10.0 / 253.0 * 100.0
+    );
     Ok(())
 }

@@ -22,7 +22,10 @@ use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 const TS: f64 = 0.01;
 
 fn model() -> RobotModel {
-    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/robot/vinebench_dual_arm.urdf");
+    let urdf = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/robot/vinebench_dual_arm.urdf"
+    );
     RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm()).expect("URDF")
 }
 
@@ -31,7 +34,12 @@ fn start_pose() -> DVector<f64> {
 }
 
 /// The reference of a min-jerk reach by `reach` over `duration`, at tick k.
-fn reach_reference(start: &Isometry3<f64>, reach: Vector3<f64>, duration: f64, k: usize) -> Reference {
+fn reach_reference(
+    start: &Isometry3<f64>,
+    reach: Vector3<f64>,
+    duration: f64,
+    k: usize,
+) -> Reference {
     let tau = (k as f64 * TS / duration).clamp(0.0, 1.0);
     let s = tau.powi(3) * (10.0 - 15.0 * tau + 6.0 * tau * tau);
     let ds = 30.0 * tau * tau * (1.0 - tau).powi(2) / duration;
@@ -40,7 +48,10 @@ fn reach_reference(start: &Isometry3<f64>, reach: Vector3<f64>, duration: f64, k
     let mut accel = Twist::zeros();
     twist.fixed_rows_mut::<3>(0).copy_from(&(reach * ds));
     accel.fixed_rows_mut::<3>(0).copy_from(&(reach * dds));
-    let pose = Isometry3::from_parts(Translation3::from(start.translation.vector + reach * s), start.rotation);
+    let pose = Isometry3::from_parts(
+        Translation3::from(start.translation.vector + reach * s),
+        start.rotation,
+    );
     Reference { pose, twist, accel }
 }
 
@@ -51,8 +62,16 @@ fn criterion_ticks(c: &mut Criterion) {
     let x0 = *Kinematics::new(&model, &q0).unwrap().x_be();
     let zero = Wrench::zeros();
     for (name, reach, duration) in [
-        ("tick, box free (8 cm reach in 4 s)", Vector3::new(0.06, -0.02, 0.05), 4.0),
-        ("tick, joints at bounds (32 cm reach in 2.5 s)", Vector3::new(0.25, -0.05, 0.20), 2.5),
+        (
+            "tick, box free (8 cm reach in 4 s)",
+            Vector3::new(0.06, -0.02, 0.05),
+            4.0,
+        ),
+        (
+            "tick, joints at bounds (32 cm reach in 2.5 s)",
+            Vector3::new(0.25, -0.05, 0.20),
+            2.5,
+        ),
     ] {
         let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
         let ticks = (duration / TS) as usize;
@@ -61,9 +80,21 @@ fn criterion_ticks(c: &mut Criterion) {
         c.bench_function(name, |b| {
             b.iter(|| {
                 let reference = reach_reference(&x0, reach, duration, k % ticks);
-                let out = ctl.tick(black_box(&q), ModeCommand::Autonomous { reference: &reference, wrench: &zero }).unwrap();
+                let out = ctl
+                    .tick(
+                        black_box(&q),
+                        ModeCommand::Autonomous {
+                            reference: &reference,
+                            wrench: &zero,
+                        },
+                    )
+                    .unwrap();
                 k += 1;
-                q = if k % ticks == 0 { q0.clone() } else { &q + &out.solution.qdot * TS };
+                q = if k % ticks == 0 {
+                    q0.clone()
+                } else {
+                    &q + &out.solution.qdot * TS
+                };
                 black_box(out.solution.qdot[0])
             })
         });
@@ -85,7 +116,15 @@ fn latency_run() {
         for k in 0..=((duration + 0.5) / TS) as usize {
             let reference = reach_reference(&x0, reach, duration, k);
             let t0 = Instant::now();
-            let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero }).unwrap();
+            let out = ctl
+                .tick(
+                    &q,
+                    ModeCommand::Autonomous {
+                        reference: &reference,
+                        wrench: &zero,
+                    },
+                )
+                .unwrap();
             samples.push(t0.elapsed().as_secs_f64() * 1e6);
             match (&out.solution.levels[0].status, &out.solution.min_norm) {
                 (_, MinimumNorm::Qp) => qp += 1,

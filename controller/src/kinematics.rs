@@ -100,7 +100,9 @@ impl Kinematics {
     /// Geometric Jacobian in B of any frame rigidly attached to the chain, 6×n.
     pub fn frame_jacobian(&self, model: &RobotModel, frame: FrameId) -> Matrix6xX<f64> {
         let f = &model.frames[frame.0];
-        let p = (self.link_poses[f.after_segments] * f.offset).translation.vector;
+        let p = (self.link_poses[f.after_segments] * f.offset)
+            .translation
+            .vector;
         let mut j = Matrix6xX::zeros(model.dof());
         for (i, s) in model.segments.iter().enumerate().take(f.after_segments) {
             let z = self.axes_b[i];

@@ -45,7 +45,10 @@ impl JacobiSvd {
                         beta += bq * bq;
                         gamma += bp * bq;
                     }
-                    if alpha <= dust || beta <= dust || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                    if alpha <= dust
+                        || beta <= dust
+                        || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                    {
                         continue;
                     }
                     rotated = true;
@@ -85,7 +88,9 @@ impl JacobiSvd {
 
     /// Indices of the singular values above `cut`.
     fn significant(&self, cut: f64) -> Vec<usize> {
-        (0..self.sigma.len()).filter(|&j| self.sigma[j] > cut && self.sigma[j] > 0.0).collect()
+        (0..self.sigma.len())
+            .filter(|&j| self.sigma[j] > cut && self.sigma[j] > 0.0)
+            .collect()
     }
 
     /// The numerical rank at relative tolerance `rel_tol`.
@@ -108,7 +113,11 @@ impl JacobiSvd {
     /// matrices whose scale is known (orthonormal rows, projections), where a relative
     /// cut would keep round-off directions of an all-tiny spectrum.
     pub fn solve_above(&self, c: &DVector<f64>, cut: f64) -> DVector<f64> {
-        let n_x = if self.wide { self.b.nrows() } else { self.w.nrows() };
+        let n_x = if self.wide {
+            self.b.nrows()
+        } else {
+            self.w.nrows()
+        };
         let mut x = DVector::zeros(n_x);
         for j in self.significant(cut) {
             let s2 = self.sigma[j] * self.sigma[j];
@@ -132,7 +141,11 @@ impl JacobiSvd {
     /// As [`Self::row_space`] with an absolute cut.
     pub fn row_space_above(&self, cut: f64) -> DMatrix<f64> {
         let keep = self.significant(cut);
-        let n_x = if self.wide { self.b.nrows() } else { self.w.nrows() };
+        let n_x = if self.wide {
+            self.b.nrows()
+        } else {
+            self.w.nrows()
+        };
         DMatrix::from_fn(keep.len(), n_x, |r, c| {
             let j = keep[r];
             if self.wide {
@@ -172,7 +185,11 @@ mod tests {
         assert_eq!(svd.rank(1e-9), 1);
         assert!((svd.singular_values().max() - 15f64.sqrt()).abs() < 1e-14);
         let m = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 2.0, 2.0, -1.0, -1.0, 2.0, 1.0, -1.0]);
-        let s2: f64 = JacobiSvd::new(&m).singular_values().iter().map(|s| s * s).sum();
+        let s2: f64 = JacobiSvd::new(&m)
+            .singular_values()
+            .iter()
+            .map(|s| s * s)
+            .sum();
         assert!((s2 - 21.0).abs() < 1e-12);
     }
 
@@ -183,7 +200,9 @@ mod tests {
     fn random_shapes_and_ranks() {
         let mut seed = 1u64;
         let mut rand = move || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         for m in 1..=8 {
@@ -193,16 +212,30 @@ mod tests {
                     let right = DMatrix::from_fn(rank, n, |_, _| rand());
                     let a = left * right;
                     let svd = JacobiSvd::new(&a);
-                    assert!((svd.recompose() - &a).amax() < 1e-12, "{m}x{n} rank {rank}: recompose");
+                    assert!(
+                        (svd.recompose() - &a).amax() < 1e-12,
+                        "{m}x{n} rank {rank}: recompose"
+                    );
                     assert_eq!(svd.rank(1e-9), rank, "{m}x{n} rank {rank}");
                     let basis = svd.row_space(1e-9);
-                    assert!((&basis * basis.transpose() - DMatrix::identity(rank, rank)).amax() < 1e-12);
+                    assert!(
+                        (&basis * basis.transpose() - DMatrix::identity(rank, rank)).amax() < 1e-12
+                    );
                     let projected = &a * basis.transpose() * &basis;
-                    assert!((projected - &a).amax() < 1e-12, "{m}x{n} rank {rank}: rows outside the basis");
+                    assert!(
+                        (projected - &a).amax() < 1e-12,
+                        "{m}x{n} rank {rank}: rows outside the basis"
+                    );
                     let c = DVector::from_fn(m, |_, _| rand());
                     let x = svd.solve(&c, 1e-9);
-                    assert!((a.transpose() * (&a * &x - &c)).amax() < 1e-10, "{m}x{n} rank {rank}: gradient");
-                    assert!((basis.transpose() * (&basis * &x) - &x).amax() < 1e-12, "{m}x{n}: not minimum norm");
+                    assert!(
+                        (a.transpose() * (&a * &x - &c)).amax() < 1e-10,
+                        "{m}x{n} rank {rank}: gradient"
+                    );
+                    assert!(
+                        (basis.transpose() * (&basis * &x) - &x).amax() < 1e-12,
+                        "{m}x{n}: not minimum norm"
+                    );
                 }
             }
         }
@@ -212,7 +245,8 @@ mod tests {
     #[test]
     fn solve_is_the_minimum_norm_least_squares_solution() {
         let a = DMatrix::from_fn(7, 3, |i, j| ((i * 3 + j) as f64).sin());
-        let rank2 = &a * DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+        let rank2 =
+            &a * DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
         for m in [a, rank2.clone(), rank2.transpose()] {
             let c = DVector::from_fn(m.nrows(), |i, _| (i as f64).cos());
             let svd = JacobiSvd::new(&m);

@@ -28,9 +28,16 @@ impl ChainSpec {
     /// The paper's harvesting chain on vinebench's own robot: torso lift + yaw + the
     /// seven right-arm joints (n = 9), from `base_link` to `right_tcp`.
     pub fn vinebench_right_arm() -> Self {
-        let mut joints = vec!["torso_lift_joint".to_string(), "torso_yaw_joint".to_string()];
+        let mut joints = vec![
+            "torso_lift_joint".to_string(),
+            "torso_yaw_joint".to_string(),
+        ];
         joints.extend((1..=7).map(|i| format!("arm_right_{i}_joint")));
-        Self { base_link: "base_link".into(), tip_link: "right_tcp".into(), joints }
+        Self {
+            base_link: "base_link".into(),
+            tip_link: "right_tcp".into(),
+            joints,
+        }
     }
 }
 
@@ -104,23 +111,30 @@ pub struct RobotModel {
 pub(crate) fn urdf_pose(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, yaw] = pose.rpy.0;
-    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, p, yaw))
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, p, yaw),
+    )
 }
 
 impl RobotModel {
     /// Reads a URDF file and cuts out the chain.
     pub fn from_urdf_file(path: impl AsRef<Path>, spec: &ChainSpec) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ControllerError::UrdfRead { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ControllerError::UrdfRead {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_urdf_str(&text, path, spec)
     }
 
     /// Parses URDF text; `source` names it in errors (a file path, or e.g. `<inline>`).
     pub fn from_urdf_str(text: &str, source: impl AsRef<Path>, spec: &ChainSpec) -> Result<Self> {
         let source = source.as_ref().to_path_buf();
-        let robot = urdf_rs::read_from_string(text)
-            .map_err(|e| ControllerError::UrdfParse { path: source.clone(), message: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| ControllerError::UrdfParse {
+            path: source.clone(),
+            message: e.to_string(),
+        })?;
         Self::from_urdf(&robot, source, spec)
     }
 
@@ -129,7 +143,10 @@ impl RobotModel {
         let tree = Tree::new(robot, &source)?;
         for link in [&spec.base_link, &spec.tip_link] {
             if !tree.has_link(link) {
-                return Err(ControllerError::UnknownLink { path: source, link: link.clone() });
+                return Err(ControllerError::UnknownLink {
+                    path: source,
+                    link: link.clone(),
+                });
             }
         }
         let path_joints = tree.path(&spec.base_link, &spec.tip_link).ok_or_else(|| {
@@ -152,9 +169,14 @@ impl RobotModel {
         let mut limits = Vec::with_capacity(spec.joints.len());
         for name in &spec.joints {
             let Some(joint) = robot.joints.iter().find(|j| &j.name == name) else {
-                return Err(ControllerError::UnknownJoint { path: source, joint: name.clone() });
+                return Err(ControllerError::UnknownJoint {
+                    path: source,
+                    joint: name.clone(),
+                });
             };
-            let on_path = path_joints.iter().position(|&j| robot.joints[j].name == *name);
+            let on_path = path_joints
+                .iter()
+                .position(|&j| robot.joints[j].name == *name);
             match on_path {
                 Some(p) if last.is_none_or(|l| p > l) => last = Some(p),
                 None if mimic_leaders.contains(&name.as_str()) => {}
@@ -199,7 +221,9 @@ impl RobotModel {
                     attached.push((joint.child.link.clone(), segments.len(), pending));
                     continue;
                 }
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    JointKind::Revolute
+                }
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 ref other => {
                     return Err(ControllerError::UnsupportedJoint {
@@ -224,7 +248,11 @@ impl RobotModel {
                 };
                 let mimic = joint.mimic.as_ref().ok_or_else(unlisted)?;
                 let c = coordinate_of(&mimic.joint).ok_or_else(unlisted)?;
-                (c, mimic.multiplier.unwrap_or(1.0), mimic.offset.unwrap_or(0.0))
+                (
+                    c,
+                    mimic.multiplier.unwrap_or(1.0),
+                    mimic.offset.unwrap_or(0.0),
+                )
             };
             segments.push(Segment {
                 name: joint.name.clone(),
@@ -236,7 +264,11 @@ impl RobotModel {
                 offset,
             });
             pending = Isometry3::identity();
-            attached.push((joint.child.link.clone(), segments.len(), Isometry3::identity()));
+            attached.push((
+                joint.child.link.clone(),
+                segments.len(),
+                Isometry3::identity(),
+            ));
         }
 
         // Every link hanging off the path through fixed joints only is a usable frame.
@@ -248,11 +280,18 @@ impl RobotModel {
                 continue;
             }
             frame_names.insert(link.clone(), FrameId(frames.len()));
-            frames.push(AttachedFrame { after_segments, offset });
+            frames.push(AttachedFrame {
+                after_segments,
+                offset,
+            });
             for &ci in tree.children(&link) {
                 let child = &robot.joints[ci];
                 if child.joint_type == urdf_rs::JointType::Fixed {
-                    queue.push((child.child.link.clone(), after_segments, offset * urdf_pose(&child.origin)));
+                    queue.push((
+                        child.child.link.clone(),
+                        after_segments,
+                        offset * urdf_pose(&child.origin),
+                    ));
                 }
             }
         }
@@ -311,12 +350,15 @@ impl RobotModel {
 
     /// A link rigidly attached to the chain (sensor, camera, tool frames…).
     pub fn frame(&self, name: &str) -> Result<FrameId> {
-        self.frame_names.get(name).copied().ok_or_else(|| ControllerError::FrameNotOnChain {
-            path: self.source.clone(),
-            frame: name.to_string(),
-            base: self.spec.base_link.clone(),
-            tip: self.spec.tip_link.clone(),
-        })
+        self.frame_names
+            .get(name)
+            .copied()
+            .ok_or_else(|| ControllerError::FrameNotOnChain {
+                path: self.source.clone(),
+                frame: name.to_string(),
+                base: self.spec.base_link.clone(),
+                tip: self.spec.tip_link.clone(),
+            })
     }
 
     /// The midpoint of every joint's range (0 where unlimited): a safe default posture.
@@ -336,14 +378,22 @@ impl RobotModel {
 
 fn joint_limits(joint: &urdf_rs::Joint) -> std::result::Result<JointLimits, String> {
     let l = &joint.limit;
-    let positive_or_unset = |v: f64| if v.is_finite() && v > 0.0 { v } else { f64::INFINITY };
+    let positive_or_unset = |v: f64| {
+        if v.is_finite() && v > 0.0 {
+            v
+        } else {
+            f64::INFINITY
+        }
+    };
     let (lo, hi) = if joint.joint_type == urdf_rs::JointType::Continuous {
         (f64::NEG_INFINITY, f64::INFINITY)
     } else {
         (l.lower, l.upper)
     };
     if lo.is_nan() || hi.is_nan() || lo > hi {
-        return Err(format!("position limits [{lo}, {hi}] are empty or not numbers"));
+        return Err(format!(
+            "position limits [{lo}, {hi}] are empty or not numbers"
+        ));
     }
     Ok(JointLimits {
         position_min: lo,
@@ -375,7 +425,11 @@ impl<'a> Tree<'a> {
             }
             children.entry(j.parent.link.as_str()).or_default().push(i);
         }
-        Ok(Self { robot, parent_joint, children })
+        Ok(Self {
+            robot,
+            parent_joint,
+            children,
+        })
     }
 
     fn has_link(&self, name: &str) -> bool {

@@ -108,9 +108,19 @@ pub struct ArmController {
 impl ArmController {
     /// Builds the controller; every parameter is validated here.
     pub fn new(model: RobotModel, config: &ControllerConfig) -> Result<Self> {
-        let limits = JointLimitBox::new(&model, config.cbf_gamma, config.gains.ts_s, config.limit_margin)?;
+        let limits = JointLimitBox::new(
+            &model,
+            config.cbf_gamma,
+            config.gains.ts_s,
+            config.limit_margin,
+        )?;
         let centering = match &config.camera_frame {
-            Some(frame) => Some(CameraCenteringTask::new(&model, frame, config.centering_gain, 1.0)?),
+            Some(frame) => Some(CameraCenteringTask::new(
+                &model,
+                frame,
+                config.centering_gain,
+                1.0,
+            )?),
             None => None,
         };
         let posture = match &config.posture {
@@ -148,18 +158,37 @@ impl ArmController {
         let mut levels = Vec::with_capacity(3);
         match command {
             ModeCommand::Autonomous { reference, wrench } => {
-                let input = AdmittanceInput { reference, wrench, v_prev: &self.v_prev };
-                levels.push(Level::new("admittance", self.admittance.update(&kinematics, input)));
+                let input = AdmittanceInput {
+                    reference,
+                    wrench,
+                    v_prev: &self.v_prev,
+                };
+                levels.push(Level::new(
+                    "admittance",
+                    self.admittance.update(&kinematics, input),
+                ));
             }
             ModeCommand::Teleoperation { input, look_at } => {
-                levels.push(Level::new("teleoperation", self.teleop.update(&kinematics, input)));
+                levels.push(Level::new(
+                    "teleoperation",
+                    self.teleop.update(&kinematics, input),
+                ));
                 if let (Some(centering), Some(target)) = (&self.centering, look_at) {
-                    levels.push(Level::new("camera centering", centering.rows(&self.model, &kinematics, &target)));
+                    levels.push(Level::new(
+                        "camera centering",
+                        centering.rows(&self.model, &kinematics, &target),
+                    ));
                 }
             }
             ModeCommand::HandGuiding { wrench } => {
-                let input = HandGuidingInput { wrench, v_prev: &self.v_prev };
-                levels.push(Level::new("hand guiding", self.hand_guiding.update(&kinematics, input)));
+                let input = HandGuidingInput {
+                    wrench,
+                    v_prev: &self.v_prev,
+                };
+                levels.push(Level::new(
+                    "hand guiding",
+                    self.hand_guiding.update(&kinematics, input),
+                ));
             }
         }
         if let Some(posture) = &self.posture {
@@ -167,6 +196,9 @@ impl ArmController {
         }
         let solution = self.hqp.solve(&Stack { joint_box, levels })?;
         self.v_prev = kinematics.j_be() * &solution.qdot;
-        Ok(TickOutput { kinematics, solution })
+        Ok(TickOutput {
+            kinematics,
+            solution,
+        })
     }
 }

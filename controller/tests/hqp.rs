@@ -41,14 +41,19 @@ fn random_stack(seed: u64) -> Stack {
                 }
             }
             let weight = DVector::from_fn(m, |_, _| rng.uniform(0.1, 10.0));
-            Level::new(format!("level {}", l + 2), Rows::inequality(jacobian, lo, up, weight))
+            Level::new(
+                format!("level {}", l + 2),
+                Rows::inequality(jacobian, lo, up, weight),
+            )
         })
         .collect();
     Stack { joint_box, levels }
 }
 
 fn solve(stack: &Stack) -> vinebench_controller::hqp::solver::HqpSolution {
-    HqpSolver::new(HqpSettings::default()).solve(stack).expect("valid stack")
+    HqpSolver::new(HqpSettings::default())
+        .solve(stack)
+        .expect("valid stack")
 }
 
 proptest! {
@@ -98,7 +103,10 @@ proptest! {
 fn equality_stack(seed: u64) -> Stack {
     let mut stack = random_stack(seed);
     for level in &mut stack.levels {
-        level.rows.upper = level.rows.lower.map(|v| if v.is_finite() { 0.2 * v } else { 0.0 });
+        level.rows.upper = level
+            .rows
+            .lower
+            .map(|v| if v.is_finite() { 0.2 * v } else { 0.0 });
         level.rows.lower = level.rows.upper.clone();
     }
     stack
@@ -121,7 +129,10 @@ fn active_set_cases_are_exercised() {
         }
     }
     eprintln!("levels: {free} active set without pinned joints, {pinned} with, {qp} by QP");
-    assert!(free > 50 && pinned > 50, "free {free}, pinned {pinned}, QP {qp}");
+    assert!(
+        free > 50 && pinned > 50,
+        "free {free}, pinned {pinned}, QP {qp}"
+    );
 }
 
 /// Re-solving with the cached (updated-in-place) solvers gives the fresh solvers' answer,
@@ -136,7 +147,12 @@ fn cached_solvers_agree_with_fresh_ones() {
         }
         let a = cached.solve(&stack).unwrap();
         let b = solve(&stack);
-        assert!((&a.qdot - &b.qdot).amax() < 1e-6, "seed {seed}: {} vs {}", a.qdot, b.qdot);
+        assert!(
+            (&a.qdot - &b.qdot).amax() < 1e-6,
+            "seed {seed}: {} vs {}",
+            a.qdot,
+            b.qdot
+        );
     }
 }
 
@@ -145,15 +161,33 @@ fn cached_solvers_agree_with_fresh_ones() {
 #[test]
 fn conflicting_levels_are_relaxed_by_slack() {
     let n = 2;
-    let joint_box = JointBox { lower: DVector::from_element(n, -1.0), upper: DVector::from_element(n, 1.0) };
+    let joint_box = JointBox {
+        lower: DVector::from_element(n, -1.0),
+        upper: DVector::from_element(n, 1.0),
+    };
     // Level 2 asks q̇₀ = 3 (beyond the box): best is q̇₀ = 1 with slack 2.
-    let l2 = Rows::equality(DMatrix::from_row_slice(1, 2, &[1.0, 0.0]), DVector::from_element(1, 3.0), DVector::from_element(1, 1.0));
+    let l2 = Rows::equality(
+        DMatrix::from_row_slice(1, 2, &[1.0, 0.0]),
+        DVector::from_element(1, 3.0),
+        DVector::from_element(1, 1.0),
+    );
     // Level 3 asks q̇₀ = −1 and q̇₁ = 0.5: only the second is compatible with level 2.
-    let l3 = Rows::equality(DMatrix::identity(2, 2), DVector::from_vec(vec![-1.0, 0.5]), DVector::from_element(2, 1.0));
-    let stack = Stack { joint_box, levels: vec![Level::new("a", l2), Level::new("b", l3)] };
+    let l3 = Rows::equality(
+        DMatrix::identity(2, 2),
+        DVector::from_vec(vec![-1.0, 0.5]),
+        DVector::from_element(2, 1.0),
+    );
+    let stack = Stack {
+        joint_box,
+        levels: vec![Level::new("a", l2), Level::new("b", l3)],
+    };
     let s = solve(&stack);
     assert!(s.ok());
-    assert!((s.qdot[0] - 1.0).abs() < 1e-6 && (s.qdot[1] - 0.5).abs() < 1e-6, "{:?}", s.qdot);
+    assert!(
+        (s.qdot[0] - 1.0).abs() < 1e-6 && (s.qdot[1] - 0.5).abs() < 1e-6,
+        "{:?}",
+        s.qdot
+    );
     assert!((s.levels[0].slack[0] - 2.0).abs() < 1e-6);
 }
 
@@ -162,11 +196,21 @@ fn conflicting_levels_are_relaxed_by_slack() {
 #[test]
 fn a_failed_level_falls_back_to_the_safest_box_command() {
     let stack = random_stack(42);
-    let mut solver = HqpSolver::new(HqpSettings { max_iterations: 1, active_set: false, ..HqpSettings::default() });
+    let mut solver = HqpSolver::new(HqpSettings {
+        max_iterations: 1,
+        active_set: false,
+        ..HqpSettings::default()
+    });
     let s = solver.solve(&stack).unwrap();
     assert_eq!(s.failed_level, Some(0));
-    assert!(matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")), "{:?}", s.levels[0]);
-    assert!(s.levels[1..].iter().all(|l| l.status == LevelStatus::Skipped));
+    assert!(
+        matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")),
+        "{:?}",
+        s.levels[0]
+    );
+    assert!(s.levels[1..]
+        .iter()
+        .all(|l| l.status == LevelStatus::Skipped));
     assert_eq!(s.qdot, stack.joint_box.safest());
 }
 
@@ -187,8 +231,13 @@ fn malformed_stacks_are_errors() {
     let mut bad_box = good.clone();
     bad_box.joint_box.lower[0] = 1.0;
     bad_box.joint_box.upper[0] = -1.0;
-    for (what, s) in [("nan", nan), ("empty", empty), ("size", size), ("weight", weight), ("box", bad_box)] {
+    for (what, s) in [
+        ("nan", nan),
+        ("empty", empty),
+        ("size", size),
+        ("weight", weight),
+        ("box", bad_box),
+    ] {
         assert!(solver.solve(&s).is_err(), "{what} accepted");
     }
 }
-

@@ -16,7 +16,13 @@ use vinebench_controller::ControllerError;
 fn jacobians_match_finite_differences_on_our_robot() {
     let model = right_arm();
     assert_eq!(model.dof(), 9);
-    let frames = ["right_tcp", "right_ft_sensor", "right_wrist_camera", "arm_right_4_link", "torso_yaw_link"];
+    let frames = [
+        "right_tcp",
+        "right_ft_sensor",
+        "right_wrist_camera",
+        "arm_right_4_link",
+        "torso_yaw_link",
+    ];
     let mut rng = Rng(7);
     let mut worst: f64 = 0.0;
     for _ in 0..200 {
@@ -44,9 +50,14 @@ fn every_chain_of_our_robot_has_a_correct_jacobian() {
         ChainSpec {
             base_link: "base_link".into(),
             tip_link: "head_camera".into(),
-            joints: ["torso_lift_joint", "torso_yaw_joint", "head_pan_joint", "head_tilt_joint"]
-                .map(String::from)
-                .to_vec(),
+            joints: [
+                "torso_lift_joint",
+                "torso_yaw_joint",
+                "head_pan_joint",
+                "head_tilt_joint",
+            ]
+            .map(String::from)
+            .to_vec(),
         },
     ];
     let mut rng = Rng(11);
@@ -67,15 +78,24 @@ fn our_robot_has_the_documented_zero_pose() {
     let model = right_arm();
     let k0 = Kinematics::new(&model, &DVector::zeros(9)).unwrap();
     let p = k0.x_be().translation.vector;
-    assert!(p.y < -0.2 && p.z > 0.3 && p.z < 1.0, "TCP at zero pose: {p:?}");
+    assert!(
+        p.y < -0.2 && p.z > 0.3 && p.z < 1.0,
+        "TCP at zero pose: {p:?}"
+    );
     let approach = k0.x_be().rotation * Vector3::z();
-    assert!((approach - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9, "approach axis {approach:?}");
+    assert!(
+        (approach - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9,
+        "approach axis {approach:?}"
+    );
     let mut q = DVector::zeros(9);
     q[0] = 0.3;
     let k1 = Kinematics::new(&model, &q).unwrap();
     assert!((k1.x_be().translation.vector - p - Vector3::new(0.0, 0.0, 0.3)).norm() < 1e-12);
     // Reach from the shoulder to the TCP with the arm straight: 0.85 m.
-    let shoulder = k0.frame_pose(&model, model.frame("arm_right_2_link").unwrap()).translation.vector;
+    let shoulder = k0
+        .frame_pose(&model, model.frame("arm_right_2_link").unwrap())
+        .translation
+        .vector;
     assert!(((shoulder - p).norm() - 0.85).abs() < 1e-9);
 }
 
@@ -99,7 +119,10 @@ fn third_party_tiago_dual_loads_and_its_jacobian_is_right() {
     };
     let model = RobotModel::from_urdf_file(&urdf, &spec).unwrap();
     assert_eq!(model.dof(), 8);
-    assert!((model.limits()[0].velocity_max - 0.07).abs() < 1e-12, "torso lift velocity limit");
+    assert!(
+        (model.limits()[0].velocity_max - 0.07).abs() < 1e-12,
+        "torso lift velocity limit"
+    );
     let mut rng = Rng(3);
     for _ in 0..50 {
         let q = rng.config(&model);
@@ -122,11 +145,17 @@ fn third_party_mimic_joints_follow_their_leader() {
     let spec = ChainSpec {
         base_link: "torso_2_link".into(),
         tip_link: "gripper_left_fingertip_1_link".into(),
-        joints: (1..=7).map(|i| format!("arm_left_{i}_joint")).chain(["gripper_left_joint".to_string()]).collect(),
+        joints: (1..=7)
+            .map(|i| format!("arm_left_{i}_joint"))
+            .chain(["gripper_left_joint".to_string()])
+            .collect(),
     };
     let model = RobotModel::from_urdf_file(&urdf, &spec).unwrap();
     let moving: Vec<&str> = model.moving_joints_on_path().collect();
-    assert!(moving.contains(&"gripper_left_inner_double_joint") && moving.contains(&"gripper_left_fingertip_1_joint"));
+    assert!(
+        moving.contains(&"gripper_left_inner_double_joint")
+            && moving.contains(&"gripper_left_fingertip_1_joint")
+    );
     assert_eq!(model.dof(), 8);
     let mut rng = Rng(5);
     for _ in 0..50 {
@@ -159,23 +188,36 @@ fn bad_urdf_input_is_a_clear_error() {
     let missing = error_text(RobotModel::from_urdf_file("/no/such/robot.urdf", &spec));
     assert!(missing.contains("/no/such/robot.urdf"), "{missing}");
 
-    let malformed = error_text(RobotModel::from_urdf_str("<robot name='x'><link name=", "broken.urdf", &spec));
+    let malformed = error_text(RobotModel::from_urdf_str(
+        "<robot name='x'><link name=",
+        "broken.urdf",
+        &spec,
+    ));
     assert!(malformed.contains("broken.urdf"), "{malformed}");
 
     let mut typo = spec.clone();
     typo.joints[4] = "arm_right_3_jiont".into();
     let unknown = error_text(RobotModel::from_urdf_file(robot_urdf(), &typo));
-    assert!(unknown.contains("arm_right_3_jiont") && unknown.contains("vinebench_dual_arm.urdf"), "{unknown}");
+    assert!(
+        unknown.contains("arm_right_3_jiont") && unknown.contains("vinebench_dual_arm.urdf"),
+        "{unknown}"
+    );
 
     let mut off_chain = spec.clone();
     off_chain.joints[8] = "arm_left_7_joint".into();
     let off = error_text(RobotModel::from_urdf_file(robot_urdf(), &off_chain));
-    assert!(off.contains("arm_left_7_joint") && off.contains("not on the path"), "{off}");
+    assert!(
+        off.contains("arm_left_7_joint") && off.contains("not on the path"),
+        "{off}"
+    );
 
     let mut unlisted = spec.clone();
     unlisted.joints.remove(1);
     let u = error_text(RobotModel::from_urdf_file(robot_urdf(), &unlisted));
-    assert!(u.contains("torso_yaw_joint") && u.contains("not in the chain"), "{u}");
+    assert!(
+        u.contains("torso_yaw_joint") && u.contains("not in the chain"),
+        "{u}"
+    );
 
     let mut no_tip = spec.clone();
     no_tip.tip_link = "right_tpc".into();
@@ -183,7 +225,9 @@ fn bad_urdf_input_is_a_clear_error() {
     assert!(t.contains("right_tpc"), "{t}");
 
     let model = right_arm();
-    let e = Kinematics::new(&model, &DVector::zeros(8)).unwrap_err().to_string();
+    let e = Kinematics::new(&model, &DVector::zeros(8))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("expected 9") && e.contains("got 8"), "{e}");
     let mut q = DVector::zeros(9);
     q[3] = f64::NAN;
@@ -195,7 +239,10 @@ fn bad_urdf_input_is_a_clear_error() {
 /// Our URDF passes urdfdom's `check_urdf` (Debian liburdfdom-tools), a parser we did not write.
 #[test]
 fn our_urdf_passes_check_urdf() {
-    let out = match std::process::Command::new("check_urdf").arg(robot_urdf()).output() {
+    let out = match std::process::Command::new("check_urdf")
+        .arg(robot_urdf())
+        .output()
+    {
         Ok(out) => out,
         Err(_) => {
             eprintln!("SKIPPED: check_urdf not installed (apt-get install liburdfdom-tools; .ci/run does)");
@@ -203,6 +250,10 @@ fn our_urdf_passes_check_urdf() {
         }
     };
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "check_urdf failed: {stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "check_urdf failed: {stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("Successfully Parsed XML") && stdout.contains("right_tcp"));
 }

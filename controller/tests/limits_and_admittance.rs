@@ -40,19 +40,35 @@ fn cbf_never_lets_a_joint_cross_its_limit() {
         });
         let stack = Stack {
             joint_box: limits.joint_box(&q),
-            levels: vec![Level::new("drive", Rows::equality(DMatrix::identity(n, n), push, DVector::from_element(n, 1.0)))],
+            levels: vec![Level::new(
+                "drive",
+                Rows::equality(DMatrix::identity(n, n), push, DVector::from_element(n, 1.0)),
+            )],
         };
         let sol = hqp.solve(&stack).unwrap();
         assert!(sol.ok());
         for i in 0..n {
             let l = model.limits()[i];
-            assert!(sol.qdot[i].abs() <= l.velocity_max, "tick {tick}: joint {i} at {} > {}", sol.qdot[i], l.velocity_max);
+            assert!(
+                sol.qdot[i].abs() <= l.velocity_max,
+                "tick {tick}: joint {i} at {} > {}",
+                sol.qdot[i],
+                l.velocity_max
+            );
         }
         q += &sol.qdot * TS;
         for i in 0..n {
             let l = model.limits()[i];
-            assert!(q[i] >= l.position_min && q[i] <= l.position_max, "tick {tick}: joint {i} at {} outside [{}, {}]", q[i], l.position_min, l.position_max);
-            closest = closest.min(q[i] - l.position_min).min(l.position_max - q[i]);
+            assert!(
+                q[i] >= l.position_min && q[i] <= l.position_max,
+                "tick {tick}: joint {i} at {} outside [{}, {}]",
+                q[i],
+                l.position_min,
+                l.position_max
+            );
+            closest = closest
+                .min(q[i] - l.position_min)
+                .min(l.position_max - q[i]);
         }
     }
     // The drive really reached the limits (the test would be empty otherwise).
@@ -69,12 +85,18 @@ fn a_hard_push_cannot_drive_the_arm_through_its_limits() {
     let mut q = ready_pose();
     let wrench = Wrench::new(300.0, -200.0, 250.0, 0.0, 20.0, 0.0);
     for tick in 0..1000 {
-        let out = ctl.tick(&q, ModeCommand::HandGuiding { wrench: &wrench }).unwrap();
+        let out = ctl
+            .tick(&q, ModeCommand::HandGuiding { wrench: &wrench })
+            .unwrap();
         assert!(out.solution.ok(), "tick {tick}: {:?}", out.solution.levels);
         q += &out.solution.qdot * TS;
         for (i, l) in limits.iter().enumerate() {
             assert!(out.solution.qdot[i].abs() <= l.velocity_max);
-            assert!(q[i] >= l.position_min && q[i] <= l.position_max, "tick {tick}: joint {i} at {}", q[i]);
+            assert!(
+                q[i] >= l.position_min && q[i] <= l.position_max,
+                "tick {tick}: joint {i} at {}",
+                q[i]
+            );
         }
     }
 }
@@ -110,22 +132,38 @@ fn admittance_tracks_the_reference_velocity_exactly() {
     let model = right_arm();
     let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
     let mut q = ready_pose();
-    let x0 = Kinematics::new(&model, &q).unwrap().x_be().clone();
+    let x0 = *Kinematics::new(&model, &q).unwrap().x_be();
     let zero = Wrench::zeros();
     let mut v_prev_d = Twist::zeros();
     let mut worst: f64 = 0.0;
     for k in 0..300 {
         let v_d = sinusoid(k as f64 * TS);
         // a^d consistent with the law's own discretisation (eq. 8).
-        let reference = Reference { pose: x0, twist: v_d, accel: (v_d - v_prev_d) / TS };
-        let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero }).unwrap();
+        let reference = Reference {
+            pose: x0,
+            twist: v_d,
+            accel: (v_d - v_prev_d) / TS,
+        };
+        let out = ctl
+            .tick(
+                &q,
+                ModeCommand::Autonomous {
+                    reference: &reference,
+                    wrench: &zero,
+                },
+            )
+            .unwrap();
         assert!(out.solution.ok());
         assert_eq!(out.solution.min_norm, MinimumNorm::Regularized);
         let v = out.kinematics.j_be() * &out.solution.qdot;
         worst = worst.max((v - v_d).norm() / v_d.norm().max(1e-3));
         let j = DMatrix::from_column_slice(6, 9, out.kinematics.j_be().as_slice());
-        let qdot_min_norm = JacobiSvd::new(&j).solve(&DVector::from_column_slice(v_d.as_slice()), 1e-12);
-        assert!((&qdot_min_norm - &out.solution.qdot).amax() < 1e-6, "tick {k}");
+        let qdot_min_norm =
+            JacobiSvd::new(&j).solve(&DVector::from_column_slice(v_d.as_slice()), 1e-12);
+        assert!(
+            (&qdot_min_norm - &out.solution.qdot).amax() < 1e-6,
+            "tick {k}"
+        );
         q += &out.solution.qdot * TS;
         v_prev_d = v_d;
     }
@@ -138,20 +176,34 @@ fn admittance_tracks_the_reference_velocity_exactly() {
 fn hand_guiding_push_settles_at_the_damping_velocity() {
     let model = right_arm();
     for (wrench, expected) in [
-        (Wrench::new(6.0, -8.0, 0.0, 0.0, 0.0, 0.0), Vector6::new(6.0, -8.0, 0.0, 0.0, 0.0, 0.0) / 253.0),
-        (Wrench::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0), Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0) / 253.0),
-        (Wrench::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0), Vector6::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0) / 27.0),
+        (
+            Wrench::new(6.0, -8.0, 0.0, 0.0, 0.0, 0.0),
+            Vector6::new(6.0, -8.0, 0.0, 0.0, 0.0, 0.0) / 253.0,
+        ),
+        (
+            Wrench::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            Vector6::new(0.0, 0.0, 10.0, 0.0, 0.0, 0.0) / 253.0,
+        ),
+        (
+            Wrench::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+            Vector6::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0) / 27.0,
+        ),
     ] {
         let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
         let mut q = ready_pose();
         let mut v = Twist::zeros();
         for _ in 0..150 {
-            let out = ctl.tick(&q, ModeCommand::HandGuiding { wrench: &wrench }).unwrap();
+            let out = ctl
+                .tick(&q, ModeCommand::HandGuiding { wrench: &wrench })
+                .unwrap();
             v = out.kinematics.j_be() * &out.solution.qdot;
             q += &out.solution.qdot * TS;
         }
         let rel = (v - expected).norm() / expected.norm();
-        assert!(rel < 0.01, "h = {wrench:?}: v = {v:?}, expected {expected:?} ({rel:e})");
+        assert!(
+            rel < 0.01,
+            "h = {wrench:?}: v = {v:?}, expected {expected:?} ({rel:e})"
+        );
         assert!(v.dot(&expected) > 0.0, "moves against the push");
     }
     assert!((10.0f64 / 253.0 - 0.0395).abs() < 1e-4);
@@ -172,21 +224,36 @@ fn quaternion_double_cover_does_not_unwind() {
 
     let model = right_arm();
     let config = ControllerConfig {
-        gains: AdmittanceGains { k_p: [400.0, 400.0, 400.0, 60.0, 60.0, 60.0], ..AdmittanceGains::PAPER },
+        gains: AdmittanceGains {
+            k_p: [400.0, 400.0, 400.0, 60.0, 60.0, 60.0],
+            ..AdmittanceGains::PAPER
+        },
         ..ControllerConfig::default()
     };
     let mut ctl = ArmController::new(model.clone(), &config).unwrap();
     let mut q = ready_pose();
-    let x0 = Kinematics::new(&model, &q).unwrap().x_be().clone();
+    let x0 = *Kinematics::new(&model, &q).unwrap().x_be();
     // 150° about the tool's own approach axis: reachable with the wrist rolls.
-    let goal_rot = x0.rotation * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 150f64.to_radians());
+    let goal_rot =
+        x0.rotation * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 150f64.to_radians());
     let reference = Reference::hold(Isometry3::from_parts(x0.translation, neg(goal_rot)));
     let zero = Wrench::zeros();
     let mut last_angle = f64::INFINITY;
     for tick in 0..1500 {
-        let out = ctl.tick(&q, ModeCommand::Autonomous { reference: &reference, wrench: &zero }).unwrap();
+        let out = ctl
+            .tick(
+                &q,
+                ModeCommand::Autonomous {
+                    reference: &reference,
+                    wrench: &zero,
+                },
+            )
+            .unwrap();
         let angle = out.kinematics.x_be().rotation.angle_to(&goal_rot);
-        assert!(angle <= last_angle + 1e-6, "tick {tick}: angle grew {last_angle} → {angle}");
+        assert!(
+            angle <= last_angle + 1e-6,
+            "tick {tick}: angle grew {last_angle} → {angle}"
+        );
         last_angle = angle;
         q += &out.solution.qdot * TS;
     }

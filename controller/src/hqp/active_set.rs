@@ -45,7 +45,8 @@ impl BoxedLeastSquares<'_> {
         let mut x = self.joint_box.clamp(start);
         // Working set: pinned at the lower (false) or upper (true) bound. Joints whose
         // box is a single value are always pinned.
-        let mut pinned: Vec<Option<bool>> = (0..n).map(|j| (l[j] == u[j]).then_some(true)).collect();
+        let mut pinned: Vec<Option<bool>> =
+            (0..n).map(|j| (l[j] == u[j]).then_some(true)).collect();
         for _ in 0..4 * n + 4 {
             let candidate = self.subproblem(&x, &pinned)?;
             let d = &candidate - &x;
@@ -56,7 +57,13 @@ impl BoxedLeastSquares<'_> {
                 if pinned[j].is_some() {
                     continue;
                 }
-                let room = if d[j] > 0.0 { (u[j] - x[j]) / d[j] } else if d[j] < 0.0 { (l[j] - x[j]) / d[j] } else { f64::INFINITY };
+                let room = if d[j] > 0.0 {
+                    (u[j] - x[j]) / d[j]
+                } else if d[j] < 0.0 {
+                    (l[j] - x[j]) / d[j]
+                } else {
+                    f64::INFINITY
+                };
                 if room < step {
                     step = room.max(0.0);
                     blocking = Some((j, d[j] > 0.0));
@@ -72,8 +79,13 @@ impl BoxedLeastSquares<'_> {
             // Optimal on this working set: check the pinned joints' multipliers.
             match self.worst_multiplier(&x, &pinned)? {
                 None => {
-                    let pinned_joints = (0..n).filter(|&j| pinned[j].is_some() && l[j] != u[j]).count();
-                    return Some(ActiveSetSolution { x: self.joint_box.clamp(&x), pinned_joints });
+                    let pinned_joints = (0..n)
+                        .filter(|&j| pinned[j].is_some() && l[j] != u[j])
+                        .count();
+                    return Some(ActiveSetSolution {
+                        x: self.joint_box.clamp(&x),
+                        pinned_joints,
+                    });
                 }
                 Some(j) => pinned[j] = None,
             }
@@ -135,9 +147,9 @@ impl BoxedLeastSquares<'_> {
         for j in 0..n {
             let (l, u) = (self.joint_box.lower[j], self.joint_box.upper[j]);
             let wrong = match pinned[j] {
-                _ if l == u => 0.0,         // a single allowed value: any multiplier
-                Some(true) => -nu[j],       // at the upper bound ν must be ≥ 0
-                Some(false) => nu[j],       // at the lower bound ν must be ≤ 0
+                _ if l == u => 0.0,   // a single allowed value: any multiplier
+                Some(true) => -nu[j], // at the upper bound ν must be ≥ 0
+                Some(false) => nu[j], // at the lower bound ν must be ≤ 0
                 None => 0.0,
             };
             if wrong > tol && worst.is_none_or(|(_, w)| wrong > w) {

@@ -69,7 +69,9 @@ impl HigherLevels {
     /// Before level 2: only the joint box's pinned joints (lower = upper) are fixed.
     pub fn new(joint_box: &JointBox) -> Self {
         let n = joint_box.dim();
-        let pinned_joints: Vec<usize> = (0..n).filter(|&j| joint_box.lower[j] == joint_box.upper[j]).collect();
+        let pinned_joints: Vec<usize> = (0..n)
+            .filter(|&j| joint_box.lower[j] == joint_box.upper[j])
+            .collect();
         let raw_rows: Vec<DVector<f64>> = pinned_joints
             .iter()
             .map(|&j| {
@@ -208,28 +210,61 @@ struct Constraint<'a> {
 
 /// Builds level i's QP from the joint box, what the higher levels fixed, and the level's rows.
 /// `epsilon` is the joint-velocity regularisation (Q_u = ε I).
-pub fn assemble(joint_box: &JointBox, higher: &HigherLevels, level: &Rows, epsilon: f64) -> LevelQp {
+pub fn assemble(
+    joint_box: &JointBox,
+    higher: &HigherLevels,
+    level: &Rows,
+    epsilon: f64,
+) -> LevelQp {
     let n = joint_box.dim();
     let m = level.dim();
     let mut zero: Vec<Constraint> = Vec::new();
     let mut nonneg: Vec<Constraint> = Vec::new();
     for r in 0..higher.equality.nrows() {
         let t = higher.equality_target[r];
-        push_bounds(&mut zero, &mut nonneg, Coeffs::Jacobian(&higher.equality, r), None, t, t);
+        push_bounds(
+            &mut zero,
+            &mut nonneg,
+            Coeffs::Jacobian(&higher.equality, r),
+            None,
+            t,
+            t,
+        );
     }
     for r in 0..higher.inequality.nrows() {
         let (lo, up) = (higher.inequality_lower[r], higher.inequality_upper[r]);
-        push_bounds(&mut zero, &mut nonneg, Coeffs::Jacobian(&higher.inequality, r), None, lo, up);
+        push_bounds(
+            &mut zero,
+            &mut nonneg,
+            Coeffs::Jacobian(&higher.inequality, r),
+            None,
+            lo,
+            up,
+        );
     }
     for r in 0..m {
         let coeffs = Coeffs::Jacobian(&level.jacobian, r);
-        push_bounds(&mut zero, &mut nonneg, coeffs, Some(r), level.lower[r], level.upper[r]);
+        push_bounds(
+            &mut zero,
+            &mut nonneg,
+            coeffs,
+            Some(r),
+            level.lower[r],
+            level.upper[r],
+        );
     }
     for j in 0..n {
         if higher.pinned_joints.contains(&j) {
             continue; // already in `higher.equality`
         }
-        push_bounds(&mut zero, &mut nonneg, Coeffs::Unit(j), None, joint_box.lower[j], joint_box.upper[j]);
+        push_bounds(
+            &mut zero,
+            &mut nonneg,
+            Coeffs::Unit(j),
+            None,
+            joint_box.lower[j],
+            joint_box.upper[j],
+        );
     }
     let zero_rows = zero.len();
     let nonneg_rows = nonneg.len();
@@ -261,9 +296,26 @@ pub fn assemble(joint_box: &JointBox, higher: &HigherLevels, level: &Rows, epsil
     let a = CscMatrix::new(rows.len(), cols, colptr, rowval, nzval);
     let b = rows.iter().map(|c| c.rhs).collect();
 
-    let p_diag: Vec<f64> = std::iter::repeat_n(epsilon, n).chain(level.weight.iter().copied()).collect();
-    let p = CscMatrix::new(cols, cols, (0..=cols).collect(), (0..cols).collect(), p_diag);
-    LevelQp { n_qdot: n, n_slack: m, p, q: vec![0.0; cols], a, b, zero_rows, nonneg_rows }
+    let p_diag: Vec<f64> = std::iter::repeat_n(epsilon, n)
+        .chain(level.weight.iter().copied())
+        .collect();
+    let p = CscMatrix::new(
+        cols,
+        cols,
+        (0..=cols).collect(),
+        (0..cols).collect(),
+        p_diag,
+    );
+    LevelQp {
+        n_qdot: n,
+        n_slack: m,
+        p,
+        q: vec![0.0; cols],
+        a,
+        b,
+        zero_rows,
+        nonneg_rows,
+    }
 }
 
 /// Adds `lo ≤ row ≤ up` as one zero-cone row (lo = up) or up to two non-negative rows.
@@ -276,13 +328,28 @@ fn push_bounds<'a>(
     up: f64,
 ) {
     if lo == up {
-        zero.push(Constraint { coeffs, sign: 1.0, slack, rhs: up });
+        zero.push(Constraint {
+            coeffs,
+            sign: 1.0,
+            slack,
+            rhs: up,
+        });
         return;
     }
     if up.is_finite() {
-        nonneg.push(Constraint { coeffs, sign: 1.0, slack, rhs: up });
+        nonneg.push(Constraint {
+            coeffs,
+            sign: 1.0,
+            slack,
+            rhs: up,
+        });
     }
     if lo.is_finite() {
-        nonneg.push(Constraint { coeffs, sign: -1.0, slack, rhs: -lo });
+        nonneg.push(Constraint {
+            coeffs,
+            sign: -1.0,
+            slack,
+            rhs: -lo,
+        });
     }
 }

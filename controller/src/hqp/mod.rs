@@ -47,7 +47,12 @@ pub struct Rows {
 impl Rows {
     /// Equality rows `J q̇ = target` with slack weights `weight`.
     pub fn equality(jacobian: DMatrix<f64>, target: DVector<f64>, weight: DVector<f64>) -> Self {
-        Self { jacobian, lower: target.clone(), upper: target, weight }
+        Self {
+            jacobian,
+            lower: target.clone(),
+            upper: target,
+            weight,
+        }
     }
 
     /// Inequality rows `lower ≤ J q̇ ≤ upper`.
@@ -57,7 +62,12 @@ impl Rows {
         upper: DVector<f64>,
         weight: DVector<f64>,
     ) -> Self {
-        Self { jacobian, lower, upper, weight }
+        Self {
+            jacobian,
+            lower,
+            upper,
+            weight,
+        }
     }
 
     /// Number of rows m.
@@ -96,24 +106,43 @@ impl Rows {
 
     fn check(&self, n: usize, level: &str) -> Result<()> {
         let m = self.dim();
-        let bad = |problem: String| ControllerError::InvalidParameter { name: format!("level `{level}`"), problem };
+        let bad = |problem: String| ControllerError::InvalidParameter {
+            name: format!("level `{level}`"),
+            problem,
+        };
         if self.jacobian.ncols() != n {
-            return Err(bad(format!("Jacobian has {} columns, the robot has {n} joints", self.jacobian.ncols())));
+            return Err(bad(format!(
+                "Jacobian has {} columns, the robot has {n} joints",
+                self.jacobian.ncols()
+            )));
         }
         if self.lower.len() != m || self.upper.len() != m || self.weight.len() != m {
-            return Err(bad(format!("{m} rows but {} lower, {} upper, {} weights",
-                self.lower.len(), self.upper.len(), self.weight.len())));
+            return Err(bad(format!(
+                "{m} rows but {} lower, {} upper, {} weights",
+                self.lower.len(),
+                self.upper.len(),
+                self.weight.len()
+            )));
         }
         if self.jacobian.iter().any(|v| !v.is_finite()) {
             return Err(bad("Jacobian is not finite".into()));
         }
         for r in 0..m {
             let (lo, up, w) = (self.lower[r], self.upper[r], self.weight[r]);
-            if lo.is_nan() || up.is_nan() || lo > up || lo == f64::INFINITY || up == f64::NEG_INFINITY {
-                return Err(bad(format!("row {r}: bounds [{lo}, {up}] are empty or not numbers")));
+            if lo.is_nan()
+                || up.is_nan()
+                || lo > up
+                || lo == f64::INFINITY
+                || up == f64::NEG_INFINITY
+            {
+                return Err(bad(format!(
+                    "row {r}: bounds [{lo}, {up}] are empty or not numbers"
+                )));
             }
             if !(w.is_finite() && w > 0.0) {
-                return Err(bad(format!("row {r}: slack weight {w} must be finite and > 0")));
+                return Err(bad(format!(
+                    "row {r}: slack weight {w} must be finite and > 0"
+                )));
             }
         }
         Ok(())
@@ -132,7 +161,10 @@ pub struct JointBox {
 impl JointBox {
     /// A box of ±`limit` on each joint.
     pub fn symmetric(limit: &DVector<f64>) -> Self {
-        Self { lower: -limit, upper: limit.clone() }
+        Self {
+            lower: -limit,
+            upper: limit.clone(),
+        }
     }
 
     /// Number of joints.
@@ -143,12 +175,18 @@ impl JointBox {
     /// The command of least magnitude inside the box: zero where allowed. This is the
     /// safe fallback when a level cannot be solved.
     pub fn safest(&self) -> DVector<f64> {
-        DVector::from_iterator(self.dim(), (0..self.dim()).map(|i| 0.0f64.clamp(self.lower[i], self.upper[i])))
+        DVector::from_iterator(
+            self.dim(),
+            (0..self.dim()).map(|i| 0.0f64.clamp(self.lower[i], self.upper[i])),
+        )
     }
 
     /// Clamps a command into the box.
     pub fn clamp(&self, qdot: &DVector<f64>) -> DVector<f64> {
-        DVector::from_iterator(self.dim(), (0..self.dim()).map(|i| qdot[i].clamp(self.lower[i], self.upper[i])))
+        DVector::from_iterator(
+            self.dim(),
+            (0..self.dim()).map(|i| qdot[i].clamp(self.lower[i], self.upper[i])),
+        )
     }
 
     /// Whether `qdot` lies in the box within `tol`.
@@ -157,14 +195,19 @@ impl JointBox {
     }
 
     fn check(&self) -> Result<()> {
-        let bad = |problem: String| ControllerError::InvalidParameter { name: "joint box".into(), problem };
+        let bad = |problem: String| ControllerError::InvalidParameter {
+            name: "joint box".into(),
+            problem,
+        };
         if self.upper.len() != self.lower.len() {
             return Err(bad("lower and upper differ in length".into()));
         }
         for i in 0..self.dim() {
             let (lo, up) = (self.lower[i], self.upper[i]);
             if lo.is_nan() || up.is_nan() || lo > up {
-                return Err(bad(format!("joint {i}: [{lo}, {up}] is empty or not numbers")));
+                return Err(bad(format!(
+                    "joint {i}: [{lo}, {up}] is empty or not numbers"
+                )));
             }
         }
         Ok(())
@@ -183,7 +226,10 @@ pub struct Level {
 impl Level {
     /// A named level.
     pub fn new(name: impl Into<String>, rows: Rows) -> Self {
-        Self { name: name.into(), rows }
+        Self {
+            name: name.into(),
+            rows,
+        }
     }
 }
 
@@ -210,6 +256,9 @@ impl Stack {
 
     /// The same stack with only the first `k` task levels (the box always stays).
     pub fn truncated(&self, k: usize) -> Stack {
-        Stack { joint_box: self.joint_box.clone(), levels: self.levels[..k.min(self.levels.len())].to_vec() }
+        Stack {
+            joint_box: self.joint_box.clone(),
+            levels: self.levels[..k.min(self.levels.len())].to_vec(),
+        }
     }
 }

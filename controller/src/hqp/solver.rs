@@ -36,7 +36,13 @@ pub struct HqpSettings {
 
 impl Default for HqpSettings {
     fn default() -> Self {
-        Self { regularization: 1e-10, max_iterations: 50, tolerance: 1e-9, accept_almost_solved: true, active_set: true }
+        Self {
+            regularization: 1e-10,
+            max_iterations: 50,
+            tolerance: 1e-9,
+            accept_almost_solved: true,
+            active_set: true,
+        }
     }
 }
 
@@ -129,7 +135,10 @@ pub struct HqpSolver {
 impl HqpSolver {
     /// A solver with the given settings.
     pub fn new(settings: HqpSettings) -> Self {
-        Self { settings, cache: Vec::new() }
+        Self {
+            settings,
+            cache: Vec::new(),
+        }
     }
 
     /// The settings in use.
@@ -164,7 +173,11 @@ impl HqpSolver {
                 reports.push(skipped());
                 continue;
             }
-            let exact = if self.settings.active_set { equality_level(box1, &higher, &level.rows, &qdot) } else { None };
+            let exact = if self.settings.active_set {
+                equality_level(box1, &higher, &level.rows, &qdot)
+            } else {
+                None
+            };
             let (status, x, iterations) = match exact {
                 Some((solution, pinned_joints)) => {
                     min_norm_done = true;
@@ -183,16 +196,30 @@ impl HqpSolver {
                     let n = box1.dim();
                     qdot = box1.clamp(&DVector::from_column_slice(&x[..n]));
                     let slack = DVector::from_column_slice(&x[n..]);
-                    let slack_cost =
-                        0.5 * slack.iter().zip(level.rows.weight.iter()).map(|(w, q)| q * w * w).sum::<f64>();
+                    let slack_cost = 0.5
+                        * slack
+                            .iter()
+                            .zip(level.rows.weight.iter())
+                            .map(|(w, q)| q * w * w)
+                            .sum::<f64>();
                     if i + 1 < stack.levels.len() || !min_norm_done {
                         higher.fix(&level.rows, &qdot);
                     }
-                    reports.push(LevelReport { name: level.name.clone(), status, slack, slack_cost, iterations });
+                    reports.push(LevelReport {
+                        name: level.name.clone(),
+                        status,
+                        slack,
+                        slack_cost,
+                        iterations,
+                    });
                 }
                 failed => {
                     failed_level = Some(i);
-                    reports.push(LevelReport { status: failed, iterations, ..skipped() });
+                    reports.push(LevelReport {
+                        status: failed,
+                        iterations,
+                        ..skipped()
+                    });
                 }
             }
         }
@@ -205,7 +232,12 @@ impl HqpSolver {
             }
             _ => MinimumNorm::NotRun,
         };
-        Ok(HqpSolution { qdot, levels: reports, failed_level, min_norm })
+        Ok(HqpSolution {
+            qdot,
+            levels: reports,
+            failed_level,
+            min_norm,
+        })
     }
 
     /// The last, implicit level: the smallest ‖q̇‖ that keeps every level's optimum.
@@ -236,8 +268,9 @@ impl HqpSolver {
         }
         let candidate = higher.equality.transpose() * &higher.equality_target;
         let y = &higher.inequality * &candidate;
-        let inequalities_hold = (0..y.len())
-            .all(|r| y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9);
+        let inequalities_hold = (0..y.len()).all(|r| {
+            y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9
+        });
         if inequalities_hold && joint_box.contains(&candidate, 1e-12) {
             return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
         }
@@ -245,9 +278,14 @@ impl HqpSolver {
         let no_rows = Rows::equality(DMatrix::zeros(0, n), DVector::zeros(0), DVector::zeros(0));
         let qp = assemble(joint_box, higher, &no_rows, 1.0);
         match self.solve_level(slot, qp) {
-            (LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. }, x, _) => {
-                (joint_box.clamp(&DVector::from_column_slice(&x[..n])), MinimumNorm::Qp)
-            }
+            (
+                LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. },
+                x,
+                _,
+            ) => (
+                joint_box.clamp(&DVector::from_column_slice(&x[..n])),
+                MinimumNorm::Qp,
+            ),
             (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
             (LevelStatus::Skipped, _, _) => (qdot, MinimumNorm::NotRun),
         }
@@ -255,7 +293,9 @@ impl HqpSolver {
 
     /// Solves one level, reusing the cached solver when the structure is unchanged.
     fn solve_level(&mut self, i: usize, qp: LevelQp) -> (LevelStatus, Vec<f64>, u32) {
-        let reusable = self.cache[i].as_ref().is_some_and(|c| c.qp.same_structure(&qp));
+        let reusable = self.cache[i]
+            .as_ref()
+            .is_some_and(|c| c.qp.same_structure(&qp));
         if reusable {
             if let Some(cached) = self.cache[i].as_mut() {
                 let s = &mut cached.solver;
@@ -290,7 +330,11 @@ impl HqpSolver {
             }
             Err(e) => {
                 self.cache[i] = None;
-                (LevelStatus::Failed(format!("solver setup: {e}")), Vec::new(), 0)
+                (
+                    LevelStatus::Failed(format!("solver setup: {e}")),
+                    Vec::new(),
+                    0,
+                )
             }
         }
     }
@@ -304,7 +348,9 @@ impl HqpSolver {
         let finite = sol.x.iter().all(|v| v.is_finite());
         let status = match sol.status {
             SolverStatus::Solved if finite => LevelStatus::Solved,
-            SolverStatus::AlmostSolved if finite && self.settings.accept_almost_solved => LevelStatus::AlmostSolved,
+            SolverStatus::AlmostSolved if finite && self.settings.accept_almost_solved => {
+                LevelStatus::AlmostSolved
+            }
             other => LevelStatus::Failed(format!("{other:?}")),
         };
         (status, sol.x.clone(), sol.iterations)

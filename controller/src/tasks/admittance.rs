@@ -56,7 +56,10 @@ impl AdmittanceGains {
 
     /// Checks every gain is finite and non-negative, with K_M/Ts + K_D > 0.
     pub fn validate(&self) -> Result<()> {
-        let invalid = |name: &str, problem: String| ControllerError::InvalidParameter { name: name.into(), problem };
+        let invalid = |name: &str, problem: String| ControllerError::InvalidParameter {
+            name: name.into(),
+            problem,
+        };
         if !(self.ts_s.is_finite() && self.ts_s > 0.0) {
             return Err(invalid("ts_s", format!("{} must be > 0", self.ts_s)));
         }
@@ -91,7 +94,11 @@ pub struct Reference {
 impl Reference {
     /// Standing still at `pose`.
     pub fn hold(pose: Isometry3<f64>) -> Self {
-        Self { pose, twist: Twist::zeros(), accel: Twist::zeros() }
+        Self {
+            pose,
+            twist: Twist::zeros(),
+            accel: Twist::zeros(),
+        }
     }
 }
 
@@ -121,7 +128,11 @@ impl AdmittanceTask {
         let scale = gains.row_scale();
         let d2 = scale.component_mul(&scale);
         let weight = d2 / d2.max();
-        Ok(Self { gains, scale, weight })
+        Ok(Self {
+            gains,
+            scale,
+            weight,
+        })
     }
 
     /// The gains in use.
@@ -134,10 +145,14 @@ impl AdmittanceTask {
         let g = &self.gains;
         let r = input.reference;
         let mut e = Vector6::zeros();
-        e.fixed_rows_mut::<3>(0).copy_from(&(x_be.translation.vector - r.pose.translation.vector));
-        e.fixed_rows_mut::<3>(3).copy_from(&orientation_error(&x_be.rotation, &r.pose.rotation));
+        e.fixed_rows_mut::<3>(0)
+            .copy_from(&(x_be.translation.vector - r.pose.translation.vector));
+        e.fixed_rows_mut::<3>(3)
+            .copy_from(&orientation_error(&x_be.rotation, &r.pose.rotation));
         Twist::from_fn(|i, _| {
-            let rhs = input.wrench[i] + g.k_m[i] * r.accel[i] + g.k_m[i] / g.ts_s * input.v_prev[i]
+            let rhs = input.wrench[i]
+                + g.k_m[i] * r.accel[i]
+                + g.k_m[i] / g.ts_s * input.v_prev[i]
                 + g.k_d[i] * r.twist[i]
                 - g.k_p[i] * e[i];
             rhs / self.scale[i]
@@ -181,7 +196,12 @@ pub struct HandGuidingInput<'a> {
 impl HandGuidingTask {
     /// Hand-guiding with the mass and damping of `gains` (their K_P is ignored).
     pub fn new(gains: AdmittanceGains) -> Result<Self> {
-        Ok(Self { inner: AdmittanceTask::new(AdmittanceGains { k_p: [0.0; 6], ..gains })? })
+        Ok(Self {
+            inner: AdmittanceTask::new(AdmittanceGains {
+                k_p: [0.0; 6],
+                ..gains
+            })?,
+        })
     }
 
     /// The commanded end-effector twist.
@@ -189,7 +209,11 @@ impl HandGuidingTask {
         let rest = Reference::hold(*x_be);
         self.inner.commanded_twist(
             x_be,
-            &AdmittanceInput { reference: &rest, wrench: input.wrench, v_prev: input.v_prev },
+            &AdmittanceInput {
+                reference: &rest,
+                wrench: input.wrench,
+                v_prev: input.v_prev,
+            },
         )
     }
 }
@@ -205,7 +229,11 @@ impl Task for HandGuidingTask {
         let rest = Reference::hold(*kinematics.x_be());
         self.inner.update(
             kinematics,
-            AdmittanceInput { reference: &rest, wrench: input.wrench, v_prev: input.v_prev },
+            AdmittanceInput {
+                reference: &rest,
+                wrench: input.wrench,
+                v_prev: input.v_prev,
+            },
         )
     }
 }

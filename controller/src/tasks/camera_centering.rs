@@ -44,7 +44,12 @@ impl CameraCenteringTask {
                 });
             }
         }
-        Ok(Self { camera, gain, weight, min_depth_m: 0.05 })
+        Ok(Self {
+            camera,
+            gain,
+            weight,
+            min_depth_m: 0.05,
+        })
     }
 
     /// Normalised image coordinates (x/z, y/z) and depth of `target_b` (a point in B),
@@ -61,21 +66,38 @@ impl CameraCenteringTask {
     }
 
     /// This tick's rows for the point `target_b` (in B).
-    pub fn rows(&self, model: &RobotModel, kinematics: &Kinematics, target_b: &Vector3<f64>) -> Rows {
+    pub fn rows(
+        &self,
+        model: &RobotModel,
+        kinematics: &Kinematics,
+        target_b: &Vector3<f64>,
+    ) -> Rows {
         let x_bc = kinematics.frame_pose(model, self.camera);
         let r_cb = x_bc.rotation.inverse().to_rotation_matrix();
         let j_b = kinematics.frame_jacobian(model, self.camera);
         let n = j_b.ncols();
         // Camera twist in C: rotate both halves of the Jacobian into the optical frame.
         let mut j_c = Matrix6xX::zeros(n);
-        j_c.fixed_rows_mut::<3>(0).copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(0)));
-        j_c.fixed_rows_mut::<3>(3).copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(3)));
+        j_c.fixed_rows_mut::<3>(0)
+            .copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(0)));
+        j_c.fixed_rows_mut::<3>(3)
+            .copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(3)));
 
         let (l, target) = match self.image_point(model, kinematics, target_b) {
             Some((x, y, z)) => {
                 let l = Matrix2x6::new(
-                    -1.0 / z, 0.0, x / z, x * y, -(1.0 + x * x), y,
-                    0.0, -1.0 / z, y / z, 1.0 + y * y, -x * y, -x,
+                    -1.0 / z,
+                    0.0,
+                    x / z,
+                    x * y,
+                    -(1.0 + x * x),
+                    y,
+                    0.0,
+                    -1.0 / z,
+                    y / z,
+                    1.0 + y * y,
+                    -x * y,
+                    -x,
                 );
                 (l, [-self.gain * x, -self.gain * y])
             }

@@ -33,7 +33,10 @@ impl JointPositionBarrier {
     /// Barrier with class-K gain `gamma` (1/s) on limits shrunk by `margin` (rad or m).
     /// Requires γ·Ts ≤ 1 for the control period `ts_s`.
     pub fn new(model: &RobotModel, gamma: f64, ts_s: f64, margin: f64) -> Result<Self> {
-        let invalid = |name: &str, problem: String| ControllerError::InvalidParameter { name: name.into(), problem };
+        let invalid = |name: &str, problem: String| ControllerError::InvalidParameter {
+            name: name.into(),
+            problem,
+        };
         if !(ts_s.is_finite() && ts_s > 0.0) {
             return Err(invalid("ts_s", format!("{ts_s} must be > 0")));
         }
@@ -55,7 +58,11 @@ impl JointPositionBarrier {
             q_min[i] = l.position_min + m;
             q_max[i] = l.position_max - m;
         }
-        Ok(Self { q_min, q_max, gamma })
+        Ok(Self {
+            q_min,
+            q_max,
+            gamma,
+        })
     }
 }
 
@@ -65,7 +72,10 @@ impl Barrier for JointPositionBarrier {
         let upper = q.zip_map(&self.q_max, |q, hi| self.gamma * (hi - q));
         // Unlimited joints: −∞·… would give NaN when q is also infinite; keep ±∞.
         let or = |fallback: f64| move |v: f64| if v.is_nan() { fallback } else { v };
-        (lower.map(or(f64::NEG_INFINITY)), upper.map(or(f64::INFINITY)))
+        (
+            lower.map(or(f64::NEG_INFINITY)),
+            upper.map(or(f64::INFINITY)),
+        )
     }
 }
 
@@ -80,15 +90,22 @@ impl JointLimitBox<JointPositionBarrier> {
     /// The paper's level 1 for `model`: position CBFs and the URDF velocity limits.
     pub fn new(model: &RobotModel, gamma: f64, ts_s: f64, margin: f64) -> Result<Self> {
         let barrier = JointPositionBarrier::new(model, gamma, ts_s, margin)?;
-        let velocity_max = DVector::from_iterator(model.dof(), model.limits().iter().map(|l| l.velocity_max));
-        Ok(Self { barrier, velocity_max })
+        let velocity_max =
+            DVector::from_iterator(model.dof(), model.limits().iter().map(|l| l.velocity_max));
+        Ok(Self {
+            barrier,
+            velocity_max,
+        })
     }
 }
 
 impl<B: Barrier> JointLimitBox<B> {
     /// A box from any barrier and per-joint velocity limits.
     pub fn with_barrier(barrier: B, velocity_max: DVector<f64>) -> Self {
-        Self { barrier, velocity_max }
+        Self {
+            barrier,
+            velocity_max,
+        }
     }
 
     /// The velocity limits in use.

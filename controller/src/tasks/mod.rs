@@ -30,7 +30,10 @@ pub trait Task {
 }
 
 /// Saturates a vector's norm at `max` (keeps its direction).
-pub(crate) fn saturate<const D: usize>(v: nalgebra::SVector<f64, D>, max: f64) -> nalgebra::SVector<f64, D> {
+pub(crate) fn saturate<const D: usize>(
+    v: nalgebra::SVector<f64, D>,
+    max: f64,
+) -> nalgebra::SVector<f64, D> {
     let norm = v.norm();
     if norm > max && norm > 0.0 {
         v * (max / norm)

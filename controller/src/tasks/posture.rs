@@ -33,7 +33,11 @@ impl PostureTask {
                 });
             }
         }
-        Ok(Self { nominal, gain, weight })
+        Ok(Self {
+            nominal,
+            gain,
+            weight,
+        })
     }
 }
 
@@ -47,6 +51,10 @@ impl Task for PostureTask {
     fn update(&self, kinematics: &Kinematics, _: ()) -> Rows {
         let n = self.dim();
         let target = (&self.nominal - kinematics.q()) * self.gain;
-        Rows::equality(DMatrix::identity(n, n), target, DVector::from_element(n, self.weight))
+        Rows::equality(
+            DMatrix::identity(n, n),
+            target,
+            DVector::from_element(n, self.weight),
+        )
     }
 }

@@ -40,13 +40,20 @@ impl TeleopPositionTask {
                 });
             }
         }
-        Ok(Self { gain, max_speed, weight })
+        Ok(Self {
+            gain,
+            max_speed,
+            weight,
+        })
     }
 
     /// The TCP velocity these rows command.
     pub fn commanded_velocity(&self, kinematics: &Kinematics, input: &TeleopInput) -> Vector3<f64> {
         let p = kinematics.x_be().translation.vector;
-        saturate(input.velocity + self.gain * (input.position - p), self.max_speed)
+        saturate(
+            input.velocity + self.gain * (input.position - p),
+            self.max_speed,
+        )
     }
 }
 

@@ -14,7 +14,8 @@ pub fn robot_urdf() -> PathBuf {
 
 /// The paper's 9-DoF harvesting chain on our robot.
 pub fn right_arm() -> RobotModel {
-    RobotModel::from_urdf_file(robot_urdf(), &ChainSpec::vinebench_right_arm()).expect("our URDF loads")
+    RobotModel::from_urdf_file(robot_urdf(), &ChainSpec::vinebench_right_arm())
+        .expect("our URDF loads")
 }
 
 /// A reachable harvesting posture: arm raised forward, elbow bent, wrist pitched.
@@ -43,8 +44,16 @@ impl Rng {
         DVector::from_iterator(
             model.dof(),
             model.limits().iter().map(|l| {
-                let lo = if l.position_min.is_finite() { l.position_min } else { -std::f64::consts::PI };
-                let hi = if l.position_max.is_finite() { l.position_max } else { std::f64::consts::PI };
+                let lo = if l.position_min.is_finite() {
+                    l.position_min
+                } else {
+                    -std::f64::consts::PI
+                };
+                let hi = if l.position_max.is_finite() {
+                    l.position_max
+                } else {
+                    std::f64::consts::PI
+                };
                 self.uniform(lo, hi)
             }),
         )
@@ -53,15 +62,24 @@ impl Rng {
 
 /// Jacobian of `frame` by central finite differences of forward kinematics:
 /// linear rows from positions, angular rows from log(R(q+h) R(q−h)ᵀ) / 2h.
-pub fn finite_difference_jacobian(model: &RobotModel, frame: FrameId, q: &DVector<f64>, h: f64) -> Matrix6xX<f64> {
+pub fn finite_difference_jacobian(
+    model: &RobotModel,
+    frame: FrameId,
+    q: &DVector<f64>,
+    h: f64,
+) -> Matrix6xX<f64> {
     let mut j = Matrix6xX::zeros(model.dof());
     for i in 0..model.dof() {
         let mut qp = q.clone();
         let mut qm = q.clone();
         qp[i] += h;
         qm[i] -= h;
-        let xp = Kinematics::new(model, &qp).unwrap().frame_pose(model, frame);
-        let xm = Kinematics::new(model, &qm).unwrap().frame_pose(model, frame);
+        let xp = Kinematics::new(model, &qp)
+            .unwrap()
+            .frame_pose(model, frame);
+        let xm = Kinematics::new(model, &qm)
+            .unwrap()
+            .frame_pose(model, frame);
         let v = (xp.translation.vector - xm.translation.vector) / (2.0 * h);
         let dr: UnitQuaternion<f64> = xp.rotation * xm.rotation.inverse();
         let w = dr.scaled_axis() / (2.0 * h);
