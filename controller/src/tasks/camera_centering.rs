@@ -17,8 +17,8 @@
 
 use nalgebra::{DMatrix, DVector, Matrix2x6, Matrix6xX, Vector3};
 
-use super::{saturate, Task};
-use crate::error::{ControllerError, Result};
+use super::{require_positive, saturate, Task};
+use crate::error::Result;
 use crate::hqp::Rows;
 use crate::kinematics::Kinematics;
 use crate::model::{FrameId, RobotModel};
@@ -36,14 +36,7 @@ impl CameraCenteringTask {
     /// Centres points in `camera_frame` (a frame of `model`, optical convention).
     pub fn new(model: &RobotModel, camera_frame: &str, gain: f64, weight: f64) -> Result<Self> {
         let camera = model.frame(camera_frame)?;
-        for (name, v) in [("gain", gain), ("weight", weight)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ControllerError::InvalidParameter {
-                    name: format!("camera centering {name}"),
-                    problem: format!("{v} must be finite and > 0"),
-                });
-            }
-        }
+        require_positive("camera centering", &[("gain", gain), ("weight", weight)])?;
         Ok(Self {
             camera,
             gain,

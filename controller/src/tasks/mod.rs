@@ -29,6 +29,17 @@ pub trait Task {
     fn update(&self, kinematics: &Kinematics, input: Self::Input<'_>) -> Rows;
 }
 
+/// Checks that every named parameter is finite and > 0 (gains, speeds, weights).
+pub(crate) fn require_positive(task: &str, params: &[(&str, f64)]) -> crate::Result<()> {
+    match params.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        Some((name, v)) => Err(crate::ControllerError::InvalidParameter {
+            name: format!("{task} {name}"),
+            problem: format!("{v} must be finite and > 0"),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Saturates a vector's norm at `max` (keeps its direction).
 pub(crate) fn saturate<const D: usize>(
     v: nalgebra::SVector<f64, D>,

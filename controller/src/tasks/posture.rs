@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::Task;
+use super::{require_positive, Task};
 use crate::error::{ControllerError, Result};
 use crate::hqp::Rows;
 use crate::kinematics::Kinematics;
@@ -25,14 +25,7 @@ impl PostureTask {
                 problem: "must be finite".into(),
             });
         }
-        for (name, v) in [("gain", gain), ("weight", weight)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ControllerError::InvalidParameter {
-                    name: format!("posture {name}"),
-                    problem: format!("{v} must be finite and > 0"),
-                });
-            }
-        }
+        require_positive("posture", &[("gain", gain), ("weight", weight)])?;
         Ok(Self {
             nominal,
             gain,

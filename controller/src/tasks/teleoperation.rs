@@ -7,8 +7,8 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 
-use super::{saturate, Task};
-use crate::error::{ControllerError, Result};
+use super::{require_positive, saturate, Task};
+use crate::error::Result;
 use crate::hqp::Rows;
 use crate::kinematics::Kinematics;
 
@@ -32,14 +32,10 @@ pub struct TeleopInput {
 impl TeleopPositionTask {
     /// Closed-loop gain `gain` (1/s), speed cap `max_speed` (m/s), slack weight `weight`.
     pub fn new(gain: f64, max_speed: f64, weight: f64) -> Result<Self> {
-        for (name, v) in [("gain", gain), ("max_speed", max_speed), ("weight", weight)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ControllerError::InvalidParameter {
-                    name: format!("teleoperation {name}"),
-                    problem: format!("{v} must be finite and > 0"),
-                });
-            }
-        }
+        require_positive(
+            "teleoperation",
+            &[("gain", gain), ("max_speed", max_speed), ("weight", weight)],
+        )?;
         Ok(Self {
             gain,
             max_speed,
