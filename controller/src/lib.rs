@@ -11,6 +11,7 @@
 //! * [`tasks`] — level 1 (joint-limit CBFs ∩ velocity limits), admittance (eq. 12 with
 //!   corrected signs), hand-guiding (eq. 14–15), teleoperation position, wrist-camera
 //!   centring and posture.
+//! * [`imu_arm`] — AHRS on two 9-axis IMUs and the operator's wrist position (eq. 13).
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
 //!
 //! Units are SI; frames follow DESIGN.md: W world, B robot base, E TCP, S F/T sensor,
@@ -20,6 +21,7 @@
 
 pub mod error;
 pub mod hqp;
+pub mod imu_arm;
 pub mod kinematics;
 pub mod linalg;
 pub mod model;

@@ -1,0 +1,215 @@
+//! The synthetic human operator: an arm that follows a scripted hand motion, two
+//! 9-axis IMUs strapped to it (upper arm, forearm), a button, and a hand that can push
+//! the robot's tool.
+//!
+//! IMU samples are synthesised from the arm's exact motion: the gyro reads the IMU's
+//! body angular velocity averaged over the sample interval (as an oversampling MEMS gyro
+//! does: integrating the samples reproduces the true rotation), the accelerometer the specific force `Rᵀ (p̈ + g e_z)` at the
+//! IMU's mounting point (so arm accelerations disturb it as they would a real one), the
+//! magnetometer the earth field in the body frame; each with the noise and bias of
+//! [`ImuNoise`]. Everything is seeded.
+
+pub mod arm;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use vinebench_controller::imu_arm::ImuSample;
+
+use crate::rng::Rng;
+use arm::{imu_mount, ArmPose, HumanArm};
+
+/// Standard gravity, m/s².
+pub const GRAVITY: f64 = 9.81;
+
+/// Noise model of one 9-axis IMU (MEMS-grade defaults, sampled at the control rate).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuNoise {
+    /// White noise on each gyro axis per sample, rad/s (default 0.002 ≈ 0.11 °/s).
+    pub gyro_noise_rad_s: f64,
+    /// Standard deviation of each axis's constant turn-on bias, rad/s (default 0.01).
+    pub gyro_bias_rad_s: f64,
+    /// Bias random walk, rad/s per √s (default 1e-4).
+    pub gyro_bias_walk_rad_s: f64,
+    /// White noise on each accelerometer axis, m/s² (default 0.02).
+    pub accel_noise_m_s2: f64,
+    /// White noise on each magnetometer axis, µT (default 0.5).
+    pub mag_noise_ut: f64,
+    /// Earth magnetic field in the earth frame (x east, y north, z up), µT
+    /// (default: central Italy, 47 µT with a 58° dip).
+    pub magnetic_field_ut: [f64; 3],
+}
+
+impl Default for ImuNoise {
+    fn default() -> Self {
+        Self {
+            gyro_noise_rad_s: 0.002,
+            gyro_bias_rad_s: 0.01,
+            gyro_bias_walk_rad_s: 1e-4,
+            accel_noise_m_s2: 0.02,
+            mag_noise_ut: 0.5,
+            magnetic_field_ut: [0.0, 24.9, -39.9],
+        }
+    }
+}
+
+/// One key position of the hand: at `t_s`, the wrist is `offset_m` away from where it
+/// is with the arm hanging straight (earth frame). Between keyframes the hand moves
+/// along a minimum-jerk path; before the first it hangs, after the last it holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandKeyframe {
+    /// Time, s.
+    pub t_s: f64,
+    /// Wrist offset from the hanging position, m.
+    pub offset_m: [f64; 3],
+}
+
+/// A scripted hand motion.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandScript {
+    /// Keyframes in increasing time.
+    pub keyframes: Vec<HandKeyframe>,
+}
+
+impl HandScript {
+    /// Wrist offset at time t.
+    pub fn offset(&self, t: f64) -> Vector3<f64> {
+        let k = &self.keyframes;
+        let at = |i: usize| Vector3::from(k[i].offset_m);
+        match k.iter().position(|f| f.t_s > t) {
+            None => k
+                .last()
+                .map(|_| at(k.len() - 1))
+                .unwrap_or_else(Vector3::zeros),
+            Some(0) => Vector3::zeros().lerp(&at(0), min_jerk(t / k[0].t_s.max(1e-9))),
+            Some(i) => {
+                let (t0, t1) = (k[i - 1].t_s, k[i].t_s);
+                at(i - 1).lerp(&at(i), min_jerk((t - t0) / (t1 - t0)))
+            }
+        }
+    }
+
+    /// Checks times increase and offsets are finite; `Err` names the keyframe.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut last = 0.0;
+        for (i, f) in self.keyframes.iter().enumerate() {
+            if !(f.t_s.is_finite() && f.t_s > last) || f.offset_m.iter().any(|v| !v.is_finite()) {
+                return Err(format!(
+                    "keyframes[{i}]: times must increase from 0 and offsets be finite"
+                ));
+            }
+            last = f.t_s;
+        }
+        Ok(())
+    }
+}
+
+/// Minimum-jerk blend 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1].
+fn min_jerk(tau: f64) -> f64 {
+    let t = tau.clamp(0.0, 1.0);
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+/// The state of one simulated IMU: bias and noise stream.
+#[derive(Debug, Clone)]
+struct ImuState {
+    bias: Vector3<f64>,
+    rng: Rng,
+}
+
+/// What the operator produces in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatorSample {
+    /// Upper-arm IMU.
+    pub upper: ImuSample,
+    /// Forearm IMU.
+    pub fore: ImuSample,
+    /// Ground truth: wrist relative to the shoulder, earth frame, m.
+    pub wrist_true: Vector3<f64>,
+}
+
+/// The synthetic operator's arm and IMUs.
+#[derive(Debug, Clone)]
+pub struct Operator {
+    arm: HumanArm,
+    noise: ImuNoise,
+    script: HandScript,
+    imus: [ImuState; 2],
+}
+
+impl Operator {
+    /// An operator with the given arm, IMU noise, hand script and seed.
+    pub fn new(arm: HumanArm, noise: ImuNoise, script: HandScript, seed: u64) -> Self {
+        let make = |stream| {
+            let mut rng = Rng::new(seed, stream);
+            let bias = rng.normal3(noise.gyro_bias_rad_s);
+            ImuState { bias, rng }
+        };
+        let imus = [make(101), make(102)];
+        Self {
+            arm,
+            noise,
+            script,
+            imus,
+        }
+    }
+
+    /// The arm pose at time t (exact).
+    pub fn pose(&self, t: f64) -> ArmPose {
+        let hanging = Vector3::new(0.0, 0.0, -(self.arm.upper_arm_m + self.arm.forearm_m));
+        let offset = self.script.offset(t);
+        if offset.norm() == 0.0 {
+            return ArmPose::hanging();
+        }
+        self.arm.inverse_kinematics(&(hanging + offset))
+    }
+
+    /// The samples of both IMUs at time t, taken `dt_s` (> 0) after the previous ones.
+    pub fn sample(&mut self, t: f64, dt_s: f64) -> OperatorSample {
+        let h = 1e-3;
+        let (before, now, after) = (self.pose(t - h), self.pose(t), self.pose(t + h));
+        let previous = self.pose(t - dt_s);
+        let mount = imu_mount();
+        let field = Vector3::from(self.noise.magnetic_field_ut);
+        let positions = |p: &ArmPose| self.arm.imu_positions(p);
+        let (pb, pn, pa) = (positions(&before), positions(&now), positions(&after));
+        let segments = [
+            (previous.upper, now.upper, pb.0, pn.0, pa.0),
+            (previous.fore, now.fore, pb.1, pn.1, pa.1),
+        ];
+        let noise = self.noise;
+        let mut out = [ImuSample {
+            gyro: Vector3::zeros(),
+            accel: Vector3::zeros(),
+            mag: Vector3::zeros(),
+        }; 2];
+        for (k, (rp, rn, xb, xn, xa)) in segments.into_iter().enumerate() {
+            let (rp, rn) = (rp * mount, rn * mount);
+            let omega_body = (rp.inverse() * rn).scaled_axis() / dt_s;
+            let accel_earth = (xa - 2.0 * xn + xb) / (h * h);
+            let specific_force = rn.inverse() * (accel_earth + Vector3::new(0.0, 0.0, GRAVITY));
+            let imu = &mut self.imus[k];
+            imu.bias += imu
+                .rng
+                .normal3(noise.gyro_bias_walk_rad_s * dt_s.max(0.0).sqrt());
+            out[k] = ImuSample {
+                gyro: omega_body + imu.bias + imu.rng.normal3(noise.gyro_noise_rad_s),
+                accel: specific_force + imu.rng.normal3(noise.accel_noise_m_s2),
+                mag: rn.inverse() * field + imu.rng.normal3(noise.mag_noise_ut),
+            };
+        }
+        OperatorSample {
+            upper: out[0],
+            fore: out[1],
+            wrist_true: self.arm.elbow_and_wrist(&now).1,
+        }
+    }
+
+    /// Exact orientations of the two IMUs at time t (IMU body → earth), for checks.
+    pub fn imu_orientations(&self, t: f64) -> (UnitQuaternion<f64>, UnitQuaternion<f64>) {
+        let p = self.pose(t);
+        (p.upper * imu_mount(), p.fore * imu_mount())
+    }
+}
