@@ -7,10 +7,18 @@
 //! * [`operator`] — the synthetic human: arm kinematics, scripted hand motion, IMU
 //!   sample synthesis with seeded noise and bias.
 //! * [`rng`] — the seeded noise source every sensor uses.
+//! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
+//!   the F/T sensor.
+//! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
 
+pub mod adapter;
+pub mod error;
 pub mod operator;
 pub mod rng;
+pub mod world;
+
+pub use error::SimError;
 
 pub use vinebench_controller as controller;
