@@ -51,6 +51,6 @@ mod tests {
         assert!(back.rotation.angle_to(&x.rotation) < 1e-6);
         let p = Vector3::new(0.2, 0.4, -0.7);
         let moved = from_vec(to_pose(&x).transform_point(to_vec(&p)));
-        assert!((moved - x * nalgebra::Point3::from(p)).coords.norm() < 1e-6);
+        assert!((moved - (x * nalgebra::Point3::from(p)).coords).norm() < 1e-6);
     }
 }

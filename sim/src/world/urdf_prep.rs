@@ -195,13 +195,10 @@ fn fuse_fixed_links(robot: &mut urdf_rs::Robot, keep_separate: &[&str]) -> LinkM
         .iter()
         .map(|l| (l.name.clone(), (l.name.clone(), Isometry3::identity())))
         .collect();
-    loop {
-        let Some(ji) = robot.joints.iter().position(|j| {
-            j.joint_type == urdf_rs::JointType::Fixed
-                && !keep_separate.contains(&j.child.link.as_str())
-        }) else {
-            break;
-        };
+    let fusable = |j: &urdf_rs::Joint| {
+        j.joint_type == urdf_rs::JointType::Fixed && !keep_separate.contains(&j.child.link.as_str())
+    };
+    while let Some(ji) = robot.joints.iter().position(fusable) {
         let joint = robot.joints.remove(ji);
         let (parent, child) = (joint.parent.link.clone(), joint.child.link.clone());
         let offset = pose_of(&joint.origin);
