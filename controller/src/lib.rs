@@ -11,6 +11,7 @@
 //! * [`tasks`] — level 1 (joint-limit CBFs ∩ velocity limits), admittance (eq. 12 with
 //!   corrected signs), hand-guiding (eq. 14–15), teleoperation position, wrist-camera
 //!   centring and posture.
+//! * [`ft`] — wrist F/T compensation (tool and bunch payload) to the external wrench at E.
 //! * [`imu_arm`] — AHRS on two 9-axis IMUs and the operator's wrist position (eq. 13).
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
 //!
@@ -20,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod ft;
 pub mod hqp;
 pub mod imu_arm;
 pub mod kinematics;

@@ -9,6 +9,7 @@
 //! * [`rng`] — the seeded noise source every sensor uses.
 //! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
 //!   the F/T sensor.
+//! * [`sensors`] — the wrist F/T sensor (and, to come, the RGB-D cameras).
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
@@ -17,6 +18,7 @@ pub mod adapter;
 pub mod error;
 pub mod operator;
 pub mod rng;
+pub mod sensors;
 pub mod world;
 
 pub use error::SimError;

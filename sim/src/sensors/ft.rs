@@ -1,0 +1,129 @@
+//! The emulated wrist F/T sensor: the constraint wrench of the fixed joint that holds
+//! the (dynamic) tool to the (kinematic) wrist.
+//!
+//! Rapier's joint impulses are per solver substep and only the last one's are kept, so
+//! the sensor samples them after every physics step (impulse / substep length) and averages over the control
+//! tick — the anti-aliasing a real sensor's electronics do — then applies a first-order
+//! low-pass, a constant bias and white noise. The reading follows the controller's
+//! convention ([`vinebench_controller::ft`]): the wrench the tool side exerts on the
+//! wrist, at the sensor origin S, in S. Whatever touches the tool — gravity, a grasped
+//! bunch, a leaf, the operator's hand — reaches it through the physics.
+
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+use vinebench_controller::spatial::Wrench;
+
+use crate::rng::Rng;
+use crate::world::robot::ToolBody;
+
+/// Noise, bias and bandwidth of the sensor (defaults like an ATI Mini45 on a robot).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FtNoise {
+    /// White noise per force axis, N (default 0.05).
+    pub force_noise_n: f64,
+    /// White noise per torque axis, N·m (default 0.002).
+    pub torque_noise_nm: f64,
+    /// Constant force bias, N (default 0).
+    pub force_bias_n: [f64; 3],
+    /// Constant torque bias, N·m (default 0).
+    pub torque_bias_nm: [f64; 3],
+    /// First-order low-pass cut-off, Hz (default 30; ≤ 0 disables it).
+    pub cutoff_hz: f64,
+}
+
+impl Default for FtNoise {
+    fn default() -> Self {
+        Self {
+            force_noise_n: 0.05,
+            torque_noise_nm: 0.002,
+            force_bias_n: [0.0; 3],
+            torque_bias_nm: [0.0; 3],
+            cutoff_hz: 30.0,
+        }
+    }
+}
+
+/// The sensor's state.
+#[derive(Debug, Clone)]
+pub struct FtSensor {
+    noise: FtNoise,
+    rng: Rng,
+    sum: Wrench,
+    samples: usize,
+    filtered: Option<Wrench>,
+}
+
+impl FtSensor {
+    /// A sensor with its own noise stream.
+    pub fn new(noise: FtNoise, seed: u64) -> Self {
+        Self {
+            noise,
+            rng: Rng::new(seed, 301),
+            sum: Wrench::zeros(),
+            samples: 0,
+            filtered: None,
+        }
+    }
+
+    /// The ideal constraint wrench of the last solver substep (no noise, no filter), in S.
+    pub fn raw(world: &PhysicsWorld, tool: &ToolBody) -> Wrench {
+        let Some(joint) = world.impulse_joints.get(tool.joint) else {
+            return Wrench::zeros();
+        };
+        let i = joint.impulses;
+        // The impulses are those of the solver's last substep, which lasts
+        // dt / num_solver_iterations; Rapier reports the impulse applied to the
+        // wrist-side body (body 1) in the joint frame (S): the tool's action on the
+        // wrist, as the convention wants.
+        // The angular rows of Rapier's joint constraint act on half-angles (quaternion
+        // vector parts), so their impulses are twice the torque impulse — measured, and
+        // held by the test that weighs the tool at tilted poses.
+        let p = &world.integration_parameters;
+        let substep = p.dt as f64 / p.num_solver_iterations.max(1) as f64;
+        Wrench::from_fn(|k, _| {
+            if k < 3 {
+                i[k] as f64 / substep
+            } else {
+                0.5 * i[k] as f64 / substep
+            }
+        })
+    }
+
+    /// Call after every physics step.
+    pub fn sample(&mut self, world: &PhysicsWorld, tool: &ToolBody) {
+        self.sum += Self::raw(world, tool);
+        self.samples += 1;
+    }
+
+    /// The reading at the end of a control tick of length `tick_s`.
+    pub fn read(&mut self, tick_s: f64) -> Wrench {
+        let mean = if self.samples > 0 {
+            self.sum / self.samples as f64
+        } else {
+            Wrench::zeros()
+        };
+        self.sum = Wrench::zeros();
+        self.samples = 0;
+        let filtered = match (self.filtered, self.noise.cutoff_hz > 0.0) {
+            (Some(previous), true) => {
+                let alpha = 1.0 - (-std::f64::consts::TAU * self.noise.cutoff_hz * tick_s).exp();
+                previous + (mean - previous) * alpha
+            }
+            _ => mean,
+        };
+        self.filtered = Some(filtered);
+        let n = &self.noise;
+        let f = self.rng.normal3(n.force_noise_n);
+        let t = self.rng.normal3(n.torque_noise_nm);
+        filtered
+            + Wrench::new(
+                n.force_bias_n[0] + f.x,
+                n.force_bias_n[1] + f.y,
+                n.force_bias_n[2] + f.z,
+                n.torque_bias_nm[0] + t.x,
+                n.torque_bias_nm[1] + t.y,
+                n.torque_bias_nm[2] + t.z,
+            )
+    }
+}
