@@ -6,6 +6,8 @@
 //!
 //! * [`operator`] — the synthetic human: arm kinematics, scripted hand motion, IMU
 //!   sample synthesis with seeded noise and bias.
+//! * [`scene`] — the serde scene description (bunches, leaves, pergola, container,
+//!   cameras, noise, physics) with field-naming validation.
 //! * [`rng`] — the seeded noise source every sensor uses.
 //! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
 //!   the F/T sensor.
@@ -18,6 +20,7 @@ pub mod adapter;
 pub mod error;
 pub mod operator;
 pub mod rng;
+pub mod scene;
 pub mod sensors;
 pub mod world;
 

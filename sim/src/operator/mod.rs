@@ -10,6 +10,7 @@
 //! [`ImuNoise`]. Everything is seeded.
 
 pub mod arm;
+pub mod hand;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

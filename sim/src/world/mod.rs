@@ -3,6 +3,11 @@
 //! * [`urdf_prep`] — URDF resolution, mesh checks and fixed-link fusion.
 //! * [`robot`] — the robot as a kinematic multibody driven by joint velocities, its
 //!   encoders, and the tool as a dynamic body on the F/T sensor's fixed joint.
+//! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
+//!   scissors, stepped per control tick.
 
 pub mod robot;
 pub mod urdf_prep;
+pub mod vineyard;
+
+pub use vineyard::{Class, CutOutcome, GraspOutcome, SimBunch, VineyardWorld};

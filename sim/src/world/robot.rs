@@ -464,6 +464,11 @@ impl SimRobot {
         self.link_bodies.len() + usize::from(self.tool.is_some())
     }
 
+    /// Every rigid body of the robot's links (not the tool).
+    pub fn bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
+        self.link_bodies.values().copied()
+    }
+
     /// Names of all movable joints, in the multibody's order.
     pub fn joint_names(&self) -> impl Iterator<Item = &str> {
         self.joints.iter().map(|j| j.name.as_str())

@@ -1,0 +1,465 @@
+//! The scene description: everything physical a scenario file sets up (DESIGN.md §5–6).
+//!
+//! Every type is serde with unknown keys rejected and realistic defaults, so the
+//! scenario files of the CLI can hold it verbatim. [`Scene::validate`] checks ranges and
+//! names the offending field (`bunch[2].mass_kg`); geometric conflicts (a bunch inside
+//! the robot) are checked when the world is built.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+use crate::operator::ImuNoise;
+use crate::sensors::ft::FtNoise;
+use crate::world::robot::RobotConfig;
+
+/// A pose: position (m) and fixed-axis roll-pitch-yaw (rad), like URDF origins.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoseSpec {
+    /// Position, m.
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw, rad.
+    pub rpy: [f64; 3],
+}
+
+impl PoseSpec {
+    /// As an isometry.
+    pub fn isometry(&self) -> nalgebra::Isometry3<f64> {
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]),
+            nalgebra::UnitQuaternion::from_euler_angles(self.rpy[0], self.rpy[1], self.rpy[2]),
+        )
+    }
+}
+
+/// The overhead trellis: parallel wires along x at a fixed height (the canes that carry
+/// the bunches hang from them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Pergola {
+    /// Height of the wires above the ground, m (default 1.9: a tendone pergola).
+    pub height_m: f64,
+    /// y positions of the wires, m.
+    pub wires_y_m: Vec<f64>,
+    /// Extent of the wires along x, m: from `x_min_m` to `x_max_m`.
+    pub x_min_m: f64,
+    /// See `x_min_m`.
+    pub x_max_m: f64,
+    /// Wire radius, m.
+    pub wire_radius_m: f64,
+}
+
+impl Default for Pergola {
+    fn default() -> Self {
+        Self {
+            height_m: 1.9,
+            wires_y_m: vec![-0.6, -0.3, 0.0, 0.3, 0.6],
+            x_min_m: -0.5,
+            x_max_m: 2.0,
+            wire_radius_m: 0.003,
+        }
+    }
+}
+
+/// One grape bunch: a peduncle hanging from `attachment_m` and a cluster of berries
+/// below it. The bunch is a dynamic body on a spherical joint at the attachment (it
+/// swings when touched); the true cut point is `cut_fraction` down the peduncle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Bunch {
+    /// Name for reports and the recording.
+    pub name: String,
+    /// Where the peduncle hangs from (on a cane), m, in W.
+    pub attachment_m: [f64; 3],
+    /// Peduncle length, m (default 0.06).
+    pub peduncle_length_m: f64,
+    /// Peduncle radius, m (default 0.004).
+    pub peduncle_radius_m: f64,
+    /// Where the cut should be, as a fraction of the peduncle from its top (default 0.5).
+    pub cut_fraction: f64,
+    /// Cluster radius at its top (shoulders), m (default 0.06).
+    pub cluster_radius_m: f64,
+    /// Cluster length below the peduncle, m (default 0.18).
+    pub cluster_length_m: f64,
+    /// Mass of the whole bunch, kg (default 0.5).
+    pub mass_kg: f64,
+    /// Number of berries (default 40).
+    pub berries: usize,
+    /// Berry radius, m (default 0.009).
+    pub berry_radius_m: f64,
+}
+
+impl Default for Bunch {
+    fn default() -> Self {
+        Self {
+            name: "bunch".into(),
+            attachment_m: [0.40, -0.3, 1.62],
+            peduncle_length_m: 0.06,
+            peduncle_radius_m: 0.004,
+            cut_fraction: 0.5,
+            cluster_radius_m: 0.06,
+            cluster_length_m: 0.18,
+            mass_kg: 0.5,
+            berries: 40,
+            berry_radius_m: 0.009,
+        }
+    }
+}
+
+/// A leaf: a thin rectangle. Static leaves are fixed; compliant ones are dynamic bodies
+/// hinged at their stem (the top edge's midpoint) with angular springs, so that the arm
+/// brushing them pushes them aside and feels it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Leaf {
+    /// Name for reports.
+    pub name: String,
+    /// Pose of the leaf's centre; its plane is the local x–z plane (normal along y).
+    pub pose: PoseSpec,
+    /// Width (x) and height (z), m (default 0.15 × 0.15).
+    pub size_m: [f64; 2],
+    /// Thickness, m (default 0.002).
+    pub thickness_m: f64,
+    /// Whether it yields (default true).
+    pub compliant: bool,
+    /// Mass of a compliant leaf, kg (default 0.005).
+    pub mass_kg: f64,
+    /// Angular stiffness of the stem of a compliant leaf, N·m/rad (default 0.05).
+    pub stem_stiffness_nm_rad: f64,
+    /// Angular damping of the stem, N·m·s/rad (default 0.005).
+    pub stem_damping_nms_rad: f64,
+}
+
+impl Default for Leaf {
+    fn default() -> Self {
+        Self {
+            name: "leaf".into(),
+            pose: PoseSpec {
+                xyz: [0.31, -0.3, 1.55],
+                rpy: [0.0, 0.0, 1.5708],
+            },
+            size_m: [0.15, 0.15],
+            thickness_m: 0.002,
+            compliant: true,
+            mass_kg: 0.005,
+            stem_stiffness_nm_rad: 0.05,
+            stem_damping_nms_rad: 0.005,
+        }
+    }
+}
+
+/// The container bunches are placed in: an open box on the ground.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Container {
+    /// Centre of its floor, m, in W.
+    pub floor_center_m: [f64; 3],
+    /// Inner size (x, y, height), m.
+    pub inner_size_m: [f64; 3],
+    /// Wall thickness, m.
+    pub wall_m: f64,
+}
+
+impl Default for Container {
+    fn default() -> Self {
+        Self {
+            floor_center_m: [0.2, -0.75, 0.0],
+            inner_size_m: [0.4, 0.3, 0.25],
+            wall_m: 0.01,
+        }
+    }
+}
+
+/// A pinhole RGB-D camera on a robot frame (optical convention: z forward, x right,
+/// y down). Defaults: RealSense D435 depth stream (87° × 58°, 0.2–3 m useful range).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraSpec {
+    /// The robot frame the camera is (URDF link name).
+    pub frame: String,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// Vertical field of view, degrees.
+    pub vfov_deg: f64,
+    /// Nearest depth, m.
+    pub min_range_m: f64,
+    /// Farthest depth, m.
+    pub max_range_m: f64,
+    /// Image width for depth/segmentation frames, px.
+    pub width_px: usize,
+    /// Image height, px.
+    pub height_px: usize,
+    /// Frames per second rendered for the recording (0: only on perception queries).
+    pub rate_hz: f64,
+}
+
+impl CameraSpec {
+    fn with_frame(frame: &str) -> Self {
+        Self {
+            frame: frame.into(),
+            hfov_deg: 87.0,
+            vfov_deg: 58.0,
+            min_range_m: 0.2,
+            max_range_m: 3.0,
+            width_px: 160,
+            height_px: 120,
+            rate_hz: 2.0,
+        }
+    }
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self::with_frame("right_wrist_camera")
+    }
+}
+
+/// The head and wrist cameras.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Cameras {
+    /// Head camera.
+    pub head: CameraSpec,
+    /// Wrist camera of the harvesting arm.
+    pub wrist: CameraSpec,
+}
+
+impl Default for Cameras {
+    fn default() -> Self {
+        Self {
+            head: CameraSpec::with_frame("head_camera"),
+            wrist: CameraSpec::with_frame("right_wrist_camera"),
+        }
+    }
+}
+
+/// Physics stepping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSpec {
+    /// Physics step, s (default 0.001).
+    pub dt_s: f64,
+    /// Physics steps per control tick (default 10: Ts = 10 ms).
+    pub steps_per_tick: usize,
+    /// Rapier solver iterations (substeps) per step (default 4).
+    pub solver_iterations: usize,
+}
+
+impl Default for PhysicsSpec {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.001,
+            steps_per_tick: 10,
+            solver_iterations: 4,
+        }
+    }
+}
+
+/// Sensor noise of every emulated sensor.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorNoise {
+    /// Wrist F/T sensor.
+    pub ft: FtNoise,
+    /// Operator IMUs.
+    pub imu: ImuNoise,
+}
+
+/// A whole vineyard scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// The robot.
+    pub robot: RobotConfig,
+    /// Pose of the robot base in W.
+    pub robot_pose: PoseSpec,
+    /// Overhead wires.
+    pub pergola: Pergola,
+    /// Grape bunches.
+    pub bunch: Vec<Bunch>,
+    /// Leaves.
+    pub leaf: Vec<Leaf>,
+    /// The container.
+    pub container: Container,
+    /// Cameras.
+    pub cameras: Cameras,
+    /// Sensor noise.
+    pub sensors: SensorNoise,
+    /// Physics stepping.
+    pub physics: PhysicsSpec,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        let urdf = PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/robot/vinebench_dual_arm.urdf"
+        ));
+        Self {
+            robot: RobotConfig::vinebench(urdf),
+            robot_pose: PoseSpec::default(),
+            pergola: Pergola::default(),
+            bunch: vec![Bunch::default()],
+            leaf: Vec::new(),
+            container: Container::default(),
+            cameras: Cameras::default(),
+            sensors: SensorNoise::default(),
+            physics: PhysicsSpec::default(),
+        }
+    }
+}
+
+/// Collects range checks with the path of each field.
+struct Checker {
+    first: Option<SimError>,
+}
+
+impl Checker {
+    fn fail(&mut self, field: String, problem: String) {
+        if self.first.is_none() {
+            self.first = Some(SimError::Scene { field, problem });
+        }
+    }
+    fn finite(&mut self, field: &str, values: &[f64]) {
+        if values.iter().any(|v| !v.is_finite()) {
+            self.fail(field.into(), format!("{values:?} must be finite numbers"));
+        }
+    }
+    fn positive(&mut self, field: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(field.into(), format!("{v} must be a finite number > 0"));
+        }
+    }
+    fn non_negative(&mut self, field: &str, v: f64) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(field.into(), format!("{v} must be a finite number ≥ 0"));
+        }
+    }
+}
+
+impl Scene {
+    /// Range checks of every field; the error names the first offending one.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let mut c = Checker { first: None };
+        c.finite("robot_pose.xyz", &self.robot_pose.xyz);
+        c.finite("robot_pose.rpy", &self.robot_pose.rpy);
+        let p = &self.pergola;
+        c.positive("pergola.height_m", p.height_m);
+        c.positive("pergola.wire_radius_m", p.wire_radius_m);
+        c.finite("pergola.wires_y_m", &p.wires_y_m);
+        if !(p.x_min_m < p.x_max_m) {
+            c.fail(
+                "pergola.x_max_m".into(),
+                format!("{} must be above x_min_m = {}", p.x_max_m, p.x_min_m),
+            );
+        }
+        for (i, b) in self.bunch.iter().enumerate() {
+            let f = |name: &str| format!("bunch[{i}].{name}");
+            c.finite(&f("attachment_m"), &b.attachment_m);
+            c.positive(&f("peduncle_length_m"), b.peduncle_length_m);
+            c.positive(&f("peduncle_radius_m"), b.peduncle_radius_m);
+            c.positive(&f("cluster_radius_m"), b.cluster_radius_m);
+            c.positive(&f("cluster_length_m"), b.cluster_length_m);
+            c.positive(&f("mass_kg"), b.mass_kg);
+            c.positive(&f("berry_radius_m"), b.berry_radius_m);
+            if !(b.cut_fraction > 0.0 && b.cut_fraction < 1.0) {
+                c.fail(
+                    f("cut_fraction"),
+                    format!("{} must lie strictly between 0 and 1", b.cut_fraction),
+                );
+            }
+            if b.berries == 0 || b.berries > 500 {
+                c.fail(
+                    f("berries"),
+                    format!("{} must be between 1 and 500", b.berries),
+                );
+            }
+            if b.attachment_m[2] <= b.peduncle_length_m + b.cluster_length_m {
+                c.fail(f("attachment_m"), "the bunch would reach the ground".into());
+            }
+        }
+        for (i, l) in self.leaf.iter().enumerate() {
+            let f = |name: &str| format!("leaf[{i}].{name}");
+            c.finite(&f("pose.xyz"), &l.pose.xyz);
+            c.finite(&f("pose.rpy"), &l.pose.rpy);
+            c.positive(&f("size_m[0]"), l.size_m[0]);
+            c.positive(&f("size_m[1]"), l.size_m[1]);
+            c.positive(&f("thickness_m"), l.thickness_m);
+            c.positive(&f("mass_kg"), l.mass_kg);
+            c.non_negative(&f("stem_stiffness_nm_rad"), l.stem_stiffness_nm_rad);
+            c.non_negative(&f("stem_damping_nms_rad"), l.stem_damping_nms_rad);
+        }
+        let k = &self.container;
+        c.finite("container.floor_center_m", &k.floor_center_m);
+        for (j, v) in k.inner_size_m.iter().enumerate() {
+            c.positive(&format!("container.inner_size_m[{j}]"), *v);
+        }
+        c.positive("container.wall_m", k.wall_m);
+        for (name, cam) in [
+            ("cameras.head", &self.cameras.head),
+            ("cameras.wrist", &self.cameras.wrist),
+        ] {
+            let f = |field: &str| format!("{name}.{field}");
+            if !(cam.hfov_deg > 1.0 && cam.hfov_deg < 170.0) {
+                c.fail(
+                    f("hfov_deg"),
+                    format!("{} must be between 1 and 170", cam.hfov_deg),
+                );
+            }
+            if !(cam.vfov_deg > 1.0 && cam.vfov_deg < 170.0) {
+                c.fail(
+                    f("vfov_deg"),
+                    format!("{} must be between 1 and 170", cam.vfov_deg),
+                );
+            }
+            c.positive(&f("min_range_m"), cam.min_range_m);
+            if !(cam.max_range_m > cam.min_range_m) {
+                c.fail(
+                    f("max_range_m"),
+                    format!("{} must exceed min_range_m", cam.max_range_m),
+                );
+            }
+            if cam.width_px == 0 || cam.height_px == 0 || cam.width_px * cam.height_px > 4_000_000 {
+                c.fail(
+                    f("width_px"),
+                    "image size must be between 1 px and 4 Mpx".into(),
+                );
+            }
+            c.non_negative(&f("rate_hz"), cam.rate_hz);
+        }
+        let ph = &self.physics;
+        c.positive("physics.dt_s", ph.dt_s);
+        if ph.steps_per_tick == 0 {
+            c.fail("physics.steps_per_tick".into(), "must be ≥ 1".into());
+        }
+        if ph.solver_iterations == 0 {
+            c.fail("physics.solver_iterations".into(), "must be ≥ 1".into());
+        }
+        let ft = &self.sensors.ft;
+        c.non_negative("sensors.ft.force_noise_n", ft.force_noise_n);
+        c.non_negative("sensors.ft.torque_noise_nm", ft.torque_noise_nm);
+        c.finite("sensors.ft.force_bias_n", &ft.force_bias_n);
+        c.finite("sensors.ft.torque_bias_nm", &ft.torque_bias_nm);
+        let imu = &self.sensors.imu;
+        for (name, v) in [
+            ("gyro_noise_rad_s", imu.gyro_noise_rad_s),
+            ("gyro_bias_rad_s", imu.gyro_bias_rad_s),
+            ("gyro_bias_walk_rad_s", imu.gyro_bias_walk_rad_s),
+            ("accel_noise_m_s2", imu.accel_noise_m_s2),
+            ("mag_noise_ut", imu.mag_noise_ut),
+        ] {
+            c.non_negative(&format!("sensors.imu.{name}"), v);
+        }
+        match c.first {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// The control period Ts = dt · steps per tick, s.
+    pub fn tick_s(&self) -> f64 {
+        self.physics.dt_s * self.physics.steps_per_tick as f64
+    }
+}

@@ -1,0 +1,704 @@
+//! The vineyard: robot, pergola wires and canes, dynamic grape bunches, leaves, the
+//! container and the ground, stepped at the control rate with physics steps inside.
+//!
+//! Collider `user_data` carries what a segmentation camera reports: the class in the
+//! low byte ([`Class`]) and the instance (bunch or leaf index + 1) above it.
+
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use rapier3d::parry::query;
+use rapier3d::prelude::*;
+use vinebench_controller::ft::Payload;
+use vinebench_controller::spatial::Wrench;
+
+use super::robot::SimRobot;
+use crate::adapter::{from_pose, from_vec, to_pose, to_vec};
+use crate::error::SimError;
+use crate::operator::hand::Hand;
+use crate::rng::Rng;
+use crate::scene::{Bunch, Leaf, Scene};
+use crate::sensors::ft::FtSensor;
+
+/// What a collider is, for segmentation and visibility.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Class {
+    /// Nothing (a ray that hit nothing).
+    None = 0,
+    /// A robot link.
+    Robot = 1,
+    /// The harvesting tool.
+    Tool = 2,
+    /// A leaf.
+    Leaf = 3,
+    /// Berries of a bunch.
+    Berries = 4,
+    /// A bunch's peduncle.
+    Peduncle = 5,
+    /// Pergola wires and canes.
+    Pergola = 6,
+    /// The container.
+    Container = 7,
+    /// The ground.
+    Ground = 8,
+}
+
+impl Class {
+    /// Class and instance from a collider's user data.
+    pub fn decode(user_data: u128) -> (Class, u32) {
+        let class = match (user_data & 0xff) as u8 {
+            1 => Class::Robot,
+            2 => Class::Tool,
+            3 => Class::Leaf,
+            4 => Class::Berries,
+            5 => Class::Peduncle,
+            6 => Class::Pergola,
+            7 => Class::Container,
+            8 => Class::Ground,
+            _ => Class::None,
+        };
+        (class, (user_data >> 8) as u32)
+    }
+
+    fn encode(self, instance: u32) -> u128 {
+        self as u128 | ((instance as u128) << 8)
+    }
+}
+
+// Collision groups: the kinematic robot and the tool never touch each other; leaves do
+// not touch leaves or the static scene (they overlap by design).
+const G_ROBOT: Group = Group::GROUP_1;
+const G_TOOL: Group = Group::GROUP_2;
+const G_LEAF: Group = Group::GROUP_3;
+const G_BUNCH: Group = Group::GROUP_4;
+const G_STATIC: Group = Group::GROUP_5;
+const BUNCH_INTERACTS: Group = G_ROBOT
+    .union(G_TOOL)
+    .union(G_LEAF)
+    .union(G_BUNCH)
+    .union(G_STATIC);
+
+fn groups(member: Group, filter: Group) -> InteractionGroups {
+    InteractionGroups::new(member, filter, InteractionTestMode::And)
+}
+
+/// A bunch in the world.
+#[derive(Debug, Clone)]
+pub struct SimBunch {
+    /// Its description.
+    pub spec: Bunch,
+    /// The dynamic body; its origin is the top of the peduncle.
+    pub body: RigidBodyHandle,
+    /// The peduncle's collider.
+    pub peduncle: ColliderHandle,
+    /// The berries' (compound) collider.
+    pub berries: ColliderHandle,
+    /// The joint to the cane, until it is cut.
+    pub cane_joint: Option<ImpulseJointHandle>,
+    /// Berry centres in the body frame (for visibility sampling and rendering).
+    pub berry_centres: Vec<Vector3<f64>>,
+    com_local: Vector3<f64>,
+}
+
+impl SimBunch {
+    /// Body pose in W.
+    pub fn pose(&self, world: &PhysicsWorld) -> Isometry3<f64> {
+        from_pose(world.bodies[self.body].position())
+    }
+
+    /// Peduncle top and bottom in W.
+    pub fn peduncle_w(&self, world: &PhysicsWorld) -> (Vector3<f64>, Vector3<f64>) {
+        let x = self.pose(world);
+        let top = x * Point3::origin();
+        let bottom = x * Point3::new(0.0, 0.0, -self.spec.peduncle_length_m);
+        (top.coords, bottom.coords)
+    }
+
+    /// The true cut point in W.
+    pub fn cut_point_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
+        let x = self.pose(world);
+        (x * Point3::new(
+            0.0,
+            0.0,
+            -self.spec.cut_fraction * self.spec.peduncle_length_m,
+        ))
+        .coords
+    }
+
+    /// Centre of the berry cluster (its centroid) in W.
+    pub fn cluster_center_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
+        (self.pose(world) * Point3::from(self.com_local)).coords
+    }
+
+    /// Whether the bunch still hangs from its cane.
+    pub fn attached(&self) -> bool {
+        self.cane_joint.is_some()
+    }
+}
+
+/// What closing the gripper did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GraspOutcome {
+    /// The peduncle of this bunch was in the jaws: it is held.
+    Grasped(usize),
+    /// No peduncle in the jaws.
+    Missed,
+}
+
+/// What closing the scissors did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CutOutcome {
+    /// This bunch's peduncle was between the blades: it is cut from the cane.
+    Cut(usize),
+    /// No peduncle between the blades.
+    Missed,
+}
+
+/// Jaw and blade regions of the harvesting tool, as half-extents of boxes centred on
+/// the TCP in the TCP frame (z: approach axis). A peduncle whose segment crosses a box
+/// is in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolRegions {
+    /// Gripper jaws.
+    pub grasp_half_m: [f64; 3],
+    /// Scissor blades.
+    pub blade_half_m: [f64; 3],
+}
+
+impl Default for ToolRegions {
+    fn default() -> Self {
+        Self {
+            grasp_half_m: [0.015, 0.015, 0.02],
+            blade_half_m: [0.01, 0.01, 0.015],
+        }
+    }
+}
+
+/// The simulated vineyard.
+pub struct VineyardWorld {
+    /// The Rapier world (public for sensors and inspection).
+    pub physics: PhysicsWorld,
+    /// The robot.
+    pub robot: SimRobot,
+    /// The bunches, in scene order.
+    pub bunches: Vec<SimBunch>,
+    /// The leaves' bodies, in scene order.
+    pub leaves: Vec<RigidBodyHandle>,
+    scene: Scene,
+    regions: ToolRegions,
+    ft: FtSensor,
+    last_ft: Wrench,
+    hand: Option<Hand>,
+    held: Option<(usize, ImpulseJointHandle)>,
+    time_s: f64,
+}
+
+impl VineyardWorld {
+    /// Builds the world of `scene` (validated here) with noise seeded by `seed`.
+    pub fn new(scene: &Scene, seed: u64) -> Result<Self, SimError> {
+        scene.validate()?;
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.integration_parameters.dt = scene.physics.dt_s as Real;
+        physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
+        let robot = SimRobot::build(&mut physics, &scene.robot, &scene.robot_pose.isometry())?;
+        set_robot_groups(&mut physics, &robot);
+
+        let ground = physics.bodies.insert(RigidBodyBuilder::fixed());
+        let ground_collider = ColliderBuilder::cuboid(20.0, 20.0, 0.05)
+            .translation(Vector::new(0.0, 0.0, -0.05))
+            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .user_data(Class::Ground.encode(0));
+        physics
+            .colliders
+            .insert_with_parent(ground_collider, ground, &mut physics.bodies);
+        add_pergola(&mut physics, ground, scene);
+        add_container(&mut physics, ground, scene);
+
+        let mut rng = Rng::new(seed, 501);
+        let mut bunches = Vec::new();
+        for (i, spec) in scene.bunch.iter().enumerate() {
+            let bunch = add_bunch(&mut physics, ground, spec, i, &mut rng);
+            check_clear_of_robot(&physics, &robot, bunch.berries, &format!("bunch[{i}]"))?;
+            bunches.push(bunch);
+        }
+        let mut leaves = Vec::new();
+        for (i, spec) in scene.leaf.iter().enumerate() {
+            leaves.push(add_leaf(&mut physics, ground, spec, i));
+        }
+        Ok(Self {
+            physics,
+            robot,
+            bunches,
+            leaves,
+            scene: scene.clone(),
+            regions: ToolRegions::default(),
+            ft: FtSensor::new(scene.sensors.ft, seed),
+            last_ft: Wrench::zeros(),
+            hand: None,
+            held: None,
+            time_s: 0.0,
+        })
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// The scene this world was built from.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Joint-velocity command for the chain, held until the next call.
+    pub fn set_command(&mut self, qdot: &DVector<f64>) {
+        self.robot.set_command(qdot);
+    }
+
+    /// The operator's hand on the tool (None: hands off).
+    pub fn set_hand(&mut self, hand: Option<Hand>) {
+        self.hand = hand;
+    }
+
+    /// One control tick: `steps_per_tick` physics steps with actuation, the hand's push
+    /// and F/T sampling, then the F/T reading of the tick.
+    pub fn step_tick(&mut self) {
+        let dt = self.scene.physics.dt_s;
+        for _ in 0..self.scene.physics.steps_per_tick {
+            self.robot.actuate(&mut self.physics, dt);
+            if let Some(tool) = self.robot.tool() {
+                let body = tool.body;
+                let grip = self
+                    .robot
+                    .frame_pose(&self.physics, &self.scene.robot.chain.tip_link);
+                let rb = &mut self.physics.bodies[body];
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+                if let (Some(hand), Some(grip)) = (self.hand.as_mut(), grip) {
+                    let point = grip.translation.vector;
+                    let velocity = from_vec(rb.velocity_at_point(to_vec(&point)));
+                    let force = hand.force(&point, &velocity, dt);
+                    rb.add_force_at_point(to_vec(&force), to_vec(&point), true);
+                }
+            }
+            self.physics.step();
+            if let Some(tool) = self.robot.tool() {
+                self.ft.sample(&self.physics, tool);
+            }
+        }
+        self.last_ft = self.ft.read(self.scene.tick_s());
+        self.time_s += self.scene.tick_s();
+    }
+
+    /// Encoders of the chain: (q, q̇).
+    pub fn joint_state(&self) -> (DVector<f64>, DVector<f64>) {
+        self.robot.joint_state(&self.physics)
+    }
+
+    /// The F/T reading of the last tick (the wrench the tool side exerts on the wrist,
+    /// at S, in S).
+    pub fn ft_reading(&self) -> Wrench {
+        self.last_ft
+    }
+
+    /// What hangs on the sensor: the tool and, once grasped, the bunch (COM in S).
+    pub fn payload(&self) -> Payload {
+        let Some(tool) = self.robot.tool() else {
+            return Payload::NONE;
+        };
+        let base = Payload {
+            mass_kg: tool.mass_kg,
+            com_s: tool.com_in_sensor,
+        };
+        match (self.held, self.robot.sensor_pose(&self.physics)) {
+            (Some((i, _)), Some(x_ws)) => {
+                let b = &self.bunches[i];
+                let com_w = b.cluster_center_w(&self.physics);
+                let com_s = x_ws.inverse_transform_point(&Point3::from(com_w)).coords;
+                base.with(&Payload {
+                    mass_kg: b.spec.mass_kg,
+                    com_s,
+                })
+            }
+            _ => base,
+        }
+    }
+
+    /// Pose in W of any robot frame.
+    pub fn frame_pose(&self, frame: &str) -> Option<Isometry3<f64>> {
+        self.robot.frame_pose(&self.physics, frame)
+    }
+
+    /// The TCP pose in W.
+    pub fn tcp_pose(&self) -> Option<Isometry3<f64>> {
+        self.frame_pose(&self.scene.robot.chain.tip_link)
+    }
+
+    /// The bunch held by the gripper, if any.
+    pub fn held_bunch(&self) -> Option<usize> {
+        self.held.map(|(i, _)| i)
+    }
+
+    fn peduncles_in(&self, half: [f64; 3], only_attached: bool) -> Option<usize> {
+        let tcp = self.tcp_pose()?;
+        self.bunches.iter().enumerate().find_map(|(i, b)| {
+            if only_attached && !b.attached() {
+                return None;
+            }
+            let (top, bottom) = b.peduncle_w(&self.physics);
+            let a = tcp.inverse_transform_point(&Point3::from(top)).coords;
+            let c = tcp.inverse_transform_point(&Point3::from(bottom)).coords;
+            segment_crosses_box(&a, &c, &Vector3::from(half)).then_some(i)
+        })
+    }
+
+    /// Closes the gripper: holds the bunch whose peduncle is in the jaws, if any.
+    pub fn close_gripper(&mut self) -> GraspOutcome {
+        if let Some((i, _)) = self.held {
+            return GraspOutcome::Grasped(i);
+        }
+        let (Some(i), Some(tool)) = (
+            self.peduncles_in(self.regions.grasp_half_m, false),
+            self.robot.tool(),
+        ) else {
+            return GraspOutcome::Missed;
+        };
+        let tool_body = tool.body;
+        let x_tool = from_pose(self.physics.bodies[tool_body].position());
+        let x_bunch = self.bunches[i].pose(&self.physics);
+        let joint = FixedJointBuilder::new()
+            .local_frame1(to_pose(&(x_tool.inverse() * x_bunch)))
+            .local_frame2(Pose::IDENTITY)
+            .contacts_enabled(false)
+            .build();
+        let handle =
+            self.physics
+                .impulse_joints
+                .insert(tool_body, self.bunches[i].body, joint, true);
+        // Held rigidly, the bunch must not be squeezed against the kinematic arm (rigid
+        // against rigid gives kilonewtons); it still touches leaves, wires, the container.
+        self.set_bunch_groups(i, G_LEAF | G_BUNCH | G_STATIC);
+        self.held = Some((i, handle));
+        GraspOutcome::Grasped(i)
+    }
+
+    /// Opens the gripper, releasing any held bunch (it falls).
+    pub fn open_gripper(&mut self) {
+        if let Some((i, joint)) = self.held.take() {
+            self.physics.impulse_joints.remove(joint, true);
+            self.set_bunch_groups(i, BUNCH_INTERACTS);
+        }
+    }
+
+    fn set_bunch_groups(&mut self, i: usize, filter: Group) {
+        let b = &self.bunches[i];
+        for (collider, f) in [(b.berries, filter), (b.peduncle, filter & !G_STATIC)] {
+            if let Some(c) = self.physics.colliders.get_mut(collider) {
+                c.set_collision_groups(groups(G_BUNCH, f));
+            }
+        }
+    }
+
+    /// Closes the scissors: cuts the peduncle between the blades from its cane, if any.
+    pub fn close_scissors(&mut self) -> CutOutcome {
+        let Some(i) = self.peduncles_in(self.regions.blade_half_m, true) else {
+            return CutOutcome::Missed;
+        };
+        if let Some(joint) = self.bunches[i].cane_joint.take() {
+            self.physics.impulse_joints.remove(joint, true);
+        }
+        CutOutcome::Cut(i)
+    }
+
+    /// Whether bunch `i` rests inside the container.
+    pub fn in_container(&self, i: usize) -> bool {
+        let k = &self.scene.container;
+        let c = self.bunches[i].cluster_center_w(&self.physics);
+        let d = c - Vector3::from(k.floor_center_m);
+        d.x.abs() <= 0.5 * k.inner_size_m[0]
+            && d.y.abs() <= 0.5 * k.inner_size_m[1]
+            && d.z >= 0.0
+            && d.z <= k.inner_size_m[2]
+    }
+}
+
+/// Slab test: does the segment a–c cross the box |x| ≤ half (componentwise)?
+fn segment_crosses_box(a: &Vector3<f64>, c: &Vector3<f64>, half: &Vector3<f64>) -> bool {
+    let d = c - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..3 {
+        if d[k].abs() < 1e-12 {
+            if a[k].abs() > half[k] {
+                return false;
+            }
+        } else {
+            let (mut lo, mut hi) = ((-half[k] - a[k]) / d[k], (half[k] - a[k]) / d[k]);
+            if lo > hi {
+                std::mem::swap(&mut lo, &mut hi);
+            }
+            t0 = t0.max(lo);
+            t1 = t1.min(hi);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+fn set_robot_groups(physics: &mut PhysicsWorld, robot: &SimRobot) {
+    let tool_body = robot.tool().map(|t| t.body);
+    let robot_bodies: Vec<RigidBodyHandle> = robot.bodies().collect();
+    for (_, collider) in physics.colliders.iter_mut() {
+        let Some(parent) = collider.parent() else {
+            continue;
+        };
+        if Some(parent) == tool_body {
+            collider.set_collision_groups(groups(G_TOOL, G_LEAF | G_BUNCH | G_STATIC));
+            collider.user_data = Class::Tool.encode(0);
+        } else if robot_bodies.contains(&parent) {
+            collider.set_collision_groups(groups(G_ROBOT, G_LEAF | G_BUNCH));
+            collider.user_data = Class::Robot.encode(0);
+        }
+    }
+}
+
+fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scene) {
+    let p = &scene.pergola;
+    let half = 0.5 * (p.x_max_m - p.x_min_m);
+    let mid = 0.5 * (p.x_max_m + p.x_min_m);
+    for &y in &p.wires_y_m {
+        let wire = ColliderBuilder::capsule_x(half as Real, p.wire_radius_m as Real)
+            .translation(Vector::new(mid as Real, y as Real, p.height_m as Real))
+            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .user_data(Class::Pergola.encode(0));
+        physics
+            .colliders
+            .insert_with_parent(wire, ground, &mut physics.bodies);
+    }
+    // A cane from the nearest wire down to each bunch's attachment.
+    for b in &scene.bunch {
+        let a = Vector3::from(b.attachment_m);
+        let Some(&wire_y) = p
+            .wires_y_m
+            .iter()
+            .min_by(|u, v| (*u - a.y).abs().total_cmp(&(*v - a.y).abs()))
+        else {
+            continue;
+        };
+        let top = Vector3::new(a.x, wire_y, p.height_m);
+        if (top - a).norm() < 1e-3 {
+            continue;
+        }
+        let cane = ColliderBuilder::capsule_from_endpoints(to_vec(&top), to_vec(&a), 0.006)
+            .collision_groups(groups(G_STATIC, G_TOOL))
+            .user_data(Class::Pergola.encode(0));
+        physics
+            .colliders
+            .insert_with_parent(cane, ground, &mut physics.bodies);
+    }
+}
+
+fn add_container(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scene) {
+    let k = &scene.container;
+    let c = Vector3::from(k.floor_center_m);
+    let [sx, sy, sz] = k.inner_size_m;
+    let w = k.wall_m;
+    let boxes = [
+        (
+            Vector3::new(0.0, 0.0, -0.5 * w),
+            Vector3::new(0.5 * sx + w, 0.5 * sy + w, 0.5 * w),
+        ),
+        (
+            Vector3::new(0.5 * (sx + w), 0.0, 0.5 * sz),
+            Vector3::new(0.5 * w, 0.5 * sy + w, 0.5 * sz),
+        ),
+        (
+            Vector3::new(-0.5 * (sx + w), 0.0, 0.5 * sz),
+            Vector3::new(0.5 * w, 0.5 * sy + w, 0.5 * sz),
+        ),
+        (
+            Vector3::new(0.0, 0.5 * (sy + w), 0.5 * sz),
+            Vector3::new(0.5 * sx, 0.5 * w, 0.5 * sz),
+        ),
+        (
+            Vector3::new(0.0, -0.5 * (sy + w), 0.5 * sz),
+            Vector3::new(0.5 * sx, 0.5 * w, 0.5 * sz),
+        ),
+    ];
+    for (offset, half) in boxes {
+        let p = c + offset + Vector3::new(0.0, 0.0, w);
+        let wall = ColliderBuilder::cuboid(half.x as Real, half.y as Real, half.z as Real)
+            .translation(to_vec(&p))
+            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .user_data(Class::Container.encode(0));
+        physics
+            .colliders
+            .insert_with_parent(wall, ground, &mut physics.bodies);
+    }
+}
+
+fn add_bunch(
+    physics: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    spec: &Bunch,
+    index: usize,
+    rng: &mut Rng,
+) -> SimBunch {
+    let attachment = Vector3::from(spec.attachment_m);
+    let l = spec.peduncle_length_m;
+    // Berries in a downward cone below the peduncle, seeded.
+    let mut berry_centres = Vec::with_capacity(spec.berries);
+    for _ in 0..spec.berries {
+        let depth = rng.uniform().powf(0.8);
+        let radius = spec.cluster_radius_m * (1.0 - 0.75 * depth) * rng.uniform().sqrt();
+        let angle = std::f64::consts::TAU * rng.uniform();
+        let z =
+            -l - spec.berry_radius_m - depth * (spec.cluster_length_m - 2.0 * spec.berry_radius_m);
+        berry_centres.push(Vector3::new(radius * angle.cos(), radius * angle.sin(), z));
+    }
+    let com_local = berry_centres.iter().sum::<Vector3<f64>>() / berry_centres.len() as f64;
+    let r = 0.5 * spec.cluster_radius_m;
+    let inertia = 0.4 * spec.mass_kg * r * r;
+    let body = physics.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(to_vec(&attachment))
+            .additional_mass_properties(MassProperties::new(
+                to_vec(&com_local),
+                spec.mass_kg as Real,
+                Vector::splat(inertia as Real),
+            ))
+            .angular_damping(0.3)
+            .linear_damping(0.1)
+            .can_sleep(false),
+    );
+    let interacts = BUNCH_INTERACTS;
+    let peduncle = ColliderBuilder::capsule_z((0.5 * l) as Real, spec.peduncle_radius_m as Real)
+        .translation(Vector::new(0.0, 0.0, (-0.5 * l) as Real))
+        .density(0.0)
+        .collision_groups(groups(G_BUNCH, interacts & !G_STATIC))
+        .user_data(Class::Peduncle.encode(index as u32 + 1));
+    let peduncle = physics
+        .colliders
+        .insert_with_parent(peduncle, body, &mut physics.bodies);
+    let balls: Vec<(Pose, SharedShape)> = berry_centres
+        .iter()
+        .map(|c| {
+            (
+                Pose::from_translation(to_vec(c)),
+                SharedShape::ball(spec.berry_radius_m as Real),
+            )
+        })
+        .collect();
+    let berries = ColliderBuilder::new(SharedShape::compound(balls))
+        .density(0.0)
+        .friction(0.8)
+        .collision_groups(groups(G_BUNCH, interacts))
+        .user_data(Class::Berries.encode(index as u32 + 1));
+    let berries = physics
+        .colliders
+        .insert_with_parent(berries, body, &mut physics.bodies);
+    let joint = SphericalJointBuilder::new()
+        .local_anchor1(to_vec(&attachment))
+        .local_anchor2(Vector::ZERO)
+        .build();
+    let cane_joint = Some(physics.impulse_joints.insert(ground, body, joint, true));
+    SimBunch {
+        spec: spec.clone(),
+        body,
+        peduncle,
+        berries,
+        cane_joint,
+        berry_centres,
+        com_local,
+    }
+}
+
+fn add_leaf(
+    physics: &mut PhysicsWorld,
+    ground: RigidBodyHandle,
+    spec: &Leaf,
+    index: usize,
+) -> RigidBodyHandle {
+    let pose = spec.pose.isometry();
+    let shape = ColliderBuilder::cuboid(
+        (0.5 * spec.size_m[0]) as Real,
+        (0.5 * spec.thickness_m) as Real,
+        (0.5 * spec.size_m[1]) as Real,
+    )
+    .friction(0.5)
+    .collision_groups(groups(G_LEAF, G_ROBOT | G_TOOL | G_BUNCH))
+    .user_data(Class::Leaf.encode(index as u32 + 1));
+    if !spec.compliant {
+        let body = physics
+            .bodies
+            .insert(RigidBodyBuilder::fixed().pose(to_pose(&pose)));
+        physics
+            .colliders
+            .insert_with_parent(shape.density(0.0), body, &mut physics.bodies);
+        return body;
+    }
+    let volume = spec.size_m[0] * spec.size_m[1] * spec.thickness_m;
+    let body = physics.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .pose(to_pose(&pose))
+            .gravity_scale(0.0)
+            .angular_damping(2.0)
+            .can_sleep(false),
+    );
+    physics.colliders.insert_with_parent(
+        shape.density((spec.mass_kg / volume) as Real),
+        body,
+        &mut physics.bodies,
+    );
+    // Hinged at the stem (top edge) with angular springs back to its rest pose.
+    let stem_local = Vector3::new(0.0, 0.0, 0.5 * spec.size_m[1]);
+    let stem_world = pose * Point3::from(stem_local);
+    let (k, c) = (
+        spec.stem_stiffness_nm_rad as Real,
+        spec.stem_damping_nms_rad as Real,
+    );
+    let mut joint = GenericJointBuilder::new(JointAxesMask::LIN_AXES)
+        .local_frame1(Pose::from_parts(
+            to_vec(&stem_world.coords),
+            crate::adapter::to_rot(&pose.rotation),
+        ))
+        .local_frame2(Pose::from_translation(to_vec(&stem_local)))
+        .contacts_enabled(false)
+        .build();
+    for axis in [JointAxis::AngX, JointAxis::AngY, JointAxis::AngZ] {
+        joint.set_motor_position(axis, 0.0, k, c);
+    }
+    physics.impulse_joints.insert(ground, body, joint, true);
+    body
+}
+
+fn check_clear_of_robot(
+    physics: &PhysicsWorld,
+    robot: &SimRobot,
+    collider: ColliderHandle,
+    field: &str,
+) -> Result<(), SimError> {
+    let target = &physics.colliders[collider];
+    for (_, other) in physics.colliders.iter() {
+        let Some(parent) = other.parent() else {
+            continue;
+        };
+        if !robot.bodies().any(|b| b == parent) {
+            continue;
+        }
+        let hit = query::intersection_test(
+            target.position(),
+            target.shape(),
+            other.position(),
+            other.shape(),
+        );
+        if hit.is_ok_and(|h| h.intersecting) {
+            return Err(SimError::Scene {
+                field: field.into(),
+                problem: "the bunch is inside the robot".into(),
+            });
+        }
+    }
+    Ok(())
+}
