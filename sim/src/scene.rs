@@ -349,7 +349,7 @@ impl Scene {
         c.positive("pergola.height_m", p.height_m);
         c.positive("pergola.wire_radius_m", p.wire_radius_m);
         c.finite("pergola.wires_y_m", &p.wires_y_m);
-        if !(p.x_min_m < p.x_max_m) {
+        if p.x_min_m.partial_cmp(&p.x_max_m) != Some(std::cmp::Ordering::Less) {
             c.fail(
                 "pergola.x_max_m".into(),
                 format!("{} must be above x_min_m = {}", p.x_max_m, p.x_min_m),
@@ -415,7 +415,7 @@ impl Scene {
                 );
             }
             c.positive(&f("min_range_m"), cam.min_range_m);
-            if !(cam.max_range_m > cam.min_range_m) {
+            if cam.max_range_m.partial_cmp(&cam.min_range_m) != Some(std::cmp::Ordering::Greater) {
                 c.fail(
                     f("max_range_m"),
                     format!("{} must exceed min_range_m", cam.max_range_m),
