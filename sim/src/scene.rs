@@ -138,7 +138,7 @@ impl Default for Leaf {
             name: "leaf".into(),
             pose: PoseSpec {
                 xyz: [0.31, -0.3, 1.55],
-                rpy: [0.0, 0.0, 1.5708],
+                rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
             },
             size_m: [0.15, 0.15],
             thickness_m: 0.002,
