@@ -181,7 +181,7 @@ fn brushing_a_leaf_is_felt_by_the_wrist_sensor() {
     scene.leaf.push(Leaf {
         pose: PoseSpec {
             xyz: [0.40, -0.3, 1.5],
-            rpy: [0.0, 0.0, 1.5708],
+            rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
         },
         ..Leaf::default()
     });
