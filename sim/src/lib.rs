@@ -11,7 +11,9 @@
 //! * [`rng`] — the seeded noise source every sensor uses.
 //! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
 //!   the F/T sensor.
-//! * [`sensors`] — the wrist F/T sensor (and, to come, the RGB-D cameras).
+//! * [`sensors`] — the wrist F/T sensor and the pinhole RGB-D cameras.
+//! * [`perception`] — head detection and wrist cut-point estimation from what the
+//!   cameras really see.
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
@@ -19,6 +21,7 @@
 pub mod adapter;
 pub mod error;
 pub mod operator;
+pub mod perception;
 pub mod rng;
 pub mod scene;
 pub mod sensors;

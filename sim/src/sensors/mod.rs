@@ -1,5 +1,7 @@
 //! Emulated sensors: each reads the physics, adds its own seeded noise.
 //!
 //! * [`ft`] — the wrist force/torque sensor.
+//! * [`camera`] — pinhole RGB-D cameras: visibility queries, depth and segmentation.
 
+pub mod camera;
 pub mod ft;

@@ -225,6 +225,13 @@ impl VineyardWorld {
         for (i, spec) in scene.leaf.iter().enumerate() {
             leaves.push(add_leaf(&mut physics, ground, spec, i));
         }
+        // Fill the broad phase so that ray casts work before the first tick: one
+        // microsecond step (`detect_collisions` alone trips an island-manager assertion
+        // on a fresh world). Nothing moves measurably.
+        let dt = physics.integration_parameters.dt;
+        physics.integration_parameters.dt = 1e-6;
+        physics.step();
+        physics.integration_parameters.dt = dt;
         Ok(Self {
             physics,
             robot,
@@ -486,13 +493,20 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
         else {
             continue;
         };
+        // The cane's rounded end stops at the attachment, not below it.
+        const CANE_RADIUS: f64 = 0.006;
         let top = Vector3::new(a.x, wire_y, p.height_m);
-        if (top - a).norm() < 1e-3 {
+        let end = a + Vector3::new(0.0, 0.0, CANE_RADIUS);
+        if (top - end).norm() < 1e-3 {
             continue;
         }
-        let cane = ColliderBuilder::capsule_from_endpoints(to_vec(&top), to_vec(&a), 0.006)
-            .collision_groups(groups(G_STATIC, G_TOOL))
-            .user_data(Class::Pergola.encode(0));
+        let cane = ColliderBuilder::capsule_from_endpoints(
+            to_vec(&top),
+            to_vec(&end),
+            CANE_RADIUS as Real,
+        )
+        .collision_groups(groups(G_STATIC, G_TOOL))
+        .user_data(Class::Pergola.encode(0));
         physics
             .colliders
             .insert_with_parent(cane, ground, &mut physics.bodies);

@@ -1,0 +1,188 @@
+//! The perception model (paper sec. III-B, [17]): the head camera gives a rough bunch
+//! position, the wrist camera the peduncle cut point — only when it can really see the
+//! peduncle.
+//!
+//! * Head: a bunch is detected if at least `head_min_visible` of its berry centres are
+//!   seen (in view, in range, unoccluded); the estimate is its cluster centre plus
+//!   isotropic Gaussian noise of σ = `head_noise_m_per_m` × distance.
+//! * Wrist: the cut point is estimated if at least `visibility_threshold` of
+//!   `peduncle_samples` points along the peduncle's free part are seen; the estimate is the true
+//!   cut point plus Gaussian noise of σ = `wrist_noise_m` + `wrist_noise_m_per_m` ×
+//!   distance. Otherwise the query fails with the reason.
+//!
+//! All noise comes from one seeded stream: same seed and same queries, same answers.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::rng::Rng;
+use crate::sensors::camera::{PinholeCamera, Unseen};
+use crate::world::VineyardWorld;
+
+/// Parameters of the perception model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionSpec {
+    /// Fraction of the peduncle the wrist camera must see (default 0.6).
+    pub visibility_threshold: f64,
+    /// Points sampled along the peduncle (default 16).
+    pub peduncle_samples: usize,
+    /// Fraction of berries the head camera must see to detect a bunch (default 0.2).
+    pub head_min_visible: f64,
+    /// Head estimate noise per metre of distance, m/m (default 0.03).
+    pub head_noise_m_per_m: f64,
+    /// Wrist estimate noise at zero distance, m (default 0.002).
+    pub wrist_noise_m: f64,
+    /// Wrist estimate noise growth per metre, m/m (default 0.01).
+    pub wrist_noise_m_per_m: f64,
+}
+
+impl Default for PerceptionSpec {
+    fn default() -> Self {
+        Self {
+            visibility_threshold: 0.6,
+            peduncle_samples: 16,
+            head_min_visible: 0.2,
+            head_noise_m_per_m: 0.03,
+            wrist_noise_m: 0.002,
+            wrist_noise_m_per_m: 0.01,
+        }
+    }
+}
+
+/// A head-camera detection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BunchDetection {
+    /// Which bunch (index in the scene).
+    pub bunch: usize,
+    /// Rough position of its cluster centre, W, m.
+    pub position_w: Vector3<f64>,
+    /// Fraction of its berries seen.
+    pub visible: f64,
+}
+
+/// The answer of a wrist-camera query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WristEstimate {
+    /// The cut point was estimated.
+    Found {
+        /// Estimated cut point, W, m.
+        cut_point_w: Vector3<f64>,
+        /// Fraction of the peduncle seen.
+        visibility: f64,
+        /// Camera-to-peduncle distance, m.
+        distance_m: f64,
+    },
+    /// Not enough of the peduncle was seen.
+    Failed {
+        /// Fraction seen.
+        visibility: f64,
+        /// Dominant reason when nothing was seen; `Occluded` when partly seen.
+        reason: Unseen,
+    },
+}
+
+/// The perception module with its noise stream.
+#[derive(Debug, Clone)]
+pub struct Perception {
+    spec: PerceptionSpec,
+    rng: Rng,
+}
+
+impl Perception {
+    /// A perception model seeded by `seed`.
+    pub fn new(spec: PerceptionSpec, seed: u64) -> Self {
+        Self {
+            spec,
+            rng: Rng::new(seed, 601),
+        }
+    }
+
+    /// Points along the free part of bunch `i`'s peduncle, W: from the cane down to one
+    /// berry diameter above its lower end, where the berries close in around it.
+    pub fn peduncle_points(&self, world: &VineyardWorld, i: usize) -> Vec<Vector3<f64>> {
+        let b = &world.bunches[i];
+        let (top, bottom) = b.peduncle_w(&world.physics);
+        let free = (1.0 - 2.0 * b.spec.berry_radius_m / b.spec.peduncle_length_m).clamp(0.2, 1.0);
+        let n = self.spec.peduncle_samples.max(1);
+        (0..n)
+            .map(|k| top.lerp(&bottom, free * (k as f64 + 0.5) / n as f64))
+            .collect()
+    }
+
+    /// Fraction of bunch `i`'s peduncle seen by `camera` at its current pose.
+    pub fn peduncle_visibility(
+        &self,
+        world: &VineyardWorld,
+        camera: &PinholeCamera,
+        i: usize,
+    ) -> (f64, Option<Unseen>) {
+        let Some(x_wc) = world.frame_pose(&camera.spec.frame) else {
+            return (0.0, Some(Unseen::OutOfView));
+        };
+        let points = self.peduncle_points(world, i);
+        camera.visibility(&world.physics, &x_wc, &points, world.bunches[i].peduncle)
+    }
+
+    /// Every bunch the head camera detects, with rough positions.
+    pub fn head_query(
+        &mut self,
+        world: &VineyardWorld,
+        camera: &PinholeCamera,
+    ) -> Vec<BunchDetection> {
+        let Some(x_wc) = world.frame_pose(&camera.spec.frame) else {
+            return Vec::new();
+        };
+        let mut found = Vec::new();
+        for (i, b) in world.bunches.iter().enumerate() {
+            let pose = b.pose(&world.physics);
+            let points: Vec<Vector3<f64>> = b
+                .berry_centres
+                .iter()
+                .map(|c| (pose * nalgebra::Point3::from(*c)).coords)
+                .collect();
+            // The berries themselves are one collider: exclude it so a berry's own
+            // surface does not hide its centre.
+            let (visible, _) = camera.visibility(&world.physics, &x_wc, &points, b.berries);
+            if visible >= self.spec.head_min_visible {
+                let center = b.cluster_center_w(&world.physics);
+                let sigma =
+                    self.spec.head_noise_m_per_m * (center - x_wc.translation.vector).norm();
+                found.push(BunchDetection {
+                    bunch: i,
+                    position_w: center + self.rng.normal3(sigma),
+                    visible,
+                });
+            }
+        }
+        found
+    }
+
+    /// A wrist-camera attempt at bunch `i`'s cut point.
+    pub fn wrist_query(
+        &mut self,
+        world: &VineyardWorld,
+        camera: &PinholeCamera,
+        i: usize,
+    ) -> WristEstimate {
+        let (visibility, reason) = self.peduncle_visibility(world, camera, i);
+        if visibility < self.spec.visibility_threshold {
+            return WristEstimate::Failed {
+                visibility,
+                reason: reason.unwrap_or(Unseen::Occluded),
+            };
+        }
+        let cut = world.bunches[i].cut_point_w(&world.physics);
+        let origin = world
+            .frame_pose(&camera.spec.frame)
+            .map(|x| x.translation.vector)
+            .unwrap_or(cut);
+        let distance_m = (cut - origin).norm();
+        let sigma = self.spec.wrist_noise_m + self.spec.wrist_noise_m_per_m * distance_m;
+        WristEstimate::Found {
+            cut_point_w: cut + self.rng.normal3(sigma),
+            visibility,
+            distance_m,
+        }
+    }
+}

@@ -1,0 +1,176 @@
+//! Pinhole RGB-D cameras by ray casting (DESIGN.md §5).
+//!
+//! Intrinsics follow from the field of view and resolution: f_x = (w/2) / tan(hfov/2),
+//! f_y = (h/2) / tan(vfov/2), principal point at the image centre. Optical frame: z
+//! forward, x right, y down. Depth is the z coordinate in that frame (as an RGB-D
+//! sensor reports it), 0 where nothing lies within range. Segmentation stores the
+//! hit collider's class (low byte) and instance (high byte).
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use rapier3d::prelude::*;
+
+use crate::adapter::to_vec;
+use crate::scene::CameraSpec;
+use crate::world::Class;
+
+/// A pinhole camera model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PinholeCamera {
+    /// Its description.
+    pub spec: CameraSpec,
+    /// Focal lengths and principal point, px.
+    pub fx: f64,
+    /// See `fx`.
+    pub fy: f64,
+    /// See `fx`.
+    pub cx: f64,
+    /// See `fx`.
+    pub cy: f64,
+}
+
+/// One rendered depth + segmentation frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Width, px.
+    pub width: usize,
+    /// Height, px.
+    pub height: usize,
+    /// Depth along the optical axis, m, row-major; 0 where nothing is in range.
+    pub depth_m: Vec<f32>,
+    /// Class (low byte) and instance (high byte) of what each pixel sees; 0 = nothing.
+    pub segmentation: Vec<u16>,
+}
+
+/// Why a point is not seen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unseen {
+    /// Outside the field of view.
+    OutOfView,
+    /// Nearer than the minimum or farther than the maximum range.
+    OutOfRange,
+    /// Something lies on the ray.
+    Occluded,
+}
+
+impl PinholeCamera {
+    /// The camera of `spec`.
+    pub fn new(spec: &CameraSpec) -> Self {
+        let (w, h) = (spec.width_px as f64, spec.height_px as f64);
+        Self {
+            spec: spec.clone(),
+            fx: 0.5 * w / (0.5 * spec.hfov_deg.to_radians()).tan(),
+            fy: 0.5 * h / (0.5 * spec.vfov_deg.to_radians()).tan(),
+            cx: 0.5 * w,
+            cy: 0.5 * h,
+        }
+    }
+
+    /// Pixel coordinates and depth of a point, if it is in the field of view and range.
+    pub fn project(
+        &self,
+        x_wc: &Isometry3<f64>,
+        p_w: &Vector3<f64>,
+    ) -> Result<(f64, f64, f64), Unseen> {
+        let p = x_wc.inverse_transform_point(&Point3::from(*p_w));
+        if p.z <= 0.0 {
+            return Err(Unseen::OutOfView);
+        }
+        let (u, v) = (self.cx + self.fx * p.x / p.z, self.cy + self.fy * p.y / p.z);
+        if u < 0.0 || v < 0.0 || u > self.spec.width_px as f64 || v > self.spec.height_px as f64 {
+            return Err(Unseen::OutOfView);
+        }
+        if p.z < self.spec.min_range_m || p.z > self.spec.max_range_m {
+            return Err(Unseen::OutOfRange);
+        }
+        Ok((u, v, p.z))
+    }
+
+    /// Whether `p_w` is seen: in view, in range, and no collider (other than `target`)
+    /// on the ray from the optical centre.
+    pub fn sees(
+        &self,
+        world: &PhysicsWorld,
+        x_wc: &Isometry3<f64>,
+        p_w: &Vector3<f64>,
+        target: ColliderHandle,
+    ) -> Result<(), Unseen> {
+        self.project(x_wc, p_w)?;
+        let origin = x_wc.translation.vector;
+        let to = p_w - origin;
+        let distance = to.norm();
+        let ray = Ray::new(to_vec(&origin), to_vec(&(to / distance)));
+        let filter = QueryFilter::default().exclude_collider(target);
+        match world.cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter) {
+            Some(_) => Err(Unseen::Occluded),
+            None => Ok(()),
+        }
+    }
+
+    /// Fraction of `points` seen (see [`Self::sees`]) and, if none is, why the most
+    /// common failure happened.
+    pub fn visibility(
+        &self,
+        world: &PhysicsWorld,
+        x_wc: &Isometry3<f64>,
+        points: &[Vector3<f64>],
+        target: ColliderHandle,
+    ) -> (f64, Option<Unseen>) {
+        if points.is_empty() {
+            return (0.0, Some(Unseen::OutOfView));
+        }
+        let mut seen = 0usize;
+        let mut why = [0usize; 3];
+        for p in points {
+            match self.sees(world, x_wc, p, target) {
+                Ok(()) => seen += 1,
+                Err(Unseen::OutOfView) => why[0] += 1,
+                Err(Unseen::OutOfRange) => why[1] += 1,
+                Err(Unseen::Occluded) => why[2] += 1,
+            }
+        }
+        let fraction = seen as f64 / points.len() as f64;
+        let reason = (seen == 0).then(|| {
+            let k = (0..3).max_by_key(|&k| why[k]).unwrap_or(0);
+            [Unseen::OutOfView, Unseen::OutOfRange, Unseen::Occluded][k]
+        });
+        (fraction, reason)
+    }
+
+    /// Renders depth and segmentation by one ray per pixel centre.
+    pub fn render(&self, world: &PhysicsWorld, x_wc: &Isometry3<f64>) -> Frame {
+        let (w, h) = (self.spec.width_px, self.spec.height_px);
+        let mut depth_m = vec![0.0f32; w * h];
+        let mut segmentation = vec![0u16; w * h];
+        let origin = to_vec(&x_wc.translation.vector);
+        let max_toi = self.spec.max_range_m * 2.0;
+        let query = world.query_pipeline();
+        for row in 0..h {
+            for col in 0..w {
+                let d_c = Vector3::new(
+                    (col as f64 + 0.5 - self.cx) / self.fx,
+                    (row as f64 + 0.5 - self.cy) / self.fy,
+                    1.0,
+                );
+                let d_w = x_wc.rotation * d_c;
+                let length = d_w.norm();
+                let ray = Ray::new(origin, to_vec(&(d_w / length)));
+                if let Some((handle, toi)) = query.cast_ray(&ray, max_toi as Real, true) {
+                    // Along the optical axis the ray has gone toi / ‖d_c‖ (d_c has z = 1).
+                    let z = toi as f64 / length;
+                    if z >= self.spec.min_range_m && z <= self.spec.max_range_m {
+                        let i = row * w + col;
+                        depth_m[i] = z as f32;
+                        let (class, instance) = Class::decode(world.colliders[handle].user_data);
+                        segmentation[i] = class as u16 | ((instance.min(255) as u16) << 8);
+                    }
+                }
+            }
+        }
+        Frame {
+            width: w,
+            height: h,
+            depth_m,
+            segmentation,
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Cameras and perception: peduncle visibility is 1.0 unoccluded, 0.0 fully covered,
+//! 0.5 ± 0.1 half covered by a leaf; out of view or range is a failure with its reason;
+//! depth/segmentation frames show what is there; estimates are noisy, seeded, and only
+//! given when the peduncle is really seen.
+
+mod common;
+
+use common::{approach, approach_yaw, settle, world_with_tcp_at};
+use nalgebra::Vector3;
+use vinebench_sim::perception::{Perception, PerceptionSpec, WristEstimate};
+use vinebench_sim::scene::{Leaf, PoseSpec, Scene};
+use vinebench_sim::sensors::camera::{PinholeCamera, Unseen};
+use vinebench_sim::world::{Class, VineyardWorld};
+
+/// The default bunch's cut point.
+const CUT: [f64; 3] = [0.40, -0.3, 1.59];
+
+/// A world with the TCP 25 cm in front of the cut point, facing it, and `leaves`.
+fn looking_at_the_bunch(leaves: Vec<Leaf>) -> (VineyardWorld, PinholeCamera) {
+    let mut scene = Scene::default();
+    scene.leaf = leaves;
+    let tcp = Vector3::from(CUT) - Vector3::new(0.25, 0.0, 0.0);
+    let mut w = world_with_tcp_at(&mut scene, &approach(tcp), 11);
+    settle(&mut w, 20);
+    let camera = PinholeCamera::new(&scene.cameras.wrist);
+    (w, camera)
+}
+
+/// A static leaf facing the camera (normal along x) at `xyz`, `size` wide × high.
+fn screen(xyz: [f64; 3], size: [f64; 2]) -> Leaf {
+    Leaf {
+        pose: PoseSpec {
+            xyz,
+            rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+        },
+        size_m: size,
+        compliant: false,
+        ..Leaf::default()
+    }
+}
+
+#[test]
+fn visibility_of_the_peduncle() {
+    let perception = Perception::new(PerceptionSpec::default(), 1);
+    let (w, cam) = looking_at_the_bunch(vec![]);
+    let (clear, _) = perception.peduncle_visibility(&w, &cam, 0);
+    assert_eq!(clear, 1.0, "unoccluded");
+
+    let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
+    let (covered, why) = perception.peduncle_visibility(&w, &cam, 0);
+    assert_eq!(
+        (covered, why),
+        (0.0, Some(Unseen::Occluded)),
+        "fully covered"
+    );
+
+    // A leaf just in front of the peduncle whose top edge is at the middle of the
+    // sampled (free) part of the peduncle.
+    let points = perception.peduncle_points(&w, 0);
+    let middle_z = 0.5 * (points[0].z + points[points.len() - 1].z);
+    let (w, cam) = looking_at_the_bunch(vec![screen([0.385, -0.3, middle_z - 0.1], [0.2, 0.2])]);
+    let (half, _) = perception.peduncle_visibility(&w, &cam, 0);
+    assert!((half - 0.5).abs() <= 0.1, "half covered: {half}");
+}
+
+#[test]
+fn out_of_view_or_range_is_a_failure_with_its_reason() {
+    let perception = Perception::new(PerceptionSpec::default(), 1);
+    // Looking sideways (+y... away from the bunch): out of view.
+    let mut scene = Scene::default();
+    let tcp = Vector3::from(CUT) - Vector3::new(0.25, 0.0, 0.0);
+    let mut w = world_with_tcp_at(&mut scene, &approach_yaw(tcp, -1.2), 11);
+    settle(&mut w, 5);
+    let cam = PinholeCamera::new(&scene.cameras.wrist);
+    assert_eq!(
+        perception.peduncle_visibility(&w, &cam, 0),
+        (0.0, Some(Unseen::OutOfView))
+    );
+    // In view but beyond a 0.3 m maximum range.
+    let (w, _) = looking_at_the_bunch(vec![]);
+    let mut short = Scene::default().cameras.wrist;
+    short.max_range_m = 0.3;
+    let cam = PinholeCamera::new(&short);
+    assert_eq!(
+        perception.peduncle_visibility(&w, &cam, 0),
+        (0.0, Some(Unseen::OutOfRange))
+    );
+}
+
+#[test]
+fn depth_and_segmentation_frames_show_the_scene() {
+    let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.2, 1.5], [0.1, 0.1])]);
+    let x_wc = w.frame_pose(&cam.spec.frame).unwrap();
+    let frame = cam.render(&w.physics, &x_wc);
+    assert_eq!(frame.depth_m.len(), 160 * 120);
+    let class = |c: Class| {
+        frame
+            .segmentation
+            .iter()
+            .filter(|&&s| (s & 0xff) as u8 == c as u8)
+            .count()
+    };
+    let (peduncle, berries, leaf) = (
+        class(Class::Peduncle),
+        class(Class::Berries),
+        class(Class::Leaf),
+    );
+    eprintln!("pixels: peduncle {peduncle}, berries {berries}, leaf {leaf}");
+    assert!(peduncle > 0 && berries > 50 && leaf > 50);
+    // Peduncle pixels lie at the peduncle's depth.
+    let cut_depth = x_wc
+        .inverse_transform_point(&nalgebra::Point3::from(Vector3::from(CUT)))
+        .z;
+    for (i, &s) in frame.segmentation.iter().enumerate() {
+        if (s & 0xff) as u8 == Class::Peduncle as u8 {
+            assert!(
+                (frame.depth_m[i] as f64 - cut_depth).abs() < 0.02,
+                "depth {} vs {cut_depth}",
+                frame.depth_m[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
+    let (w, cam) = looking_at_the_bunch(vec![]);
+    let truth = w.bunches[0].cut_point_w(&w.physics);
+    let mut a = Perception::new(PerceptionSpec::default(), 5);
+    let mut b = Perception::new(PerceptionSpec::default(), 5);
+    let mut errors = Vec::new();
+    for _ in 0..200 {
+        let (ea, eb) = (a.wrist_query(&w, &cam, 0), b.wrist_query(&w, &cam, 0));
+        assert_eq!(ea, eb);
+        let WristEstimate::Found {
+            cut_point_w,
+            distance_m,
+            ..
+        } = ea
+        else {
+            panic!("{ea:?}")
+        };
+        assert!((distance_m - 0.35).abs() < 0.1);
+        errors.push((cut_point_w - truth).norm());
+    }
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    // σ = 2 mm + 1 % of ~0.35 m per axis ⇒ RMS of the 3-D error ≈ √3 · 5.5 mm.
+    assert!(rms > 0.005 && rms < 0.015, "RMS estimate error {rms}");
+    let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
+    assert!(matches!(
+        a.wrist_query(&w, &cam, 0),
+        WristEstimate::Failed {
+            reason: Unseen::Occluded,
+            ..
+        }
+    ));
+    let head = PinholeCamera::new(&Scene::default().cameras.head);
+    let detections = a.head_query(&w, &head);
+    eprintln!("head detections: {detections:?}");
+}
