@@ -117,11 +117,11 @@ impl Perception {
         camera: &PinholeCamera,
         i: usize,
     ) -> (f64, Option<Unseen>) {
-        let Some(x_wc) = world.frame_pose(&camera.spec.frame) else {
+        let Some(view) = world.camera_view(&camera.spec.frame) else {
             return (0.0, Some(Unseen::OutOfView));
         };
         let points = self.peduncle_points(world, i);
-        camera.visibility(&world.physics, &x_wc, &points, world.bunches[i].peduncle)
+        camera.visibility(&world.physics, &view, &points, world.bunches[i].peduncle)
     }
 
     /// Every bunch the head camera detects, with rough positions.
@@ -130,9 +130,10 @@ impl Perception {
         world: &VineyardWorld,
         camera: &PinholeCamera,
     ) -> Vec<BunchDetection> {
-        let Some(x_wc) = world.frame_pose(&camera.spec.frame) else {
+        let Some(view) = world.camera_view(&camera.spec.frame) else {
             return Vec::new();
         };
+        let x_wc = view.x_wc;
         let mut found = Vec::new();
         for (i, b) in world.bunches.iter().enumerate() {
             let pose = b.pose(&world.physics);
@@ -143,7 +144,7 @@ impl Perception {
                 .collect();
             // The berries themselves are one collider: exclude it so a berry's own
             // surface does not hide its centre.
-            let (visible, _) = camera.visibility(&world.physics, &x_wc, &points, b.berries);
+            let (visible, _) = camera.visibility(&world.physics, &view, &points, b.berries);
             if visible >= self.spec.head_min_visible {
                 let center = b.cluster_center_w(&world.physics);
                 let sigma =

@@ -17,8 +17,10 @@ const CUT: [f64; 3] = [0.40, -0.3, 1.59];
 
 /// A world with the TCP 25 cm in front of the cut point, facing it, and `leaves`.
 fn looking_at_the_bunch(leaves: Vec<Leaf>) -> (VineyardWorld, PinholeCamera) {
-    let mut scene = Scene::default();
-    scene.leaf = leaves;
+    let mut scene = Scene {
+        leaf: leaves,
+        ..Scene::default()
+    };
     let tcp = Vector3::from(CUT) - Vector3::new(0.25, 0.0, 0.0);
     let mut w = world_with_tcp_at(&mut scene, &approach(tcp), 11);
     settle(&mut w, 20);
@@ -90,8 +92,9 @@ fn out_of_view_or_range_is_a_failure_with_its_reason() {
 #[test]
 fn depth_and_segmentation_frames_show_the_scene() {
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.2, 1.5], [0.1, 0.1])]);
-    let x_wc = w.frame_pose(&cam.spec.frame).unwrap();
-    let frame = cam.render(&w.physics, &x_wc);
+    let view = w.camera_view(&cam.spec.frame).unwrap();
+    let x_wc = view.x_wc;
+    let frame = cam.render(&w.physics, &view);
     assert_eq!(frame.depth_m.len(), 160 * 120);
     let class = |c: Class| {
         frame
@@ -154,7 +157,39 @@ fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
             ..
         }
     ));
-    let head = PinholeCamera::new(&Scene::default().cameras.head);
-    let detections = a.head_query(&w, &head);
-    eprintln!("head detections: {detections:?}");
+}
+
+/// The head camera, tilted down toward the canopy, detects the bunch with a rough
+/// position (σ = 3 % of the distance per axis); behind a large leaf it does not.
+#[test]
+fn the_head_camera_finds_the_bunch_roughly() {
+    let run = |leaves: Vec<Leaf>| {
+        let mut scene = Scene {
+            leaf: leaves,
+            ..Scene::default()
+        };
+        scene.robot.initial_positions = vec![
+            ("head_tilt_joint".into(), 0.45),
+            ("torso_lift_joint".into(), 0.1),
+        ];
+        let w = VineyardWorld::new(&scene, 3).unwrap();
+        let head = PinholeCamera::new(&scene.cameras.head);
+        let mut p = Perception::new(PerceptionSpec::default(), 9);
+        let truth = w.bunches[0].cluster_center_w(&w.physics);
+        let found: Vec<_> = (0..100).map(|_| p.head_query(&w, &head)).collect();
+        (found, truth)
+    };
+    let (found, truth) = run(vec![]);
+    let errors: Vec<f64> = found
+        .iter()
+        .map(|d| {
+            assert_eq!(d.len(), 1, "{d:?}");
+            (d[0].position_w - truth).norm()
+        })
+        .collect();
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    eprintln!("head estimate RMS error {:.1} cm", rms * 100.0);
+    assert!(rms > 0.01 && rms < 0.06, "{rms}");
+    let (hidden, _) = run(vec![screen([0.25, -0.3, 1.5], [0.5, 0.5])]);
+    assert!(hidden.iter().all(|d| d.is_empty()), "seen through a leaf");
 }

@@ -41,6 +41,25 @@ pub struct Frame {
     pub segmentation: Vec<u16>,
 }
 
+/// Where a camera is this tick: its optical frame in W and the robot body it is
+/// mounted on (its own housing never blocks its view).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraView {
+    /// Optical frame pose in W.
+    pub x_wc: Isometry3<f64>,
+    /// The rigid body carrying the camera, excluded from its rays.
+    pub mount: Option<RigidBodyHandle>,
+}
+
+impl CameraView {
+    fn filter(&self) -> QueryFilter<'static> {
+        match self.mount {
+            Some(body) => QueryFilter::default().exclude_rigid_body(body),
+            None => QueryFilter::default(),
+        }
+    }
+}
+
 /// Why a point is not seen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unseen {
@@ -90,16 +109,16 @@ impl PinholeCamera {
     pub fn sees(
         &self,
         world: &PhysicsWorld,
-        x_wc: &Isometry3<f64>,
+        view: &CameraView,
         p_w: &Vector3<f64>,
         target: ColliderHandle,
     ) -> Result<(), Unseen> {
-        self.project(x_wc, p_w)?;
-        let origin = x_wc.translation.vector;
+        self.project(&view.x_wc, p_w)?;
+        let origin = view.x_wc.translation.vector;
         let to = p_w - origin;
         let distance = to.norm();
         let ray = Ray::new(to_vec(&origin), to_vec(&(to / distance)));
-        let filter = QueryFilter::default().exclude_collider(target);
+        let filter = view.filter().exclude_collider(target);
         match world.cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter) {
             Some(_) => Err(Unseen::Occluded),
             None => Ok(()),
@@ -111,7 +130,7 @@ impl PinholeCamera {
     pub fn visibility(
         &self,
         world: &PhysicsWorld,
-        x_wc: &Isometry3<f64>,
+        view: &CameraView,
         points: &[Vector3<f64>],
         target: ColliderHandle,
     ) -> (f64, Option<Unseen>) {
@@ -121,7 +140,7 @@ impl PinholeCamera {
         let mut seen = 0usize;
         let mut why = [0usize; 3];
         for p in points {
-            match self.sees(world, x_wc, p, target) {
+            match self.sees(world, view, p, target) {
                 Ok(()) => seen += 1,
                 Err(Unseen::OutOfView) => why[0] += 1,
                 Err(Unseen::OutOfRange) => why[1] += 1,
@@ -137,13 +156,14 @@ impl PinholeCamera {
     }
 
     /// Renders depth and segmentation by one ray per pixel centre.
-    pub fn render(&self, world: &PhysicsWorld, x_wc: &Isometry3<f64>) -> Frame {
+    pub fn render(&self, world: &PhysicsWorld, view: &CameraView) -> Frame {
+        let x_wc = &view.x_wc;
         let (w, h) = (self.spec.width_px, self.spec.height_px);
         let mut depth_m = vec![0.0f32; w * h];
         let mut segmentation = vec![0u16; w * h];
         let origin = to_vec(&x_wc.translation.vector);
         let max_toi = self.spec.max_range_m * 2.0;
-        let query = world.query_pipeline();
+        let query = world.query_pipeline_with_filter(view.filter());
         for row in 0..h {
             for col in 0..w {
                 let d_c = Vector3::new(

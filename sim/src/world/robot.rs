@@ -448,6 +448,11 @@ impl SimRobot {
         Some(from_pose(world.bodies.get(*body)?.position()) * offset)
     }
 
+    /// The rigid body that carries an original URDF link or frame.
+    pub fn frame_body(&self, frame: &str) -> Option<RigidBodyHandle> {
+        self.link_bodies.get(&self.link_map.get(frame)?.0).copied()
+    }
+
     /// Pose in W of the F/T sensor frame (on the wrist side).
     pub fn sensor_pose(&self, world: &PhysicsWorld) -> Option<Isometry3<f64>> {
         let body = self.link_bodies.get(&self.sensor_link)?;

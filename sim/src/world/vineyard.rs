@@ -336,6 +336,14 @@ impl VineyardWorld {
         self.robot.frame_pose(&self.physics, frame)
     }
 
+    /// Where a camera mounted on robot frame `frame` is and what carries it.
+    pub fn camera_view(&self, frame: &str) -> Option<crate::sensors::camera::CameraView> {
+        Some(crate::sensors::camera::CameraView {
+            x_wc: self.frame_pose(frame)?,
+            mount: self.robot.frame_body(frame),
+        })
+    }
+
     /// The TCP pose in W.
     pub fn tcp_pose(&self) -> Option<Isometry3<f64>> {
         self.frame_pose(&self.scene.robot.chain.tip_link)
