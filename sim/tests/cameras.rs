@@ -56,11 +56,19 @@ fn visibility_of_the_peduncle() {
         "fully covered"
     );
 
-    // A leaf just in front of the peduncle whose top edge is at the middle of the
-    // sampled (free) part of the peduncle.
+    // A leaf between camera and bunch (clear of the berries) whose top edge hides the
+    // lower half of the sampled (free) part of the peduncle, by perspective.
     let points = perception.peduncle_points(&w, 0);
-    let middle_z = 0.5 * (points[0].z + points[points.len() - 1].z);
-    let (w, cam) = looking_at_the_bunch(vec![screen([0.385, -0.3, middle_z - 0.1], [0.2, 0.2])]);
+    let middle = 0.5 * (points[0] + points[points.len() - 1]);
+    let eye = w
+        .camera_view(&cam.spec.frame)
+        .unwrap()
+        .x_wc
+        .translation
+        .vector;
+    let leaf_x = 0.30;
+    let edge_z = eye.z + (middle.z - eye.z) * (leaf_x - eye.x) / (middle.x - eye.x);
+    let (w, cam) = looking_at_the_bunch(vec![screen([leaf_x, -0.3, edge_z - 0.1], [0.2, 0.2])]);
     let (half, _) = perception.peduncle_visibility(&w, &cam, 0);
     assert!((half - 0.5).abs() <= 0.1, "half covered: {half}");
 }

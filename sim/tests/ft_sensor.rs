@@ -16,6 +16,9 @@ fn setup(initial: &[(&str, f64)]) -> (PhysicsWorld, SimRobot) {
     let mut w = PhysicsWorld::new();
     w.gravity = Vector::new(0.0, 0.0, -9.81);
     w.integration_parameters.dt = DT as Real;
+    // As in a scene's default physics (one solver iteration per 1 ms step).
+    w.integration_parameters.num_solver_iterations =
+        vinebench_sim::scene::PhysicsSpec::default().solver_iterations;
     let urdf = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../assets/robot/vinebench_dual_arm.urdf");
     let mut config = RobotConfig::vinebench(urdf);

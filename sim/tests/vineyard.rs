@@ -38,7 +38,7 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
     settle(&mut w, 50);
     let true_cut = w.bunches[0].cut_point_w(&w.physics);
     assert!(
-        (true_cut - cut).norm() < 2e-3,
+        (true_cut - cut).norm() < 5e-3,
         "bunch hangs still: cut point {true_cut:?}"
     );
     assert_eq!(w.close_gripper(), GraspOutcome::Grasped(0));

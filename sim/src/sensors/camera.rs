@@ -52,10 +52,17 @@ pub struct CameraView {
 }
 
 impl CameraView {
+    /// Rays see every collider but the mount and the contact-only proxies.
     fn filter(&self) -> QueryFilter<'static> {
+        let rays = InteractionGroups::new(
+            Group::ALL,
+            Group::ALL - crate::world::vineyard::G_PROXY,
+            InteractionTestMode::And,
+        );
+        let filter = QueryFilter::default().groups(rays);
         match self.mount {
-            Some(body) => QueryFilter::default().exclude_rigid_body(body),
-            None => QueryFilter::default(),
+            Some(body) => filter.exclude_rigid_body(body),
+            None => filter,
         }
     }
 }

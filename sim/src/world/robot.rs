@@ -37,6 +37,8 @@ pub struct RobotConfig {
     /// The F/T sensor frame: the fixed joint holding the tool is anchored there.
     pub ft_sensor_frame: String,
     /// Initial positions of any movable joints (others start at 0, clamped into range).
+    /// Joints outside the chain keep theirs for the whole run: they are frozen, which
+    /// keeps Rapier's multibody small (its cost grows with its degrees of freedom).
     #[serde(default)]
     pub initial_positions: Vec<(String, f64)>,
 }
@@ -54,6 +56,11 @@ impl RobotConfig {
         }
     }
 }
+
+/// Collision group of the robot's links.
+pub const GROUP_ROBOT: Group = Group::GROUP_1;
+/// Collision group of the tool.
+pub const GROUP_TOOL: Group = Group::GROUP_2;
 
 /// One movable joint of the multibody.
 #[derive(Debug, Clone)]
@@ -112,7 +119,37 @@ impl SimRobot {
         let path = &config.urdf;
         let search = urdf_prep::package_search_path(&config.package_path);
         let detach: Vec<&str> = config.tool_link.iter().map(String::as_str).collect();
-        let prepared = urdf_prep::prepare(path, &search, &detach)?;
+        let initial = |name: &str| {
+            config
+                .initial_positions
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, v)| *v)
+                .unwrap_or(0.0)
+        };
+        for (name, value) in &config.initial_positions {
+            if !value.is_finite() {
+                return Err(urdf_error(
+                    path,
+                    format!("initial position of `{name}` is not finite"),
+                ));
+            }
+        }
+        let in_chain = |name: &str| config.chain.joints.iter().any(|j| j == name);
+        let prepared = urdf_prep::prepare(path, &search, &detach, in_chain, initial)?;
+        for (name, _) in &config.initial_positions {
+            if !prepared
+                .original
+                .joints
+                .iter()
+                .any(|j| &j.name == name && j.joint_type != urdf_rs::JointType::Fixed)
+            {
+                return Err(urdf_error(
+                    path,
+                    format!("initial position for unknown joint `{name}`"),
+                ));
+            }
+        }
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,
             // A compound collider cannot hold triangle meshes: links become convex hulls.
@@ -227,33 +264,39 @@ impl SimRobot {
             sensor_link,
             sensor_in_link,
         };
-        let initial: Vec<(String, f64)> = config.initial_positions.clone();
-        for (name, value) in &initial {
-            if !robot.joints.iter().any(|j| &j.name == name) {
-                return Err(urdf_error(
-                    path,
-                    format!("initial position for unknown joint `{name}`"),
-                ));
-            }
-            if !value.is_finite() {
-                return Err(urdf_error(
-                    path,
-                    format!("initial position of `{name}` is not finite"),
-                ));
-            }
-        }
         robot.set_positions(world, |name, limits| {
-            let q = initial
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, v)| *v)
-                .unwrap_or(0.0);
-            q.clamp(limits.position_min, limits.position_max)
+            initial(name).clamp(limits.position_min, limits.position_max)
         });
         if let Some(detached) = prepared.detached.first() {
             robot.tool = Some(robot.attach_tool(world, detached, path)?);
         }
+        robot.separate_tool_from_links(world);
         Ok(robot)
+    }
+
+    /// The tool hangs on the sensor alone: it must never touch the (kinematic) links
+    /// around it, or the sensor would weigh those contacts.
+    fn separate_tool_from_links(&self, world: &mut PhysicsWorld) {
+        let tool = self.tool.as_ref().map(|t| t.body);
+        let links: Vec<RigidBodyHandle> = self.link_bodies.values().copied().collect();
+        let others = Group::ALL - (GROUP_ROBOT | GROUP_TOOL);
+        for (_, collider) in world.colliders.iter_mut() {
+            let Some(parent) = collider.parent() else {
+                continue;
+            };
+            let member = if Some(parent) == tool {
+                GROUP_TOOL
+            } else if links.contains(&parent) {
+                GROUP_ROBOT
+            } else {
+                continue;
+            };
+            collider.set_collision_groups(InteractionGroups::new(
+                member,
+                others,
+                InteractionTestMode::And,
+            ));
+        }
     }
 
     /// Sets every joint position (kinematically, no motion) from `position(name, limits)`.

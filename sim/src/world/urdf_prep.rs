@@ -83,10 +83,16 @@ fn mesh_filenames(robot: &mut urdf_rs::Robot) -> impl Iterator<Item = (String, &
 
 /// Reads and prepares `urdf_path`. The `detach` links (the tool, whose body the F/T
 /// sensor weighs) are not fused but taken out, to be simulated as dynamic bodies.
+/// Movable joints for which `keep_moving` is false are frozen at `frozen_position(name)`
+/// and then fused like fixed joints: a kinematic multibody costs Rapier a full
+/// mass-matrix update per step whatever moves, so joints that are never commanded
+/// should not be in it.
 pub fn prepare(
     urdf_path: &Path,
     search_path: &[PathBuf],
     detach: &[&str],
+    keep_moving: impl Fn(&str) -> bool,
+    frozen_position: impl Fn(&str) -> f64,
 ) -> Result<PreparedUrdf, SimError> {
     let text = std::fs::read_to_string(urdf_path).map_err(|e| SimError::Urdf {
         path: urdf_path.into(),
@@ -137,6 +143,31 @@ pub fn prepare(
                 path: urdf_path.into(),
                 problem: format!("link `{name}` must be a leaf held by a fixed joint to be simulated as a separate tool body"),
             });
+        }
+    }
+    for joint in robot.joints.iter_mut() {
+        let movable = matches!(
+            joint.joint_type,
+            urdf_rs::JointType::Revolute
+                | urdf_rs::JointType::Continuous
+                | urdf_rs::JointType::Prismatic
+        );
+        if movable && !keep_moving(&joint.name) {
+            let q = frozen_position(&joint.name);
+            let axis = nalgebra::Vector3::from(joint.axis.xyz.0);
+            let Some(axis) = nalgebra::Unit::try_new(axis, 1e-9) else {
+                continue;
+            };
+            let motion = if joint.joint_type == urdf_rs::JointType::Prismatic {
+                Isometry3::translation(axis.x * q, axis.y * q, axis.z * q)
+            } else {
+                Isometry3::from_parts(
+                    nalgebra::Translation3::identity(),
+                    nalgebra::UnitQuaternion::from_axis_angle(&axis, q),
+                )
+            };
+            joint.origin = urdf_pose(&(pose_of(&joint.origin) * motion));
+            joint.joint_type = urdf_rs::JointType::Fixed;
         }
     }
     let link_map = fuse_fixed_links(&mut robot, detach);

@@ -66,15 +66,22 @@ impl Class {
 
 // Collision groups: the kinematic robot and the tool never touch each other; leaves do
 // not touch leaves or the static scene (they overlap by design).
-const G_ROBOT: Group = Group::GROUP_1;
-const G_TOOL: Group = Group::GROUP_2;
+const G_ROBOT: Group = super::robot::GROUP_ROBOT;
+const G_TOOL: Group = super::robot::GROUP_TOOL;
 const G_LEAF: Group = Group::GROUP_3;
 const G_BUNCH: Group = Group::GROUP_4;
 const G_STATIC: Group = Group::GROUP_5;
+/// Contact proxies that cameras must not see.
+pub(crate) const G_PROXY: Group = Group::GROUP_6;
+/// What camera rays belong to: only camera-visible sensors list it in their filter.
+pub(crate) const G_CAMERA: Group = Group::GROUP_7;
+/// The parts of a bunch that touch things: peduncle and berry proxy.
+const BUNCH_SOLIDS: Group = G_BUNCH.union(G_PROXY);
 const BUNCH_INTERACTS: Group = G_ROBOT
     .union(G_TOOL)
     .union(G_LEAF)
     .union(G_BUNCH)
+    .union(G_PROXY)
     .union(G_STATIC);
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
@@ -90,8 +97,10 @@ pub struct SimBunch {
     pub body: RigidBodyHandle,
     /// The peduncle's collider.
     pub peduncle: ColliderHandle,
-    /// The berries' (compound) collider.
+    /// The berries' (compound) collider, a sensor: what cameras see.
     pub berries: ColliderHandle,
+    /// The rounded convex hull around the berries: what touches.
+    pub proxy: Option<ColliderHandle>,
     /// The joint to the cane, until it is cut.
     pub cane_joint: Option<ImpulseJointHandle>,
     /// Berry centres in the body frame (for visibility sampling and rendering).
@@ -206,7 +215,7 @@ impl VineyardWorld {
         let ground = physics.bodies.insert(RigidBodyBuilder::fixed());
         let ground_collider = ColliderBuilder::cuboid(20.0, 20.0, 0.05)
             .translation(Vector::new(0.0, 0.0, -0.05))
-            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .collision_groups(groups(G_STATIC, G_TOOL | BUNCH_SOLIDS))
             .user_data(Class::Ground.encode(0));
         physics
             .colliders
@@ -392,7 +401,7 @@ impl VineyardWorld {
                 .insert(tool_body, self.bunches[i].body, joint, true);
         // Held rigidly, the bunch must not be squeezed against the kinematic arm (rigid
         // against rigid gives kilonewtons); it still touches leaves, wires, the container.
-        self.set_bunch_groups(i, G_LEAF | G_BUNCH | G_STATIC);
+        self.set_bunch_groups(i, G_LEAF | BUNCH_SOLIDS | G_STATIC);
         self.held = Some((i, handle));
         GraspOutcome::Grasped(i)
     }
@@ -407,9 +416,13 @@ impl VineyardWorld {
 
     fn set_bunch_groups(&mut self, i: usize, filter: Group) {
         let b = &self.bunches[i];
-        for (collider, f) in [(b.berries, filter), (b.peduncle, filter & !G_STATIC)] {
-            if let Some(c) = self.physics.colliders.get_mut(collider) {
-                c.set_collision_groups(groups(G_BUNCH, f));
+        let solids = [
+            (Some(b.peduncle), G_BUNCH, filter & !G_STATIC),
+            (b.proxy, G_PROXY, filter),
+        ];
+        for (collider, member, f) in solids {
+            if let Some(c) = collider.and_then(|h| self.physics.colliders.get_mut(h)) {
+                c.set_collision_groups(groups(member, f));
             }
         }
     }
@@ -469,10 +482,10 @@ fn set_robot_groups(physics: &mut PhysicsWorld, robot: &SimRobot) {
             continue;
         };
         if Some(parent) == tool_body {
-            collider.set_collision_groups(groups(G_TOOL, G_LEAF | G_BUNCH | G_STATIC));
+            collider.set_collision_groups(groups(G_TOOL, G_LEAF | BUNCH_SOLIDS | G_STATIC));
             collider.user_data = Class::Tool.encode(0);
         } else if robot_bodies.contains(&parent) {
-            collider.set_collision_groups(groups(G_ROBOT, G_LEAF | G_BUNCH));
+            collider.set_collision_groups(groups(G_ROBOT, G_LEAF | BUNCH_SOLIDS));
             collider.user_data = Class::Robot.encode(0);
         }
     }
@@ -485,7 +498,7 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
     for &y in &p.wires_y_m {
         let wire = ColliderBuilder::capsule_x(half as Real, p.wire_radius_m as Real)
             .translation(Vector::new(mid as Real, y as Real, p.height_m as Real))
-            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .collision_groups(groups(G_STATIC, G_TOOL | BUNCH_SOLIDS))
             .user_data(Class::Pergola.encode(0));
         physics
             .colliders
@@ -552,7 +565,7 @@ fn add_container(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Sc
         let p = c + offset + Vector3::new(0.0, 0.0, w);
         let wall = ColliderBuilder::cuboid(half.x as Real, half.y as Real, half.z as Real)
             .translation(to_vec(&p))
-            .collision_groups(groups(G_STATIC, G_TOOL | G_BUNCH))
+            .collision_groups(groups(G_STATIC, G_TOOL | BUNCH_SOLIDS))
             .user_data(Class::Container.encode(0));
         physics
             .colliders
@@ -612,14 +625,28 @@ fn add_bunch(
             )
         })
         .collect();
+    // What the cameras see: every berry, as a sensor (no contacts).
     let berries = ColliderBuilder::new(SharedShape::compound(balls))
+        .sensor(true)
         .density(0.0)
-        .friction(0.8)
-        .collision_groups(groups(G_BUNCH, interacts))
+        .collision_groups(groups(G_BUNCH, G_CAMERA))
         .user_data(Class::Berries.encode(index as u32 + 1));
     let berries = physics
         .colliders
         .insert_with_parent(berries, body, &mut physics.bodies);
+    // What touches: one rounded convex hull around the berries (a leaf resting on a
+    // 40-ball compound made hundreds of contacts; the hull makes a handful).
+    let centres: Vec<Vector> = berry_centres.iter().map(to_vec).collect();
+    let proxy = SharedShape::round_convex_hull(&centres, spec.berry_radius_m as Real).map(|hull| {
+        let proxy = ColliderBuilder::new(hull)
+            .density(0.0)
+            .friction(0.8)
+            .collision_groups(groups(G_PROXY, interacts))
+            .user_data(Class::Berries.encode(index as u32 + 1));
+        physics
+            .colliders
+            .insert_with_parent(proxy, body, &mut physics.bodies)
+    });
     let joint = SphericalJointBuilder::new()
         .local_anchor1(to_vec(&attachment))
         .local_anchor2(Vector::ZERO)
@@ -630,6 +657,7 @@ fn add_bunch(
         body,
         peduncle,
         berries,
+        proxy,
         cane_joint,
         berry_centres,
         com_local,
@@ -649,7 +677,7 @@ fn add_leaf(
         (0.5 * spec.size_m[1]) as Real,
     )
     .friction(0.5)
-    .collision_groups(groups(G_LEAF, G_ROBOT | G_TOOL | G_BUNCH))
+    .collision_groups(groups(G_LEAF, G_ROBOT | G_TOOL | BUNCH_SOLIDS))
     .user_data(Class::Leaf.encode(index as u32 + 1));
     if !spec.compliant {
         let body = physics
