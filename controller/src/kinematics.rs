@@ -117,3 +117,48 @@ impl Kinematics {
         j
     }
 }
+
+/// Joint positions that put the tip at `target` (pose in B): damped Newton steps on the
+/// full 6-D pose error, each joint kept inside its limits, from every start in
+/// `starts` (the best result wins). Returns the configuration and its residual
+/// (position error in m plus orientation error in rad). For setting a robot up, not
+/// for control: the controller's tasks are what run on board.
+pub fn inverse_kinematics(
+    model: &RobotModel,
+    target: &Isometry3<f64>,
+    starts: &[DVector<f64>],
+) -> Result<(DVector<f64>, f64)> {
+    let mut best: Option<(DVector<f64>, f64)> = None;
+    for start in starts {
+        let mut q = start.clone();
+        for _ in 0..300 {
+            let k = Kinematics::new(model, &q)?;
+            let x = k.x_be();
+            let mut e = nalgebra::DVector::zeros(6);
+            e.rows_mut(0, 3)
+                .copy_from(&(target.translation.vector - x.translation.vector));
+            let rot = crate::spatial::orientation_error(&x.rotation, &target.rotation);
+            e.rows_mut(3, 3).copy_from(&(-2.0 * rot));
+            let j = nalgebra::DMatrix::from_column_slice(6, model.dof(), k.j_be().as_slice());
+            q += crate::linalg::JacobiSvd::new(&j).solve(&(e * 0.5), 1e-6);
+            for (i, l) in model.limits().iter().enumerate() {
+                let margin = if l.position_max - l.position_min > 2e-3 {
+                    1e-3
+                } else {
+                    0.0
+                };
+                q[i] = q[i].clamp(l.position_min + margin, l.position_max - margin);
+            }
+        }
+        let x = *Kinematics::new(model, &q)?.x_be();
+        let residual = (x.translation.vector - target.translation.vector).norm()
+            + x.rotation.angle_to(&target.rotation);
+        if best.as_ref().is_none_or(|(_, r)| residual < *r) {
+            best = Some((q, residual));
+        }
+    }
+    best.ok_or_else(|| ControllerError::InvalidParameter {
+        name: "starts".into(),
+        problem: "no start given".into(),
+    })
+}
