@@ -1,0 +1,138 @@
+//! A third-party URDF (TIAGo++: 220 joints, package:// STL/DAE meshes) loads into the
+//! simulator with its meshes resolved on the package path; a missing mesh is an error
+//! naming the mesh and its link; the operator's hand pushes the tool with a bounded
+//! force that the wrist sensor feels.
+
+mod common;
+
+use nalgebra::{DVector, Isometry3, Vector3};
+use rapier3d::prelude::*;
+use vinebench_controller::ft::{external_wrench_at_tcp, Payload};
+use vinebench_controller::model::ChainSpec;
+use vinebench_sim::operator::hand::Hand;
+use vinebench_sim::scene::Scene;
+use vinebench_sim::world::robot::{RobotConfig, SimRobot};
+use vinebench_sim::SimError;
+
+fn example_robot_data() -> Option<std::path::PathBuf> {
+    let dir = std::path::PathBuf::from(std::env::var_os("VINEBENCH_EXAMPLE_ROBOT_DATA")?);
+    dir.join("robots").is_dir().then_some(dir)
+}
+
+fn tiago_config(erd: &std::path::Path) -> RobotConfig {
+    RobotConfig {
+        urdf: erd.join("robots/tiago_description/robots/tiago_dual.urdf"),
+        // URIs read package://example-robot-data/…: the folder that holds the package.
+        package_path: vec![erd.parent().unwrap().to_path_buf()],
+        chain: ChainSpec {
+            base_link: "base_footprint".into(),
+            tip_link: "arm_right_tool_link".into(),
+            joints: std::iter::once("torso_lift_joint".to_string())
+                .chain((1..=7).map(|i| format!("arm_right_{i}_joint")))
+                .collect(),
+        },
+        tool_link: None,
+        ft_sensor_frame: "wrist_right_ft_link".into(),
+        initial_positions: vec![("arm_right_4_joint".into(), 1.0)],
+    }
+}
+
+#[test]
+fn tiago_dual_loads_with_its_meshes_and_moves() {
+    let Some(erd) = example_robot_data() else {
+        eprintln!("SKIPPED: example-robot-data not installed (set VINEBENCH_EXAMPLE_ROBOT_DATA; .ci/run does)");
+        return;
+    };
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = 0.001;
+    world.integration_parameters.num_solver_iterations = 1;
+    let mut robot =
+        SimRobot::build(&mut world, &tiago_config(&erd), &Isometry3::identity()).unwrap();
+    let colliders = world.colliders.len();
+    eprintln!(
+        "TIAGo++: {} bodies after fusion, {colliders} colliders",
+        robot.body_count()
+    );
+    assert!(
+        robot.body_count() < 20 && colliders > 10,
+        "fused into few bodies with mesh colliders"
+    );
+    let mut qdot = DVector::zeros(8);
+    qdot[2] = 0.5;
+    robot.set_command(&qdot);
+    let t = std::time::Instant::now();
+    for _ in 0..1000 {
+        robot.actuate(&mut world, 0.001);
+        world.step();
+    }
+    eprintln!("1 s simulated in {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
+    let (q, _) = robot.joint_state(&world);
+    assert!((q[2] - 0.5).abs() < 1e-3, "arm_right_2 moved to {}", q[2]);
+}
+
+#[test]
+fn a_missing_mesh_names_itself_and_its_link() {
+    let Some(erd) = example_robot_data() else {
+        eprintln!("SKIPPED: example-robot-data not installed");
+        return;
+    };
+    let mut config = tiago_config(&erd);
+    config.package_path = vec![std::env::temp_dir()]; // the package is not there
+    let mut world = PhysicsWorld::new();
+    match SimRobot::build(&mut world, &config, &Isometry3::identity()) {
+        Err(SimError::Urdf { problem, .. }) => {
+            assert!(
+                problem.contains("package://example-robot-data") && problem.contains("link `"),
+                "{problem}"
+            );
+        }
+        other => panic!("expected a URDF error, got {:?}", other.map(|_| ())),
+    }
+}
+
+#[test]
+fn the_hand_pushes_with_a_bounded_force_the_sensor_feels() {
+    let mut scene = Scene::default();
+    scene.bunch.clear();
+    scene.sensors.ft.force_noise_n = 0.0;
+    scene.sensors.ft.torque_noise_nm = 0.0;
+    let tcp = Vector3::new(0.3, -0.3, 1.4);
+    let mut w = common::world_with_tcp_at(&mut scene, &common::approach(tcp), 2);
+    common::settle(&mut w, 10);
+    // The robot holds still (kinematic); the hand pulls toward a point 20 cm away.
+    let target = tcp + Vector3::new(0.0, 0.2, 0.0);
+    w.set_hand(Some(Hand::new(target)));
+    let tool = w.robot.tool().unwrap();
+    let payload = Payload {
+        mass_kg: tool.mass_kg,
+        com_s: tool.com_in_sensor,
+    };
+    let mut felt = Vector3::zeros();
+    for _ in 0..100 {
+        w.step_tick();
+        let (x_ws, x_we) = (
+            w.frame_pose("right_ft_sensor").unwrap(),
+            w.tcp_pose().unwrap(),
+        );
+        let h = external_wrench_at_tcp(
+            &w.ft_reading(),
+            &x_ws,
+            &x_we,
+            &payload,
+            &Vector3::new(0.0, 0.0, -9.81),
+        );
+        felt = h.fixed_rows::<3>(0).into_owned();
+        assert!(
+            felt.norm() < 30.0 * 1.05,
+            "a human pulls with at most 30 N, felt {}",
+            felt.norm()
+        );
+    }
+    // 300 N/m × 0.2 m saturates at 30 N, along +y.
+    eprintln!("hand force felt at the TCP: {felt:?}");
+    assert!(
+        (felt - Vector3::new(0.0, 30.0, 0.0)).norm() < 0.5,
+        "{felt:?}"
+    );
+}
