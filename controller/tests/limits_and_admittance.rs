@@ -154,7 +154,7 @@ fn admittance_tracks_the_reference_velocity_exactly() {
             )
             .unwrap();
         assert!(out.solution.ok());
-        assert_eq!(out.solution.min_norm, MinimumNorm::Regularized);
+        assert_eq!(out.solution.min_norm, MinimumNorm::ClosedForm);
         let v = out.kinematics.j_be() * &out.solution.qdot;
         worst = worst.max((v - v_d).norm() / v_d.norm().max(1e-3));
         let j = DMatrix::from_column_slice(6, 9, out.kinematics.j_be().as_slice());

@@ -36,6 +36,7 @@ fn script() -> HandScript {
             .iter()
             .map(|&(t_s, offset_m)| HandKeyframe { t_s, offset_m })
             .collect(),
+        button_presses_s: vec![7.0, 15.005, 26.0],
     }
 }
 
@@ -86,6 +87,16 @@ fn wrist_estimate_is_within_two_centimetres_over_a_minute() {
         final_offset_error <= 0.02,
         "offset drift {final_offset_error}"
     );
+}
+
+/// Each scripted press shows in exactly one sample.
+#[test]
+fn button_presses_show_once_each() {
+    let mut op = operator(1);
+    let pressed: Vec<usize> = (0..3000)
+        .filter(|&k| op.sample(k as f64 * DT, DT).button)
+        .collect();
+    assert_eq!(pressed, vec![700, 1501, 2600]);
 }
 
 /// Same seed ⇒ bit-identical streams; another seed ⇒ different noise.

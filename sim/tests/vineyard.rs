@@ -85,6 +85,27 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
     assert!(w.held_bunch().is_none());
 }
 
+/// A bunch harvested above the container and released there lands in it.
+#[test]
+fn releasing_over_the_container_drops_the_bunch_in() {
+    let mut scene = Scene::default();
+    scene.bunch[0].attachment_m = [0.25, -0.55, 1.55];
+    scene.container.floor_center_m = [0.25, -0.55, 0.0];
+    let cut = Vector3::new(0.25, -0.55, 1.55 - 0.03);
+    let mut w = world_with_tcp_at(&mut scene, &approach(cut));
+    settle(&mut w, 20);
+    assert_eq!(w.close_gripper(), GraspOutcome::Grasped(0));
+    assert_eq!(w.close_scissors(), CutOutcome::Cut(0));
+    assert!(!w.in_container(0));
+    w.open_gripper();
+    settle(&mut w, 150);
+    assert!(
+        w.in_container(0),
+        "bunch at {:?}",
+        w.bunches[0].cluster_center_w(&w.physics)
+    );
+}
+
 #[test]
 fn an_estimate_three_centimetres_off_misses() {
     // Beside or short of the peduncle: it is not between the blades. (Along the

@@ -98,11 +98,9 @@ pub struct HqpSolution {
 /// How the command was picked among the optima of the last level.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MinimumNorm {
-    /// The last level was solved by the active set with its ε‖q̇‖² tie-break, which
-    /// already is the smallest of its optima (to a relative 1e-12).
-    Regularized,
-    /// Closed form: the projection of 0 onto the fixed equalities satisfied every other
-    /// constraint.
+    /// Closed form: the last level's active-set solution pinned no joint (it is then the
+    /// projection onto its optimal set), or the projection of 0 onto the fixed
+    /// equalities satisfied every other constraint.
     ClosedForm,
     /// A QP was needed (box or inequalities active).
     Qp,
@@ -180,7 +178,9 @@ impl HqpSolver {
             };
             let (status, x, iterations) = match exact {
                 Some((solution, pinned_joints)) => {
-                    min_norm_done = true;
+                    // With no joint at a bound the active set's answer is the projection
+                    // onto the level's optimal set: already the smallest command.
+                    min_norm_done = pinned_joints == 0;
                     let mut x: Vec<f64> = solution.iter().copied().collect();
                     x.extend((&level.rows.upper - &level.rows.jacobian * &solution).iter());
                     (LevelStatus::ActiveSet { pinned_joints }, x, 0)
@@ -224,7 +224,7 @@ impl HqpSolver {
             }
         }
         let min_norm = match (failed_level, min_norm_done) {
-            (None, true) => MinimumNorm::Regularized,
+            (None, true) => MinimumNorm::ClosedForm,
             (None, false) if !stack.levels.is_empty() => {
                 let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
                 qdot = q;
@@ -370,22 +370,13 @@ fn equality_level(
     if !all_equalities || higher.inequality.nrows() > 0 {
         return None;
     }
-    // ½‖W^½ (J x − b)‖² is the level's slack cost with the slack eliminated; the rows
-    // √ε·I below it add the tie-break ½ε‖x‖² (ε = 1e-12·‖W^½J‖²): the problem becomes
-    // strictly convex, its multipliers unique, and its solution the smallest command
-    // among the level's optima up to a relative 1e-12 — no separate minimum-norm stage.
-    let (m, n) = (rows.dim(), joint_box.dim());
+    // ½‖W^½ (J x − b)‖² is the level's slack cost with the slack eliminated.
     let sqrt_w = rows.weight.map(f64::sqrt);
-    let mut a = DMatrix::zeros(m + n, n);
-    let mut c = DVector::zeros(m + n);
-    for r in 0..m {
-        a.row_mut(r).copy_from(&(rows.jacobian.row(r) * sqrt_w[r]));
-        c[r] = rows.upper[r] * sqrt_w[r];
+    let mut a = rows.jacobian.clone();
+    for r in 0..rows.dim() {
+        a.row_mut(r).scale_mut(sqrt_w[r]);
     }
-    let sqrt_eps = 1e-6 * a.norm().max(f64::MIN_POSITIVE);
-    for j in 0..n {
-        a[(m + j, j)] = sqrt_eps;
-    }
+    let c = rows.upper.component_mul(&sqrt_w);
     let problem = BoxedLeastSquares {
         a: &a,
         c: &c,

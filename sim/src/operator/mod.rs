@@ -66,12 +66,15 @@ pub struct HandKeyframe {
     pub offset_m: [f64; 3],
 }
 
-/// A scripted hand motion.
+/// A scripted hand motion and button presses.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandScript {
     /// Keyframes in increasing time.
     pub keyframes: Vec<HandKeyframe>,
+    /// Times the operator presses the IMU's button (a new perception request), s.
+    #[serde(default)]
+    pub button_presses_s: Vec<f64>,
 }
 
 impl HandScript {
@@ -103,6 +106,13 @@ impl HandScript {
             }
             last = f.t_s;
         }
+        if let Some(i) = self
+            .button_presses_s
+            .iter()
+            .position(|t| !(t.is_finite() && *t >= 0.0))
+        {
+            return Err(format!("button_presses_s[{i}]: must be a finite time ≥ 0"));
+        }
         Ok(())
     }
 }
@@ -129,6 +139,8 @@ pub struct OperatorSample {
     pub fore: ImuSample,
     /// Ground truth: wrist relative to the shoulder, earth frame, m.
     pub wrist_true: Vector3<f64>,
+    /// Whether the button was pressed during the sample interval (t − dt, t].
+    pub button: bool,
 }
 
 /// The synthetic operator's arm and IMUs.
@@ -201,10 +213,17 @@ impl Operator {
                 mag: rn.inverse() * field + imu.rng.normal3(noise.mag_noise_ut),
             };
         }
+        // A press shows in the one sample whose interval (t − dt, t] holds it.
+        let button = self
+            .script
+            .button_presses_s
+            .iter()
+            .any(|&p| p > t - dt_s && p <= t);
         OperatorSample {
             upper: out[0],
             fore: out[1],
             wrist_true: self.arm.elbow_and_wrist(&now).1,
+            button,
         }
     }
 
