@@ -31,6 +31,7 @@ fn jacobians_match_finite_differences_on_our_robot() {
             worst = worst.max(jacobian_error(&model, model.frame(f).unwrap(), &q));
         }
     }
+    eprintln!("worst |J − J_fd| over 200 configurations × 5 frames: {worst:e}");
     assert!(worst < 1e-7, "worst |J − J_fd| = {worst:e}");
 }
 

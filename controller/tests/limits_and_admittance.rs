@@ -71,6 +71,7 @@ fn cbf_never_lets_a_joint_cross_its_limit() {
                 .min(l.position_max - q[i]);
         }
     }
+    eprintln!("closest approach to a limit over 10 s: {closest:e}");
     // The drive really reached the limits (the test would be empty otherwise).
     assert!(closest < 2e-3, "closest approach {closest}");
 }
@@ -167,6 +168,7 @@ fn admittance_tracks_the_reference_velocity_exactly() {
         q += &out.solution.qdot * TS;
         v_prev_d = v_d;
     }
+    eprintln!("worst relative tracking error over 300 ticks: {worst:e}");
     assert!(worst < 1e-6, "worst relative tracking error {worst:e}");
 }
 
@@ -200,6 +202,10 @@ fn hand_guiding_push_settles_at_the_damping_velocity() {
             q += &out.solution.qdot * TS;
         }
         let rel = (v - expected).norm() / expected.norm();
+        eprintln!(
+            "h = {:?}: settled relative error {rel:e}",
+            wrench.as_slice()
+        );
         assert!(
             rel < 0.01,
             "h = {wrench:?}: v = {v:?}, expected {expected:?} ({rel:e})"

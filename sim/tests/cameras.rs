@@ -70,6 +70,7 @@ fn visibility_of_the_peduncle() {
     let edge_z = eye.z + (middle.z - eye.z) * (leaf_x - eye.x) / (middle.x - eye.x);
     let (w, cam) = looking_at_the_bunch(vec![screen([leaf_x, -0.3, edge_z - 0.1], [0.2, 0.2])]);
     let (half, _) = perception.peduncle_visibility(&w, &cam, 0);
+    eprintln!("visibility: clear {clear}, covered {covered}, half covered {half}");
     assert!((half - 0.5).abs() <= 0.1, "half covered: {half}");
 }
 
@@ -156,6 +157,11 @@ fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
     }
     let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
     // σ = 2 mm + 1 % of ~0.35 m per axis ⇒ RMS of the 3-D error ≈ √3 · 5.5 mm.
+    eprintln!(
+        "wrist estimate RMS error {:.2} mm at {:.2} m",
+        rms * 1e3,
+        0.35
+    );
     assert!(rms > 0.005 && rms < 0.015, "RMS estimate error {rms}");
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
     assert!(matches!(
