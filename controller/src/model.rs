@@ -108,7 +108,7 @@ pub struct RobotModel {
 }
 
 /// URDF `xyz` + `rpy` (fixed-axis roll, pitch, yaw: R = Rz·Ry·Rx) as an isometry.
-pub(crate) fn urdf_pose(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+pub fn urdf_pose(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = pose.xyz.0;
     let [r, p, yaw] = pose.rpy.0;
     Isometry3::from_parts(
@@ -376,7 +376,9 @@ impl RobotModel {
     }
 }
 
-fn joint_limits(joint: &urdf_rs::Joint) -> std::result::Result<JointLimits, String> {
+/// The limits of a URDF joint (see [`JointLimits`] for what "unset" means), or what is
+/// wrong with them.
+pub fn joint_limits(joint: &urdf_rs::Joint) -> std::result::Result<JointLimits, String> {
     let l = &joint.limit;
     let positive_or_unset = |v: f64| {
         if v.is_finite() && v > 0.0 {

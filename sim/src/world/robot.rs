@@ -15,7 +15,7 @@ use nalgebra::{DVector, Isometry3, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
-use vinebench_controller::model::{ChainSpec, JointLimits};
+use vinebench_controller::model::{joint_limits, urdf_pose, ChainSpec, JointLimits};
 
 use super::urdf_prep::{self, LinkMap};
 use crate::adapter::{from_pose, to_pose, to_vec};
@@ -209,12 +209,14 @@ impl SimRobot {
                 continue; // fixed
             };
             let urdf_joint = prepared.original.joints.iter().find(|j| &j.name == name);
-            let limits = urdf_joint.map(limits_of).unwrap_or(JointLimits {
-                position_min: f64::NEG_INFINITY,
-                position_max: f64::INFINITY,
-                velocity_max: f64::INFINITY,
-                effort_max: f64::INFINITY,
-            });
+            let limits = urdf_joint
+                .and_then(|j| joint_limits(j).ok())
+                .unwrap_or(JointLimits {
+                    position_min: f64::NEG_INFINITY,
+                    position_max: f64::INFINITY,
+                    velocity_max: f64::INFINITY,
+                    effort_max: f64::INFINITY,
+                });
             joints.push(SimJoint {
                 name: name.clone(),
                 link_id,
@@ -382,7 +384,7 @@ impl SimRobot {
                 .ccd_enabled(true),
         );
         for collision in &detached.link.collision {
-            let origin = urdf_prep_pose(&collision.origin);
+            let origin = urdf_pose(&collision.origin);
             if let Some(shape) = primitive_shape(&collision.geometry) {
                 let collider = ColliderBuilder::new(shape)
                     .position(to_pose(&origin))
@@ -521,35 +523,6 @@ impl SimRobot {
     pub fn joint_names(&self) -> impl Iterator<Item = &str> {
         self.joints.iter().map(|j| j.name.as_str())
     }
-}
-
-fn limits_of(joint: &urdf_rs::Joint) -> JointLimits {
-    let positive = |v: f64| {
-        if v.is_finite() && v > 0.0 {
-            v
-        } else {
-            f64::INFINITY
-        }
-    };
-    let (lo, hi) = match joint.joint_type {
-        urdf_rs::JointType::Continuous => (f64::NEG_INFINITY, f64::INFINITY),
-        _ => (joint.limit.lower, joint.limit.upper),
-    };
-    JointLimits {
-        position_min: lo,
-        position_max: hi,
-        velocity_max: positive(joint.limit.velocity),
-        effort_max: positive(joint.limit.effort),
-    }
-}
-
-fn urdf_prep_pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
-    let [x, y, z] = p.xyz.0;
-    let [r, pi, yaw] = p.rpy.0;
-    Isometry3::from_parts(
-        nalgebra::Translation3::new(x, y, z),
-        nalgebra::UnitQuaternion::from_euler_angles(r, pi, yaw),
-    )
 }
 
 /// A Rapier shape for a URDF primitive (URDF cylinders run along z, Rapier's along y).

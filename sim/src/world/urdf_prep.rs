@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 
+use vinebench_controller::model::urdf_pose as urdf_pose_of;
+
 use crate::error::SimError;
 
 /// Where each original link ended up: the fused link's name and the original link's
@@ -166,7 +168,7 @@ pub fn prepare(
                     nalgebra::UnitQuaternion::from_axis_angle(&axis, q),
                 )
             };
-            joint.origin = urdf_pose(&(pose_of(&joint.origin) * motion));
+            joint.origin = urdf_pose(&(urdf_pose_of(&joint.origin) * motion));
             joint.joint_type = urdf_rs::JointType::Fixed;
         }
     }
@@ -182,7 +184,7 @@ pub fn prepare(
             detached.push(DetachedLink {
                 link,
                 parent: joint.parent.link,
-                offset: pose_of(&joint.origin),
+                offset: urdf_pose_of(&joint.origin),
             });
         }
     }
@@ -196,15 +198,6 @@ pub fn prepare(
         original,
         link_map,
     })
-}
-
-fn pose_of(p: &urdf_rs::Pose) -> Isometry3<f64> {
-    let [x, y, z] = p.xyz.0;
-    let [r, pi, yaw] = p.rpy.0;
-    Isometry3::from_parts(
-        nalgebra::Translation3::new(x, y, z),
-        nalgebra::UnitQuaternion::from_euler_angles(r, pi, yaw),
-    )
 }
 
 fn urdf_pose(x: &Isometry3<f64>) -> urdf_rs::Pose {
@@ -232,24 +225,24 @@ fn fuse_fixed_links(robot: &mut urdf_rs::Robot, keep_separate: &[&str]) -> LinkM
     while let Some(ji) = robot.joints.iter().position(fusable) {
         let joint = robot.joints.remove(ji);
         let (parent, child) = (joint.parent.link.clone(), joint.child.link.clone());
-        let offset = pose_of(&joint.origin);
+        let offset = urdf_pose_of(&joint.origin);
         let Some(ci) = robot.links.iter().position(|l| l.name == child) else {
             continue;
         };
         let child_link = robot.links.remove(ci);
         if let Some(parent_link) = robot.links.iter_mut().find(|l| l.name == parent) {
             for mut v in child_link.visual {
-                v.origin = urdf_pose(&(offset * pose_of(&v.origin)));
+                v.origin = urdf_pose(&(offset * urdf_pose_of(&v.origin)));
                 parent_link.visual.push(v);
             }
             for mut c in child_link.collision {
-                c.origin = urdf_pose(&(offset * pose_of(&c.origin)));
+                c.origin = urdf_pose(&(offset * urdf_pose_of(&c.origin)));
                 parent_link.collision.push(c);
             }
         }
         for j in robot.joints.iter_mut().filter(|j| j.parent.link == child) {
             j.parent.link = parent.clone();
-            j.origin = urdf_pose(&(offset * pose_of(&j.origin)));
+            j.origin = urdf_pose(&(offset * urdf_pose_of(&j.origin)));
         }
         for (target, pose) in map.values_mut() {
             if *target == child {
