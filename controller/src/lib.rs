@@ -13,6 +13,7 @@
 //!   centring and posture.
 //! * [`ft`] — wrist F/T compensation (tool and bunch payload) to the external wrench at E.
 //! * [`imu_arm`] — AHRS on two 9-axis IMUs and the operator's wrist position (eq. 13).
+//! * [`trajectory`] — minimum-jerk / slerp segments giving x^d, v^d, a^d.
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
 //!
 //! Units are SI; frames follow DESIGN.md: W world, B robot base, E TCP, S F/T sensor,
@@ -30,5 +31,6 @@ pub mod model;
 pub mod spatial;
 pub mod tasks;
 pub mod tick;
+pub mod trajectory;
 
 pub use error::{ControllerError, Result};
