@@ -13,6 +13,7 @@
 //!   centring and posture.
 //! * [`ft`] — wrist F/T compensation (tool and bunch payload) to the external wrench at E.
 //! * [`imu_arm`] — AHRS on two 9-axis IMUs and the operator's wrist position (eq. 13).
+//! * [`supervisor`] — the A/T/G state machine of the paper's Fig. 2 and the harvest phases.
 //! * [`trajectory`] — minimum-jerk / slerp segments giving x^d, v^d, a^d.
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
 //!
@@ -29,6 +30,7 @@ pub mod kinematics;
 pub mod linalg;
 pub mod model;
 pub mod spatial;
+pub mod supervisor;
 pub mod tasks;
 pub mod tick;
 pub mod trajectory;

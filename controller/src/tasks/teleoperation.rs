@@ -21,7 +21,7 @@ pub struct TeleopPositionTask {
 }
 
 /// Reference for [`TeleopPositionTask`], in B.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TeleopInput {
     /// Where the TCP should be: anchor + operator offset.
     pub position: Vector3<f64>,

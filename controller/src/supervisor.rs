@@ -1,0 +1,707 @@
+//! The shared-control supervisor (paper Fig. 2; DESIGN.md §4), as pure logic.
+//!
+//! Each tick it reads an [`Observation`] (TCP pose, compensated wrench, the operator's
+//! button and hand offset, answers to its perception requests, tool feedback) and
+//! returns a [`Decision`]: the mode (A/T/G), the harvest phase, what level 2 should do,
+//! tool and perception commands, and the events of the tick (transitions with their
+//! reasons, spoken messages standing in for text-to-speech).
+//!
+//! Autonomous harvest of one bunch: head detection → view pose in front of the bunch →
+//! wrist query → pre-grasp → grasp → close gripper → close scissors → lift → above the
+//! container → open → next bunch. A failed wrist query hands over to teleoperation;
+//! each button press is a new query; success returns to A at pre-grasp; after
+//! `max_queries` failures, hand-guiding; once the wrench stays below threshold for
+//! `release_s`, A resumes at "close gripper". What the paper leaves open: no bunch
+//! seen (done, with the reason), no button press for `teleop_timeout_s` or no guidance
+//! for `guide_timeout_s` (the bunch is given up), a grasp or a cut that misses (the
+//! gripper opens and the operator is asked to help), several bunches in a row.
+//!
+//! Positions are in the robot base B.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use crate::spatial::Wrench;
+use crate::tasks::admittance::Reference;
+use crate::tasks::teleoperation::TeleopInput;
+use crate::trajectory::Segment;
+
+/// The three control modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Autonomous (A).
+    Autonomous,
+    /// Teleoperation from the IMUs (T).
+    Teleoperation,
+    /// Hand-guiding (G).
+    HandGuiding,
+}
+
+impl Mode {
+    /// The paper's letter.
+    pub fn letter(&self) -> char {
+        match self {
+            Mode::Autonomous => 'A',
+            Mode::Teleoperation => 'T',
+            Mode::HandGuiding => 'G',
+        }
+    }
+}
+
+/// Where in the harvest the supervisor is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// Waiting for the head camera.
+    Detect,
+    /// Moving the wrist camera in front of the bunch.
+    ApproachView,
+    /// Waiting for the wrist camera's estimate.
+    QueryWrist,
+    /// Moving to the pre-grasp pose.
+    PreGrasp,
+    /// Moving onto the cut point.
+    Grasp,
+    /// Closing the gripper.
+    CloseGripper,
+    /// Closing the scissors.
+    CloseScissors,
+    /// Lifting the cut bunch clear.
+    Lift,
+    /// Carrying it above the container.
+    Place,
+    /// Opening the gripper.
+    Release,
+    /// The operator moves the tool (T).
+    Teleoperate,
+    /// The operator guides the tool (G).
+    HandGuide,
+    /// Nothing left to do.
+    Done,
+}
+
+/// Parameters (paper values where it gives them).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupervisorConfig {
+    /// Queries before hand-guiding (paper: 4).
+    pub max_queries: u32,
+    /// Quiet time that ends hand-guiding, s (paper: 2).
+    pub release_s: f64,
+    /// Force above which the operator is touching the tool, N.
+    pub contact_force_n: f64,
+    /// Moment above which the operator is touching the tool, N·m.
+    pub contact_torque_nm: f64,
+    /// Distance of the view pose before the bunch, m.
+    pub view_distance_m: f64,
+    /// Distance of the pre-grasp pose before the cut point, m.
+    pub pregrasp_distance_m: f64,
+    /// How far the cut bunch is lifted (and backed off), m.
+    pub lift_m: f64,
+    /// Height of the estimated cut point above the head's bunch estimate, m.
+    pub peduncle_above_cluster_m: f64,
+    /// Tool orientation for harvesting (approach axis z along the approach).
+    pub harvest_orientation: UnitQuaternion<f64>,
+    /// Where the tool opens over the container (B).
+    pub drop_pose: Isometry3<f64>,
+    /// Trajectory speed caps and shortest segment.
+    pub max_speed_m_s: f64,
+    /// See `max_speed_m_s`.
+    pub max_rate_rad_s: f64,
+    /// See `max_speed_m_s`.
+    pub min_segment_s: f64,
+    /// Give up a bunch after this long in T without a button press, s.
+    pub teleop_timeout_s: f64,
+    /// Give up a bunch after this long in G without contact, s.
+    pub guide_timeout_s: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        Self {
+            max_queries: 4,
+            release_s: 2.0,
+            contact_force_n: 3.0,
+            contact_torque_nm: 0.5,
+            view_distance_m: 0.25,
+            pregrasp_distance_m: 0.10,
+            lift_m: 0.08,
+            peduncle_above_cluster_m: 0.11,
+            harvest_orientation: UnitQuaternion::from_axis_angle(&Vector3::y_axis(), half_pi)
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half_pi),
+            drop_pose: Isometry3::from_parts(
+                Translation3::new(0.2, -0.6, 0.9),
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
+            ),
+            max_speed_m_s: 0.15,
+            max_rate_rad_s: 0.6,
+            min_segment_s: 0.5,
+            teleop_timeout_s: 60.0,
+            guide_timeout_s: 60.0,
+        }
+    }
+}
+
+/// A head-camera detection: which bunch (the perception module's id) and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// Bunch id.
+    pub bunch: usize,
+    /// Rough position of the bunch, B.
+    pub position: Vector3<f64>,
+}
+
+/// The answer to a perception request.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PerceptionAnswer {
+    /// Head camera: every bunch it detects.
+    Head(Vec<Detection>),
+    /// Wrist camera on a bunch: the cut point, or `None` (and why).
+    Wrist {
+        /// Bunch id.
+        bunch: usize,
+        /// Estimated cut point, B.
+        cut_point: Option<Vector3<f64>>,
+        /// Why it failed, for the record.
+        reason: String,
+    },
+}
+
+/// What the gripper and scissors reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToolFeedback {
+    /// The gripper closed; whether it holds a bunch.
+    Gripper(bool),
+    /// The scissors closed; whether they cut.
+    Scissors(bool),
+}
+
+/// What the supervisor sees this tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// Time, s.
+    pub time_s: f64,
+    /// TCP pose, B.
+    pub x_be: Isometry3<f64>,
+    /// External wrench at E in B (compensated).
+    pub wrench: Wrench,
+    /// The IMU button was pressed this tick.
+    pub button: bool,
+    /// The operator's hand offset (eq. 13), B, when the IMU estimator is calibrated.
+    pub operator_offset: Option<Vector3<f64>>,
+    /// Answer to the last perception request, if it arrived this tick.
+    pub perception: Option<PerceptionAnswer>,
+    /// Tool feedback, if a tool command completed this tick.
+    pub tool: Option<ToolFeedback>,
+}
+
+/// What level 2 should do this tick.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// Admittance around a reference (A).
+    Track(Reference),
+    /// TCP position from the operator; keep `look_at` centred in the wrist camera (T).
+    Teleop {
+        /// Position reference.
+        input: TeleopInput,
+        /// Point to keep in the image centre.
+        look_at: Option<Vector3<f64>>,
+    },
+    /// Pure admittance to the human's wrench (G).
+    HandGuide,
+}
+
+/// Gripper and scissors commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToolCommand {
+    /// Close the gripper.
+    CloseGripper,
+    /// Close the scissors.
+    CloseScissors,
+    /// Open the gripper.
+    OpenGripper,
+}
+
+/// Perception requests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PerceptionRequest {
+    /// Head camera detection.
+    Head,
+    /// Wrist camera estimate of this bunch's cut point.
+    Wrist(usize),
+}
+
+/// Something that happened, with its reason.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// The mode changed.
+    Mode {
+        /// From.
+        from: Mode,
+        /// To.
+        to: Mode,
+    },
+    /// The phase changed.
+    Phase {
+        /// From.
+        from: Phase,
+        /// To.
+        to: Phase,
+    },
+    /// A spoken message (text-to-speech).
+    Say(String),
+    /// A wrist query was answered.
+    Query {
+        /// Bunch id.
+        bunch: usize,
+        /// Queries on this bunch so far (this one included).
+        count: u32,
+        /// Whether it gave a cut point.
+        success: bool,
+    },
+    /// A bunch was placed in the container.
+    Harvested(usize),
+    /// A bunch was given up.
+    GaveUp(usize),
+}
+
+/// An event at a time, with the reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Time, s.
+    pub time_s: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Why.
+    pub reason: String,
+}
+
+/// The supervisor's answer for one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// Current mode.
+    pub mode: Mode,
+    /// Current phase.
+    pub phase: Phase,
+    /// What level 2 does.
+    pub command: Command,
+    /// A tool command to execute now.
+    pub tool: Option<ToolCommand>,
+    /// A perception request to answer (by the next tick's observation).
+    pub perception: Option<PerceptionRequest>,
+    /// What happened this tick.
+    pub events: Vec<Event>,
+}
+
+/// The state machine.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    config: SupervisorConfig,
+    mode: Mode,
+    phase: Phase,
+    /// Current motion and when it started.
+    segment: Option<(Segment, f64)>,
+    /// The bunch being harvested and what is known of it.
+    target: Option<Detection>,
+    cut_point: Option<Vector3<f64>>,
+    queries: u32,
+    done_bunches: Vec<usize>,
+    /// Requests issued and not yet answered.
+    waiting: bool,
+    /// Phase-entry time (timeouts) and teleop anchor.
+    since_s: f64,
+    anchor: Vector3<f64>,
+    /// Hand-guiding: last time a contact was felt, and whether one was at all.
+    last_contact_s: Option<f64>,
+    events: Vec<Event>,
+    now: f64,
+}
+
+impl Supervisor {
+    /// A supervisor in A, about to ask the head camera.
+    pub fn new(config: SupervisorConfig) -> Self {
+        Self {
+            config,
+            mode: Mode::Autonomous,
+            phase: Phase::Detect,
+            segment: None,
+            target: None,
+            cut_point: None,
+            queries: 0,
+            done_bunches: Vec::new(),
+            waiting: false,
+            since_s: 0.0,
+            anchor: Vector3::zeros(),
+            last_contact_s: None,
+            events: Vec::new(),
+            now: 0.0,
+        }
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Bunches harvested or given up so far.
+    pub fn finished_bunches(&self) -> &[usize] {
+        &self.done_bunches
+    }
+
+    fn event(&mut self, kind: EventKind, reason: impl Into<String>) {
+        self.events.push(Event {
+            time_s: self.now,
+            kind,
+            reason: reason.into(),
+        });
+    }
+
+    fn say(&mut self, text: &str, reason: &str) {
+        self.event(EventKind::Say(text.into()), reason);
+    }
+
+    fn set_mode(&mut self, mode: Mode, reason: &str) {
+        if mode != self.mode {
+            let from = self.mode;
+            self.mode = mode;
+            self.event(EventKind::Mode { from, to: mode }, reason);
+        }
+    }
+
+    fn set_phase(&mut self, phase: Phase, reason: &str) {
+        if phase != self.phase {
+            let from = self.phase;
+            self.phase = phase;
+            self.since_s = self.now;
+            self.event(EventKind::Phase { from, to: phase }, reason);
+        }
+    }
+
+    fn move_to(&mut self, from: &Isometry3<f64>, to: Isometry3<f64>) {
+        let c = &self.config;
+        self.segment = Some((
+            Segment::new(
+                *from,
+                to,
+                c.max_speed_m_s,
+                c.max_rate_rad_s,
+                c.min_segment_s,
+            ),
+            self.now,
+        ));
+    }
+
+    fn harvest_pose(&self, point: Vector3<f64>, back_m: f64) -> Isometry3<f64> {
+        let approach = self.config.harvest_orientation * Vector3::z();
+        Isometry3::from_parts(
+            Translation3::from(point - approach * back_m),
+            self.config.harvest_orientation,
+        )
+    }
+
+    /// Hold the current segment's end (or the TCP pose if there is none).
+    fn reference(&self, x_be: &Isometry3<f64>) -> Reference {
+        match &self.segment {
+            Some((segment, start)) => segment.sample(self.now - start),
+            None => Reference::hold(*x_be),
+        }
+    }
+
+    fn arrived(&self) -> bool {
+        self.segment
+            .as_ref()
+            .is_none_or(|(s, start)| s.finished(self.now - start))
+    }
+
+    fn finish_bunch(&mut self, x_be: &Isometry3<f64>, harvested: bool, reason: &str) {
+        if let Some(t) = self.target.take() {
+            self.done_bunches.push(t.bunch);
+            self.event(
+                if harvested {
+                    EventKind::Harvested(t.bunch)
+                } else {
+                    EventKind::GaveUp(t.bunch)
+                },
+                reason,
+            );
+        }
+        self.cut_point = None;
+        self.queries = 0;
+        self.segment = None;
+        self.set_mode(Mode::Autonomous, reason);
+        self.set_phase(Phase::Detect, reason);
+        self.segment = Some((Segment::new(*x_be, *x_be, 1.0, 1.0, 1e-3), self.now));
+    }
+
+    /// One tick.
+    pub fn step(&mut self, obs: &Observation) -> Decision {
+        self.now = obs.time_s;
+        let mut tool = None;
+        let mut perception = None;
+        let c = self.config.clone();
+        let contact = obs.wrench.fixed_rows::<3>(0).norm() > c.contact_force_n
+            || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
+
+        match self.phase {
+            Phase::Detect => match (&obs.perception, self.waiting) {
+                (Some(PerceptionAnswer::Head(found)), true) => {
+                    self.waiting = false;
+                    let next = found
+                        .iter()
+                        .filter(|d| !self.done_bunches.contains(&d.bunch))
+                        .min_by(|a, b| {
+                            let da = (a.position - obs.x_be.translation.vector).norm();
+                            let db = (b.position - obs.x_be.translation.vector).norm();
+                            da.total_cmp(&db)
+                        })
+                        .copied();
+                    match next {
+                        Some(d) => {
+                            self.target = Some(d);
+                            self.queries = 0;
+                            let view_point =
+                                d.position + Vector3::new(0.0, 0.0, c.peduncle_above_cluster_m);
+                            let view = self.harvest_pose(view_point, c.view_distance_m);
+                            self.move_to(&obs.x_be, view);
+                            self.set_phase(
+                                Phase::ApproachView,
+                                &format!("head camera sees bunch {}", d.bunch),
+                            );
+                        }
+                        None => {
+                            let reason = if found.is_empty() {
+                                "the head camera sees no bunch"
+                            } else {
+                                "every bunch the head camera sees is done"
+                            };
+                            self.say("I see no more grapes to harvest.", reason);
+                            self.set_phase(Phase::Done, reason);
+                        }
+                    }
+                }
+                (_, false) => {
+                    perception = Some(PerceptionRequest::Head);
+                    self.waiting = true;
+                }
+                _ => {}
+            },
+            Phase::ApproachView if self.arrived() => {
+                self.set_phase(Phase::QueryWrist, "at the view pose");
+            }
+            Phase::QueryWrist => self.query_wrist(obs, &mut perception),
+            Phase::Teleoperate => {
+                if obs.button && !self.waiting {
+                    if let Some(t) = self.target {
+                        perception = Some(PerceptionRequest::Wrist(t.bunch));
+                        self.waiting = true;
+                        self.since_s = self.now;
+                    }
+                } else if self.waiting {
+                    self.query_wrist(obs, &mut perception);
+                } else if self.now - self.since_s > c.teleop_timeout_s {
+                    self.say(
+                        "Nobody answered; I leave this bunch.",
+                        "teleoperation timed out",
+                    );
+                    self.finish_bunch(
+                        &obs.x_be,
+                        false,
+                        "no button press within the teleoperation timeout",
+                    );
+                }
+            }
+            Phase::HandGuide => {
+                if contact {
+                    self.last_contact_s = Some(self.now);
+                }
+                match self.last_contact_s {
+                    Some(t) if self.now - t >= c.release_s => {
+                        self.last_contact_s = None;
+                        self.set_mode(
+                            Mode::Autonomous,
+                            &format!("no wrench above threshold for {} s", c.release_s),
+                        );
+                        self.set_phase(Phase::CloseGripper, "the operator let go at the cut point");
+                        self.segment =
+                            Some((Segment::new(obs.x_be, obs.x_be, 1.0, 1.0, 1e-3), self.now));
+                        self.waiting = false;
+                    }
+                    None if self.now - self.since_s > c.guide_timeout_s => {
+                        self.say(
+                            "Nobody guided me; I leave this bunch.",
+                            "hand-guiding timed out",
+                        );
+                        self.finish_bunch(
+                            &obs.x_be,
+                            false,
+                            "no contact within the hand-guiding timeout",
+                        );
+                    }
+                    _ => {}
+                }
+            }
+            Phase::PreGrasp if self.arrived() => {
+                if let Some(cut) = self.cut_point {
+                    self.move_to(&obs.x_be, self.harvest_pose(cut, 0.0));
+                }
+                self.set_phase(Phase::Grasp, "at the pre-grasp pose");
+            }
+            Phase::Grasp if self.arrived() => {
+                self.set_phase(Phase::CloseGripper, "at the cut point");
+            }
+            Phase::CloseGripper => match obs.tool {
+                Some(ToolFeedback::Gripper(true)) => {
+                    self.waiting = false;
+                    self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
+                }
+                Some(ToolFeedback::Gripper(false)) => {
+                    self.waiting = false;
+                    tool = Some(ToolCommand::OpenGripper);
+                    self.miss(obs, "the gripper closed on nothing");
+                }
+                _ if !self.waiting => {
+                    tool = Some(ToolCommand::CloseGripper);
+                    self.waiting = true;
+                }
+                _ => {}
+            },
+            Phase::CloseScissors => match obs.tool {
+                Some(ToolFeedback::Scissors(true)) => {
+                    self.waiting = false;
+                    let lift = Isometry3::from_parts(
+                        Translation3::from(
+                            obs.x_be.translation.vector
+                                - Vector3::new(0.0, 0.0, c.lift_m)
+                                - (obs.x_be.rotation * Vector3::z()) * c.lift_m,
+                        ),
+                        obs.x_be.rotation,
+                    );
+                    self.move_to(&obs.x_be, lift);
+                    self.set_phase(Phase::Lift, "the peduncle is cut");
+                }
+                Some(ToolFeedback::Scissors(false)) => {
+                    self.waiting = false;
+                    tool = Some(ToolCommand::OpenGripper);
+                    self.miss(obs, "the scissors cut nothing");
+                }
+                _ if !self.waiting => {
+                    tool = Some(ToolCommand::CloseScissors);
+                    self.waiting = true;
+                }
+                _ => {}
+            },
+            Phase::Lift if self.arrived() => {
+                self.move_to(&obs.x_be, c.drop_pose);
+                self.set_phase(Phase::Place, "the bunch is clear");
+            }
+            Phase::Place if self.arrived() => {
+                tool = Some(ToolCommand::OpenGripper);
+                self.set_phase(Phase::Release, "above the container");
+            }
+            Phase::Release if self.now - self.since_s >= 1.0 => {
+                self.finish_bunch(&obs.x_be, true, "released over the container");
+            }
+            _ => {}
+        }
+
+        let command = match self.mode {
+            Mode::Autonomous => Command::Track(self.reference(&obs.x_be)),
+            Mode::Teleoperation => {
+                let offset = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+                Command::Teleop {
+                    input: TeleopInput {
+                        position: self.anchor + offset,
+                        velocity: Vector3::zeros(),
+                    },
+                    look_at: self
+                        .target
+                        .map(|t| t.position + Vector3::new(0.0, 0.0, c.peduncle_above_cluster_m)),
+                }
+            }
+            Mode::HandGuiding => Command::HandGuide,
+        };
+        Decision {
+            mode: self.mode,
+            phase: self.phase,
+            command,
+            tool,
+            perception,
+            events: std::mem::take(&mut self.events),
+        }
+    }
+
+    /// Asks the wrist camera (once) and acts on its answer.
+    fn query_wrist(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+        let Some(target) = self.target else { return };
+        match &obs.perception {
+            Some(PerceptionAnswer::Wrist {
+                bunch,
+                cut_point,
+                reason,
+            }) if self.waiting && *bunch == target.bunch => {
+                self.waiting = false;
+                self.queries += 1;
+                let count = self.queries;
+                self.event(
+                    EventKind::Query {
+                        bunch: *bunch,
+                        count,
+                        success: cut_point.is_some(),
+                    },
+                    reason.clone(),
+                );
+                match cut_point {
+                    Some(cut) => {
+                        self.cut_point = Some(*cut);
+                        let pre = self.harvest_pose(*cut, self.config.pregrasp_distance_m);
+                        self.move_to(&obs.x_be, pre);
+                        self.set_mode(Mode::Autonomous, "the wrist camera found the cut point");
+                        self.set_phase(Phase::PreGrasp, "the wrist camera found the cut point");
+                    }
+                    None if count >= self.config.max_queries => {
+                        self.say(
+                            "I cannot find the cut point. Please guide my hand to it.",
+                            reason,
+                        );
+                        self.set_mode(Mode::HandGuiding, &format!("{count} queries failed"));
+                        self.set_phase(Phase::HandGuide, &format!("{count} queries failed"));
+                        self.last_contact_s = None;
+                    }
+                    None => {
+                        if self.mode != Mode::Teleoperation {
+                            self.say("I cannot see the cut point. Please move my camera and press the button.", reason);
+                            self.anchor = obs.x_be.translation.vector;
+                        }
+                        self.set_mode(
+                            Mode::Teleoperation,
+                            &format!("wrist query {count} failed: {reason}"),
+                        );
+                        self.set_phase(Phase::Teleoperate, &format!("wrist query {count} failed"));
+                    }
+                }
+            }
+            _ if !self.waiting => {
+                *perception = Some(PerceptionRequest::Wrist(target.bunch));
+                self.waiting = true;
+            }
+            _ => {}
+        }
+    }
+
+    /// A grasp or cut that missed: the estimate was wrong; ask the operator.
+    fn miss(&mut self, obs: &Observation, reason: &str) {
+        self.say("I missed the peduncle. Please help me.", reason);
+        self.anchor = obs.x_be.translation.vector;
+        self.cut_point = None;
+        if self.queries >= self.config.max_queries {
+            self.set_mode(Mode::HandGuiding, reason);
+            self.set_phase(Phase::HandGuide, reason);
+        } else {
+            self.set_mode(Mode::Teleoperation, reason);
+            self.set_phase(Phase::Teleoperate, reason);
+        }
+    }
+}

@@ -1,0 +1,281 @@
+//! The supervisor (paper Fig. 2) driven by a scripted world: a clear view is harvested
+//! in A alone; an occluded peduncle goes A → T → A after button presses; four failed
+//! queries go to G and, once the operator lets go for 2 s, A resumes at "close
+//! gripper"; no bunch, an idle operator and several bunches are handled; every
+//! transition carries a reason.
+
+use nalgebra::{Isometry3, Vector3};
+use vinebench_controller::spatial::Wrench;
+use vinebench_controller::supervisor::*;
+
+const TS: f64 = 0.01;
+
+/// A world where the TCP goes exactly where it is told, bunches hang at known cut
+/// points, and the wrist camera answers from a script.
+struct World {
+    x_be: Isometry3<f64>,
+    cut_points: Vec<Vector3<f64>>,
+    harvested: Vec<usize>,
+    held: Option<usize>,
+    /// Whether the wrist query number n (1-based) on a bunch succeeds.
+    wrist_succeeds: Box<dyn Fn(usize, u32) -> bool>,
+    queries: Vec<u32>,
+    /// Operator: button presses (times), hand offset, and a hand-guiding script.
+    presses: Vec<f64>,
+    guide: Option<(f64, f64)>, // contact from..to (s) moving the TCP to the true cut point
+}
+
+struct Trace {
+    modes: Vec<Mode>,
+    tools: Vec<ToolCommand>,
+    events: Vec<Event>,
+    end: Phase,
+}
+
+fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
+    let mut sup = Supervisor::new(config);
+    let mut answer: Option<PerceptionAnswer> = None;
+    let mut feedback: Option<ToolFeedback> = None;
+    let mut trace = Trace {
+        modes: vec![Mode::Autonomous],
+        tools: vec![],
+        events: vec![],
+        end: Phase::Detect,
+    };
+    for k in 0..(seconds / TS) as usize {
+        let t = k as f64 * TS;
+        let guiding =
+            world.guide.is_some_and(|(a, b)| t >= a && t < b) && sup.mode() == Mode::HandGuiding;
+        let wrench = if guiding {
+            Wrench::new(8.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        } else {
+            Wrench::zeros()
+        };
+        let obs = Observation {
+            time_s: t,
+            x_be: world.x_be,
+            wrench,
+            button: world.presses.iter().any(|&p| p > t - TS && p <= t),
+            operator_offset: Some(Vector3::new(0.0, 0.02 * t.sin(), 0.0)),
+            perception: answer.take(),
+            tool: feedback.take(),
+        };
+        let d = sup.step(&obs);
+        if trace.modes.last() != Some(&d.mode) {
+            trace.modes.push(d.mode);
+        }
+        trace.events.extend(d.events.iter().cloned());
+        // The world reacts.
+        match &d.command {
+            Command::Track(r) => world.x_be = r.pose,
+            Command::Teleop { input, .. } => world.x_be.translation.vector = input.position,
+            Command::HandGuide => {
+                if guiding {
+                    // The operator drags the tool onto the target bunch's cut point.
+                    let goal = world.cut_points[0];
+                    let p = world.x_be.translation.vector;
+                    world.x_be.translation.vector = p + (goal - p) * 0.05;
+                }
+            }
+        }
+        let near = |w: &World| {
+            w.cut_points.iter().position(|c| {
+                (c - w.x_be.translation.vector).norm() < 0.015
+                    && !w
+                        .harvested
+                        .contains(&w.cut_points.iter().position(|x| x == c).unwrap())
+            })
+        };
+        if let Some(cmd) = d.tool {
+            trace.tools.push(cmd);
+            feedback = match cmd {
+                ToolCommand::CloseGripper => {
+                    world.held = near(world);
+                    Some(ToolFeedback::Gripper(world.held.is_some()))
+                }
+                ToolCommand::CloseScissors => Some(ToolFeedback::Scissors(world.held.is_some())),
+                ToolCommand::OpenGripper => {
+                    if let Some(b) = world.held.take() {
+                        world.harvested.push(b);
+                    }
+                    None
+                }
+            };
+        }
+        answer = d.perception.map(|req| match req {
+            PerceptionRequest::Head => PerceptionAnswer::Head(
+                (0..world.cut_points.len())
+                    .filter(|b| !world.harvested.contains(b))
+                    .map(|b| Detection {
+                        bunch: b,
+                        position: world.cut_points[b] - Vector3::new(0.0, 0.0, 0.11),
+                    })
+                    .collect(),
+            ),
+            PerceptionRequest::Wrist(b) => {
+                world.queries[b] += 1;
+                let ok = (world.wrist_succeeds)(b, world.queries[b]);
+                PerceptionAnswer::Wrist {
+                    bunch: b,
+                    cut_point: ok.then_some(world.cut_points[b]),
+                    reason: if ok {
+                        "peduncle visible".into()
+                    } else {
+                        "peduncle occluded".into()
+                    },
+                }
+            }
+        });
+        trace.end = d.phase;
+        if d.phase == Phase::Done {
+            break;
+        }
+    }
+    trace
+}
+
+fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'static) -> World {
+    let n = cut_points.len();
+    World {
+        x_be: Isometry3::translation(0.2, -0.3, 1.2),
+        cut_points,
+        harvested: vec![],
+        held: None,
+        wrist_succeeds: Box::new(wrist),
+        queries: vec![0; n],
+        presses: vec![],
+        guide: None,
+    }
+}
+
+fn count(events: &[Event], f: impl Fn(&EventKind) -> bool) -> usize {
+    events.iter().filter(|e| f(&e.kind)).count()
+}
+
+#[test]
+fn a_clear_view_is_harvested_autonomously() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| true);
+    let trace = run(&mut w, SupervisorConfig::default(), 60.0);
+    assert_eq!(trace.modes, vec![Mode::Autonomous]);
+    assert_eq!(
+        trace.tools,
+        vec![
+            ToolCommand::CloseGripper,
+            ToolCommand::CloseScissors,
+            ToolCommand::OpenGripper
+        ]
+    );
+    assert_eq!(w.harvested, vec![0]);
+    assert_eq!(trace.end, Phase::Done);
+    assert!(
+        trace.events.iter().all(|e| !e.reason.is_empty()),
+        "every event has a reason"
+    );
+}
+
+#[test]
+fn experiment_1_two_moves_and_presses_then_autonomy() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, n| n >= 3);
+    w.presses = vec![20.0, 30.0];
+    let trace = run(&mut w, SupervisorConfig::default(), 120.0);
+    assert_eq!(
+        trace.modes,
+        vec![Mode::Autonomous, Mode::Teleoperation, Mode::Autonomous]
+    );
+    assert_eq!(
+        w.queries[0], 3,
+        "one autonomous query and two button presses"
+    );
+    let requests = count(
+        &trace.events,
+        |k| matches!(k, EventKind::Say(text) if text.contains("Please")),
+    );
+    assert_eq!(requests, 1, "one spoken request for help");
+    assert_eq!(w.harvested, vec![0]);
+}
+
+#[test]
+fn experiment_2_four_failures_hand_guiding_then_autonomy_at_close_gripper() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| false);
+    w.presses = vec![15.0, 20.0, 25.0];
+    w.guide = Some((30.0, 36.0));
+    let trace = run(&mut w, SupervisorConfig::default(), 120.0);
+    assert_eq!(
+        trace.modes,
+        vec![
+            Mode::Autonomous,
+            Mode::Teleoperation,
+            Mode::HandGuiding,
+            Mode::Autonomous
+        ]
+    );
+    assert_eq!(w.queries[0], 4);
+    // Back in A two seconds after the last contact, straight at "close gripper".
+    let back = trace
+        .events
+        .iter()
+        .find(|e| {
+            e.kind
+                == EventKind::Mode {
+                    from: Mode::HandGuiding,
+                    to: Mode::Autonomous,
+                }
+        })
+        .unwrap();
+    assert!(
+        (back.time_s - 38.0).abs() < 0.05,
+        "resumed at {}",
+        back.time_s
+    );
+    let resumed = trace
+        .events
+        .iter()
+        .find(|e| e.time_s == back.time_s && matches!(e.kind, EventKind::Phase { .. }))
+        .unwrap();
+    assert_eq!(
+        resumed.kind,
+        EventKind::Phase {
+            from: Phase::HandGuide,
+            to: Phase::CloseGripper
+        }
+    );
+    assert_eq!(w.harvested, vec![0]);
+}
+
+#[test]
+fn no_bunch_idle_operator_and_several_bunches() {
+    let mut none = world(vec![], |_, _| true);
+    let trace = run(&mut none, SupervisorConfig::default(), 5.0);
+    assert_eq!(trace.end, Phase::Done);
+    assert!(trace
+        .events
+        .iter()
+        .any(|e| e.reason.contains("sees no bunch")));
+
+    let mut idle = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| false);
+    let config = SupervisorConfig {
+        teleop_timeout_s: 10.0,
+        ..SupervisorConfig::default()
+    };
+    let trace = run(&mut idle, config, 60.0);
+    assert_eq!(
+        count(&trace.events, |k| matches!(k, EventKind::GaveUp(0))),
+        1
+    );
+    assert_eq!(trace.end, Phase::Done);
+
+    let mut row = world(
+        vec![
+            Vector3::new(0.4, -0.45, 1.59),
+            Vector3::new(0.4, -0.3, 1.59),
+            Vector3::new(0.4, -0.15, 1.62),
+        ],
+        |_, _| true,
+    );
+    let trace = run(&mut row, SupervisorConfig::default(), 200.0);
+    assert_eq!(row.harvested.len(), 3, "{:?}", row.harvested);
+    assert_eq!(
+        count(&trace.events, |k| matches!(k, EventKind::Harvested(_))),
+        3
+    );
+}
