@@ -141,11 +141,13 @@ for side, s in [("left", 1.0), ("right", -1.0)]:
     joint(f"{side}_tool_joint", "fixed", f"{side}_ft_sensor", f"{side}_tool_link", xyz=(0, 0, 0.02))
     emit(f'  <link name="{side}_tcp"/>')
     joint(f"{side}_tcp_joint", "fixed", f"{side}_ft_sensor", f"{side}_tcp", xyz=(0, 0, tcp))
-    # Wrist RGB-D camera beside the tool, tilted 0.2 rad so the working area before the
-    # TCP is near the image centre. Optical frame: z forward, x right, y down.
+    # Wrist RGB-D camera on top of the tool (its thin side), looking along it and tilted
+    # 0.25 rad toward its axis so the working area before the TCP is near the image
+    # centre and the tool never hides it. Optical frame: z forward, x right, y down
+    # (toward the tool).
     emit(f'  <link name="{side}_wrist_camera"/>')
     joint(f"{side}_wrist_camera_joint", "fixed", f"{side}_ft_sensor", f"{side}_wrist_camera",
-          xyz=(0.065, 0, 0.03), rpy=(0, -0.2, 0))
+          xyz=(0, 0.07, 0.03), rpy=(-0.25, 0, PI))
 
 emit("</robot>")
 print("\n".join(out))

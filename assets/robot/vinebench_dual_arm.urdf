@@ -177,7 +177,7 @@
   <link name="left_wrist_camera"/>
   <joint name="left_wrist_camera_joint" type="fixed">
     <parent link="left_ft_sensor"/><child link="left_wrist_camera"/>
-    <origin xyz="0.065 0 0.03" rpy="0 -0.2 0"/>
+    <origin xyz="0 0.07 0.03" rpy="-0.25 0 3.14159265359"/>
   </joint>
   <link name="arm_right_1_link">
     <inertial><origin xyz="0 0 0" rpy="1.57079632679 0 0"/><mass value="1.56"/><inertia ixx="0.00305175" ixy="0" ixz="0" iyy="0.00305175" iyz="0" izz="0.0023595"/></inertial>
@@ -282,6 +282,6 @@
   <link name="right_wrist_camera"/>
   <joint name="right_wrist_camera_joint" type="fixed">
     <parent link="right_ft_sensor"/><child link="right_wrist_camera"/>
-    <origin xyz="0.065 0 0.03" rpy="0 -0.2 0"/>
+    <origin xyz="0 0.07 0.03" rpy="-0.25 0 3.14159265359"/>
   </joint>
 </robot>

@@ -14,11 +14,14 @@
 //! * [`sensors`] — the wrist F/T sensor and the pinhole RGB-D cameras.
 //! * [`perception`] — head detection and wrist cut-point estimation from what the
 //!   cameras really see.
+//! * [`closed_loop`] — one control tick end to end: sensors → supervisor → perception →
+//!   HQP → actuation → physics.
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
 
 pub mod adapter;
+pub mod closed_loop;
 pub mod error;
 pub mod operator;
 pub mod perception;

@@ -77,7 +77,8 @@ pub struct Bunch {
     pub peduncle_length_m: f64,
     /// Peduncle radius, m (default 0.004).
     pub peduncle_radius_m: f64,
-    /// Where the cut should be, as a fraction of the peduncle from its top (default 0.5).
+    /// Where the cut should be, as a fraction of the peduncle from its top (default 0.35:
+    /// clear of the berries for the tool's jaws).
     pub cut_fraction: f64,
     /// Cluster radius at its top (shoulders), m (default 0.06).
     pub cluster_radius_m: f64,
@@ -98,7 +99,7 @@ impl Default for Bunch {
             attachment_m: [0.40, -0.3, 1.62],
             peduncle_length_m: 0.06,
             peduncle_radius_m: 0.004,
-            cut_fraction: 0.5,
+            cut_fraction: 0.35,
             cluster_radius_m: 0.06,
             cluster_length_m: 0.18,
             mass_kg: 0.5,

@@ -169,6 +169,17 @@ impl Operator {
         }
     }
 
+    /// The hand script, to extend while running (an event-reactive operator plans its
+    /// next moves when the robot asks for help).
+    pub fn script_mut(&mut self) -> &mut HandScript {
+        &mut self.script
+    }
+
+    /// The hand's current scripted offset from the hanging wrist (earth frame).
+    pub fn hand_offset(&self, t: f64) -> Vector3<f64> {
+        self.script.offset(t)
+    }
+
     /// The arm pose at time t (exact).
     pub fn pose(&self, t: f64) -> ArmPose {
         let hanging = Vector3::new(0.0, 0.0, -(self.arm.upper_arm_m + self.arm.forearm_m));

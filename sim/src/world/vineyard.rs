@@ -276,6 +276,11 @@ impl VineyardWorld {
         self.hand = hand;
     }
 
+    /// The operator's hand on the tool, if any.
+    pub fn hand(&self) -> Option<&Hand> {
+        self.hand.as_ref()
+    }
+
     /// One control tick: `steps_per_tick` physics steps with actuation, the hand's push
     /// and F/T sampling, then the F/T reading of the tick.
     pub fn step_tick(&mut self) {
@@ -526,7 +531,9 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
             to_vec(&end),
             CANE_RADIUS as Real,
         )
-        .collision_groups(groups(G_STATIC, G_TOOL))
+        // Canes bend; rigid, they would stop the tool with kilonewtons. They occlude
+        // cameras but touch nothing.
+        .collision_groups(groups(G_STATIC, Group::NONE))
         .user_data(Class::Pergola.encode(0));
         physics
             .colliders
@@ -586,7 +593,9 @@ fn add_bunch(
     let mut berry_centres = Vec::with_capacity(spec.berries);
     for _ in 0..spec.berries {
         let depth = rng.uniform().powf(0.8);
-        let radius = spec.cluster_radius_m * (1.0 - 0.75 * depth) * rng.uniform().sqrt();
+        // Narrow at the rachis, widest at the shoulders (a quarter down), tapering.
+        let profile = (0.4 + 2.4 * depth).min(1.0) * (1.0 - 0.75 * depth);
+        let radius = spec.cluster_radius_m * profile * rng.uniform().sqrt();
         let angle = std::f64::consts::TAU * rng.uniform();
         let z =
             -l - spec.berry_radius_m - depth * (spec.cluster_length_m - 2.0 * spec.berry_radius_m);
