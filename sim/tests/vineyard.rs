@@ -33,7 +33,8 @@ fn compensated(w: &VineyardWorld, payload: &Payload) -> vinebench_controller::sp
 #[test]
 fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
     let mut scene = Scene::default();
-    let cut = Vector3::new(0.40, -0.3, 1.62 - 0.03);
+    let b = vinebench_sim::scene::Bunch::default();
+    let cut = Vector3::new(0.40, -0.3, 1.62 - b.cut_fraction * b.peduncle_length_m);
     let mut w = world_with_tcp_at(&mut scene, &approach(cut));
     settle(&mut w, 50);
     let true_cut = w.bunches[0].cut_point_w(&w.physics);
@@ -91,7 +92,8 @@ fn releasing_over_the_container_drops_the_bunch_in() {
     let mut scene = Scene::default();
     scene.bunch[0].attachment_m = [0.25, -0.55, 1.55];
     scene.container.floor_center_m = [0.25, -0.55, 0.0];
-    let cut = Vector3::new(0.25, -0.55, 1.55 - 0.03);
+    let b = vinebench_sim::scene::Bunch::default();
+    let cut = Vector3::new(0.25, -0.55, 1.55 - b.cut_fraction * b.peduncle_length_m);
     let mut w = world_with_tcp_at(&mut scene, &approach(cut));
     settle(&mut w, 20);
     assert_eq!(w.close_gripper(), GraspOutcome::Grasped(0));
@@ -117,7 +119,8 @@ fn an_estimate_three_centimetres_off_misses() {
         Vector3::new(-0.03, 0.0, 0.0),
     ] {
         let mut scene = Scene::default();
-        let cut = Vector3::new(0.40, -0.3, 1.59);
+        let b = vinebench_sim::scene::Bunch::default();
+        let cut = Vector3::new(0.40, -0.3, 1.62 - b.cut_fraction * b.peduncle_length_m);
         let mut w = world_with_tcp_at(&mut scene, &approach(cut + offset));
         settle(&mut w, 30);
         assert_eq!(w.close_scissors(), CutOutcome::Missed, "offset {offset:?}");
