@@ -12,11 +12,15 @@ use vinebench_controller::spatial::{Twist, Wrench};
 use vinebench_controller::tasks::admittance::Reference;
 use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 
-const USAGE: &str = "usage: vinebench demo [--urdf PATH]
+const USAGE: &str = "usage: vinebench run SCENARIO.toml [--seed N]
+       vinebench check SCENARIO.toml...
+       vinebench demo [--urdf PATH]
 
-  demo   run the HQP controller (joint-limit CBFs + admittance) on the right-arm chain:
-         an autonomous reach toward a bunch, then hand-guiding under a 10 N push,
-         and print what it measured";
+  run    simulate a scenario end to end (supervisor, perception, HQP controller, physics),
+         print its summary; exit status 1 if its [expect] is not met
+  check  validate scenario files without running them
+  demo   the HQP controller alone on the right-arm chain: an autonomous reach, then
+         hand-guiding under a 10 N push";
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -33,11 +37,84 @@ fn main() -> Result<()> {
             };
             demo(&urdf)
         }
+        Some("run") => {
+            let path = args
+                .get(1)
+                .context(format!("run needs a scenario file\n{USAGE}"))?;
+            let seed = match (args.get(2).map(String::as_str), args.get(3)) {
+                (Some("--seed"), Some(n)) => {
+                    Some(n.parse::<u64>().context("--seed needs an integer")?)
+                }
+                (None, _) => None,
+                (Some(other), _) => bail!("unknown argument `{other}`\n{USAGE}"),
+            };
+            run(std::path::Path::new(path), seed)
+        }
+        Some("check") => {
+            if args.len() < 2 {
+                bail!("check needs scenario files\n{USAGE}");
+            }
+            let mut bad = 0;
+            for path in &args[1..] {
+                match vinebench_sim::scenario::Scenario::load(std::path::Path::new(path)) {
+                    Ok(s) => println!("ok    {path}: {}", s.meta.name),
+                    Err(e) => {
+                        bad += 1;
+                        println!("error {e}");
+                    }
+                }
+            }
+            if bad > 0 {
+                std::process::exit(1);
+            }
+            Ok(())
+        }
         Some("-h" | "--help") | None => {
             println!("{USAGE}");
             Ok(())
         }
         Some(other) => bail!("unknown command `{other}`\n{USAGE}"),
+    }
+}
+
+fn run(path: &std::path::Path, seed: Option<u64>) -> Result<()> {
+    use std::io::Write as _;
+    let mut scenario = vinebench_sim::scenario::Scenario::load(path)?;
+    if let Some(seed) = seed {
+        scenario.config.seed = seed;
+    }
+    let duration = scenario.config.duration_s;
+    let mut sim = vinebench_sim::closed_loop::ClosedLoop::new(scenario.config.clone())?;
+    let mut last_shown = -1.0;
+    let mut summary = sim.run(|r| {
+        if r.time_s - last_shown >= 0.5 {
+            last_shown = r.time_s;
+            let done = (r.time_s / duration).clamp(0.0, 1.0);
+            let bar: String = (0..30)
+                .map(|i| if (i as f64) < done * 30.0 { '#' } else { '.' })
+                .collect();
+            eprint!(
+                "\r[{bar}] {:6.1} s  mode {}  {:?}          ",
+                r.time_s,
+                r.mode.letter(),
+                r.phase
+            );
+            let _ = std::io::stderr().flush();
+        }
+    })?;
+    eprintln!();
+    summary.name = scenario.meta.name.clone();
+    print!("{}", summary.table());
+    let failures = summary.failures(&scenario.expect);
+    if failures.is_empty() {
+        println!("\nexpect: met");
+        Ok(())
+    } else {
+        println!("\nexpect: NOT met");
+        for f in &failures {
+            println!("  - {f}");
+        }
+        std::process::exit(1);
     }
 }
 

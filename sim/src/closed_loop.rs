@@ -196,6 +196,27 @@ impl ClosedLoop {
         &self.model
     }
 
+    /// Runs to the end, calling `on_tick` after every tick (progress, recording).
+    pub fn run(
+        &mut self,
+        mut on_tick: impl FnMut(&TickRecord),
+    ) -> Result<crate::summary::Summary, SimError> {
+        let start = std::time::Instant::now();
+        let mut summary = crate::summary::Summary::new("", self.world.bunches.len());
+        let limits = self.model.limits().to_vec();
+        let tick_s = self.config.scene.tick_s();
+        while !self.finished() {
+            let record = self.step()?;
+            summary.add(&record, &limits, tick_s);
+            on_tick(&record);
+        }
+        summary.in_container = (0..self.world.bunches.len())
+            .filter(|&i| self.world.in_container(i))
+            .count();
+        summary.wall_time_s = start.elapsed().as_secs_f64();
+        Ok(summary)
+    }
+
     /// Whether the run is over (supervisor done or time up).
     pub fn finished(&self) -> bool {
         self.supervisor.phase() == Phase::Done || self.world.time_s() >= self.config.duration_s

@@ -21,6 +21,14 @@ pub enum SimError {
         /// What is wrong.
         problem: String,
     },
+    /// A scenario file could not be used; the message names the line and the key.
+    #[error("scenario {path}: {message}")]
+    Scenario {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where.
+        message: String,
+    },
     /// The controller crate refused something (a model, a sample).
     #[error(transparent)]
     Controller(#[from] vinebench_controller::ControllerError),

@@ -8,6 +8,7 @@
 //!   sample synthesis with seeded noise and bias.
 //! * [`scene`] — the serde scene description (bunches, leaves, pergola, container,
 //!   cameras, noise, physics) with field-naming validation.
+//! * [`scenario`] — scenario TOML files: scene, parameters, `[expect]`.
 //! * [`rng`] — the seeded noise source every sensor uses.
 //! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
 //!   the F/T sensor.
@@ -16,6 +17,7 @@
 //!   cameras really see.
 //! * [`closed_loop`] — one control tick end to end: sensors → supervisor → perception →
 //!   HQP → actuation → physics.
+//! * [`summary`] — the verdict of a run and its `[expect]` check.
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
@@ -26,8 +28,10 @@ pub mod error;
 pub mod operator;
 pub mod perception;
 pub mod rng;
+pub mod scenario;
 pub mod scene;
 pub mod sensors;
+pub mod summary;
 pub mod world;
 
 pub use error::SimError;

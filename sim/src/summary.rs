@@ -1,0 +1,284 @@
+//! The verdict of a run: what happened to each bunch, the mode timeline, time in each
+//! mode, human intervention time, the worst joint-limit margin, peak speed and wrench,
+//! and the real-time factor — and whether it meets the scenario's `[expect]`.
+
+use std::fmt::Write as _;
+
+use vinebench_controller::model::JointLimits;
+use vinebench_controller::supervisor::{Event, EventKind, Mode};
+
+use crate::closed_loop::TickRecord;
+use crate::scenario::Expect;
+
+/// What became of a bunch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BunchOutcome {
+    /// Placed in the container (at this time, s).
+    Harvested(f64),
+    /// Given up (at this time, s).
+    GaveUp(f64),
+    /// Never finished.
+    Untouched,
+}
+
+/// Accumulates tick records into a summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub name: String,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time, s.
+    pub wall_time_s: f64,
+    /// Per bunch.
+    pub bunches: Vec<BunchOutcome>,
+    /// Bunches found in the container at the end (world truth).
+    pub in_container: usize,
+    /// Mode segments: mode, start, end.
+    pub timeline: Vec<(Mode, f64, f64)>,
+    /// Wrist queries answered.
+    pub queries: u32,
+    /// Smallest distance of any joint to its limit over the run (negative: violated).
+    pub worst_limit_margin: f64,
+    /// Largest commanded joint speed over its limit (≤ 1 when respected).
+    pub worst_speed_ratio: f64,
+    /// Peak commanded TCP linear speed, m/s.
+    pub peak_tcp_speed_m_s: f64,
+    /// Peak compensated force at the TCP, N.
+    pub peak_force_n: f64,
+    /// Ticks where an HQP level failed.
+    pub hqp_failures: usize,
+    /// Whether any number went NaN.
+    pub saw_nan: bool,
+    /// All supervisor events.
+    pub events: Vec<Event>,
+}
+
+impl Summary {
+    /// An empty summary for a scenario with `bunches` bunches.
+    pub fn new(name: &str, bunches: usize) -> Self {
+        Self {
+            name: name.into(),
+            sim_time_s: 0.0,
+            wall_time_s: 0.0,
+            bunches: vec![BunchOutcome::Untouched; bunches],
+            in_container: 0,
+            timeline: Vec::new(),
+            queries: 0,
+            worst_limit_margin: f64::INFINITY,
+            worst_speed_ratio: 0.0,
+            peak_tcp_speed_m_s: 0.0,
+            peak_force_n: 0.0,
+            hqp_failures: 0,
+            saw_nan: false,
+            events: Vec::new(),
+        }
+    }
+
+    /// Adds one tick.
+    pub fn add(&mut self, r: &TickRecord, limits: &[JointLimits], tick_s: f64) {
+        let end = r.time_s + tick_s;
+        match self.timeline.last_mut() {
+            Some((mode, _, until)) if *mode == r.mode => *until = end,
+            _ => self.timeline.push((r.mode, r.time_s, end)),
+        }
+        for (i, l) in limits.iter().enumerate() {
+            self.worst_limit_margin = self
+                .worst_limit_margin
+                .min(r.q[i] - l.position_min)
+                .min(l.position_max - r.q[i]);
+            if l.velocity_max.is_finite() {
+                self.worst_speed_ratio =
+                    self.worst_speed_ratio.max(r.qdot[i].abs() / l.velocity_max);
+            }
+        }
+        self.peak_tcp_speed_m_s = self
+            .peak_tcp_speed_m_s
+            .max(r.tcp_twist.fixed_rows::<3>(0).norm());
+        self.peak_force_n = self.peak_force_n.max(r.wrench.fixed_rows::<3>(0).norm());
+        self.hqp_failures += usize::from(!r.hqp_ok);
+        self.saw_nan |=
+            r.q.iter()
+                .chain(r.qdot.iter())
+                .chain(r.wrench.iter())
+                .any(|v| !v.is_finite());
+        for e in &r.events {
+            match e.kind {
+                EventKind::Harvested(b) if b < self.bunches.len() => {
+                    self.bunches[b] = BunchOutcome::Harvested(e.time_s)
+                }
+                EventKind::GaveUp(b) if b < self.bunches.len() => {
+                    self.bunches[b] = BunchOutcome::GaveUp(e.time_s)
+                }
+                EventKind::Query { .. } => self.queries += 1,
+                _ => {}
+            }
+        }
+        self.events.extend(r.events.iter().cloned());
+        self.sim_time_s = end;
+    }
+
+    /// Time spent in a mode, s.
+    pub fn time_in(&self, mode: Mode) -> f64 {
+        self.timeline
+            .iter()
+            .filter(|(m, _, _)| *m == mode)
+            .map(|(_, a, b)| b - a)
+            .sum::<f64>()
+            .max(0.0)
+    }
+
+    /// The mode letters in order (e.g. "ATA").
+    pub fn mode_sequence(&self) -> String {
+        self.timeline.iter().map(|(m, _, _)| m.letter()).collect()
+    }
+
+    /// Simulated seconds per wall-clock second.
+    pub fn real_time_factor(&self) -> f64 {
+        if self.wall_time_s > 0.0 {
+            self.sim_time_s / self.wall_time_s
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Everything `[expect]` asks that this run did not show, plus the invariants every
+    /// run must keep (limits, no NaN, bounded wrench).
+    pub fn failures(&self, expect: &Expect) -> Vec<String> {
+        let mut out = Vec::new();
+        if let Some(modes) = &expect.modes {
+            let want: String = modes
+                .iter()
+                .map(|m| m.trim().chars().next().unwrap_or('?'))
+                .collect();
+            if want != self.mode_sequence() {
+                out.push(format!(
+                    "modes: expected {want}, got {}",
+                    self.mode_sequence()
+                ));
+            }
+        }
+        if let Some(n) = expect.harvested {
+            if n != self.in_container {
+                out.push(format!(
+                    "harvested: expected {n} bunch(es) in the container, found {}",
+                    self.in_container
+                ));
+            }
+        }
+        if let Some(q) = expect.queries {
+            if q != self.queries {
+                out.push(format!("queries: expected {q}, got {}", self.queries));
+            }
+        }
+        if let Some(t) = expect.finished_before_s {
+            if self.sim_time_s > t {
+                out.push(format!(
+                    "finished_before_s: still running at {:.1} s",
+                    self.sim_time_s
+                ));
+            }
+        }
+        if self.worst_limit_margin < -1e-6 {
+            out.push(format!(
+                "a joint left its limits by {:.2e}",
+                -self.worst_limit_margin
+            ));
+        }
+        if self.worst_speed_ratio > 1.0 + 1e-9 {
+            out.push(format!(
+                "a command exceeded its velocity limit ({:.3}×)",
+                self.worst_speed_ratio
+            ));
+        }
+        if self.saw_nan {
+            out.push("a NaN appeared".into());
+        }
+        if self.peak_force_n > 5000.0 {
+            out.push(format!("the wrench reached {:.0} N", self.peak_force_n));
+        }
+        out
+    }
+
+    /// The human-readable table.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "scenario: {}", self.name);
+        let _ = writeln!(s, "\n bunch | outcome");
+        for (i, b) in self.bunches.iter().enumerate() {
+            let what = match b {
+                BunchOutcome::Harvested(t) => format!("harvested at {t:.2} s"),
+                BunchOutcome::GaveUp(t) => format!("given up at {t:.2} s"),
+                BunchOutcome::Untouched => "not finished".into(),
+            };
+            let _ = writeln!(s, " {i:5} | {what}");
+        }
+        let _ = writeln!(s, "\nmode timeline:");
+        for (m, a, b) in &self.timeline {
+            let _ = writeln!(s, "  {} {a:8.2} – {b:8.2} s", m.letter());
+        }
+        let human = self.time_in(Mode::Teleoperation) + self.time_in(Mode::HandGuiding);
+        let rows = [
+            ("simulated time", format!("{:.2} s", self.sim_time_s)),
+            (
+                "time in A / T / G",
+                format!(
+                    "{:.2} / {:.2} / {:.2} s",
+                    self.time_in(Mode::Autonomous),
+                    self.time_in(Mode::Teleoperation),
+                    self.time_in(Mode::HandGuiding)
+                ),
+            ),
+            ("human intervention", format!("{human:.2} s")),
+            ("wrist queries", self.queries.to_string()),
+            ("bunches in the container", self.in_container.to_string()),
+            (
+                "worst joint-limit margin",
+                format!("{:.4} rad|m", self.worst_limit_margin),
+            ),
+            (
+                "worst speed / limit",
+                format!("{:.3}", self.worst_speed_ratio),
+            ),
+            (
+                "peak TCP speed",
+                format!("{:.1} cm/s", self.peak_tcp_speed_m_s * 100.0),
+            ),
+            (
+                "peak force at the TCP",
+                format!("{:.1} N", self.peak_force_n),
+            ),
+            ("HQP failures", self.hqp_failures.to_string()),
+            (
+                "real-time factor",
+                format!("{:.1}×", self.real_time_factor()),
+            ),
+        ];
+        let _ = writeln!(s);
+        for (k, v) in rows {
+            let _ = writeln!(s, "  {k:26} {v}");
+        }
+        let _ = writeln!(s, "\nevents:");
+        for e in &self.events {
+            let what = match &e.kind {
+                EventKind::Mode { from, to } => format!("mode {} → {}", from.letter(), to.letter()),
+                EventKind::Phase { from, to } => format!("phase {from:?} → {to:?}"),
+                EventKind::Say(text) => format!("says \"{text}\""),
+                EventKind::Query {
+                    bunch,
+                    count,
+                    success,
+                } => {
+                    format!(
+                        "wrist query {count} on bunch {bunch}: {}",
+                        if *success { "found" } else { "failed" }
+                    )
+                }
+                EventKind::Harvested(b) => format!("bunch {b} harvested"),
+                EventKind::GaveUp(b) => format!("bunch {b} given up"),
+            };
+            let _ = writeln!(s, "  {:8.2} s  {what}  ({})", e.time_s, e.reason);
+        }
+        s
+    }
+}
