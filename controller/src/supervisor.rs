@@ -8,7 +8,8 @@
 //!
 //! Autonomous harvest of one bunch: head detection → view pose in front of the bunch →
 //! wrist query → pre-grasp → grasp → close gripper → close scissors → lift → above the
-//! container → open → next bunch. A failed wrist query hands over to teleoperation;
+//! container → open → back to the starting pose (out of the head camera's way) → next
+//! bunch. A failed wrist query hands over to teleoperation;
 //! each button press is a new query; success returns to A at pre-grasp; after
 //! `max_queries` failures, hand-guiding; once the wrench stays below threshold for
 //! `release_s`, A resumes at "close gripper". What the paper leaves open: no bunch
@@ -70,6 +71,8 @@ pub enum Phase {
     Place,
     /// Opening the gripper.
     Release,
+    /// Back to the starting pose, clear of the head camera's view.
+    Retreat,
     /// The operator moves the tool (T).
     Teleoperate,
     /// The operator guides the tool (G).
@@ -313,6 +316,8 @@ pub struct Supervisor {
     last_contact_s: Option<f64>,
     events: Vec<Event>,
     now: f64,
+    /// The TCP pose at the first tick: where the arm retreats between bunches.
+    home: Option<Isometry3<f64>>,
 }
 
 impl Supervisor {
@@ -333,6 +338,7 @@ impl Supervisor {
             last_contact_s: None,
             events: Vec::new(),
             now: 0.0,
+            home: None,
         }
     }
 
@@ -439,6 +445,9 @@ impl Supervisor {
     /// One tick.
     pub fn step(&mut self, obs: &Observation) -> Decision {
         self.now = obs.time_s;
+        if self.home.is_none() {
+            self.home = Some(obs.x_be);
+        }
         let mut tool = None;
         let mut perception = None;
         let c = self.config.clone();
@@ -602,7 +611,16 @@ impl Supervisor {
                 self.set_phase(Phase::Release, "above the container");
             }
             Phase::Release if self.now - self.since_s >= 1.0 => {
-                self.finish_bunch(&obs.x_be, true, "released over the container");
+                if let Some(t) = self.target.take() {
+                    self.done_bunches.push(t.bunch);
+                    self.event(EventKind::Harvested(t.bunch), "released over the container");
+                }
+                let home = self.home.unwrap_or(obs.x_be);
+                self.move_to(&obs.x_be, home);
+                self.set_phase(Phase::Retreat, "released over the container");
+            }
+            Phase::Retreat if self.arrived() => {
+                self.finish_bunch(&obs.x_be, true, "back at the starting pose");
             }
             _ => {}
         }

@@ -59,8 +59,8 @@ fn yes() -> bool {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OperatorScript {
-    /// Moves done, in order, from the moment the robot asks for teleoperation (the list
-    /// continues where it stopped if it asks again).
+    /// Moves done one after the other while the robot asks for teleoperation; the rest
+    /// of the list waits for its next request.
     pub teleop: Vec<TeleopMove>,
     /// In hand-guiding: take the tool to the true cut point, hold it there for
     /// `guide_hold_s`, let go. `None`: the operator never comes.
@@ -130,6 +130,7 @@ pub struct ClosedLoop {
     feedback: Option<ToolFeedback>,
     last_mode: Mode,
     teleop_next: usize,
+    teleop_busy_until: f64,
     guide_reached_s: Option<f64>,
     ticks: u64,
 }
@@ -180,6 +181,7 @@ impl ClosedLoop {
             feedback: None,
             last_mode: Mode::Autonomous,
             teleop_next: 0,
+            teleop_busy_until: 0.0,
             guide_reached_s: None,
             ticks: 0,
             config,
@@ -270,6 +272,7 @@ impl ClosedLoop {
             self.on_mode_change(decision.mode, t);
             self.last_mode = decision.mode;
         }
+        self.drive_operator(decision.mode, t);
         self.drive_hand(decision.mode, t);
         // Perception and tool, answered next tick.
         self.answer = decision.perception.map(|request| self.perceive(request));
@@ -328,35 +331,41 @@ impl ClosedLoop {
         })
     }
 
-    fn on_mode_change(&mut self, mode: Mode, t: f64) {
-        match mode {
-            Mode::Teleoperation => {
-                // Plan the scripted moves from now on, continuing the list.
-                let mut at = t;
-                let mut offset = self.operator.hand_offset(t);
-                let script = self.operator.script_mut();
-                for m in self.config.operator.teleop.iter().skip(self.teleop_next) {
-                    at += m.wait_s.max(0.0);
-                    script.keyframes.push(HandKeyframe {
-                        t_s: at + 1e-3,
-                        offset_m: offset.into(),
-                    });
-                    offset += Vector3::from(m.move_m);
-                    at += m.over_s.max(0.01);
-                    script.keyframes.push(HandKeyframe {
-                        t_s: at,
-                        offset_m: offset.into(),
-                    });
-                    if m.press {
-                        script.button_presses_s.push(at + 0.1);
-                        at += 0.1;
-                    }
-                }
-                self.teleop_next = self.config.operator.teleop.len();
-            }
-            Mode::HandGuiding => self.guide_reached_s = None,
-            Mode::Autonomous => {}
+    fn on_mode_change(&mut self, mode: Mode, _t: f64) {
+        if mode == Mode::HandGuiding {
+            self.guide_reached_s = None;
         }
+    }
+
+    /// In teleoperation the scripted operator does its next move whenever the previous
+    /// one is over, as long as the robot still asks; the rest of the list waits for the
+    /// next request.
+    fn drive_operator(&mut self, mode: Mode, t: f64) {
+        if mode != Mode::Teleoperation || t < self.teleop_busy_until {
+            return;
+        }
+        let Some(m) = self.config.operator.teleop.get(self.teleop_next).cloned() else {
+            return;
+        };
+        self.teleop_next += 1;
+        let mut at = t + m.wait_s.max(0.0);
+        let offset = self.operator.hand_offset(t);
+        let script = self.operator.script_mut();
+        script.keyframes.push(HandKeyframe {
+            t_s: at + 1e-3,
+            offset_m: offset.into(),
+        });
+        at += m.over_s.max(0.01);
+        script.keyframes.push(HandKeyframe {
+            t_s: at,
+            offset_m: (offset + Vector3::from(m.move_m)).into(),
+        });
+        if m.press {
+            at += 0.1;
+            script.button_presses_s.push(at);
+        }
+        // Give the robot a moment to answer before the next move.
+        self.teleop_busy_until = at + 0.5;
     }
 
     /// In hand-guiding the scripted operator takes the tool to the true cut point, holds
