@@ -133,7 +133,9 @@ for side, s in [("left", 1.0), ("right", -1.0)]:
     joint(f"{side}_ft_sensor_joint", "fixed", parent, f"{side}_ft_sensor", xyz=(0, 0, -0.03), rpy=(PI, 0, 0))
     if side == "right":
         # Harvesting tool: gripper fingers + scissor blades; TCP between the blades.
-        link("right_tool_link", 0.6, ("box", (0.08, 0.05, 0.14)), origin=(0, 0, 0.07), color="orange")
+        # The body ends 3 cm short of the TCP: the open jaws and blades around the TCP
+        # have no collider, so a peduncle can enter them.
+        link("right_tool_link", 0.6, ("box", (0.08, 0.05, 0.11)), origin=(0, 0, 0.055), color="orange")
         tcp = 0.16
     else:
         link("left_tool_link", 0.45, ("box", (0.04, 0.03, 0.18)), origin=(0, 0, 0.09), color="green")

@@ -266,9 +266,9 @@
     <origin xyz="0 0 -0.03" rpy="3.14159265359 0 0"/>
   </joint>
   <link name="right_tool_link">
-    <inertial><origin xyz="0 0 0.07" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.001105" ixy="0" ixz="0" iyy="0.0013" iyz="0" izz="0.000445"/></inertial>
-    <visual><origin xyz="0 0 0.07" rpy="0 0 0"/><geometry><box size="0.08 0.05 0.14"/></geometry><material name="orange"/></visual>
-    <collision><origin xyz="0 0 0.07" rpy="0 0 0"/><geometry><box size="0.08 0.05 0.14"/></geometry></collision>
+    <inertial><origin xyz="0 0 0.055" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.00073" ixy="0" ixz="0" iyy="0.000925" iyz="0" izz="0.000445"/></inertial>
+    <visual><origin xyz="0 0 0.055" rpy="0 0 0"/><geometry><box size="0.08 0.05 0.11"/></geometry><material name="orange"/></visual>
+    <collision><origin xyz="0 0 0.055" rpy="0 0 0"/><geometry><box size="0.08 0.05 0.11"/></geometry></collision>
   </link>
   <joint name="right_tool_joint" type="fixed">
     <parent link="right_ft_sensor"/><child link="right_tool_link"/>

@@ -125,6 +125,9 @@ pub struct Expect {
     pub queries: Option<u32>,
     /// The run must end before this time, s.
     pub finished_before_s: Option<f64>,
+    /// The compensated force at the TCP must have reached at least this before any
+    /// grasp (on the way to the bunch: brushing the canopy), N.
+    pub approach_force_at_least_n: Option<f64>,
 }
 
 /// A whole scenario file.

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use vinebench_controller::model::JointLimits;
-use vinebench_controller::supervisor::{Event, EventKind, Mode};
+use vinebench_controller::supervisor::{Event, EventKind, Mode, Phase};
 
 use crate::closed_loop::TickRecord;
 use crate::scenario::Expect;
@@ -46,6 +46,8 @@ pub struct Summary {
     pub peak_tcp_speed_m_s: f64,
     /// Peak compensated force at the TCP, N.
     pub peak_force_n: f64,
+    /// Peak compensated force on the way to a bunch (before the pre-grasp pose), N.
+    pub peak_approach_force_n: f64,
     /// Ticks where an HQP level failed.
     pub hqp_failures: usize,
     /// Whether any number went NaN.
@@ -69,6 +71,7 @@ impl Summary {
             worst_speed_ratio: 0.0,
             peak_tcp_speed_m_s: 0.0,
             peak_force_n: 0.0,
+            peak_approach_force_n: 0.0,
             hqp_failures: 0,
             saw_nan: false,
             events: Vec::new(),
@@ -95,7 +98,11 @@ impl Summary {
         self.peak_tcp_speed_m_s = self
             .peak_tcp_speed_m_s
             .max(r.tcp_twist.fixed_rows::<3>(0).norm());
-        self.peak_force_n = self.peak_force_n.max(r.wrench.fixed_rows::<3>(0).norm());
+        let force = r.wrench.fixed_rows::<3>(0).norm();
+        self.peak_force_n = self.peak_force_n.max(force);
+        if matches!(r.phase, Phase::ApproachView | Phase::QueryWrist) && r.time_s > 0.1 {
+            self.peak_approach_force_n = self.peak_approach_force_n.max(force);
+        }
         self.hqp_failures += usize::from(!r.hqp_ok);
         self.saw_nan |=
             r.q.iter()
@@ -179,6 +186,14 @@ impl Summary {
                 ));
             }
         }
+        if let Some(f) = expect.approach_force_at_least_n {
+            if self.peak_approach_force_n < f {
+                out.push(format!(
+                    "approach_force_at_least_n: the force peaked at {:.2} N",
+                    self.peak_approach_force_n
+                ));
+            }
+        }
         if self.worst_limit_margin < -1e-6 {
             out.push(format!(
                 "a joint left its limits by {:.2e}",
@@ -247,6 +262,10 @@ impl Summary {
             (
                 "peak force at the TCP",
                 format!("{:.1} N", self.peak_force_n),
+            ),
+            (
+                "  on the way to a bunch",
+                format!("{:.1} N", self.peak_approach_force_n),
             ),
             ("HQP failures", self.hqp_failures.to_string()),
             (

@@ -177,7 +177,7 @@ impl Default for ToolRegions {
     fn default() -> Self {
         Self {
             grasp_half_m: [0.015, 0.015, 0.02],
-            blade_half_m: [0.01, 0.01, 0.015],
+            blade_half_m: [0.015, 0.015, 0.02],
         }
     }
 }
@@ -241,7 +241,7 @@ impl VineyardWorld {
         physics.integration_parameters.dt = 1e-6;
         physics.step();
         physics.integration_parameters.dt = dt;
-        Ok(Self {
+        let mut world = Self {
             physics,
             robot,
             bunches,
@@ -253,7 +253,12 @@ impl VineyardWorld {
             hand: None,
             held: None,
             time_s: 0.0,
-        })
+        };
+        // One settling tick, so that the sensors have a reading at t = 0 (an empty F/T
+        // reading would look like the tool's weight lifted off).
+        world.step_tick();
+        world.time_s = 0.0;
+        Ok(world)
     }
 
     /// Simulated time, s.
