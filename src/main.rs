@@ -12,12 +12,13 @@ use vinebench_controller::spatial::{Twist, Wrench};
 use vinebench_controller::tasks::admittance::Reference;
 use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 
-const USAGE: &str = "usage: vinebench run SCENARIO.toml [--seed N]
+const USAGE: &str = "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH]
        vinebench check SCENARIO.toml...
        vinebench demo [--urdf PATH]
 
   run    simulate a scenario end to end (supervisor, perception, HQP controller, physics),
-         print its summary; exit status 1 if its [expect] is not met
+         print its summary, record it to PATH (Rerun .rrd); exit status 1 if its
+         [expect] is not met
   check  validate scenario files without running them
   demo   the HQP controller alone on the right-arm chain: an autonomous reach, then
          hand-guiding under a 10 N push";
@@ -41,14 +42,27 @@ fn main() -> Result<()> {
             let path = args
                 .get(1)
                 .context(format!("run needs a scenario file\n{USAGE}"))?;
-            let seed = match (args.get(2).map(String::as_str), args.get(3)) {
-                (Some("--seed"), Some(n)) => {
-                    Some(n.parse::<u64>().context("--seed needs an integer")?)
+            let (mut seed, mut rrd) = (None, None);
+            let mut rest = args[2..].iter();
+            while let Some(flag) = rest.next() {
+                match flag.as_str() {
+                    "--seed" => {
+                        seed = Some(
+                            rest.next()
+                                .context("--seed needs a value")?
+                                .parse::<u64>()
+                                .context("--seed needs an integer")?,
+                        )
+                    }
+                    "--rrd" => {
+                        rrd = Some(std::path::PathBuf::from(
+                            rest.next().context("--rrd needs a path")?,
+                        ))
+                    }
+                    other => bail!("unknown argument `{other}`\n{USAGE}"),
                 }
-                (None, _) => None,
-                (Some(other), _) => bail!("unknown argument `{other}`\n{USAGE}"),
-            };
-            run(std::path::Path::new(path), seed)
+            }
+            run(std::path::Path::new(path), seed, rrd.as_deref())
         }
         Some("check") => {
             if args.len() < 2 {
@@ -77,7 +91,7 @@ fn main() -> Result<()> {
     }
 }
 
-fn run(path: &std::path::Path, seed: Option<u64>) -> Result<()> {
+fn run(path: &std::path::Path, seed: Option<u64>, rrd: Option<&std::path::Path>) -> Result<()> {
     use std::io::Write as _;
     let mut scenario = vinebench_sim::scenario::Scenario::load(path)?;
     if let Some(seed) = seed {
@@ -85,8 +99,18 @@ fn run(path: &std::path::Path, seed: Option<u64>) -> Result<()> {
     }
     let duration = scenario.config.duration_s;
     let mut sim = vinebench_sim::closed_loop::ClosedLoop::new(scenario.config.clone())?;
+    let mut recorder = match rrd {
+        Some(p) => Some(vinebench_sim::recorder::Recorder::create(p, &sim)?),
+        None => None,
+    };
     let mut last_shown = -1.0;
-    let mut summary = sim.run(|r| {
+    let mut record_error = None;
+    let mut summary = sim.run_with(|sim, r| {
+        if let (Some(rec), None) = (recorder.as_mut(), &record_error) {
+            if let Err(e) = rec.log_tick(sim, r) {
+                record_error = Some(e);
+            }
+        }
         if r.time_s - last_shown >= 0.5 {
             last_shown = r.time_s;
             let done = (r.time_s / duration).clamp(0.0, 1.0);
@@ -103,6 +127,14 @@ fn run(path: &std::path::Path, seed: Option<u64>) -> Result<()> {
         }
     })?;
     eprintln!();
+    match (recorder, record_error) {
+        (Some(rec), Some(e)) => {
+            rec.abandon();
+            return Err(e.into());
+        }
+        (Some(rec), None) => eprintln!("recording written to {}", rec.finish()?.display()),
+        _ => {}
+    }
     summary.name = scenario.meta.name.clone();
     print!("{}", summary.table());
     let failures = summary.failures(&scenario.expect);

@@ -198,10 +198,18 @@ impl ClosedLoop {
         &self.model
     }
 
-    /// Runs to the end, calling `on_tick` after every tick (progress, recording).
+    /// Runs to the end, calling `on_tick` after every tick (progress).
     pub fn run(
         &mut self,
         mut on_tick: impl FnMut(&TickRecord),
+    ) -> Result<crate::summary::Summary, SimError> {
+        self.run_with(|_, r| on_tick(r))
+    }
+
+    /// Runs to the end, calling `on_tick` with the loop after every tick (recording).
+    pub fn run_with(
+        &mut self,
+        mut on_tick: impl FnMut(&ClosedLoop, &TickRecord),
     ) -> Result<crate::summary::Summary, SimError> {
         let start = std::time::Instant::now();
         let mut summary = crate::summary::Summary::new("", self.world.bunches.len());
@@ -210,7 +218,7 @@ impl ClosedLoop {
         while !self.finished() {
             let record = self.step()?;
             summary.add(&record, &limits, tick_s);
-            on_tick(&record);
+            on_tick(self, &record);
         }
         summary.in_container = (0..self.world.bunches.len())
             .filter(|&i| self.world.in_container(i))

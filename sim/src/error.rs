@@ -29,6 +29,14 @@ pub enum SimError {
         /// What is wrong, where.
         message: String,
     },
+    /// The recording could not be written.
+    #[error("recording {path}: {message}")]
+    Recording {
+        /// The output file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
     /// The controller crate refused something (a model, a sample).
     #[error(transparent)]
     Controller(#[from] vinebench_controller::ControllerError),

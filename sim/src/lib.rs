@@ -17,6 +17,7 @@
 //!   cameras really see.
 //! * [`closed_loop`] — one control tick end to end: sensors → supervisor → perception →
 //!   HQP → actuation → physics.
+//! * [`recorder`] — the Rerun `.rrd` recording of a run.
 //! * [`summary`] — the verdict of a run and its `[expect]` check.
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
@@ -27,6 +28,7 @@ pub mod closed_loop;
 pub mod error;
 pub mod operator;
 pub mod perception;
+pub mod recorder;
 pub mod rng;
 pub mod scenario;
 pub mod scene;

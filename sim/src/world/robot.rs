@@ -514,6 +514,11 @@ impl SimRobot {
         self.link_bodies.len() + usize::from(self.tool.is_some())
     }
 
+    /// Names of the (fused) links that carry bodies.
+    pub fn link_names(&self) -> impl Iterator<Item = &str> {
+        self.link_bodies.keys().map(String::as_str)
+    }
+
     /// Every rigid body of the robot's links (not the tool).
     pub fn bodies(&self) -> impl Iterator<Item = RigidBodyHandle> + '_ {
         self.link_bodies.values().copied()

@@ -281,6 +281,13 @@ impl VineyardWorld {
         self.hand = hand;
     }
 
+    /// Pose in W of leaf `i`.
+    pub fn leaf_pose(&self, i: usize) -> Option<Isometry3<f64>> {
+        Some(from_pose(
+            self.physics.bodies.get(*self.leaves.get(i)?)?.position(),
+        ))
+    }
+
     /// The operator's hand on the tool, if any.
     pub fn hand(&self) -> Option<&Hand> {
         self.hand.as_ref()

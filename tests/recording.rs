@@ -1,0 +1,92 @@
+//! A run's Rerun recording is written whole (no partial file left), and Rerun's own
+//! decoder (the `rerun` CLI of the crate's version, PyPI rerun-sdk==0.36.3) verifies it
+//! and finds the entities and timelines of DESIGN.md §7.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use vinebench_sim::closed_loop::ClosedLoop;
+use vinebench_sim::recorder::Recorder;
+use vinebench_sim::scenario::Scenario;
+
+fn rerun_cli() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("VINEBENCH_RERUN") {
+        return Some(PathBuf::from(p));
+    }
+    Command::new("rerun")
+        .arg("--version")
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|_| PathBuf::from("rerun"))
+}
+
+#[test]
+fn the_recording_is_complete_and_rerun_reads_it() {
+    let scenario = Scenario::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml"),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("vinebench-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("clear_view.rrd");
+    let mut sim = ClosedLoop::new(scenario.config.clone()).unwrap();
+    let mut rec = Recorder::create(&path, &sim).unwrap();
+    let mut ok = true;
+    sim.run_with(|s, r| ok &= rec.log_tick(s, r).is_ok())
+        .unwrap();
+    assert!(ok, "logging failed");
+    assert!(
+        !path.exists(),
+        "nothing at the final path before the recording is finished"
+    );
+    rec.finish().unwrap();
+    assert!(path.exists() && !path.with_extension("rrd.partial").exists());
+    let size = std::fs::metadata(&path).unwrap().len();
+    assert!(size > 10_000, "recording of {size} bytes");
+
+    let Some(cli) = rerun_cli() else {
+        eprintln!(
+            "SKIPPED: the rerun CLI (pip install rerun-sdk==0.36.3; .ci/run does) is not installed"
+        );
+        return;
+    };
+    let verify = Command::new(&cli)
+        .args(["rrd", "verify"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        verify.status.success(),
+        "rerun rrd verify: {}{}",
+        String::from_utf8_lossy(&verify.stdout),
+        String::from_utf8_lossy(&verify.stderr)
+    );
+    // -vv prints the tables, whose columns name the timelines.
+    let print = Command::new(&cli)
+        .args(["rrd", "print", "-vv"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&print.stdout).to_string()
+        + &String::from_utf8_lossy(&print.stderr);
+    assert!(print.status.success(), "rerun rrd print failed: {text}");
+    for needle in [
+        "sim_time",
+        "tick",
+        "world/tcp",
+        "world/tcp_path",
+        "world/robot/",
+        "world/bunch/0/berries",
+        "world/wrist_camera/image/depth",
+        "world/wrist_camera/image/segmentation",
+        "world/head_camera/image",
+        "plots/tcp_speed/A",
+        "plots/wrench/fx",
+        "plots/mode",
+        "events",
+    ] {
+        assert!(text.contains(needle), "`{needle}` not in the recording");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
