@@ -352,6 +352,11 @@ impl Supervisor {
         self.phase
     }
 
+    /// The bunch being worked on, if any.
+    pub fn target_bunch(&self) -> Option<usize> {
+        self.target.map(|t| t.bunch)
+    }
+
     /// Bunches harvested or given up so far.
     pub fn finished_bunches(&self) -> &[usize] {
         &self.done_bunches

@@ -111,6 +111,8 @@ pub struct TickRecord {
     pub events: Vec<Event>,
     /// Whether every HQP level solved.
     pub hqp_ok: bool,
+    /// The bunch the supervisor works on.
+    pub target: Option<usize>,
 }
 
 /// The closed loop.
@@ -336,6 +338,7 @@ impl ClosedLoop {
             wrench,
             operator_offset,
             events: decision.events,
+            target: self.supervisor.target_bunch(),
         })
     }
 

@@ -1,7 +1,8 @@
 //! The Rerun recording of a run (DESIGN.md §7): one `.rrd` with the timelines
 //! `sim_time` (s) and `tick`.
 //!
-//! Entities: `world/robot/<link>` (link frames as transforms with their boxes),
+//! Entities: `world/robot/<link>` (link frames as transforms, with every URDF collision
+//! primitive under them) and `world/robot/tool`,
 //! `world/tcp` and `world/tcp_path` (coloured by mode: green A, orange T, red G, as in
 //! the paper's Fig. 5–6), `world/bunch/<i>` berries and peduncle, `world/leaf/<i>`,
 //! `world/container`, `world/pergola`, `world/wrist_camera` and `world/head_camera`
@@ -131,6 +132,57 @@ impl Recorder {
             )
             .with_colors([rerun::Color::from_rgb(90, 90, 160)]),
         )?;
+        // Robot geometry: every collision primitive of the URDF, fixed to the link entity
+        // that carries it (the link entities' transforms are logged every frame).
+        let robot = &run.world().robot;
+        if let Ok(urdf) = urdf_rs::read_file(&scene.robot.urdf) {
+            let tool = scene.robot.tool_link.as_deref();
+            for link in &urdf.links {
+                let (parent, offset) = if Some(link.name.as_str()) == tool {
+                    ("tool".to_string(), Isometry3::identity())
+                } else {
+                    match robot.fused_link(&link.name) {
+                        Some((fused, offset)) => (fused.to_string(), offset),
+                        None => continue,
+                    }
+                };
+                for (k, c) in link.collision.iter().enumerate() {
+                    let entity = format!("world/robot/{parent}/{}/{k}", link.name);
+                    let origin = offset * vinebench_controller::model::urdf_pose(&c.origin);
+                    let grey = rerun::Color::from_rgb(170, 170, 180);
+                    match &c.geometry {
+                        urdf_rs::Geometry::Box { size } => {
+                            let s = [size.0[0] as f32, size.0[1] as f32, size.0[2] as f32];
+                            self.rec.log_static(entity.as_str(), &transform(&origin))?;
+                            self.rec.log_static(
+                                format!("{entity}/shape"),
+                                &rerun::Boxes3D::from_sizes([s]).with_colors([grey]),
+                            )?;
+                        }
+                        urdf_rs::Geometry::Cylinder { radius, length } => {
+                            self.rec.log_static(entity.as_str(), &transform(&origin))?;
+                            self.rec.log_static(
+                                format!("{entity}/shape"),
+                                &rerun::Cylinders3D::from_lengths_and_radii(
+                                    [*length as f32],
+                                    [*radius as f32],
+                                )
+                                .with_colors([grey]),
+                            )?;
+                        }
+                        urdf_rs::Geometry::Sphere { radius } => {
+                            self.rec.log_static(entity.as_str(), &transform(&origin))?;
+                            self.rec.log_static(
+                                format!("{entity}/shape"),
+                                &rerun::Ellipsoids3D::from_radii([*radius as f32])
+                                    .with_colors([grey]),
+                            )?;
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -227,6 +279,14 @@ impl Recorder {
         for name in world.robot.link_names() {
             if let Some(x) = world.frame_pose(name) {
                 rec.log(format!("world/robot/{name}"), &transform(&x))?;
+            }
+        }
+        if let Some(tool) = world.robot.tool() {
+            if let Some(body) = world.physics.bodies.get(tool.body) {
+                rec.log(
+                    "world/robot/tool",
+                    &transform(&crate::adapter::from_pose(body.position())),
+                )?;
             }
         }
         for (i, b) in world.bunches.iter().enumerate() {

@@ -21,6 +21,19 @@ pub enum BunchOutcome {
     Untouched,
 }
 
+/// What happened while the robot worked on one bunch.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BunchReport {
+    /// Modes in order while this bunch was the target (e.g. "ATA").
+    pub modes: String,
+    /// Wrist queries on it.
+    pub queries: u32,
+    /// Time in T and G on it, s.
+    pub human_s: f64,
+    /// Time worked on it, s.
+    pub time_s: f64,
+}
+
 /// Accumulates tick records into a summary.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
@@ -32,6 +45,8 @@ pub struct Summary {
     pub wall_time_s: f64,
     /// Per bunch.
     pub bunches: Vec<BunchOutcome>,
+    /// Per bunch: modes, queries, human time.
+    pub reports: Vec<BunchReport>,
     /// Bunches found in the container at the end (world truth).
     pub in_container: usize,
     /// Mode segments: mode, start, end.
@@ -64,6 +79,7 @@ impl Summary {
             sim_time_s: 0.0,
             wall_time_s: 0.0,
             bunches: vec![BunchOutcome::Untouched; bunches],
+            reports: vec![BunchReport::default(); bunches],
             in_container: 0,
             timeline: Vec::new(),
             queries: 0,
@@ -109,7 +125,21 @@ impl Summary {
                 .chain(r.qdot.iter())
                 .chain(r.wrench.iter())
                 .any(|v| !v.is_finite());
+        if let Some(report) = r.target.and_then(|b| self.reports.get_mut(b)) {
+            if !report.modes.ends_with(r.mode.letter()) {
+                report.modes.push(r.mode.letter());
+            }
+            report.time_s += tick_s;
+            if r.mode != Mode::Autonomous {
+                report.human_s += tick_s;
+            }
+        }
         for e in &r.events {
+            if let EventKind::Query { bunch, .. } = e.kind {
+                if let Some(report) = self.reports.get_mut(bunch) {
+                    report.queries += 1;
+                }
+            }
             match e.kind {
                 EventKind::Harvested(b) if b < self.bunches.len() => {
                     self.bunches[b] = BunchOutcome::Harvested(e.time_s)
@@ -219,14 +249,22 @@ impl Summary {
     pub fn table(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "scenario: {}", self.name);
-        let _ = writeln!(s, "\n bunch | outcome");
+        let _ = writeln!(
+            s,
+            "\n bunch | outcome               | modes | queries | worked  | human"
+        );
         for (i, b) in self.bunches.iter().enumerate() {
             let what = match b {
                 BunchOutcome::Harvested(t) => format!("harvested at {t:.2} s"),
                 BunchOutcome::GaveUp(t) => format!("given up at {t:.2} s"),
                 BunchOutcome::Untouched => "not finished".into(),
             };
-            let _ = writeln!(s, " {i:5} | {what}");
+            let r = &self.reports[i];
+            let _ = writeln!(
+                s,
+                " {i:5} | {what:21} | {:5} | {:7} | {:5.1} s | {:4.1} s",
+                r.modes, r.queries, r.time_s, r.human_s
+            );
         }
         let _ = writeln!(s, "\nmode timeline:");
         for (m, a, b) in &self.timeline {

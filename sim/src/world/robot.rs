@@ -493,6 +493,13 @@ impl SimRobot {
         Some(from_pose(world.bodies.get(*body)?.position()) * offset)
     }
 
+    /// The fused link that carries an original URDF link, and its pose in it.
+    pub fn fused_link(&self, link: &str) -> Option<(&str, Isometry3<f64>)> {
+        self.link_map
+            .get(link)
+            .map(|(fused, offset)| (fused.as_str(), *offset))
+    }
+
     /// The rigid body that carries an original URDF link or frame.
     pub fn frame_body(&self, frame: &str) -> Option<RigidBodyHandle> {
         self.link_bodies.get(&self.link_map.get(frame)?.0).copied()
