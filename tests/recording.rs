@@ -76,6 +76,7 @@ fn the_recording_is_complete_and_rerun_reads_it() {
         "tick",
         "world/tcp",
         "world/tcp_path",
+        "world/tcp_target",
         "world/robot/",
         "world/bunch/0/berries",
         "world/wrist_camera/image/depth",

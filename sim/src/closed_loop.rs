@@ -113,6 +113,8 @@ pub struct TickRecord {
     pub hqp_ok: bool,
     /// The bunch the supervisor works on.
     pub target: Option<usize>,
+    /// The autonomous reference pose x^d in W, when tracking one.
+    pub reference_w: Option<Isometry3<f64>>,
 }
 
 /// The closed loop.
@@ -339,6 +341,10 @@ impl ClosedLoop {
             operator_offset,
             events: decision.events,
             target: self.supervisor.target_bunch(),
+            reference_w: match &decision.command {
+                Command::Track(reference) => Some(self.x_wb * reference.pose),
+                _ => None,
+            },
         })
     }
 

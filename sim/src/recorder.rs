@@ -3,7 +3,7 @@
 //!
 //! Entities: `world/robot/<link>` (link frames as transforms, with every URDF collision
 //! primitive under them) and `world/robot/tool`,
-//! `world/tcp` and `world/tcp_path` (coloured by mode: green A, orange T, red G, as in
+//! `world/tcp`, the reference `world/tcp_target`, and `world/tcp_path` (coloured by mode: green A, orange T, red G, as in
 //! the paper's Fig. 5–6), `world/bunch/<i>` berries and peduncle, `world/leaf/<i>`,
 //! `world/container`, `world/pergola`, `world/wrist_camera` and `world/head_camera`
 //! (pinholes with `depth` and `segmentation` images at the cameras' rate), the scalar
@@ -268,6 +268,14 @@ impl Recorder {
         }
         let world = run.world();
         rec.log("world/tcp", &transform(&r.tcp_w))?;
+        if let Some(x) = r.reference_w {
+            rec.log(
+                "world/tcp_target",
+                &rerun::Points3D::new([v3(&x.translation.vector)])
+                    .with_radii([0.008])
+                    .with_colors([rerun::Color::from_rgb(250, 200, 0)]),
+            )?;
+        }
         self.path_points.push(v3(&r.tcp_w.translation.vector));
         self.path_colors.push(mode_color(r.mode));
         rec.log(
