@@ -2,7 +2,7 @@
 //! the robot moving among 3 bunches and 10 leaves), one peduncle visibility query, and
 //! one 160×120 depth + segmentation frame — with the wrist camera looking at a bunch.
 //!
-//! `cargo bench -p vinebench-sim --bench physics`
+//! `cargo bench -p vinebench-sim --no-default-features --bench physics` (no rerun)
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3};

@@ -28,6 +28,7 @@ pub mod closed_loop;
 pub mod error;
 pub mod operator;
 pub mod perception;
+#[cfg(feature = "record")]
 pub mod recorder;
 pub mod rng;
 pub mod scenario;
