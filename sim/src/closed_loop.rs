@@ -281,7 +281,7 @@ impl ClosedLoop {
         };
         let decision = self.supervisor.step(&obs);
         if decision.mode != self.last_mode {
-            self.on_mode_change(decision.mode, t);
+            self.on_mode_change(decision.mode);
             self.last_mode = decision.mode;
         }
         self.drive_operator(decision.mode, t);
@@ -348,7 +348,7 @@ impl ClosedLoop {
         })
     }
 
-    fn on_mode_change(&mut self, mode: Mode, _t: f64) {
+    fn on_mode_change(&mut self, mode: Mode) {
         if mode == Mode::HandGuiding {
             self.guide_reached_s = None;
         }
@@ -408,13 +408,9 @@ impl ClosedLoop {
         match self.guide_reached_s {
             Some(since) if t - since >= hold_s => self.world.set_hand(None),
             None if there => self.guide_reached_s = Some(t),
-            None if !self.world_has_hand() => self.world.set_hand(Some(Hand::new(target))),
+            None if self.world.hand().is_none() => self.world.set_hand(Some(Hand::new(target))),
             _ => {}
         }
-    }
-
-    fn world_has_hand(&self) -> bool {
-        self.world.hand().is_some()
     }
 
     fn perceive(&mut self, request: PerceptionRequest) -> PerceptionAnswer {
