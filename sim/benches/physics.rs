@@ -5,7 +5,7 @@
 //! `cargo bench -p vinebench-sim --no-default-features --bench physics` (no rerun)
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Isometry3, Translation3};
 use std::hint::black_box;
 use vinebench_controller::kinematics::inverse_kinematics;
 use vinebench_controller::model::RobotModel;
@@ -49,9 +49,8 @@ fn scene() -> Scene {
         ..Scene::default()
     };
     let model = RobotModel::from_urdf_file(&scene.robot.urdf, &scene.robot.chain).expect("URDF");
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    let facing = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), half_pi)
-        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half_pi);
+    // The supervisor's harvesting orientation: tool forward, thin side vertical.
+    let facing = vinebench_controller::supervisor::SupervisorConfig::default().harvest_orientation;
     let target = Isometry3::from_parts(Translation3::new(0.15, -0.3, 1.59), facing);
     let start = DVector::from_vec(vec![0.2, 0.0, 1.2, 0.3, 0.0, 1.0, 0.0, -0.4, 0.0]);
     let (q, _) = inverse_kinematics(&model, &target, &[start]).expect("IK");

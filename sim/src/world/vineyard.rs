@@ -301,9 +301,11 @@ impl VineyardWorld {
             self.robot.actuate(&mut self.physics, dt);
             if let Some(tool) = self.robot.tool() {
                 let body = tool.body;
-                let grip = self
-                    .robot
-                    .frame_pose(&self.physics, &self.scene.robot.chain.tip_link);
+                // The grip point is only needed while a hand pushes (most ticks: not).
+                let grip = self.hand.as_ref().and_then(|_| {
+                    self.robot
+                        .frame_pose(&self.physics, &self.scene.robot.chain.tip_link)
+                });
                 let rb = &mut self.physics.bodies[body];
                 rb.reset_forces(false);
                 rb.reset_torques(false);

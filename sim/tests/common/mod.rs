@@ -29,10 +29,9 @@ pub fn ik(scene: &Scene, target: &Isometry3<f64>) -> DVector<f64> {
 
 /// The tool pointing along `yaw` (0: +x) with its thin side (y) vertical, TCP at `p`.
 pub fn approach_yaw(p: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
-        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), half_pi)
-        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half_pi);
+    // The supervisor's harvesting orientation, turned by `yaw` about the vertical.
+    let harvest = vinebench_controller::supervisor::SupervisorConfig::default().harvest_orientation;
+    let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * harvest;
     Isometry3::from_parts(Translation3::from(p), r)
 }
 
