@@ -1,10 +1,15 @@
-//! `vinebench` command line. Until the simulator lands, `vinebench demo` runs the
-//! on-board controller alone on the paper's 9-DoF harvesting chain.
+//! `vinebench` command line: `run` a scenario end to end, `check` scenario files
+//! (everything `run` does before the first tick), print the annotated `defaults`, or
+//! `demo` the on-board controller alone.
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{DVector, Isometry3, Translation3, Vector3};
+use vinebench::closed_loop::ClosedLoop;
+use vinebench::recorder::Recorder;
+use vinebench::scenario::Scenario;
 use vinebench_controller::hqp::solver::LevelStatus;
 use vinebench_controller::kinematics::Kinematics;
 use vinebench_controller::model::{ChainSpec, RobotModel};
@@ -14,14 +19,17 @@ use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 
 const USAGE: &str = "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH]
        vinebench check SCENARIO.toml...
+       vinebench defaults
        vinebench demo [--urdf PATH]
 
-  run    simulate a scenario end to end (supervisor, perception, HQP controller, physics),
-         print its summary, record it to PATH (Rerun .rrd); exit status 1 if its
-         [expect] is not met
-  check  validate scenario files without running them
-  demo   the HQP controller alone on the right-arm chain: an autonomous reach, then
-         hand-guiding under a 10 N push";
+  run       simulate a scenario end to end (supervisor, perception, HQP controller,
+            physics), print its summary, record it to PATH (Rerun .rrd); exit status 1
+            if its [expect] is not met
+  check     validate scenario files: everything `run` does before the first tick
+            (parameters, URDF and meshes, chain and frames, the world)
+  defaults  print a scenario with every key at its default, each with a comment
+  demo      the HQP controller alone on the right-arm chain: an autonomous reach, then
+            hand-guiding under a 10 N push";
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -54,33 +62,20 @@ fn main() -> Result<()> {
                                 .context("--seed needs an integer")?,
                         )
                     }
-                    "--rrd" => {
-                        rrd = Some(std::path::PathBuf::from(
-                            rest.next().context("--rrd needs a path")?,
-                        ))
-                    }
+                    "--rrd" => rrd = Some(PathBuf::from(rest.next().context("--rrd needs a path")?)),
                     other => bail!("unknown argument `{other}`\n{USAGE}"),
                 }
             }
-            run(std::path::Path::new(path), seed, rrd.as_deref())
+            run(Path::new(path), seed, rrd.as_deref())
         }
         Some("check") => {
             if args.len() < 2 {
                 bail!("check needs scenario files\n{USAGE}");
             }
-            let mut bad = 0;
-            for path in &args[1..] {
-                match vinebench_sim::scenario::Scenario::load(std::path::Path::new(path)) {
-                    Ok(s) => println!("ok    {path}: {}", s.meta.name),
-                    Err(e) => {
-                        bad += 1;
-                        println!("error {e}");
-                    }
-                }
-            }
-            if bad > 0 {
-                std::process::exit(1);
-            }
+            check(&args[1..])
+        }
+        Some("defaults") => {
+            print!("{}", vinebench::defaults::annotated_defaults());
             Ok(())
         }
         Some("-h" | "--help") | None => {
@@ -91,21 +86,40 @@ fn main() -> Result<()> {
     }
 }
 
-fn run(path: &std::path::Path, seed: Option<u64>, rrd: Option<&std::path::Path>) -> Result<()> {
-    use std::io::Write as _;
-    let mut scenario = vinebench_sim::scenario::Scenario::load(path)?;
-    if let Some(seed) = seed {
-        scenario.config.seed = seed;
+/// Loads and builds each file as `run` would, without running it.
+fn check(paths: &[String]) -> Result<()> {
+    let mut bad = 0;
+    for path in paths {
+        let built = Scenario::load(Path::new(path)).and_then(|s| ClosedLoop::new(&s).map(|_| s));
+        match built {
+            Ok(s) => println!("ok    {path}: {}", s.meta.name),
+            Err(e) => {
+                bad += 1;
+                eprintln!("error {e}");
+            }
+        }
     }
-    let duration = scenario.config.duration_s;
-    let mut sim = vinebench_sim::closed_loop::ClosedLoop::new(scenario.config.clone())?;
+    if bad > 0 {
+        std::process::exit(1);
+    }
+    Ok(())
+}
+
+fn run(path: &Path, seed: Option<u64>, rrd: Option<&Path>) -> Result<()> {
+    use std::io::Write as _;
+    let mut scenario = Scenario::load(path)?;
+    if let Some(seed) = seed {
+        scenario.meta.seed = seed;
+    }
+    let duration = scenario.meta.duration_s;
+    let mut sim = ClosedLoop::new(&scenario)?;
     let mut recorder = match rrd {
-        Some(p) => Some(vinebench_sim::recorder::Recorder::create(p, &sim)?),
+        Some(p) => Some(Recorder::create(p, &sim, &scenario.recording)?),
         None => None,
     };
     let mut last_shown = -1.0;
     let mut record_error = None;
-    let mut summary = sim.run_with(|sim, r| {
+    let result = sim.run_with(|sim, r| {
         if let (Some(rec), None) = (recorder.as_mut(), &record_error) {
             if let Err(e) = rec.log_tick(sim, r) {
                 record_error = Some(e);
@@ -125,19 +139,28 @@ fn run(path: &std::path::Path, seed: Option<u64>, rrd: Option<&std::path::Path>)
             );
             let _ = std::io::stderr().flush();
         }
-    })?;
+    });
     eprintln!();
-    match (recorder, record_error) {
-        (Some(rec), Some(e)) => {
+    let mut summary = match (result, recorder, record_error) {
+        (Err(e), rec, _) => {
+            if let Some(rec) = rec {
+                rec.abandon();
+            }
+            return Err(e.into());
+        }
+        (Ok(_), Some(rec), Some(e)) => {
             rec.abandon();
             return Err(e.into());
         }
-        (Some(rec), None) => eprintln!("recording written to {}", rec.finish()?.display()),
-        _ => {}
-    }
+        (Ok(summary), Some(rec), None) => {
+            eprintln!("recording written to {}", rec.finish()?.display());
+            summary
+        }
+        (Ok(summary), None, _) => summary,
+    };
     summary.name = scenario.meta.name.clone();
     print!("{}", summary.table());
-    let failures = summary.failures(&scenario.expect);
+    let failures = summary.failures(&scenario.expect, &scenario.judge);
     if failures.is_empty() {
         println!("\nexpect: met");
         Ok(())

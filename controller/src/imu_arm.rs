@@ -40,6 +40,8 @@ pub struct ImuSample {
 
 /// Gains of the complementary filter.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct AhrsGains {
     /// Proportional correction gain k_p, rad/s per unit error.
     pub k_p: f64,
@@ -149,6 +151,8 @@ fn attitude_from_vectors(
 
 /// Geometry of the operator's arm and how its frame maps into the robot base.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct ArmGeometry {
     /// Upper-arm length l_1, m (paper: 0.28).
     pub upper_arm_m: f64,

@@ -16,8 +16,11 @@
 //! * [`supervisor`] — the A/T/G state machine of the paper's Fig. 2 and the harvest phases.
 //! * [`trajectory`] — minimum-jerk / slerp segments giving x^d, v^d, a^d.
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
+//! * [`onboard`] — the whole on-board side of one tick: [`onboard::Sensors`] in, a
+//!   joint-velocity command, tool and perception requests out.
+//! * [`params`] — range checks of parameter structs, naming the offending key.
 //!
-//! Units are SI; frames follow DESIGN.md: W world, B robot base, E TCP, S F/T sensor,
+//! Units are SI; frames follow docs/ARCHITECTURE.md: W world, B robot base, E TCP, S F/T sensor,
 //! C wrist camera (optical: z forward, x right, y down).
 
 #![warn(missing_docs)]
@@ -29,6 +32,8 @@ pub mod imu_arm;
 pub mod kinematics;
 pub mod linalg;
 pub mod model;
+pub mod onboard;
+pub mod params;
 pub mod spatial;
 pub mod supervisor;
 pub mod tasks;

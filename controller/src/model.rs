@@ -15,6 +15,8 @@ use crate::error::{ControllerError, Result};
 
 /// Which joints form the chain, from the base link to the tip (TCP) link.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct ChainSpec {
     /// Link the Jacobian and all poses are expressed in (frame B).
     pub base_link: String,

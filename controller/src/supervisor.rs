@@ -81,39 +81,85 @@ pub enum Phase {
     Done,
 }
 
-/// Parameters (paper values where it gives them).
-#[derive(Debug, Clone, PartialEq)]
+/// Parameters of the state machine (the scenario file's `[supervisor]`; paper values
+/// where it gives them). Positions are in B.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct SupervisorConfig {
-    /// Queries before hand-guiding (paper: 4).
+    /// Wrist queries before hand-guiding (paper: 4).
     pub max_queries: u32,
     /// Quiet time that ends hand-guiding, s (paper: 2).
     pub release_s: f64,
-    /// Force above which the operator is touching the tool, N.
+    /// Force above which the operator is touching the tool, N (default 3).
     pub contact_force_n: f64,
-    /// Moment above which the operator is touching the tool, N·m.
+    /// Moment above which the operator is touching the tool, N·m (default 0.5).
     pub contact_torque_nm: f64,
-    /// Distance of the view pose before the bunch, m.
+    /// Distance of the view pose before the bunch, m (default 0.25).
     pub view_distance_m: f64,
-    /// Distance of the pre-grasp pose before the cut point, m.
+    /// Distance of the pre-grasp pose before the cut point, m (default 0.10).
     pub pregrasp_distance_m: f64,
-    /// How far the cut bunch is lifted (and backed off), m.
+    /// How far the cut bunch is lifted (and backed off), m (default 0.08).
     pub lift_m: f64,
-    /// Height of the estimated cut point above the head's bunch estimate, m.
+    /// Height of the cut point above the head camera's bunch estimate, m (default 0.11).
     pub peduncle_above_cluster_m: f64,
-    /// Tool orientation for harvesting (approach axis z along the approach).
+    /// Tool orientation for harvesting in B, as a unit quaternion [x, y, z, w] (approach
+    /// axis z along the approach; default: z forward, jaws horizontal).
+    #[cfg_attr(feature = "schema", schemars(with = "[f64; 4]"))]
     pub harvest_orientation: UnitQuaternion<f64>,
-    /// Where the tool opens over the container (B).
+    /// Height above the container floor (`container.floor_center_m`) at which the
+    /// gripper opens, m (default 0.55).
+    pub drop_height_m: f64,
+    /// Where the tool opens over the container (B). Not read from a scenario file: the
+    /// bench computes it from the container, `drop_height_m` and `harvest_orientation`.
+    #[serde(skip)]
     pub drop_pose: Isometry3<f64>,
-    /// Trajectory speed caps and shortest segment.
+    /// Time the opened gripper waits over the container before the bunch counts as
+    /// harvested, s (default 1).
+    pub open_gripper_wait_s: f64,
+    /// Trajectory speed cap, m/s (default 0.15).
     pub max_speed_m_s: f64,
-    /// See `max_speed_m_s`.
+    /// Trajectory angular-rate cap, rad/s (default 0.6).
     pub max_rate_rad_s: f64,
-    /// See `max_speed_m_s`.
+    /// Shortest trajectory segment, s (default 0.5).
     pub min_segment_s: f64,
-    /// Give up a bunch after this long in T without a button press, s.
+    /// Give up a bunch after this long in T without a button press, s (default 60).
     pub teleop_timeout_s: f64,
-    /// Give up a bunch after this long in G without contact, s.
+    /// Give up a bunch after this long in G without contact, s (default 60).
     pub guide_timeout_s: f64,
+}
+
+impl SupervisorConfig {
+    /// Range checks of every field; the error names the key.
+    pub fn validate(&self) -> Result<(), crate::params::ParamError> {
+        let mut c = crate::params::Checker::new();
+        c.at_least("max_queries", self.max_queries.into(), 1);
+        for (key, v) in [
+            ("release_s", self.release_s),
+            ("view_distance_m", self.view_distance_m),
+            ("max_speed_m_s", self.max_speed_m_s),
+            ("max_rate_rad_s", self.max_rate_rad_s),
+            ("min_segment_s", self.min_segment_s),
+            ("teleop_timeout_s", self.teleop_timeout_s),
+            ("guide_timeout_s", self.guide_timeout_s),
+            ("open_gripper_wait_s", self.open_gripper_wait_s),
+            ("contact_force_n", self.contact_force_n),
+            ("contact_torque_nm", self.contact_torque_nm),
+        ] {
+            c.positive(key, v);
+        }
+        for (key, v) in [
+            ("pregrasp_distance_m", self.pregrasp_distance_m),
+            ("lift_m", self.lift_m),
+        ] {
+            c.non_negative(key, v);
+        }
+        c.finite("peduncle_above_cluster_m", &[self.peduncle_above_cluster_m]);
+        c.finite("drop_height_m", &[self.drop_height_m]);
+        let q = self.harvest_orientation.coords;
+        c.finite("harvest_orientation", q.as_slice());
+        c.finish()
+    }
 }
 
 impl Default for SupervisorConfig {
@@ -130,10 +176,12 @@ impl Default for SupervisorConfig {
             peduncle_above_cluster_m: 0.11,
             harvest_orientation: UnitQuaternion::from_axis_angle(&Vector3::y_axis(), half_pi)
                 * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), half_pi),
+            drop_height_m: 0.55,
             drop_pose: Isometry3::from_parts(
                 Translation3::new(0.2, -0.6, 0.9),
                 UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
             ),
+            open_gripper_wait_s: 1.0,
             max_speed_m_s: 0.15,
             max_rate_rad_s: 0.6,
             min_segment_s: 0.5,
@@ -615,7 +663,7 @@ impl Supervisor {
                 tool = Some(ToolCommand::OpenGripper);
                 self.set_phase(Phase::Release, "above the container");
             }
-            Phase::Release if self.now - self.since_s >= 1.0 => {
+            Phase::Release if self.now - self.since_s >= c.open_gripper_wait_s => {
                 if let Some(t) = self.target.take() {
                     self.done_bunches.push(t.bunch);
                     self.event(EventKind::Harvested(t.bunch), "released over the container");

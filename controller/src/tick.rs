@@ -3,11 +3,14 @@
 
 use nalgebra::{DVector, Vector3};
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::Result;
 use crate::hqp::solver::{HqpSettings, HqpSolution, HqpSolver};
 use crate::hqp::{Level, Stack};
 use crate::kinematics::Kinematics;
 use crate::model::RobotModel;
+use crate::params::{Checker, ParamError};
 use crate::spatial::{Twist, Wrench};
 use crate::tasks::admittance::{
     AdmittanceGains, AdmittanceInput, AdmittanceTask, HandGuidingInput, HandGuidingTask, Reference,
@@ -18,27 +21,43 @@ use crate::tasks::posture::PostureTask;
 use crate::tasks::teleoperation::{TeleopInput, TeleopPositionTask};
 use crate::tasks::Task;
 
-/// Parameters of [`ArmController`]. Defaults are the paper's values where it gives them.
-#[derive(Debug, Clone, PartialEq)]
+/// Parameters of [`ArmController`] (the scenario file's `[controller]`). Defaults are
+/// the paper's values where it gives them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// Admittance gains and Ts (paper sec. V).
+    /// Admittance gains K_M, K_D, K_P (paper sec. V); Ts is the plant's control period.
     pub gains: AdmittanceGains,
-    /// CBF class-K gain γ, 1/s (γ·Ts ≤ 1).
+    /// CBF class-K gain γ of the joint-limit barriers, 1/s (γ·Ts ≤ 1; default 20).
     pub cbf_gamma: f64,
-    /// Margin inside each position limit, rad or m.
+    /// Margin kept inside each position limit, rad or m (default 0.001).
     pub limit_margin: f64,
-    /// Teleoperation: position gain (1/s) and TCP speed cap (m/s).
+    /// Teleoperation: TCP position gain, 1/s (default 4).
     pub teleop_gain: f64,
-    /// See `teleop_gain`.
-    pub teleop_max_speed: f64,
+    /// Teleoperation: TCP speed cap, m/s (default 0.25).
+    pub teleop_max_speed_m_s: f64,
     /// Wrist camera frame for image centring during teleoperation (None: not used).
+    /// Set by the bench from the scene's wrist camera, not read from the file.
+    #[serde(skip)]
     pub camera_frame: Option<String>,
-    /// Camera centring gain, 1/s.
+    /// Teleoperation: wrist-camera centring gain, 1/s (default 2).
     pub centering_gain: f64,
-    /// Posture level under everything else (None: no posture level).
-    pub posture: Option<(DVector<f64>, f64)>,
-    /// HQP settings.
+    /// A posture level under everything else (default: none).
+    pub posture: Option<PostureConfig>,
+    /// HQP solver settings.
     pub hqp: HqpSettings,
+}
+
+/// A posture level: pull the joints toward a nominal configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
+pub struct PostureConfig {
+    /// Nominal joint positions, in the chain's joint order, rad or m.
+    pub q_nominal: Vec<f64>,
+    /// Gain toward them, 1/s.
+    pub gain: f64,
 }
 
 impl Default for ControllerConfig {
@@ -48,12 +67,44 @@ impl Default for ControllerConfig {
             cbf_gamma: 20.0,
             limit_margin: 1e-3,
             teleop_gain: 4.0,
-            teleop_max_speed: 0.25,
+            teleop_max_speed_m_s: 0.25,
             camera_frame: None,
             centering_gain: 2.0,
             posture: None,
             hqp: HqpSettings::default(),
         }
+    }
+}
+
+impl ControllerConfig {
+    /// Range checks of every field; the error names the key (`gains.k_d[1]`).
+    /// [`ArmController::new`] checks the model-dependent rest (γ·Ts, frames).
+    pub fn validate(&self) -> std::result::Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.nested(
+            "gains",
+            self.gains.validate().map_err(ParamError::from_controller),
+        );
+        c.positive("cbf_gamma", self.cbf_gamma);
+        if self.cbf_gamma * self.gains.ts_s > 1.0 {
+            c.fail(
+                "cbf_gamma",
+                format!(
+                    "γ·Ts = {} > 1 would let the barrier overshoot a joint limit",
+                    self.cbf_gamma * self.gains.ts_s
+                ),
+            );
+        }
+        c.non_negative("limit_margin", self.limit_margin);
+        c.positive("teleop_gain", self.teleop_gain);
+        c.positive("teleop_max_speed_m_s", self.teleop_max_speed_m_s);
+        c.non_negative("centering_gain", self.centering_gain);
+        if let Some(p) = &self.posture {
+            c.finite("posture.q_nominal", &p.q_nominal);
+            c.positive("posture.gain", p.gain);
+        }
+        c.nested("hqp", self.hqp.validate());
+        c.finish()
     }
 }
 
@@ -124,13 +175,17 @@ impl ArmController {
             None => None,
         };
         let posture = match &config.posture {
-            Some((nominal, gain)) => Some(PostureTask::new(nominal.clone(), *gain, 1.0)?),
+            Some(p) => Some(PostureTask::new(
+                DVector::from_vec(p.q_nominal.clone()),
+                p.gain,
+                1.0,
+            )?),
             None => None,
         };
         Ok(Self {
             admittance: AdmittanceTask::new(config.gains)?,
             hand_guiding: HandGuidingTask::new(config.gains)?,
-            teleop: TeleopPositionTask::new(config.teleop_gain, config.teleop_max_speed, 1.0)?,
+            teleop: TeleopPositionTask::new(config.teleop_gain, config.teleop_max_speed_m_s, 1.0)?,
             hqp: HqpSolver::new(config.hqp.clone()),
             limits,
             centering,

@@ -17,10 +17,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
 use crate::sensors::camera::{PinholeCamera, Unseen};
-use crate::world::VineyardWorld;
+use crate::rng::Stream;
+use crate::world::Truth;
 
 /// Parameters of the perception model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PerceptionSpec {
     /// Fraction of the peduncle the wrist camera must see (default 0.6).
@@ -47,6 +49,20 @@ impl Default for PerceptionSpec {
             wrist_noise_m: 0.002,
             wrist_noise_m_per_m: 0.01,
         }
+    }
+}
+
+impl PerceptionSpec {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
+        let mut c = vinebench_controller::params::Checker::new();
+        c.within("visibility_threshold", self.visibility_threshold, 0.0, 1.0);
+        c.at_least("peduncle_samples", self.peduncle_samples as u64, 1);
+        c.within("head_min_visible", self.head_min_visible, 0.0, 1.0);
+        c.non_negative("head_noise_m_per_m", self.head_noise_m_per_m);
+        c.non_negative("wrist_noise_m", self.wrist_noise_m);
+        c.non_negative("wrist_noise_m_per_m", self.wrist_noise_m_per_m);
+        c.finish()
     }
 }
 
@@ -94,16 +110,19 @@ impl Perception {
     pub fn new(spec: PerceptionSpec, seed: u64) -> Self {
         Self {
             spec,
-            rng: Rng::new(seed, 601),
+            rng: Rng::new(seed, Stream::Perception),
         }
     }
 
     /// Points along the free part of bunch `i`'s peduncle, W: from the cane down to one
     /// berry diameter above its lower end, where the berries close in around it.
-    pub fn peduncle_points(&self, world: &VineyardWorld, i: usize) -> Vec<Vector3<f64>> {
-        let b = &world.bunches[i];
-        let (top, bottom) = b.peduncle_w(&world.physics);
-        let free = (1.0 - 2.0 * b.spec.berry_radius_m / b.spec.peduncle_length_m).clamp(0.2, 1.0);
+    pub fn peduncle_points(&self, truth: &Truth, i: usize) -> Vec<Vector3<f64>> {
+        let Some(b) = truth.bunch(i) else {
+            return Vec::new();
+        };
+        let (top, bottom) = b.peduncle_w();
+        let b = b.spec();
+        let free = (1.0 - 2.0 * b.berry_radius_m / b.peduncle_length_m).clamp(0.2, 1.0);
         let n = self.spec.peduncle_samples.max(1);
         (0..n)
             .map(|k| top.lerp(&bottom, free * (k as f64 + 0.5) / n as f64))
@@ -113,40 +132,39 @@ impl Perception {
     /// Fraction of bunch `i`'s peduncle seen by `camera` at its current pose.
     pub fn peduncle_visibility(
         &self,
-        world: &VineyardWorld,
+        truth: &Truth,
         camera: &PinholeCamera,
         i: usize,
     ) -> (f64, Option<Unseen>) {
-        let Some(view) = world.camera_view(&camera.spec.frame) else {
+        let (Some(view), Some(bunch)) = (truth.camera_view(&camera.spec.frame), truth.sim_bunch(i))
+        else {
             return (0.0, Some(Unseen::OutOfView));
         };
-        let points = self.peduncle_points(world, i);
-        camera.visibility(&world.physics, &view, &points, world.bunches[i].peduncle)
+        let points = self.peduncle_points(truth, i);
+        camera.visibility(truth, &view, &points, bunch.peduncle)
     }
 
     /// Every bunch the head camera detects, with rough positions.
     pub fn head_query(
         &mut self,
-        world: &VineyardWorld,
+        truth: &Truth,
         camera: &PinholeCamera,
     ) -> Vec<BunchDetection> {
-        let Some(view) = world.camera_view(&camera.spec.frame) else {
+        let Some(view) = truth.camera_view(&camera.spec.frame) else {
             return Vec::new();
         };
         let x_wc = view.x_wc;
         let mut found = Vec::new();
-        for (i, b) in world.bunches.iter().enumerate() {
-            let pose = b.pose(&world.physics);
-            let points: Vec<Vector3<f64>> = b
-                .berry_centres
-                .iter()
-                .map(|c| (pose * nalgebra::Point3::from(*c)).coords)
-                .collect();
+        for (i, b) in truth.bunches().enumerate() {
+            let points = b.berry_centres_w();
+            let Some(berries) = truth.sim_bunch(i).map(|s| s.berries) else {
+                continue;
+            };
             // The berries themselves are one collider: exclude it so a berry's own
             // surface does not hide its centre.
-            let (visible, _) = camera.visibility(&world.physics, &view, &points, b.berries);
+            let (visible, _) = camera.visibility(truth, &view, &points, berries);
             if visible >= self.spec.head_min_visible {
-                let center = b.cluster_center_w(&world.physics);
+                let center = b.cluster_center_w();
                 let sigma =
                     self.spec.head_noise_m_per_m * (center - x_wc.translation.vector).norm();
                 found.push(BunchDetection {
@@ -162,19 +180,24 @@ impl Perception {
     /// A wrist-camera attempt at bunch `i`'s cut point.
     pub fn wrist_query(
         &mut self,
-        world: &VineyardWorld,
+        truth: &Truth,
         camera: &PinholeCamera,
         i: usize,
     ) -> WristEstimate {
-        let (visibility, reason) = self.peduncle_visibility(world, camera, i);
+        let (visibility, reason) = self.peduncle_visibility(truth, camera, i);
         if visibility < self.spec.visibility_threshold {
             return WristEstimate::Failed {
                 visibility,
                 reason: reason.unwrap_or(Unseen::Occluded),
             };
         }
-        let cut = world.bunches[i].cut_point_w(&world.physics);
-        let origin = world
+        let Some(cut) = truth.bunch(i).map(|b| b.cut_point_w()) else {
+            return WristEstimate::Failed {
+                visibility,
+                reason: Unseen::OutOfView,
+            };
+        };
+        let origin = truth
             .frame_pose(&camera.spec.frame)
             .map(|x| x.translation.vector)
             .unwrap_or(cut);

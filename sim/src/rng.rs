@@ -2,6 +2,30 @@
 //! Box–Muller Gaussians. Our own code, so the same seed gives the same stream on every
 //! platform and every dependency version.
 
+/// The independent noise streams of one seed, one per consumer, so that adding a
+/// consumer or drawing more from one never shifts another's numbers. Not parameters:
+/// changing an id only reshuffles the noise, which the seed already does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Stream {
+    /// The operator's upper-arm IMU (bias and noise).
+    UpperArmImu = 101,
+    /// The operator's forearm IMU.
+    ForearmImu = 102,
+    /// The wrist F/T sensor's bias and noise.
+    FtSensor = 301,
+    /// Where each bunch's berries sit.
+    BunchBerries = 501,
+    /// The perception model's estimate noise.
+    Perception = 601,
+}
+
+impl From<Stream> for u64 {
+    fn from(s: Stream) -> u64 {
+        s as u64
+    }
+}
+
 /// A deterministic random stream.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Rng {
@@ -11,7 +35,8 @@ pub struct Rng {
 
 impl Rng {
     /// A stream from a seed; `stream` separates independent consumers of one seed.
-    pub fn new(seed: u64, stream: u64) -> Self {
+    pub fn new(seed: u64, stream: impl Into<u64>) -> Self {
+        let stream: u64 = stream.into();
         let mut x = seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03);
         let mut next = || {
             x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);

@@ -9,6 +9,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use vinebench_controller::params::Checker;
+
 use crate::error::SimError;
 use crate::operator::ImuNoise;
 use crate::sensors::ft::FtNoise;
@@ -16,6 +18,7 @@ use crate::world::robot::RobotConfig;
 
 /// A pose: position (m) and fixed-axis roll-pitch-yaw (rad), like URDF origins.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PoseSpec {
     /// Position, m.
@@ -37,6 +40,7 @@ impl PoseSpec {
 /// The overhead trellis: parallel wires along x at a fixed height (the canes that carry
 /// the bunches hang from them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Pergola {
     /// Height of the wires above the ground, m (default 1.9: a tendone pergola).
@@ -49,6 +53,9 @@ pub struct Pergola {
     pub x_max_m: f64,
     /// Wire radius, m.
     pub wire_radius_m: f64,
+    /// Radius of the canes from the wires down to the bunches, m (default 0.006; they
+    /// occlude cameras and touch nothing).
+    pub cane_radius_m: f64,
 }
 
 impl Default for Pergola {
@@ -59,6 +66,7 @@ impl Default for Pergola {
             x_min_m: -0.5,
             x_max_m: 2.0,
             wire_radius_m: 0.003,
+            cane_radius_m: 0.006,
         }
     }
 }
@@ -67,6 +75,7 @@ impl Default for Pergola {
 /// below it. The bunch is a dynamic body on a spherical joint at the attachment (it
 /// swings when touched); the true cut point is `cut_fraction` down the peduncle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Bunch {
     /// Name for reports and the recording.
@@ -90,6 +99,10 @@ pub struct Bunch {
     pub berries: usize,
     /// Berry radius, m (default 0.009).
     pub berry_radius_m: f64,
+    /// Linear damping of the swinging bunch, 1/s (default 0.1).
+    pub linear_damping: f64,
+    /// Angular damping of the swinging bunch, 1/s (default 0.3).
+    pub angular_damping: f64,
 }
 
 impl Default for Bunch {
@@ -105,6 +118,8 @@ impl Default for Bunch {
             mass_kg: 0.5,
             berries: 40,
             berry_radius_m: 0.009,
+            linear_damping: 0.1,
+            angular_damping: 0.3,
         }
     }
 }
@@ -113,6 +128,7 @@ impl Default for Bunch {
 /// hinged at their stem (the top edge's midpoint) with angular springs, so that the arm
 /// brushing them pushes them aside and feels it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Leaf {
     /// Name for reports.
@@ -131,6 +147,8 @@ pub struct Leaf {
     pub stem_stiffness_nm_rad: f64,
     /// Angular damping of the stem, N·m·s/rad (default 0.005).
     pub stem_damping_nms_rad: f64,
+    /// Angular damping of a compliant leaf's body, 1/s (default 2: air drag on a leaf).
+    pub angular_damping: f64,
 }
 
 impl Default for Leaf {
@@ -147,12 +165,14 @@ impl Default for Leaf {
             mass_kg: 0.005,
             stem_stiffness_nm_rad: 0.05,
             stem_damping_nms_rad: 0.005,
+            angular_damping: 2.0,
         }
     }
 }
 
 /// The container bunches are placed in: an open box on the ground.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Container {
     /// Centre of its floor, m, in W.
@@ -176,6 +196,7 @@ impl Default for Container {
 /// A pinhole RGB-D camera on a robot frame (optical convention: z forward, x right,
 /// y down). Defaults: RealSense D435 depth stream (87° × 58°, 0.2–3 m useful range).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraSpec {
     /// The robot frame the camera is (URDF link name).
@@ -219,6 +240,7 @@ impl Default for CameraSpec {
 
 /// The head and wrist cameras.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Cameras {
     /// Head camera.
@@ -238,6 +260,7 @@ impl Default for Cameras {
 
 /// Physics stepping.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsSpec {
     /// Physics step, s (default 0.001).
@@ -262,6 +285,7 @@ impl Default for PhysicsSpec {
 
 /// Sensor noise of every emulated sensor.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorNoise {
     /// Wrist F/T sensor.
@@ -272,6 +296,7 @@ pub struct SensorNoise {
 
 /// A whole vineyard scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct Scene {
     /// The robot.
@@ -314,47 +339,20 @@ impl Default for Scene {
     }
 }
 
-/// Collects range checks with the path of each field.
-struct Checker {
-    first: Option<SimError>,
-}
-
-impl Checker {
-    fn fail(&mut self, field: String, problem: String) {
-        if self.first.is_none() {
-            self.first = Some(SimError::Scene { field, problem });
-        }
-    }
-    fn finite(&mut self, field: &str, values: &[f64]) {
-        if values.iter().any(|v| !v.is_finite()) {
-            self.fail(field.into(), format!("{values:?} must be finite numbers"));
-        }
-    }
-    fn positive(&mut self, field: &str, v: f64) {
-        if !(v.is_finite() && v > 0.0) {
-            self.fail(field.into(), format!("{v} must be a finite number > 0"));
-        }
-    }
-    fn non_negative(&mut self, field: &str, v: f64) {
-        if !(v.is_finite() && v >= 0.0) {
-            self.fail(field.into(), format!("{v} must be a finite number ≥ 0"));
-        }
-    }
-}
-
 impl Scene {
     /// Range checks of every field; the error names the first offending one.
     pub fn validate(&self) -> Result<(), SimError> {
-        let mut c = Checker { first: None };
+        let mut c = Checker::new();
         c.finite("robot_pose.xyz", &self.robot_pose.xyz);
         c.finite("robot_pose.rpy", &self.robot_pose.rpy);
         let p = &self.pergola;
         c.positive("pergola.height_m", p.height_m);
         c.positive("pergola.wire_radius_m", p.wire_radius_m);
+        c.positive("pergola.cane_radius_m", p.cane_radius_m);
         c.finite("pergola.wires_y_m", &p.wires_y_m);
         if p.x_min_m.partial_cmp(&p.x_max_m) != Some(std::cmp::Ordering::Less) {
             c.fail(
-                "pergola.x_max_m".into(),
+                "pergola.x_max_m",
                 format!("{} must be above x_min_m = {}", p.x_max_m, p.x_min_m),
             );
         }
@@ -367,6 +365,8 @@ impl Scene {
             c.positive(&f("cluster_length_m"), b.cluster_length_m);
             c.positive(&f("mass_kg"), b.mass_kg);
             c.positive(&f("berry_radius_m"), b.berry_radius_m);
+            c.non_negative(&f("linear_damping"), b.linear_damping);
+            c.non_negative(&f("angular_damping"), b.angular_damping);
             if !(b.cut_fraction > 0.0 && b.cut_fraction < 1.0) {
                 c.fail(
                     f("cut_fraction"),
@@ -380,7 +380,7 @@ impl Scene {
                 );
             }
             if b.attachment_m[2] <= b.peduncle_length_m + b.cluster_length_m {
-                c.fail(f("attachment_m"), "the bunch would reach the ground".into());
+                c.fail(f("attachment_m"), "the bunch would reach the ground");
             }
         }
         for (i, l) in self.leaf.iter().enumerate() {
@@ -393,6 +393,7 @@ impl Scene {
             c.positive(&f("mass_kg"), l.mass_kg);
             c.non_negative(&f("stem_stiffness_nm_rad"), l.stem_stiffness_nm_rad);
             c.non_negative(&f("stem_damping_nms_rad"), l.stem_damping_nms_rad);
+            c.non_negative(&f("angular_damping"), l.angular_damping);
         }
         let k = &self.container;
         c.finite("container.floor_center_m", &k.floor_center_m);
@@ -427,18 +428,19 @@ impl Scene {
             if cam.width_px == 0 || cam.height_px == 0 || cam.width_px * cam.height_px > 4_000_000 {
                 c.fail(
                     f("width_px"),
-                    "image size must be between 1 px and 4 Mpx".into(),
+                    "image size must be between 1 px and 4 Mpx",
                 );
             }
             c.non_negative(&f("rate_hz"), cam.rate_hz);
         }
+        c.nested("robot.tool_regions", self.robot.tool_regions.validate());
         let ph = &self.physics;
         c.positive("physics.dt_s", ph.dt_s);
         if ph.steps_per_tick == 0 {
-            c.fail("physics.steps_per_tick".into(), "must be ≥ 1".into());
+            c.fail("physics.steps_per_tick", "must be ≥ 1");
         }
         if ph.solver_iterations == 0 {
-            c.fail("physics.solver_iterations".into(), "must be ≥ 1".into());
+            c.fail("physics.solver_iterations", "must be ≥ 1");
         }
         let ft = &self.sensors.ft;
         c.non_negative("sensors.ft.force_noise_n", ft.force_noise_n);
@@ -455,10 +457,7 @@ impl Scene {
         ] {
             c.non_negative(&format!("sensors.imu.{name}"), v);
         }
-        match c.first {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        c.finish().map_err(SimError::Param)
     }
 
     /// The control period Ts = dt · steps per tick, s.

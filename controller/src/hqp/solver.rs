@@ -16,8 +16,10 @@ use super::assembly::{assemble, HigherLevels, LevelQp};
 use super::{JointBox, Rows, Stack};
 use crate::error::Result;
 
-/// Tuning of the cascade.
-#[derive(Debug, Clone, PartialEq)]
+/// Tuning of the cascade (the scenario file's `[controller.hqp]`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct HqpSettings {
     /// Joint-velocity regularisation ε (Q_u = ε I). Small enough not to bias tracking
     /// (it costs ≈ ε/(w·σ²) relative error for slack weight w and singular value σ).
@@ -32,6 +34,17 @@ pub struct HqpSettings {
     /// active-set method (see [`super::active_set`]); Clarabel takes the rest, and any
     /// case the active set cannot certify. Off: every level goes to Clarabel.
     pub active_set: bool,
+}
+
+impl HqpSettings {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> std::result::Result<(), crate::params::ParamError> {
+        let mut c = crate::params::Checker::new();
+        c.non_negative("regularization", self.regularization);
+        c.at_least("max_iterations", self.max_iterations.into(), 1);
+        c.positive("tolerance", self.tolerance);
+        c.finish()
+    }
 }
 
 impl Default for HqpSettings {

@@ -33,6 +33,8 @@ use crate::spatial::{orientation_error, Twist, Wrench};
 
 /// Diagonal admittance parameters and the control period.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct AdmittanceGains {
     /// Virtual mass diag K_M: kg (rows 1–3), kg·m² (rows 4–6).
     pub k_m: [f64; 6],
@@ -40,8 +42,16 @@ pub struct AdmittanceGains {
     pub k_d: [f64; 6],
     /// Virtual stiffness diag K_P: N/m, N·m/rad.
     pub k_p: [f64; 6],
-    /// Control period Ts, s.
+    /// Control period Ts, s. Not read from a scenario file: the bench sets it to the
+    /// plant's control period (`physics.dt_s × physics.steps_per_tick`).
+    #[serde(skip)]
     pub ts_s: f64,
+}
+
+impl Default for AdmittanceGains {
+    fn default() -> Self {
+        Self::PAPER
+    }
 }
 
 impl AdmittanceGains {

@@ -8,13 +8,25 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-/// Lengths of the operator's arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Lengths of the operator's arm (the real person's; the on-board estimator has its
+/// own model in `[estimator.arm]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
 pub struct HumanArm {
     /// Shoulder to elbow, m (paper: 0.28).
     pub upper_arm_m: f64,
     /// Elbow to wrist, m (paper: 0.23).
     pub forearm_m: f64,
+}
+
+impl Default for HumanArm {
+    fn default() -> Self {
+        Self {
+            upper_arm_m: 0.28,
+            forearm_m: 0.23,
+        }
+    }
 }
 
 /// Orientations of the two segments (segment frame → earth).

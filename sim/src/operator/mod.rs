@@ -10,13 +10,14 @@
 //! [`ImuNoise`]. Everything is seeded.
 
 pub mod arm;
+pub mod behaviour;
 pub mod hand;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use vinebench_controller::imu_arm::ImuSample;
 
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use arm::{imu_mount, ArmPose, HumanArm};
 
 /// Standard gravity, m/s².
@@ -24,6 +25,7 @@ pub const GRAVITY: f64 = 9.81;
 
 /// Noise model of one 9-axis IMU (MEMS-grade defaults, sampled at the control rate).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct ImuNoise {
     /// White noise on each gyro axis per sample, rad/s (default 0.002 ≈ 0.11 °/s).
@@ -58,6 +60,7 @@ impl Default for ImuNoise {
 /// is with the arm hanging straight (earth frame). Between keyframes the hand moves
 /// along a minimum-jerk path; before the first it hangs, after the last it holds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct HandKeyframe {
     /// Time, s.
@@ -68,6 +71,7 @@ pub struct HandKeyframe {
 
 /// A scripted hand motion and button presses.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct HandScript {
     /// Keyframes in increasing time.
@@ -155,12 +159,12 @@ pub struct Operator {
 impl Operator {
     /// An operator with the given arm, IMU noise, hand script and seed.
     pub fn new(arm: HumanArm, noise: ImuNoise, script: HandScript, seed: u64) -> Self {
-        let make = |stream| {
+        let make = |stream: Stream| {
             let mut rng = Rng::new(seed, stream);
             let bias = rng.normal3(noise.gyro_bias_rad_s);
             ImuState { bias, rng }
         };
-        let imus = [make(101), make(102)];
+        let imus = [make(Stream::UpperArmImu), make(Stream::ForearmImu)];
         Self {
             arm,
             noise,

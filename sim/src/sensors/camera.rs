@@ -11,7 +11,7 @@ use rapier3d::prelude::*;
 
 use crate::adapter::to_vec;
 use crate::scene::CameraSpec;
-use crate::world::Class;
+use crate::world::{Class, Truth};
 
 /// A pinhole camera model.
 #[derive(Debug, Clone, PartialEq)]
@@ -115,7 +115,7 @@ impl PinholeCamera {
     /// on the ray from the optical centre.
     pub fn sees(
         &self,
-        world: &PhysicsWorld,
+        truth: &Truth,
         view: &CameraView,
         p_w: &Vector3<f64>,
         target: ColliderHandle,
@@ -126,7 +126,7 @@ impl PinholeCamera {
         let distance = to.norm();
         let ray = Ray::new(to_vec(&origin), to_vec(&(to / distance)));
         let filter = view.filter().exclude_collider(target);
-        match world.cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter) {
+        match truth.physics().cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter) {
             Some(_) => Err(Unseen::Occluded),
             None => Ok(()),
         }
@@ -136,7 +136,7 @@ impl PinholeCamera {
     /// common failure happened.
     pub fn visibility(
         &self,
-        world: &PhysicsWorld,
+        truth: &Truth,
         view: &CameraView,
         points: &[Vector3<f64>],
         target: ColliderHandle,
@@ -147,7 +147,7 @@ impl PinholeCamera {
         let mut seen = 0usize;
         let mut why = [0usize; 3];
         for p in points {
-            match self.sees(world, view, p, target) {
+            match self.sees(truth, view, p, target) {
                 Ok(()) => seen += 1,
                 Err(Unseen::OutOfView) => why[0] += 1,
                 Err(Unseen::OutOfRange) => why[1] += 1,
@@ -163,7 +163,8 @@ impl PinholeCamera {
     }
 
     /// Renders depth and segmentation by one ray per pixel centre.
-    pub fn render(&self, world: &PhysicsWorld, view: &CameraView) -> Frame {
+    pub fn render(&self, truth: &Truth, view: &CameraView) -> Frame {
+        let world = truth.physics();
         let x_wc = &view.x_wc;
         let (w, h) = (self.spec.width_px, self.spec.height_px);
         let mut depth_m = vec![0.0f32; w * h];

@@ -18,6 +18,7 @@ use crate::world::robot::ToolBody;
 
 /// Noise, bias and bandwidth of the sensor (defaults like an ATI Mini45 on a robot).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct FtNoise {
     /// White noise per force axis, N (default 0.05).
@@ -59,7 +60,7 @@ impl FtSensor {
     pub fn new(noise: FtNoise, seed: u64) -> Self {
         Self {
             noise,
-            rng: Rng::new(seed, 301),
+            rng: Rng::new(seed, crate::rng::Stream::FtSensor),
             sum: Wrench::zeros(),
             samples: 0,
             filtered: None,

@@ -6,8 +6,13 @@
 //! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
 //!   scissors, stepped per control tick.
 
+//! * [`truth`] — the read-only ground-truth view for the operator and perception
+//!   models and the judge.
+
 pub mod robot;
+pub mod truth;
 pub mod urdf_prep;
 pub mod vineyard;
 
-pub use vineyard::{Class, CutOutcome, GraspOutcome, SimBunch, VineyardWorld};
+pub use truth::{BunchTruth, Truth};
+pub use vineyard::{Class, CutOutcome, GraspOutcome, VineyardWorld};

@@ -23,6 +23,7 @@ use crate::error::SimError;
 
 /// Which robot, which chain is commanded, where the tool and its sensor are.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
     /// The URDF file.
@@ -36,6 +37,9 @@ pub struct RobotConfig {
     pub tool_link: Option<String>,
     /// The F/T sensor frame: the fixed joint holding the tool is anchored there.
     pub ft_sensor_frame: String,
+    /// Jaw and blade regions of the harvesting tool around the TCP.
+    #[serde(default)]
+    pub tool_regions: ToolRegions,
     /// Initial positions of any movable joints (others start at 0, clamped into range).
     /// Joints outside the chain keep theirs for the whole run: they are frozen, which
     /// keeps Rapier's multibody small (its cost grows with its degrees of freedom).
@@ -52,8 +56,42 @@ impl RobotConfig {
             chain: ChainSpec::vinebench_right_arm(),
             tool_link: Some("right_tool_link".into()),
             ft_sensor_frame: "right_ft_sensor".into(),
+            tool_regions: ToolRegions::default(),
             initial_positions: Vec::new(),
         }
+    }
+}
+
+/// Jaw and blade regions of the harvesting tool, as half-extents of boxes centred on
+/// the TCP in the TCP frame (z: approach axis). A peduncle whose segment crosses a box
+/// is in it: the gripper holds it, the scissors cut it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct ToolRegions {
+    /// Gripper jaws, half-extents (x, y, z), m (default 0.015, 0.015, 0.02).
+    pub grasp_half_m: [f64; 3],
+    /// Scissor blades, half-extents (x, y, z), m (default 0.015, 0.015, 0.02: as wide as
+    /// the jaws, so that a cut-point estimate that the jaws hold is also cut).
+    pub blade_half_m: [f64; 3],
+}
+
+impl Default for ToolRegions {
+    fn default() -> Self {
+        Self {
+            grasp_half_m: [0.015, 0.015, 0.02],
+            blade_half_m: [0.015, 0.015, 0.02],
+        }
+    }
+}
+
+impl ToolRegions {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
+        let mut c = vinebench_controller::params::Checker::new();
+        c.positive_all("grasp_half_m", &self.grasp_half_m);
+        c.positive_all("blade_half_m", &self.blade_half_m);
+        c.finish()
     }
 }
 

@@ -8,13 +8,15 @@ use nalgebra::{DVector, Isometry3, Point3, Vector3};
 use rapier3d::parry::query;
 use rapier3d::prelude::*;
 use vinebench_controller::ft::Payload;
+use vinebench_controller::params::ParamError;
 use vinebench_controller::spatial::Wrench;
 
 use super::robot::SimRobot;
+use super::truth::Truth;
 use crate::adapter::{from_pose, from_vec, to_pose, to_vec};
 use crate::error::SimError;
 use crate::operator::hand::Hand;
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use crate::scene::{Bunch, Leaf, Scene};
 use crate::sensors::ft::FtSensor;
 
@@ -90,32 +92,33 @@ fn groups(member: Group, filter: Group) -> InteractionGroups {
 
 /// A bunch in the world.
 #[derive(Debug, Clone)]
-pub struct SimBunch {
+pub(crate) struct SimBunch {
     /// Its description.
-    pub spec: Bunch,
+    pub(crate) spec: Bunch,
     /// The dynamic body; its origin is the top of the peduncle.
-    pub body: RigidBodyHandle,
+    pub(crate) body: RigidBodyHandle,
     /// The peduncle's collider.
-    pub peduncle: ColliderHandle,
+    pub(crate) peduncle: ColliderHandle,
     /// The berries' (compound) collider, a sensor: what cameras see.
-    pub berries: ColliderHandle,
+    pub(crate) berries: ColliderHandle,
     /// The rounded convex hull around the berries: what touches.
-    pub proxy: Option<ColliderHandle>,
+    pub(crate) proxy: Option<ColliderHandle>,
     /// The joint to the cane, until it is cut.
-    pub cane_joint: Option<ImpulseJointHandle>,
+    pub(crate) cane_joint: Option<ImpulseJointHandle>,
     /// Berry centres in the body frame (for visibility sampling and rendering).
-    pub berry_centres: Vec<Vector3<f64>>,
+    pub(crate) berry_centres: Vec<Vector3<f64>>,
     com_local: Vector3<f64>,
 }
 
+#[allow(missing_docs)]
 impl SimBunch {
     /// Body pose in W.
-    pub fn pose(&self, world: &PhysicsWorld) -> Isometry3<f64> {
+    pub(crate) fn pose(&self, world: &PhysicsWorld) -> Isometry3<f64> {
         from_pose(world.bodies[self.body].position())
     }
 
     /// Peduncle top and bottom in W.
-    pub fn peduncle_w(&self, world: &PhysicsWorld) -> (Vector3<f64>, Vector3<f64>) {
+    pub(crate) fn peduncle_w(&self, world: &PhysicsWorld) -> (Vector3<f64>, Vector3<f64>) {
         let x = self.pose(world);
         let top = x * Point3::origin();
         let bottom = x * Point3::new(0.0, 0.0, -self.spec.peduncle_length_m);
@@ -123,7 +126,7 @@ impl SimBunch {
     }
 
     /// The true cut point in W.
-    pub fn cut_point_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
+    pub(crate) fn cut_point_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
         let x = self.pose(world);
         (x * Point3::new(
             0.0,
@@ -134,12 +137,12 @@ impl SimBunch {
     }
 
     /// Centre of the berry cluster (its centroid) in W.
-    pub fn cluster_center_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
+    pub(crate) fn cluster_center_w(&self, world: &PhysicsWorld) -> Vector3<f64> {
         (self.pose(world) * Point3::from(self.com_local)).coords
     }
 
     /// Whether the bunch still hangs from its cane.
-    pub fn attached(&self) -> bool {
+    pub(crate) fn attached(&self) -> bool {
         self.cane_joint.is_some()
     }
 }
@@ -162,38 +165,14 @@ pub enum CutOutcome {
     Missed,
 }
 
-/// Jaw and blade regions of the harvesting tool, as half-extents of boxes centred on
-/// the TCP in the TCP frame (z: approach axis). A peduncle whose segment crosses a box
-/// is in it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ToolRegions {
-    /// Gripper jaws.
-    pub grasp_half_m: [f64; 3],
-    /// Scissor blades.
-    pub blade_half_m: [f64; 3],
-}
-
-impl Default for ToolRegions {
-    fn default() -> Self {
-        Self {
-            grasp_half_m: [0.015, 0.015, 0.02],
-            blade_half_m: [0.015, 0.015, 0.02],
-        }
-    }
-}
-
-/// The simulated vineyard.
+/// The simulated vineyard. Its state is private: the bench drives it through the
+/// mutating methods here, and reads ground truth through [`VineyardWorld::truth`].
 pub struct VineyardWorld {
-    /// The Rapier world (public for sensors and inspection).
-    pub physics: PhysicsWorld,
-    /// The robot.
-    pub robot: SimRobot,
-    /// The bunches, in scene order.
-    pub bunches: Vec<SimBunch>,
-    /// The leaves' bodies, in scene order.
-    pub leaves: Vec<RigidBodyHandle>,
+    physics: PhysicsWorld,
+    robot: SimRobot,
+    bunches: Vec<SimBunch>,
+    leaves: Vec<RigidBodyHandle>,
     scene: Scene,
-    regions: ToolRegions,
     ft: FtSensor,
     last_ft: Wrench,
     hand: Option<Hand>,
@@ -206,7 +185,7 @@ impl VineyardWorld {
     pub fn new(scene: &Scene, seed: u64) -> Result<Self, SimError> {
         scene.validate()?;
         let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.gravity = Vector::new(0.0, 0.0, -(crate::operator::GRAVITY as Real));
         physics.integration_parameters.dt = scene.physics.dt_s as Real;
         physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
         let robot = SimRobot::build(&mut physics, &scene.robot, &scene.robot_pose.isometry())?;
@@ -223,7 +202,7 @@ impl VineyardWorld {
         add_pergola(&mut physics, ground, scene);
         add_container(&mut physics, ground, scene);
 
-        let mut rng = Rng::new(seed, 501);
+        let mut rng = Rng::new(seed, Stream::BunchBerries);
         let mut bunches = Vec::new();
         for (i, spec) in scene.bunch.iter().enumerate() {
             let bunch = add_bunch(&mut physics, ground, spec, i, &mut rng);
@@ -247,7 +226,6 @@ impl VineyardWorld {
             bunches,
             leaves,
             scene: scene.clone(),
-            regions: ToolRegions::default(),
             ft: FtSensor::new(scene.sensors.ft, seed),
             last_ft: Wrench::zeros(),
             hand: None,
@@ -282,7 +260,7 @@ impl VineyardWorld {
     }
 
     /// Pose in W of leaf `i`.
-    pub fn leaf_pose(&self, i: usize) -> Option<Isometry3<f64>> {
+    pub(crate) fn leaf_pose(&self, i: usize) -> Option<Isometry3<f64>> {
         Some(from_pose(
             self.physics.bodies.get(*self.leaves.get(i)?)?.position(),
         ))
@@ -291,6 +269,34 @@ impl VineyardWorld {
     /// The operator's hand on the tool, if any.
     pub fn hand(&self) -> Option<&Hand> {
         self.hand.as_ref()
+    }
+
+    /// Read-only ground truth, for the operator model, the perception model and the
+    /// judge (never for the on-board side, which gets [`Self::joint_state`],
+    /// [`Self::ft_reading`] and [`Self::payload`] through its `Sensors`).
+    pub fn truth(&self) -> Truth<'_> {
+        Truth::new(self)
+    }
+
+    /// The tool alone as a payload of the F/T sensor (its datasheet mass and centre of
+    /// mass; none without a tool).
+    pub fn tool_payload(&self) -> Payload {
+        self.robot.tool().map_or(Payload::NONE, |tool| Payload {
+            mass_kg: tool.mass_kg,
+            com_s: tool.com_in_sensor,
+        })
+    }
+
+    pub(crate) fn physics(&self) -> &PhysicsWorld {
+        &self.physics
+    }
+
+    pub(crate) fn robot(&self) -> &SimRobot {
+        &self.robot
+    }
+
+    pub(crate) fn bunches(&self) -> &[SimBunch] {
+        &self.bunches
     }
 
     /// One control tick: `steps_per_tick` physics steps with actuation, the hand's push
@@ -338,13 +344,10 @@ impl VineyardWorld {
 
     /// What hangs on the sensor: the tool and, once grasped, the bunch (COM in S).
     pub fn payload(&self) -> Payload {
-        let Some(tool) = self.robot.tool() else {
+        if self.robot.tool().is_none() {
             return Payload::NONE;
-        };
-        let base = Payload {
-            mass_kg: tool.mass_kg,
-            com_s: tool.com_in_sensor,
-        };
+        }
+        let base = self.tool_payload();
         match (self.held, self.robot.sensor_pose(&self.physics)) {
             (Some((i, _)), Some(x_ws)) => {
                 let b = &self.bunches[i];
@@ -360,12 +363,12 @@ impl VineyardWorld {
     }
 
     /// Pose in W of any robot frame.
-    pub fn frame_pose(&self, frame: &str) -> Option<Isometry3<f64>> {
+    pub(crate) fn frame_pose(&self, frame: &str) -> Option<Isometry3<f64>> {
         self.robot.frame_pose(&self.physics, frame)
     }
 
     /// Where a camera mounted on robot frame `frame` is and what carries it.
-    pub fn camera_view(&self, frame: &str) -> Option<crate::sensors::camera::CameraView> {
+    pub(crate) fn camera_view(&self, frame: &str) -> Option<crate::sensors::camera::CameraView> {
         Some(crate::sensors::camera::CameraView {
             x_wc: self.frame_pose(frame)?,
             mount: self.robot.frame_body(frame),
@@ -373,12 +376,12 @@ impl VineyardWorld {
     }
 
     /// The TCP pose in W.
-    pub fn tcp_pose(&self) -> Option<Isometry3<f64>> {
+    pub(crate) fn tcp_pose(&self) -> Option<Isometry3<f64>> {
         self.frame_pose(&self.scene.robot.chain.tip_link)
     }
 
     /// The bunch held by the gripper, if any.
-    pub fn held_bunch(&self) -> Option<usize> {
+    pub(crate) fn held_bunch(&self) -> Option<usize> {
         self.held.map(|(i, _)| i)
     }
 
@@ -401,7 +404,7 @@ impl VineyardWorld {
             return GraspOutcome::Grasped(i);
         }
         let (Some(i), Some(tool)) = (
-            self.peduncles_in(self.regions.grasp_half_m, false),
+            self.peduncles_in(self.scene.robot.tool_regions.grasp_half_m, false),
             self.robot.tool(),
         ) else {
             return GraspOutcome::Missed;
@@ -448,7 +451,7 @@ impl VineyardWorld {
 
     /// Closes the scissors: cuts the peduncle between the blades from its cane, if any.
     pub fn close_scissors(&mut self) -> CutOutcome {
-        let Some(i) = self.peduncles_in(self.regions.blade_half_m, true) else {
+        let Some(i) = self.peduncles_in(self.scene.robot.tool_regions.blade_half_m, true) else {
             return CutOutcome::Missed;
         };
         if let Some(joint) = self.bunches[i].cane_joint.take() {
@@ -458,7 +461,7 @@ impl VineyardWorld {
     }
 
     /// Whether bunch `i` rests inside the container.
-    pub fn in_container(&self, i: usize) -> bool {
+    pub(crate) fn in_container(&self, i: usize) -> bool {
         let k = &self.scene.container;
         let c = self.bunches[i].cluster_center_w(&self.physics);
         let d = c - Vector3::from(k.floor_center_m);
@@ -534,16 +537,16 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
             continue;
         };
         // The cane's rounded end stops at the attachment, not below it.
-        const CANE_RADIUS: f64 = 0.006;
+        let cane_radius = p.cane_radius_m;
         let top = Vector3::new(a.x, wire_y, p.height_m);
-        let end = a + Vector3::new(0.0, 0.0, CANE_RADIUS);
+        let end = a + Vector3::new(0.0, 0.0, cane_radius);
         if (top - end).norm() < 1e-3 {
             continue;
         }
         let cane = ColliderBuilder::capsule_from_endpoints(
             to_vec(&top),
             to_vec(&end),
-            CANE_RADIUS as Real,
+            cane_radius as Real,
         )
         // Canes bend; rigid, they would stop the tool with kilonewtons. They occlude
         // cameras but touch nothing.
@@ -626,8 +629,8 @@ fn add_bunch(
                 spec.mass_kg as Real,
                 Vector::splat(inertia as Real),
             ))
-            .angular_damping(0.3)
-            .linear_damping(0.1)
+            .angular_damping(spec.angular_damping as Real)
+            .linear_damping(spec.linear_damping as Real)
             .can_sleep(false),
     );
     let interacts = BUNCH_INTERACTS;
@@ -716,7 +719,7 @@ fn add_leaf(
         RigidBodyBuilder::dynamic()
             .pose(to_pose(&pose))
             .gravity_scale(0.0)
-            .angular_damping(2.0)
+            .angular_damping(spec.angular_damping as Real)
             .can_sleep(false),
     );
     physics.colliders.insert_with_parent(
@@ -767,10 +770,10 @@ fn check_clear_of_robot(
             other.shape(),
         );
         if hit.is_ok_and(|h| h.intersecting) {
-            return Err(SimError::Scene {
-                field: field.into(),
+            return Err(SimError::Param(ParamError {
+                key: field.into(),
                 problem: "the bunch is inside the robot".into(),
-            });
+            }));
         }
     }
     Ok(())

@@ -1,14 +1,95 @@
-//! The verdict of a run: what happened to each bunch, the mode timeline, time in each
-//! mode, human intervention time, the worst joint-limit margin, peak speed and wrench,
-//! and the real-time factor — and whether it meets the scenario's `[expect]`.
+//! The run's judge: what happened to each bunch, the mode timeline, time in each mode,
+//! human intervention time, the worst joint-limit margin, peak speed and wrench, and
+//! the real-time factor — whether the run kept the invariants every run must keep
+//! (`[judge]`), and whether it meets the scenario's `[expect]`.
 
 use std::fmt::Write as _;
 
+use serde::{Deserialize, Serialize};
 use vinebench_controller::model::JointLimits;
+use vinebench_controller::params::{Checker, ParamError};
 use vinebench_controller::supervisor::{Event, EventKind, Mode, Phase};
 
 use crate::closed_loop::TickRecord;
-use crate::scenario::Expect;
+
+/// `[judge]`: the invariants every run must keep, and how the summary measures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct JudgeConfig {
+    /// How far a joint may be found past its limit before it counts as a violation,
+    /// rad or m (default 1e-6: round-off of the integration).
+    pub limit_tolerance: f64,
+    /// How far a command may exceed its velocity limit, relative (default 1e-9).
+    pub speed_tolerance: f64,
+    /// Largest compensated force at the TCP a sane run shows, N (default 5000: beyond,
+    /// rigid bodies are fighting).
+    pub max_force_n: f64,
+    /// The approach force (`expect.approach_force_at_least_n`) is measured from this
+    /// time on, s (default 0.1: the sensor settles).
+    pub approach_force_from_s: f64,
+}
+
+impl Default for JudgeConfig {
+    fn default() -> Self {
+        Self {
+            limit_tolerance: 1e-6,
+            speed_tolerance: 1e-9,
+            max_force_n: 5000.0,
+            approach_force_from_s: 0.1,
+        }
+    }
+}
+
+impl JudgeConfig {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.non_negative("limit_tolerance", self.limit_tolerance);
+        c.non_negative("speed_tolerance", self.speed_tolerance);
+        c.positive("max_force_n", self.max_force_n);
+        c.non_negative("approach_force_from_s", self.approach_force_from_s);
+        c.finish()
+    }
+}
+
+/// `[expect]`: what the run must show for `cargo test` (and `vinebench run`'s exit
+/// status). Every key is optional; unset keys are not checked.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct Expect {
+    /// The sequence of modes, as letters ("A", "T", "G").
+    pub modes: Option<Vec<String>>,
+    /// Number of bunches in the container at the end.
+    pub harvested: Option<usize>,
+    /// Total wrist queries.
+    pub queries: Option<u32>,
+    /// The run must end before this time, s.
+    pub finished_before_s: Option<f64>,
+    /// The compensated force at the TCP must have reached at least this before any
+    /// grasp (on the way to the bunch: brushing the canopy), N.
+    pub approach_force_at_least_n: Option<f64>,
+}
+
+impl Expect {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        if let Some(modes) = &self.modes {
+            for (i, m) in modes.iter().enumerate() {
+                if !matches!(m.trim(), "A" | "T" | "G") {
+                    c.fail(format!("modes[{i}]"), format!("`{m}` must be \"A\", \"T\" or \"G\""));
+                }
+            }
+        }
+        if let Some(t) = self.finished_before_s {
+            c.positive("finished_before_s", t);
+        }
+        if let Some(f) = self.approach_force_at_least_n {
+            c.non_negative("approach_force_at_least_n", f);
+        }
+        c.finish()
+    }
+}
 
 /// What became of a bunch.
 #[derive(Debug, Clone, PartialEq)]
@@ -95,7 +176,7 @@ impl Summary {
     }
 
     /// Adds one tick.
-    pub fn add(&mut self, r: &TickRecord, limits: &[JointLimits], tick_s: f64) {
+    pub fn add(&mut self, r: &TickRecord, limits: &[JointLimits], tick_s: f64, judge: &JudgeConfig) {
         let end = r.time_s + tick_s;
         match self.timeline.last_mut() {
             Some((mode, _, until)) if *mode == r.mode => *until = end,
@@ -116,7 +197,9 @@ impl Summary {
             .max(r.tcp_twist.fixed_rows::<3>(0).norm());
         let force = r.wrench.fixed_rows::<3>(0).norm();
         self.peak_force_n = self.peak_force_n.max(force);
-        if matches!(r.phase, Phase::ApproachView | Phase::QueryWrist) && r.time_s > 0.1 {
+        if matches!(r.phase, Phase::ApproachView | Phase::QueryWrist)
+            && r.time_s > judge.approach_force_from_s
+        {
             self.peak_approach_force_n = self.peak_approach_force_n.max(force);
         }
         self.hqp_failures += usize::from(!r.hqp_ok);
@@ -181,7 +264,7 @@ impl Summary {
 
     /// Everything `[expect]` asks that this run did not show, plus the invariants every
     /// run must keep (limits, no NaN, bounded wrench).
-    pub fn failures(&self, expect: &Expect) -> Vec<String> {
+    pub fn failures(&self, expect: &Expect, judge: &JudgeConfig) -> Vec<String> {
         let mut out = Vec::new();
         if let Some(modes) = &expect.modes {
             let want: String = modes
@@ -224,13 +307,13 @@ impl Summary {
                 ));
             }
         }
-        if self.worst_limit_margin < -1e-6 {
+        if self.worst_limit_margin < -judge.limit_tolerance {
             out.push(format!(
                 "a joint left its limits by {:.2e}",
                 -self.worst_limit_margin
             ));
         }
-        if self.worst_speed_ratio > 1.0 + 1e-9 {
+        if self.worst_speed_ratio > 1.0 + judge.speed_tolerance {
             out.push(format!(
                 "a command exceeded its velocity limit ({:.3}×)",
                 self.worst_speed_ratio
@@ -239,7 +322,7 @@ impl Summary {
         if self.saw_nan {
             out.push("a NaN appeared".into());
         }
-        if self.peak_force_n > 5000.0 {
+        if self.peak_force_n > judge.max_force_n {
             out.push(format!("the wrench reached {:.0} N", self.peak_force_n));
         }
         out

@@ -1,0 +1,252 @@
+//! The on-board side of one control tick, behind one type boundary.
+//!
+//! [`OnBoard::step`] takes the tick's [`Sensors`] — what the robot's own sensors
+//! report — and nothing else, and returns what the robot does: a joint-velocity
+//! command, a tool command, a perception request, and its telemetry. Inside, in the
+//! paper's order:
+//!
+//! ```text
+//! Sensors ─► FK at the encoders ─► F/T compensation (h at E, in B)
+//!         ─► IMU arm estimator (eq. 13, operator offset)
+//!         ─► supervisor (Fig. 2: mode, phase, references, requests)
+//!         ─► ArmController (CBF box, level-2 task of the mode, HQP) ─► q̇
+//! ```
+//!
+//! This crate does not depend on the plant, so the compiler keeps the boundary: ground
+//! truth cannot reach the robot except through a [`Sensors`] field.
+
+use nalgebra::{DVector, Isometry3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::ft::{external_wrench_at_tcp, Payload};
+use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry, ImuSample};
+use crate::kinematics::Kinematics;
+use crate::model::{FrameId, RobotModel};
+use crate::params::{Checker, ParamError};
+use crate::spatial::{Twist, Wrench};
+use crate::supervisor::{
+    Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig, ToolFeedback,
+};
+use crate::tick::{ArmController, ControllerConfig, ModeCommand};
+
+/// Everything the robot's sensors report in one tick: the on-board side's only input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensors {
+    /// The robot's clock, s.
+    pub time_s: f64,
+    /// Encoder positions of the chain, rad or m.
+    pub q: DVector<f64>,
+    /// Encoder velocities of the chain, rad/s or m/s.
+    pub qdot: DVector<f64>,
+    /// The wrist F/T reading: the wrench the tool side exerts on the wrist, at S, in S.
+    pub ft_s: Wrench,
+    /// What hangs on the F/T sensor: the tool (its datasheet) and, after a grasp, the
+    /// bunch (the gripper's report).
+    pub payload: Payload,
+    /// The operator's upper-arm IMU.
+    pub imu_upper: ImuSample,
+    /// The operator's forearm IMU.
+    pub imu_fore: ImuSample,
+    /// The IMU's button was pressed during this tick.
+    pub button: bool,
+    /// The perception module's answer to the last request, when it arrived this tick.
+    pub perception: Option<PerceptionAnswer>,
+    /// Gripper or scissors feedback, when a tool command completed this tick.
+    pub tool: Option<ToolFeedback>,
+}
+
+/// The on-board IMU arm estimator's parameters (the scenario file's `[estimator]`):
+/// what the robot assumes about the operator's arm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// The operator's arm as the estimator models it (eq. 13) and the operator's heading
+    /// relative to the robot base.
+    pub arm: ArmGeometry,
+    /// Gains of the attitude filters.
+    pub ahrs: AhrsGains,
+    /// Time after the start at which the arm is taken to hang straight down and t0 of
+    /// eq. 13 is set, s (default 0.5: the filters have converged by then).
+    pub calibration_s: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            // The operator faces the robot's working direction: earth north = B's +x.
+            arm: ArmGeometry {
+                heading_rad: std::f64::consts::FRAC_PI_2,
+                ..ArmGeometry::default()
+            },
+            ahrs: AhrsGains::default(),
+            calibration_s: 0.5,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> std::result::Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.positive("arm.upper_arm_m", self.arm.upper_arm_m);
+        c.positive("arm.forearm_m", self.arm.forearm_m);
+        c.finite("arm.heading_rad", &[self.arm.heading_rad]);
+        c.non_negative("ahrs.k_p", self.ahrs.k_p);
+        c.non_negative("ahrs.k_i", self.ahrs.k_i);
+        c.non_negative("ahrs.k_m", self.ahrs.k_m);
+        c.non_negative("calibration_s", self.calibration_s);
+        c.finish()
+    }
+}
+
+/// How the robot is built and stands: what the on-board side knows without sensing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mounting {
+    /// The F/T sensor frame (a frame of the chain's URDF).
+    pub ft_sensor_frame: String,
+    /// Gravity in the robot base B, m/s² (from the base's attitude).
+    pub gravity_b: Vector3<f64>,
+}
+
+/// What the on-board side decided this tick, and its telemetry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnBoardOutput {
+    /// The supervisor's decision: mode, phase, level-2 command, tool and perception
+    /// requests, events.
+    pub decision: Decision,
+    /// The joint-velocity command, inside the joint box.
+    pub qdot: DVector<f64>,
+    /// Whether every HQP level solved.
+    pub hqp_ok: bool,
+    /// TCP pose from the encoders (B).
+    pub x_be: Isometry3<f64>,
+    /// Commanded TCP twist J q̇ (B).
+    pub tcp_twist: Twist,
+    /// Compensated external wrench at E, in B.
+    pub wrench: Wrench,
+    /// Operator hand offset estimated on board (B), once calibrated.
+    pub operator_offset: Option<Vector3<f64>>,
+    /// The bunch the supervisor works on.
+    pub target: Option<usize>,
+}
+
+/// The robot's on-board stack for one arm.
+pub struct OnBoard {
+    model: RobotModel,
+    controller: ArmController,
+    supervisor: Supervisor,
+    estimator: ArmEstimator,
+    ft_frame: FrameId,
+    gravity_b: Vector3<f64>,
+    ts_s: f64,
+    calibration_tick: u64,
+    ticks: u64,
+}
+
+impl OnBoard {
+    /// Builds the stack; the controller's control period `controller.gains.ts_s` is the
+    /// tick. Every parameter is checked here.
+    pub fn new(
+        model: RobotModel,
+        controller: &ControllerConfig,
+        supervisor: SupervisorConfig,
+        estimator: &EstimatorConfig,
+        mounting: &Mounting,
+    ) -> Result<Self> {
+        let ts_s = controller.gains.ts_s;
+        let ft_frame = model.frame(&mounting.ft_sensor_frame)?;
+        Ok(Self {
+            controller: ArmController::new(model.clone(), controller)?,
+            supervisor: Supervisor::new(supervisor),
+            estimator: ArmEstimator::new(estimator.arm, estimator.ahrs)?,
+            ft_frame,
+            gravity_b: mounting.gravity_b,
+            ts_s,
+            calibration_tick: (estimator.calibration_s / ts_s).round() as u64,
+            ticks: 0,
+            model,
+        })
+    }
+
+    /// The chain model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The supervisor (read-only: mode, phase, target).
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.supervisor
+    }
+
+    /// One tick: sensors in, command out.
+    pub fn step(&mut self, sensors: &Sensors) -> Result<OnBoardOutput> {
+        let kinematics = Kinematics::new(&self.model, &sensors.q)?;
+        let x_be = *kinematics.x_be();
+        let wrench = self.external_wrench(&kinematics, sensors);
+        let operator_offset = self.estimate_operator(sensors)?;
+        let observation = Observation {
+            time_s: sensors.time_s,
+            x_be,
+            wrench,
+            button: sensors.button,
+            operator_offset: operator_offset.filter(|_| self.estimator.is_calibrated()),
+            perception: sensors.perception.clone(),
+            tool: sensors.tool,
+        };
+        let decision = self.supervisor.step(&observation);
+        let out = self.control(&sensors.q, &decision.command, &wrench)?;
+        self.ticks += 1;
+        Ok(OnBoardOutput {
+            hqp_ok: out.solution.ok(),
+            tcp_twist: out.kinematics.j_be() * &out.solution.qdot,
+            qdot: out.solution.qdot,
+            decision,
+            x_be,
+            wrench,
+            operator_offset,
+            target: self.supervisor.target_bunch(),
+        })
+    }
+
+    /// The F/T reading compensated for the payload, moved to the TCP, in B.
+    fn external_wrench(&self, kinematics: &Kinematics, sensors: &Sensors) -> Wrench {
+        let x_bs = kinematics.frame_pose(&self.model, self.ft_frame);
+        external_wrench_at_tcp(
+            &sensors.ft_s,
+            &x_bs,
+            kinematics.x_be(),
+            &sensors.payload,
+            &self.gravity_b,
+        )
+    }
+
+    /// Runs the IMU arm estimator; t0 of eq. 13 is set at the calibration tick.
+    fn estimate_operator(&mut self, sensors: &Sensors) -> Result<Option<Vector3<f64>>> {
+        self.estimator
+            .update(&sensors.imu_upper, &sensors.imu_fore, self.ts_s)?;
+        if self.ticks == self.calibration_tick {
+            self.estimator.calibrate();
+        }
+        Ok(self.estimator.offset_base())
+    }
+
+    /// Level 2 for the supervisor's command, under the joint-limit box.
+    fn control(
+        &mut self,
+        q: &DVector<f64>,
+        command: &Command,
+        wrench: &Wrench,
+    ) -> Result<crate::tick::TickOutput> {
+        let mode = match command {
+            Command::Track(reference) => ModeCommand::Autonomous { reference, wrench },
+            Command::Teleop { input, look_at } => ModeCommand::Teleoperation {
+                input: *input,
+                look_at: *look_at,
+            },
+            Command::HandGuide => ModeCommand::HandGuiding { wrench },
+        };
+        self.controller.tick(q, mode)
+    }
+}

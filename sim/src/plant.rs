@@ -1,0 +1,194 @@
+//! The plant of one control tick: everything that is not the robot's on-board stack.
+//!
+//! [`Plant::sense`] hands the on-board side one [`Sensors`] value — encoders, the F/T
+//! reading and its payload, the operator's IMU samples and button, the answer to the
+//! last perception request, tool feedback — and [`Plant::act`] takes what the robot
+//! does back: the operator reacts to the mode the robot announces, the perception model
+//! answers the request (delivered with the next `sense`), gripper and scissors act on
+//! the true peduncle, the joints move, and physics runs one tick.
+
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use vinebench_controller::onboard::Sensors;
+use vinebench_controller::supervisor::{
+    Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
+};
+
+use crate::error::SimError;
+use crate::operator::behaviour::{OperatorConfig, ScriptedOperator};
+use crate::operator::{HandScript, Operator};
+use crate::perception::{Perception, PerceptionSpec, WristEstimate};
+use crate::scene::Scene;
+use crate::sensors::camera::PinholeCamera;
+use crate::world::{CutOutcome, GraspOutcome, Truth, VineyardWorld};
+
+/// What the robot does to the world in one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Actuation<'a> {
+    /// Joint-velocity command of the chain, held for the tick.
+    pub qdot: &'a DVector<f64>,
+    /// Gripper or scissors command.
+    pub tool: Option<ToolCommand>,
+    /// A perception request, answered in the next [`Sensors`].
+    pub perception: Option<PerceptionRequest>,
+    /// The mode the robot announces (its text-to-speech, its lights): the operator
+    /// reacts to it.
+    pub mode: Mode,
+}
+
+/// The simulated vineyard, the operator and the perception model.
+pub struct Plant {
+    world: VineyardWorld,
+    person: Operator,
+    behaviour: ScriptedOperator,
+    perception: Perception,
+    head: PinholeCamera,
+    wrist: PinholeCamera,
+    x_wb: Isometry3<f64>,
+    answer: Option<PerceptionAnswer>,
+    feedback: Option<ToolFeedback>,
+}
+
+impl Plant {
+    /// Builds the world (validated), the operator and the perception model; every noise
+    /// stream is seeded by `seed`.
+    pub fn new(
+        scene: &Scene,
+        perception: &PerceptionSpec,
+        operator: &OperatorConfig,
+        seed: u64,
+    ) -> Result<Self, SimError> {
+        perception.validate()?;
+        operator.validate()?;
+        let world = VineyardWorld::new(scene, seed)?;
+        let person = Operator::new(operator.arm, scene.sensors.imu, HandScript::default(), seed);
+        Ok(Self {
+            head: PinholeCamera::new(&scene.cameras.head),
+            wrist: PinholeCamera::new(&scene.cameras.wrist),
+            perception: Perception::new(perception.clone(), seed),
+            behaviour: ScriptedOperator::new(operator.clone()),
+            x_wb: scene.robot_pose.isometry(),
+            answer: None,
+            feedback: None,
+            person,
+            world,
+        })
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.world.time_s()
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        self.world.scene()
+    }
+
+    /// Pose of the robot base B in W.
+    pub fn x_wb(&self) -> &Isometry3<f64> {
+        &self.x_wb
+    }
+
+    /// Ground truth, for the judge and the recorder.
+    pub fn truth(&self) -> Truth<'_> {
+        self.world.truth()
+    }
+
+    /// What the robot's sensors report now.
+    pub fn sense(&mut self) -> Sensors {
+        let t = self.world.time_s();
+        let (q, qdot) = self.world.joint_state();
+        let imu = self.person.sample(t, self.world.scene().tick_s());
+        Sensors {
+            time_s: t,
+            q,
+            qdot,
+            ft_s: self.world.ft_reading(),
+            payload: self.world.payload(),
+            imu_upper: imu.upper,
+            imu_fore: imu.fore,
+            button: imu.button,
+            perception: self.answer.take(),
+            tool: self.feedback.take(),
+        }
+    }
+
+    /// Applies what the robot does and runs physics for one tick.
+    pub fn act(&mut self, actuation: &Actuation) {
+        let t = self.world.time_s();
+        self.behaviour
+            .react(actuation.mode, t, &mut self.person, &mut self.world);
+        self.answer = actuation.perception.map(|request| self.perceive(request));
+        if let Some(command) = actuation.tool {
+            self.feedback = self.use_tool(command);
+        }
+        self.world.set_command(actuation.qdot);
+        self.world.step_tick();
+    }
+
+    fn use_tool(&mut self, command: ToolCommand) -> Option<ToolFeedback> {
+        match command {
+            ToolCommand::CloseGripper => Some(ToolFeedback::Gripper(matches!(
+                self.world.close_gripper(),
+                GraspOutcome::Grasped(_)
+            ))),
+            ToolCommand::CloseScissors => Some(ToolFeedback::Scissors(matches!(
+                self.world.close_scissors(),
+                CutOutcome::Cut(_)
+            ))),
+            ToolCommand::OpenGripper => {
+                self.world.open_gripper();
+                None
+            }
+        }
+    }
+
+    fn to_b(&self, p_w: &Vector3<f64>) -> Vector3<f64> {
+        self.x_wb
+            .inverse_transform_point(&Point3::from(*p_w))
+            .coords
+    }
+
+    /// The perception module's answer, in B, from what the cameras really see.
+    fn perceive(&mut self, request: PerceptionRequest) -> PerceptionAnswer {
+        let truth = self.world.truth();
+        match request {
+            PerceptionRequest::Head => {
+                let found = self.perception.head_query(&truth, &self.head);
+                PerceptionAnswer::Head(
+                    found
+                        .iter()
+                        .map(|d| Detection {
+                            bunch: d.bunch,
+                            position: self.to_b(&d.position_w),
+                        })
+                        .collect(),
+                )
+            }
+            PerceptionRequest::Wrist(bunch) => {
+                match self.perception.wrist_query(&truth, &self.wrist, bunch) {
+                    WristEstimate::Found {
+                        cut_point_w,
+                        visibility,
+                        distance_m,
+                    } => PerceptionAnswer::Wrist {
+                        bunch,
+                        cut_point: Some(self.to_b(&cut_point_w)),
+                        reason: format!(
+                            "peduncle {:.0} % visible at {distance_m:.2} m",
+                            visibility * 100.0
+                        ),
+                    },
+                    WristEstimate::Failed { visibility, reason } => PerceptionAnswer::Wrist {
+                        bunch,
+                        cut_point: None,
+                        reason: format!(
+                            "peduncle {:.0} % visible ({reason:?})",
+                            visibility * 100.0
+                        ),
+                    },
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,187 @@
+//! The closed loop of one control tick, deterministic for a scenario and a seed:
+//!
+//! ```text
+//! plant.sense() ─► Sensors ─► on-board step ─► Actuation ─► plant.act() (operator,
+//!                                                      perception, tool, physics)
+//! ```
+//!
+//! The on-board stack ([`OnBoard`]) is handed one [`Sensors`] value per tick and
+//! nothing else. The tick record the judge and the recorder read adds ground truth
+//! (the TCP in W) to the on-board telemetry.
+
+use nalgebra::{DVector, Isometry3, Vector3};
+use vinebench_controller::model::RobotModel;
+use vinebench_controller::onboard::{Mounting, OnBoard};
+use vinebench_controller::spatial::{Twist, Wrench};
+use vinebench_controller::supervisor::{Command, Event, Mode, Phase};
+use vinebench_sim::operator::GRAVITY;
+use vinebench_sim::plant::{Actuation, Plant};
+use vinebench_sim::world::Truth;
+
+use crate::error::BenchError;
+use crate::judge::Summary;
+use crate::scenario::Scenario;
+
+#[doc(no_inline)]
+pub use vinebench_controller::onboard::Sensors;
+
+/// What happened in one tick (the judge's and the recorder's input).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Time at the start of the tick, s.
+    pub time_s: f64,
+    /// Mode after the supervisor.
+    pub mode: Mode,
+    /// Phase after the supervisor.
+    pub phase: Phase,
+    /// Encoder positions.
+    pub q: DVector<f64>,
+    /// Commanded joint velocities.
+    pub qdot: DVector<f64>,
+    /// TCP pose in W (the base pose composed with the encoders' FK).
+    pub tcp_w: Isometry3<f64>,
+    /// Commanded TCP twist J q̇ (B).
+    pub tcp_twist: Twist,
+    /// Compensated external wrench at E (B).
+    pub wrench: Wrench,
+    /// Operator hand offset estimated on board (B), once calibrated.
+    pub operator_offset: Option<Vector3<f64>>,
+    /// Supervisor events of this tick.
+    pub events: Vec<Event>,
+    /// Whether every HQP level solved.
+    pub hqp_ok: bool,
+    /// The bunch the supervisor works on.
+    pub target: Option<usize>,
+    /// The autonomous reference pose x^d in W, when tracking one.
+    pub reference_w: Option<Isometry3<f64>>,
+}
+
+/// A scenario's plant and on-board stack, ready to run.
+pub struct ClosedLoop {
+    path: std::path::PathBuf,
+    plant: Plant,
+    onboard: OnBoard,
+    duration_s: f64,
+    judge: crate::judge::JudgeConfig,
+}
+
+impl ClosedLoop {
+    /// Builds everything a run needs — URDF and meshes, chain and frames, the world
+    /// (a bunch inside the robot…), controller, supervisor, estimator, perception and
+    /// operator — so that a scenario this accepts starts. Errors name the file.
+    pub fn new(scenario: &Scenario) -> Result<Self, BenchError> {
+        let in_file = |e: &dyn std::fmt::Display| BenchError::scenario(&scenario.path, e);
+        let scene = &scenario.scene;
+        let model = RobotModel::from_urdf_file(&scene.robot.urdf, &scene.robot.chain)
+            .map_err(|e| in_file(&e))?;
+        let plant = Plant::new(
+            scene,
+            &scenario.perception,
+            &scenario.operator,
+            scenario.meta.seed,
+        )
+        .map_err(|e| in_file(&e))?;
+        let gravity_b = plant.x_wb().rotation.inverse() * Vector3::new(0.0, 0.0, -GRAVITY);
+        let mounting = Mounting {
+            ft_sensor_frame: scene.robot.ft_sensor_frame.clone(),
+            gravity_b,
+        };
+        let onboard = OnBoard::new(
+            model,
+            &scenario.controller,
+            scenario.supervisor.clone(),
+            &scenario.estimator,
+            &mounting,
+        )
+        .map_err(|e| in_file(&e))?;
+        Ok(Self {
+            path: scenario.path.clone(),
+            plant,
+            onboard,
+            duration_s: scenario.meta.duration_s,
+            judge: scenario.judge.clone(),
+        })
+    }
+
+    /// Ground truth (for the recorder and for checks).
+    pub fn truth(&self) -> Truth<'_> {
+        self.plant.truth()
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The robot model the on-board controller uses.
+    pub fn model(&self) -> &RobotModel {
+        self.onboard.model()
+    }
+
+    /// Whether the run is over (supervisor done or time up).
+    pub fn finished(&self) -> bool {
+        self.onboard.supervisor().phase() == Phase::Done || self.plant.time_s() >= self.duration_s
+    }
+
+    /// One control tick.
+    pub fn step(&mut self) -> Result<TickRecord, BenchError> {
+        let sensors = self.plant.sense();
+        let out = self.onboard.step(&sensors).map_err(|e| BenchError::Run {
+            path: self.path.clone(),
+            time_s: sensors.time_s,
+            message: e.to_string(),
+        })?;
+        let decision = out.decision;
+        self.plant.act(&Actuation {
+            qdot: &out.qdot,
+            tool: decision.tool,
+            perception: decision.perception,
+            mode: decision.mode,
+        });
+        let x_wb = *self.plant.x_wb();
+        Ok(TickRecord {
+            time_s: sensors.time_s,
+            mode: decision.mode,
+            phase: decision.phase,
+            q: sensors.q,
+            qdot: out.qdot,
+            tcp_w: x_wb * out.x_be,
+            tcp_twist: out.tcp_twist,
+            wrench: out.wrench,
+            operator_offset: out.operator_offset,
+            events: decision.events,
+            hqp_ok: out.hqp_ok,
+            target: out.target,
+            reference_w: match &decision.command {
+                Command::Track(reference) => Some(x_wb * reference.pose),
+                _ => None,
+            },
+        })
+    }
+
+    /// Runs to the end, calling `on_tick` after every tick (progress).
+    pub fn run(&mut self, mut on_tick: impl FnMut(&TickRecord)) -> Result<Summary, BenchError> {
+        self.run_with(|_, r| on_tick(r))
+    }
+
+    /// Runs to the end, calling `on_tick` with the loop after every tick (recording).
+    pub fn run_with(
+        &mut self,
+        mut on_tick: impl FnMut(&ClosedLoop, &TickRecord),
+    ) -> Result<Summary, BenchError> {
+        let start = std::time::Instant::now();
+        let bunches = self.truth().bunch_count();
+        let mut summary = Summary::new("", bunches);
+        let limits = self.model().limits().to_vec();
+        let tick_s = self.plant.scene().tick_s();
+        while !self.finished() {
+            let record = self.step()?;
+            summary.add(&record, &limits, tick_s, &self.judge);
+            on_tick(self, &record);
+        }
+        let truth = self.truth();
+        summary.in_container = (0..bunches).filter(|&i| truth.in_container(i)).count();
+        summary.wall_time_s = start.elapsed().as_secs_f64();
+        Ok(summary)
+    }
+}

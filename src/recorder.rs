@@ -1,0 +1,459 @@
+//! The Rerun recording of a run: one `.rrd` with the timelines `sim_time` (s) and
+//! `tick`, written with Rerun's SDK (`re_sdk` 0.36.3, the crate `rerun` re-exports,
+//! without the `rerun` crate's viewer-side dependencies).
+//!
+//! Entities: `world/robot/<link>` (link frames as transforms, with every URDF collision
+//! primitive under them) and `world/robot/tool`, `world/tcp`, the reference
+//! `world/tcp_target`, and `world/tcp_path` (coloured by mode: green A, orange T, red
+//! G, as in the paper's Fig. 5–6), `world/bunch/<i>` berries and peduncle,
+//! `world/leaf/<i>`, `world/container`, `world/pergola`, `world/wrist_camera` and
+//! `world/head_camera` (pinholes with `depth` and `segmentation` images at the cameras'
+//! rate), the scalar series under `plots/` (TCP linear speed, operator offset, wrench,
+//! mode, queries), and `events`, a text log of every transition and spoken message.
+//!
+//! The file is written to `<path>.partial` and renamed when complete: a recording is
+//! there whole or not at all.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Vector3};
+use serde::{Deserialize, Serialize};
+use vinebench_controller::params::{Checker, ParamError};
+use vinebench_controller::supervisor::{Event, EventKind, Mode};
+use vinebench_sim::scene::CameraSpec;
+use vinebench_sim::sensors::camera::PinholeCamera;
+use vinebench_sim::world::Truth;
+
+use crate::closed_loop::{ClosedLoop, TickRecord};
+use crate::error::BenchError;
+
+/// The Rerun names the recorder uses, as `rerun::…` would give them.
+mod rr {
+    pub use re_sdk::{RecordingStream, RecordingStreamBuilder, RecordingStreamError};
+    pub use re_sdk_types::archetypes::*;
+    pub use re_sdk_types::components;
+    pub use re_sdk_types::components::{Color, TextLogLevel};
+    pub use re_sdk_types::datatypes::{ChannelDatatype, Quaternion};
+}
+
+/// `[recording]`: what the `.rrd` holds (cameras log at their own `rate_hz`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordingConfig {
+    /// Rate of the 3-D geometry (robot links, tool, bunches, leaves, TCP path), Hz
+    /// (default 20; rounded to a whole number of control ticks, at most one per tick).
+    pub geometry_rate_hz: f64,
+}
+
+impl Default for RecordingConfig {
+    fn default() -> Self {
+        Self {
+            geometry_rate_hz: 20.0,
+        }
+    }
+}
+
+impl RecordingConfig {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.positive("geometry_rate_hz", self.geometry_rate_hz);
+        c.finish()
+    }
+
+    /// Control ticks between two geometry frames (≥ 1).
+    fn geometry_stride(&self, tick_s: f64) -> i64 {
+        ((1.0 / (self.geometry_rate_hz * tick_s)).round() as i64).max(1)
+    }
+}
+
+fn mode_color(mode: Mode) -> rr::Color {
+    match mode {
+        Mode::Autonomous => rr::Color::from_rgb(60, 180, 75),
+        Mode::Teleoperation => rr::Color::from_rgb(245, 130, 48),
+        Mode::HandGuiding => rr::Color::from_rgb(230, 25, 75),
+    }
+}
+
+fn mode_value(mode: Mode) -> f64 {
+    match mode {
+        Mode::Autonomous => 0.0,
+        Mode::Teleoperation => 1.0,
+        Mode::HandGuiding => 2.0,
+    }
+}
+
+fn v3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn transform(x: &Isometry3<f64>) -> rr::Transform3D {
+    let q = x.rotation.coords;
+    rr::Transform3D::from_translation_rotation(
+        v3(&x.translation.vector),
+        rr::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32]),
+    )
+}
+
+type LogResult = Result<(), rr::RecordingStreamError>;
+
+/// Writes one run's recording.
+pub struct Recorder {
+    rec: rr::RecordingStream,
+    partial: PathBuf,
+    path: PathBuf,
+    cameras: Vec<(String, PinholeCamera, f64)>,
+    next_frame_s: Vec<f64>,
+    geometry_stride: i64,
+    path_points: Vec<[f32; 3]>,
+    path_colors: Vec<rr::Color>,
+    queries: u32,
+    ticks: i64,
+}
+
+impl Recorder {
+    /// Starts a recording of `run` to `path`, logging the static scene.
+    pub fn create(
+        path: &Path,
+        run: &ClosedLoop,
+        config: &RecordingConfig,
+    ) -> Result<Self, BenchError> {
+        let partial = path.with_extension("rrd.partial");
+        let rec = rr::RecordingStreamBuilder::new("vinebench")
+            .save(&partial)
+            .map_err(|e| BenchError::output(path, e))?;
+        let scene = run.truth().scene();
+        let camera =
+            |name: &str, spec: &CameraSpec| (name.to_string(), PinholeCamera::new(spec), spec.rate_hz);
+        let cameras = vec![
+            camera("wrist_camera", &scene.cameras.wrist),
+            camera("head_camera", &scene.cameras.head),
+        ];
+        let recorder = Self {
+            rec,
+            partial,
+            path: path.into(),
+            next_frame_s: vec![0.0; cameras.len()],
+            cameras,
+            geometry_stride: config.geometry_stride(scene.tick_s()),
+            path_points: Vec::new(),
+            path_colors: Vec::new(),
+            queries: 0,
+            ticks: 0,
+        };
+        let truth = run.truth();
+        recorder
+            .log_static(&truth)
+            .map_err(|e| BenchError::output(path, e))?;
+        Ok(recorder)
+    }
+
+    fn log_static(&self, truth: &Truth) -> LogResult {
+        self.rec
+            .log_static("world", &rr::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        self.log_pergola(truth)?;
+        self.log_container(truth)?;
+        self.log_robot_shapes(truth)
+    }
+
+    fn log_pergola(&self, truth: &Truth) -> LogResult {
+        let p = &truth.scene().pergola;
+        let wires: Vec<Vec<[f32; 3]>> = p
+            .wires_y_m
+            .iter()
+            .map(|&y| {
+                vec![
+                    [p.x_min_m as f32, y as f32, p.height_m as f32],
+                    [p.x_max_m as f32, y as f32, p.height_m as f32],
+                ]
+            })
+            .collect();
+        self.rec.log_static(
+            "world/pergola",
+            &rr::LineStrips3D::new(wires).with_colors([rr::Color::from_rgb(120, 90, 60)]),
+        )
+    }
+
+    fn log_container(&self, truth: &Truth) -> LogResult {
+        let k = &truth.scene().container;
+        let c = k.floor_center_m;
+        let s = k.inner_size_m;
+        self.rec.log_static(
+            "world/container",
+            &rr::Boxes3D::from_centers_and_sizes(
+                [[c[0] as f32, c[1] as f32, (c[2] + 0.5 * s[2]) as f32]],
+                [[s[0] as f32, s[1] as f32, s[2] as f32]],
+            )
+            .with_colors([rr::Color::from_rgb(90, 90, 160)]),
+        )
+    }
+
+    /// Every collision primitive of the URDF, fixed to the link entity that carries it
+    /// (the link entities' transforms are logged with the geometry).
+    fn log_robot_shapes(&self, truth: &Truth) -> LogResult {
+        let scene = truth.scene();
+        let Ok(urdf) = urdf_rs::read_file(&scene.robot.urdf) else {
+            return Ok(());
+        };
+        let tool = scene.robot.tool_link.as_deref();
+        for link in &urdf.links {
+            let (parent, offset) = if Some(link.name.as_str()) == tool {
+                ("tool".to_string(), Isometry3::identity())
+            } else {
+                match truth.fused_link(&link.name) {
+                    Some((fused, offset)) => (fused.to_string(), offset),
+                    None => continue,
+                }
+            };
+            for (k, c) in link.collision.iter().enumerate() {
+                let entity = format!("world/robot/{parent}/{}/{k}", link.name);
+                let origin = offset * vinebench_controller::model::urdf_pose(&c.origin);
+                self.log_shape(&entity, &origin, &c.geometry)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn log_shape(&self, entity: &str, origin: &Isometry3<f64>, geometry: &urdf_rs::Geometry) -> LogResult {
+        let grey = rr::Color::from_rgb(170, 170, 180);
+        let shape = format!("{entity}/shape");
+        match geometry {
+            urdf_rs::Geometry::Box { size } => {
+                let s = [size.0[0] as f32, size.0[1] as f32, size.0[2] as f32];
+                self.rec.log_static(entity, &transform(origin))?;
+                self.rec
+                    .log_static(shape, &rr::Boxes3D::from_sizes([s]).with_colors([grey]))
+            }
+            urdf_rs::Geometry::Cylinder { radius, length } => {
+                self.rec.log_static(entity, &transform(origin))?;
+                self.rec.log_static(
+                    shape,
+                    &rr::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                        .with_colors([grey]),
+                )
+            }
+            urdf_rs::Geometry::Sphere { radius } => {
+                self.rec.log_static(entity, &transform(origin))?;
+                self.rec.log_static(
+                    shape,
+                    &rr::Ellipsoids3D::from_radii([*radius as f32]).with_colors([grey]),
+                )
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Logs one tick: scalars and events every tick, geometry at its rate, camera
+    /// frames at theirs.
+    pub fn log_tick(&mut self, run: &ClosedLoop, r: &TickRecord) -> Result<(), BenchError> {
+        self.log(&run.truth(), r)
+            .map_err(|e| BenchError::output(&self.path, e))
+    }
+
+    fn log(&mut self, truth: &Truth, r: &TickRecord) -> LogResult {
+        self.rec.set_time_sequence("tick", self.ticks);
+        self.rec.set_duration_secs("sim_time", r.time_s);
+        self.ticks += 1;
+        self.log_scalars(r)?;
+        for e in &r.events {
+            self.log_event(e)?;
+        }
+        self.rec
+            .log("plots/queries", &rr::Scalars::single(self.queries as f64))?;
+        if (self.ticks - 1) % self.geometry_stride != 0 {
+            return Ok(());
+        }
+        self.log_tcp(r)?;
+        self.log_robot(truth)?;
+        self.log_bunches_and_leaves(truth)?;
+        self.log_cameras(truth, r.time_s)
+    }
+
+    fn log_scalars(&self, r: &TickRecord) -> LogResult {
+        let rec = &self.rec;
+        let speed = r.tcp_twist.fixed_rows::<3>(0).norm();
+        rec.log(
+            format!("plots/tcp_speed/{}", r.mode.letter()),
+            &rr::Scalars::single(speed),
+        )?;
+        rec.log("plots/mode", &rr::Scalars::single(mode_value(r.mode)))?;
+        for (axis, k) in [("x", 0), ("y", 1), ("z", 2)] {
+            rec.log(
+                format!("plots/wrench/f{axis}"),
+                &rr::Scalars::single(r.wrench[k]),
+            )?;
+            if let Some(o) = r.operator_offset {
+                rec.log(
+                    format!("plots/operator_offset/{axis}"),
+                    &rr::Scalars::single(o[k]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    fn log_event(&mut self, e: &Event) -> LogResult {
+        let (text, level) = match &e.kind {
+            EventKind::Say(t) => (format!("SAYS: {t} ({})", e.reason), rr::TextLogLevel::WARN),
+            EventKind::Mode { from, to } => (
+                format!("mode {} → {}: {}", from.letter(), to.letter(), e.reason),
+                rr::TextLogLevel::INFO,
+            ),
+            EventKind::Phase { from, to } => (
+                format!("phase {from:?} → {to:?}: {}", e.reason),
+                rr::TextLogLevel::DEBUG,
+            ),
+            EventKind::Query {
+                bunch,
+                count,
+                success,
+            } => {
+                self.queries += 1;
+                (
+                    format!(
+                        "wrist query {count} on bunch {bunch}: {} ({})",
+                        if *success { "found" } else { "failed" },
+                        e.reason
+                    ),
+                    rr::TextLogLevel::INFO,
+                )
+            }
+            EventKind::Harvested(b) => (format!("bunch {b} harvested"), rr::TextLogLevel::INFO),
+            EventKind::GaveUp(b) => (
+                format!("bunch {b} given up: {}", e.reason),
+                rr::TextLogLevel::WARN,
+            ),
+        };
+        self.rec
+            .log("events", &rr::TextLog::new(text).with_level(level))
+    }
+
+    fn log_tcp(&mut self, r: &TickRecord) -> LogResult {
+        let rec = &self.rec;
+        rec.log("world/tcp", &transform(&r.tcp_w))?;
+        if let Some(x) = r.reference_w {
+            rec.log(
+                "world/tcp_target",
+                &rr::Points3D::new([v3(&x.translation.vector)])
+                    .with_radii([0.008])
+                    .with_colors([rr::Color::from_rgb(250, 200, 0)]),
+            )?;
+        }
+        self.path_points.push(v3(&r.tcp_w.translation.vector));
+        self.path_colors.push(mode_color(r.mode));
+        self.rec.log(
+            "world/tcp_path",
+            &rr::Points3D::new(self.path_points.clone())
+                .with_colors(self.path_colors.clone())
+                .with_radii([0.003]),
+        )
+    }
+
+    fn log_robot(&self, truth: &Truth) -> LogResult {
+        for name in truth.link_names() {
+            if let Some(x) = truth.frame_pose(name) {
+                self.rec.log(format!("world/robot/{name}"), &transform(&x))?;
+            }
+        }
+        if let Some(x) = truth.tool_pose() {
+            self.rec.log("world/robot/tool", &transform(&x))?;
+        }
+        Ok(())
+    }
+
+    fn log_bunches_and_leaves(&self, truth: &Truth) -> LogResult {
+        for (i, b) in truth.bunches().enumerate() {
+            let berries: Vec<[f32; 3]> = b.berry_centres_w().iter().map(v3).collect();
+            self.rec.log(
+                format!("world/bunch/{i}/berries"),
+                &rr::Points3D::new(berries)
+                    .with_radii([b.spec().berry_radius_m as f32])
+                    .with_colors([rr::Color::from_rgb(110, 40, 120)]),
+            )?;
+            let (top, bottom) = b.peduncle_w();
+            self.rec.log(
+                format!("world/bunch/{i}/peduncle"),
+                &rr::LineStrips3D::new([[v3(&top), v3(&bottom)]])
+                    .with_colors([rr::Color::from_rgb(60, 140, 40)]),
+            )?;
+        }
+        for (i, spec) in truth.scene().leaf.iter().enumerate() {
+            if let Some(x) = truth.leaf_pose(i) {
+                self.rec.log(format!("world/leaf/{i}"), &transform(&x))?;
+                self.rec.log(
+                    format!("world/leaf/{i}/shape"),
+                    &rr::Boxes3D::from_sizes([[
+                        spec.size_m[0] as f32,
+                        spec.thickness_m as f32,
+                        spec.size_m[1] as f32,
+                    ]])
+                    .with_colors([rr::Color::from_rgb(40, 160, 60)]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Camera frames at each camera's rate: pose, pinhole, depth and segmentation.
+    fn log_cameras(&mut self, truth: &Truth, time_s: f64) -> LogResult {
+        for k in 0..self.cameras.len() {
+            let (name, camera, rate) = &self.cameras[k];
+            if *rate <= 0.0 || time_s < self.next_frame_s[k] {
+                continue;
+            }
+            self.next_frame_s[k] = time_s + 1.0 / rate;
+            let Some(view) = truth.camera_view(&camera.spec.frame) else {
+                continue;
+            };
+            let base = format!("world/{name}");
+            self.rec.log(base.as_str(), &transform(&view.x_wc))?;
+            let (w, h) = (camera.spec.width_px as f32, camera.spec.height_px as f32);
+            self.rec.log(
+                format!("{base}/image"),
+                &rr::Pinhole::from_focal_length_and_resolution(
+                    [camera.fx as f32, camera.fy as f32],
+                    [w, h],
+                )
+                .with_camera_xyz(rr::components::ViewCoordinates::RDF),
+            )?;
+            let frame = camera.render(truth, &view);
+            let size = [frame.width as u32, frame.height as u32];
+            let depth: Vec<u8> = frame.depth_m.iter().flat_map(|d| d.to_le_bytes()).collect();
+            self.rec.log(
+                format!("{base}/image/depth"),
+                &rr::DepthImage::from_data_type_and_bytes(depth, size, rr::ChannelDatatype::F32)
+                    .with_meter(1.0),
+            )?;
+            let seg: Vec<u8> = frame
+                .segmentation
+                .iter()
+                .flat_map(|s| (s & 0xff).to_le_bytes())
+                .collect();
+            self.rec.log(
+                format!("{base}/image/segmentation"),
+                &rr::SegmentationImage::new(
+                    seg,
+                    rr::components::ImageFormat::segmentation(size, rr::ChannelDatatype::U16),
+                ),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Flushes and moves the finished recording into place.
+    pub fn finish(self) -> Result<PathBuf, BenchError> {
+        self.rec
+            .flush_blocking()
+            .map_err(|e| BenchError::output(&self.path, e))?;
+        drop(self.rec);
+        std::fs::rename(&self.partial, &self.path).map_err(|e| BenchError::output(&self.path, e))?;
+        Ok(self.path)
+    }
+
+    /// Abandons the recording, removing the partial file.
+    pub fn abandon(self) {
+        let partial = self.partial.clone();
+        drop(self.rec);
+        let _ = std::fs::remove_file(partial);
+    }
+}

@@ -1,0 +1,287 @@
+//! Scenario files: TOML holding the run's meta and every subsystem's own parameter
+//! struct, deserialised directly (no mirror structs). The top-level keys are the
+//! plant's scene (`robot`, `robot_pose`, `pergola`, `[[bunch]]`, `[[leaf]]`,
+//! `container`, `cameras`, `sensors`, `physics`), the on-board stack's `controller`,
+//! `supervisor` and `estimator`, the plant's `perception` and `operator`, and the
+//! bench's `recording`, `judge` and `expect`. Unknown keys are rejected; a parse error
+//! names the file, the line and the key; a range error names the file and the key.
+//! Relative paths (the URDF, package folders) are relative to the scenario file.
+//!
+//! Two parameters are derived, not read: the controller's Ts is the plant's control
+//! period, and the supervisor's drop pose follows from the container.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+use vinebench_controller::onboard::EstimatorConfig;
+use vinebench_controller::params::{Checker, ParamError};
+use vinebench_controller::supervisor::SupervisorConfig;
+use vinebench_controller::tick::ControllerConfig;
+use vinebench_sim::operator::behaviour::OperatorConfig;
+use vinebench_sim::perception::PerceptionSpec;
+use vinebench_sim::scene::{
+    Bunch, Cameras, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise,
+};
+use vinebench_sim::world::robot::RobotConfig;
+
+use crate::error::BenchError;
+use crate::judge::{Expect, JudgeConfig};
+use crate::recorder::RecordingConfig;
+
+/// `[scenario]`: what the run is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioMeta {
+    /// Name for reports.
+    pub name: String,
+    /// What the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every noise stream (overridden by `vinebench run --seed`; default 0).
+    #[serde(default)]
+    pub seed: u64,
+    /// Longest run, s (default 120).
+    #[serde(default = "default_duration")]
+    pub duration_s: f64,
+}
+
+fn default_duration() -> f64 {
+    120.0
+}
+
+fn default_robot() -> RobotConfig {
+    Scene::default().robot
+}
+
+/// A whole scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// What the run is.
+    pub scenario: ScenarioMeta,
+    /// The robot: URDF, commanded chain, tool and F/T sensor (default: vinebench's own).
+    #[serde(default = "default_robot")]
+    pub robot: RobotConfig,
+    /// Pose of the robot base B in the world W.
+    #[serde(default)]
+    pub robot_pose: PoseSpec,
+    /// Overhead wires and canes.
+    #[serde(default)]
+    pub pergola: Pergola,
+    /// Grape bunches (none unless listed).
+    #[serde(default)]
+    pub bunch: Vec<Bunch>,
+    /// Leaves (none unless listed).
+    #[serde(default)]
+    pub leaf: Vec<Leaf>,
+    /// The container the bunches go into.
+    #[serde(default)]
+    pub container: Container,
+    /// Head and wrist RGB-D cameras.
+    #[serde(default)]
+    pub cameras: Cameras,
+    /// Noise of the emulated sensors.
+    #[serde(default)]
+    pub sensors: SensorNoise,
+    /// Physics stepping.
+    #[serde(default)]
+    pub physics: PhysicsSpec,
+    /// Initial joint positions by joint name, rad or m (added to `robot.initial_positions`).
+    #[serde(default)]
+    pub initial_positions: BTreeMap<String, f64>,
+    /// The on-board controller: admittance gains, CBF, teleoperation, HQP.
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// The on-board state machine (paper Fig. 2).
+    #[serde(default)]
+    pub supervisor: SupervisorConfig,
+    /// The on-board IMU arm estimator (eq. 13).
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// The perception model.
+    #[serde(default)]
+    pub perception: PerceptionSpec,
+    /// The synthetic operator.
+    #[serde(default)]
+    pub operator: OperatorConfig,
+    /// What the Rerun recording holds.
+    #[serde(default)]
+    pub recording: RecordingConfig,
+    /// How a run is judged: the invariants every run must keep.
+    #[serde(default)]
+    pub judge: JudgeConfig,
+    /// What this run must show (`cargo test`, `vinebench run`'s exit status).
+    #[serde(default)]
+    pub expect: Expect,
+}
+
+impl ScenarioFile {
+    /// A complete scenario with every default, one bunch and one leaf (so that their
+    /// keys show): what `vinebench defaults` prints.
+    pub fn example() -> Self {
+        Self {
+            scenario: ScenarioMeta {
+                name: "defaults".into(),
+                description: "every key at its default".into(),
+                seed: 0,
+                duration_s: default_duration(),
+            },
+            robot: default_robot(),
+            robot_pose: PoseSpec::default(),
+            pergola: Pergola::default(),
+            bunch: vec![Bunch::default()],
+            leaf: vec![Leaf::default()],
+            container: Container::default(),
+            cameras: Cameras::default(),
+            sensors: SensorNoise::default(),
+            physics: PhysicsSpec::default(),
+            initial_positions: BTreeMap::new(),
+            controller: ControllerConfig::default(),
+            supervisor: SupervisorConfig::default(),
+            estimator: EstimatorConfig::default(),
+            perception: PerceptionSpec::default(),
+            operator: OperatorConfig::default(),
+            recording: RecordingConfig::default(),
+            judge: JudgeConfig::default(),
+            expect: Expect::default(),
+        }
+    }
+}
+
+/// A loaded, validated scenario: the file's parameters with paths resolved and the
+/// derived parameters filled in.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Where it came from (named first in every error).
+    pub path: PathBuf,
+    /// `[scenario]`.
+    pub meta: ScenarioMeta,
+    /// The plant's scene.
+    pub scene: Scene,
+    /// On-board controller (Ts set to the plant's control period).
+    pub controller: ControllerConfig,
+    /// On-board supervisor (drop pose set from the container).
+    pub supervisor: SupervisorConfig,
+    /// On-board IMU arm estimator.
+    pub estimator: EstimatorConfig,
+    /// Perception model.
+    pub perception: PerceptionSpec,
+    /// Synthetic operator.
+    pub operator: OperatorConfig,
+    /// Recording contents.
+    pub recording: RecordingConfig,
+    /// Invariants.
+    pub judge: JudgeConfig,
+    /// Expectations.
+    pub expect: Expect,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self, BenchError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| BenchError::scenario(path, format!("cannot read: {e}")))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates scenario text; `path` names it in errors and anchors
+    /// relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, BenchError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| BenchError::scenario(path, e))?;
+        Self::from_file(file, path)
+    }
+
+    /// Validates a parsed file; `path` names it in errors and anchors relative paths.
+    pub fn from_file(file: ScenarioFile, path: &Path) -> Result<Self, BenchError> {
+        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let in_file = |e: ParamError| BenchError::scenario(path, e);
+        let scene = scene_of(&file, &dir);
+        scene
+            .validate()
+            .map_err(|e| BenchError::scenario(path, e))?;
+        let mut controller = file.controller;
+        controller.gains.ts_s = scene.tick_s();
+        controller.camera_frame = Some(scene.cameras.wrist.frame.clone());
+        let mut supervisor = file.supervisor;
+        supervisor.drop_pose = drop_pose(&scene, &supervisor);
+        let mut c = Checker::new();
+        c.nested("scenario", validate_meta(&file.scenario));
+        c.nested("controller", controller.validate());
+        c.nested("supervisor", supervisor.validate());
+        c.nested("estimator", file.estimator.validate());
+        c.nested("perception", file.perception.validate());
+        c.nested("operator", file.operator.validate());
+        c.nested("recording", file.recording.validate());
+        c.nested("judge", file.judge.validate());
+        c.nested("expect", file.expect.validate());
+        for (name, q) in &file.initial_positions {
+            c.finite(&format!("initial_positions.{name}"), &[*q]);
+        }
+        c.finish().map_err(in_file)?;
+        Ok(Self {
+            path: path.into(),
+            meta: file.scenario,
+            scene,
+            controller,
+            supervisor,
+            estimator: file.estimator,
+            perception: file.perception,
+            operator: file.operator,
+            recording: file.recording,
+            judge: file.judge,
+            expect: file.expect,
+        })
+    }
+
+    /// The control period Ts, s.
+    pub fn tick_s(&self) -> f64 {
+        self.scene.tick_s()
+    }
+}
+
+fn validate_meta(meta: &ScenarioMeta) -> Result<(), ParamError> {
+    let mut c = Checker::new();
+    c.positive("duration_s", meta.duration_s);
+    c.finish()
+}
+
+/// The plant's scene from the file: paths resolved against the file's folder, the
+/// `[initial_positions]` table merged into the robot's.
+fn scene_of(file: &ScenarioFile, dir: &Path) -> Scene {
+    let mut robot = file.robot.clone();
+    if robot.urdf.is_relative() {
+        robot.urdf = dir.join(&robot.urdf);
+    }
+    for p in &mut robot.package_path {
+        if p.is_relative() {
+            *p = dir.join(&*p);
+        }
+    }
+    for (name, value) in &file.initial_positions {
+        robot.initial_positions.retain(|(n, _)| n != name);
+        robot.initial_positions.push((name.clone(), *value));
+    }
+    Scene {
+        robot,
+        robot_pose: file.robot_pose,
+        pergola: file.pergola.clone(),
+        bunch: file.bunch.clone(),
+        leaf: file.leaf.clone(),
+        container: file.container.clone(),
+        cameras: file.cameras.clone(),
+        sensors: file.sensors.clone(),
+        physics: file.physics.clone(),
+    }
+}
+
+/// Where the gripper opens: `drop_height_m` above the container's floor, in B, with
+/// the harvesting orientation.
+fn drop_pose(scene: &Scene, supervisor: &SupervisorConfig) -> Isometry3<f64> {
+    let x_wb = scene.robot_pose.isometry();
+    let floor_w = Vector3::from(scene.container.floor_center_m);
+    let drop_w = floor_w + Vector3::new(0.0, 0.0, supervisor.drop_height_m);
+    let drop_b = x_wb.inverse_transform_point(&Point3::from(drop_w)).coords;
+    Isometry3::from_parts(drop_b.into(), supervisor.harvest_orientation)
+}
