@@ -14,7 +14,8 @@ use crate::scenario::ScenarioFile;
 /// The annotated default scenario as TOML text.
 pub fn annotated_defaults() -> String {
     let schema = serde_json::to_value(schemars::schema_for!(ScenarioFile)).unwrap_or(Json::Null);
-    let value = Value::try_from(ScenarioFile::example()).unwrap_or(Value::Table(Default::default()));
+    let value =
+        Value::try_from(ScenarioFile::example()).unwrap_or(Value::Table(Default::default()));
     let mut out = String::from(
         "# A vinebench scenario with every key at its default (`vinebench defaults`).\n\
          # Units are in the key names; lists show one element with its defaults.\n",
@@ -46,7 +47,10 @@ impl<'a> Doc<'a> {
             let branches = ["allOf", "anyOf", "oneOf"]
                 .iter()
                 .find_map(|k| node.get(*k).and_then(Json::as_array));
-            match branches.and_then(|b| b.iter().find(|s| s.get("type") != Some(&Json::from("null")))) {
+            match branches.and_then(|b| {
+                b.iter()
+                    .find(|s| s.get("type") != Some(&Json::from("null")))
+            }) {
                 Some(branch) => node = branch,
                 None => return node,
             }
@@ -80,9 +84,7 @@ impl<'a> Doc<'a> {
     }
 
     fn table(&self, path: &[String], table: &toml::Table, schema: &'a Json, out: &mut String) {
-        let is_table_array = |v: &Value| {
-            matches!(v, Value::Array(a) if !a.is_empty() && a.iter().all(Value::is_table))
-        };
+        let is_table_array = |v: &Value| matches!(v, Value::Array(a) if !a.is_empty() && a.iter().all(Value::is_table));
         for (key, value) in table {
             if value.is_table() || is_table_array(value) {
                 continue;
@@ -117,12 +119,19 @@ impl<'a> Doc<'a> {
 
     /// Keys the schema knows but the value lacks (optional, unset by default).
     fn unset_keys(&self, table: &toml::Table, schema: &'a Json, out: &mut String) {
-        let Some(props) = self.resolve(schema).get("properties").and_then(Json::as_object) else {
+        let Some(props) = self
+            .resolve(schema)
+            .get("properties")
+            .and_then(Json::as_object)
+        else {
             return;
         };
         for (key, node) in props {
             if !table.contains_key(key) {
-                out.push_str(&format!("# {key} =   # {} (unset by default)\n", self.comment(Some(node))));
+                out.push_str(&format!(
+                    "# {key} =   # {} (unset by default)\n",
+                    self.comment(Some(node))
+                ));
             }
         }
     }

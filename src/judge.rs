@@ -77,7 +77,10 @@ impl Expect {
         if let Some(modes) = &self.modes {
             for (i, m) in modes.iter().enumerate() {
                 if !matches!(m.trim(), "A" | "T" | "G") {
-                    c.fail(format!("modes[{i}]"), format!("`{m}` must be \"A\", \"T\" or \"G\""));
+                    c.fail(
+                        format!("modes[{i}]"),
+                        format!("`{m}` must be \"A\", \"T\" or \"G\""),
+                    );
                 }
             }
         }
@@ -176,7 +179,13 @@ impl Summary {
     }
 
     /// Adds one tick.
-    pub fn add(&mut self, r: &TickRecord, limits: &[JointLimits], tick_s: f64, judge: &JudgeConfig) {
+    pub fn add(
+        &mut self,
+        r: &TickRecord,
+        limits: &[JointLimits],
+        tick_s: f64,
+        judge: &JudgeConfig,
+    ) {
         let end = r.time_s + tick_s;
         match self.timeline.last_mut() {
             Some((mode, _, until)) if *mode == r.mode => *until = end,

@@ -62,7 +62,9 @@ fn main() -> Result<()> {
                                 .context("--seed needs an integer")?,
                         )
                     }
-                    "--rrd" => rrd = Some(PathBuf::from(rest.next().context("--rrd needs a path")?)),
+                    "--rrd" => {
+                        rrd = Some(PathBuf::from(rest.next().context("--rrd needs a path")?))
+                    }
                     other => bail!("unknown argument `{other}`\n{USAGE}"),
                 }
             }

@@ -123,8 +123,9 @@ impl Recorder {
             .save(&partial)
             .map_err(|e| BenchError::output(path, e))?;
         let scene = run.truth().scene();
-        let camera =
-            |name: &str, spec: &CameraSpec| (name.to_string(), PinholeCamera::new(spec), spec.rate_hz);
+        let camera = |name: &str, spec: &CameraSpec| {
+            (name.to_string(), PinholeCamera::new(spec), spec.rate_hz)
+        };
         let cameras = vec![
             camera("wrist_camera", &scene.cameras.wrist),
             camera("head_camera", &scene.cameras.head),
@@ -214,7 +215,12 @@ impl Recorder {
         Ok(())
     }
 
-    fn log_shape(&self, entity: &str, origin: &Isometry3<f64>, geometry: &urdf_rs::Geometry) -> LogResult {
+    fn log_shape(
+        &self,
+        entity: &str,
+        origin: &Isometry3<f64>,
+        geometry: &urdf_rs::Geometry,
+    ) -> LogResult {
         let grey = rr::Color::from_rgb(170, 170, 180);
         let shape = format!("{entity}/shape");
         match geometry {
@@ -352,7 +358,8 @@ impl Recorder {
     fn log_robot(&self, truth: &Truth) -> LogResult {
         for name in truth.link_names() {
             if let Some(x) = truth.frame_pose(name) {
-                self.rec.log(format!("world/robot/{name}"), &transform(&x))?;
+                self.rec
+                    .log(format!("world/robot/{name}"), &transform(&x))?;
             }
         }
         if let Some(x) = truth.tool_pose() {
@@ -446,7 +453,8 @@ impl Recorder {
             .flush_blocking()
             .map_err(|e| BenchError::output(&self.path, e))?;
         drop(self.rec);
-        std::fs::rename(&self.partial, &self.path).map_err(|e| BenchError::output(&self.path, e))?;
+        std::fs::rename(&self.partial, &self.path)
+            .map_err(|e| BenchError::output(&self.path, e))?;
         Ok(self.path)
     }
 

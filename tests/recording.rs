@@ -5,9 +5,12 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use vinebench_sim::closed_loop::ClosedLoop;
-use vinebench_sim::recorder::Recorder;
-use vinebench_sim::scenario::Scenario;
+use vinebench::closed_loop::ClosedLoop;
+use vinebench::recorder::Recorder;
+use vinebench::scenario::Scenario;
+
+#[path = "support/external.rs"]
+mod external;
 
 fn rerun_cli() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("VINEBENCH_RERUN") {
@@ -30,8 +33,8 @@ fn the_recording_is_complete_and_rerun_reads_it() {
     let dir = std::env::temp_dir().join(format!("vinebench-rec-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("clear_view.rrd");
-    let mut sim = ClosedLoop::new(scenario.config.clone()).unwrap();
-    let mut rec = Recorder::create(&path, &sim).unwrap();
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let mut rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
     let mut ok = true;
     sim.run_with(|s, r| ok &= rec.log_tick(s, r).is_ok())
         .unwrap();
@@ -46,8 +49,9 @@ fn the_recording_is_complete_and_rerun_reads_it() {
     assert!(size > 10_000, "recording of {size} bytes");
 
     let Some(cli) = rerun_cli() else {
-        eprintln!(
-            "SKIPPED: the rerun CLI (pip install rerun-sdk==0.36.3; .ci/run does) is not installed"
+        external::missing(
+            "the rerun CLI",
+            "pip install rerun-sdk==0.36.3; on the PATH or in VINEBENCH_RERUN",
         );
         return;
     };

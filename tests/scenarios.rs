@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
-use vinebench_sim::closed_loop::ClosedLoop;
-use vinebench_sim::scenario::Scenario;
-use vinebench_sim::summary::Summary;
+use vinebench::closed_loop::ClosedLoop;
+use vinebench::judge::Summary;
+use vinebench::scenario::Scenario;
 
 fn scenario_files() -> Vec<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -20,7 +20,7 @@ fn scenario_files() -> Vec<PathBuf> {
 }
 
 fn run(scenario: &Scenario) -> Summary {
-    let mut sim = ClosedLoop::new(scenario.config.clone()).unwrap();
+    let mut sim = ClosedLoop::new(scenario).unwrap();
     let mut summary = sim.run(|_| {}).unwrap();
     summary.name = scenario.meta.name.clone();
     summary
@@ -48,7 +48,7 @@ fn every_bundled_scenario_meets_its_expectations() {
     for path in &files {
         let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
         let summary = run(&scenario);
-        let failures = summary.failures(&scenario.expect);
+        let failures = summary.failures(&scenario.expect, &scenario.judge);
         eprintln!(
             "{}: modes {}, {} harvested, {} queries, {:.1}× real time{}",
             path.display(),

@@ -32,7 +32,9 @@ impl ParamError {
     /// the key; anything else keeps its message under an empty key.
     pub fn from_controller(e: crate::ControllerError) -> Self {
         match e {
-            crate::ControllerError::InvalidParameter { name, problem } => Self { key: name, problem },
+            crate::ControllerError::InvalidParameter { name, problem } => {
+                Self { key: name, problem }
+            }
             other => Self {
                 key: String::new(),
                 problem: other.to_string(),

@@ -2,6 +2,9 @@
 //! kinematics — on our robot and on third-party URDFs (package:// meshes, mimic joints,
 //! hundreds of joints) — and bad URDF input gives an error naming the file and the item.
 
+#[path = "../../tests/support/external.rs"]
+mod external;
+
 mod common;
 
 use common::*;
@@ -105,7 +108,10 @@ fn our_robot_has_the_documented_zero_pose() {
 #[test]
 fn third_party_tiago_dual_loads_and_its_jacobian_is_right() {
     let Some(dir) = example_robot_data() else {
-        eprintln!("SKIPPED: example-robot-data not installed (set VINEBENCH_EXAMPLE_ROBOT_DATA; .ci/run does)");
+        external::missing(
+            "example-robot-data",
+            "set VINEBENCH_EXAMPLE_ROBOT_DATA to its share/example-robot-data",
+        );
         return;
     };
     let urdf = dir.join("robots/tiago_description/robots/tiago_dual.urdf");
@@ -139,7 +145,10 @@ fn third_party_tiago_dual_loads_and_its_jacobian_is_right() {
 #[test]
 fn third_party_mimic_joints_follow_their_leader() {
     let Some(dir) = example_robot_data() else {
-        eprintln!("SKIPPED: example-robot-data not installed (set VINEBENCH_EXAMPLE_ROBOT_DATA; .ci/run does)");
+        external::missing(
+            "example-robot-data",
+            "set VINEBENCH_EXAMPLE_ROBOT_DATA to its share/example-robot-data",
+        );
         return;
     };
     let urdf = dir.join("robots/talos_data/robots/talos_full_v2.urdf");
@@ -246,7 +255,7 @@ fn our_urdf_passes_check_urdf() {
     {
         Ok(out) => out,
         Err(_) => {
-            eprintln!("SKIPPED: check_urdf not installed (apt-get install liburdfdom-tools; .ci/run does)");
+            external::missing("check_urdf", "apt-get install liburdfdom-tools");
             return;
         }
     };

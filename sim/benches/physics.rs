@@ -70,17 +70,20 @@ fn bench(c: &mut Criterion) {
     let mut world = VineyardWorld::new(&scene, 1).unwrap();
     let wrist = PinholeCamera::new(&scene.cameras.wrist);
     let perception = Perception::new(PerceptionSpec::default(), 1);
-    let (visible, _) = perception.peduncle_visibility(&world, &wrist, 1);
+    let (visible, _) = perception.peduncle_visibility(&world.truth(), &wrist, 1);
     assert!(
         visible > 0.5,
         "the benchmark's camera should see the peduncle ({visible})"
     );
-    let view = world.camera_view(&scene.cameras.wrist.frame).unwrap();
+    let view = world
+        .truth()
+        .camera_view(&scene.cameras.wrist.frame)
+        .unwrap();
     c.bench_function("visibility query (16 rays on a peduncle)", |b| {
-        b.iter(|| black_box(perception.peduncle_visibility(&world, &wrist, 1)))
+        b.iter(|| black_box(perception.peduncle_visibility(&world.truth(), &wrist, 1)))
     });
     c.bench_function("depth + segmentation frame 160x120", |b| {
-        b.iter(|| black_box(wrist.render(&world.physics, &view)))
+        b.iter(|| black_box(wrist.render(&world.truth(), &view)))
     });
     let mut k = 0usize;
     c.bench_function("physics tick (10 ms: robot, 3 bunches, 10 leaves)", |b| {

@@ -16,8 +16,8 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
-use crate::sensors::camera::{PinholeCamera, Unseen};
 use crate::rng::Stream;
+use crate::sensors::camera::{PinholeCamera, Unseen};
 use crate::world::Truth;
 
 /// Parameters of the perception model.
@@ -145,11 +145,7 @@ impl Perception {
     }
 
     /// Every bunch the head camera detects, with rough positions.
-    pub fn head_query(
-        &mut self,
-        truth: &Truth,
-        camera: &PinholeCamera,
-    ) -> Vec<BunchDetection> {
+    pub fn head_query(&mut self, truth: &Truth, camera: &PinholeCamera) -> Vec<BunchDetection> {
         let Some(view) = truth.camera_view(&camera.spec.frame) else {
             return Vec::new();
         };

@@ -99,7 +99,7 @@ mod tests {
     /// Same seed ⇒ same stream; another stream ⇒ another sequence; moments of N(0,1).
     #[test]
     fn deterministic_and_normal() {
-        let (mut a, mut b, mut c) = (Rng::new(7, 1), Rng::new(7, 1), Rng::new(7, 2));
+        let (mut a, mut b, mut c) = (Rng::new(7, 1u64), Rng::new(7, 1u64), Rng::new(7, 2u64));
         let xs: Vec<f64> = (0..20_000).map(|_| a.normal()).collect();
         let ys: Vec<f64> = (0..20_000).map(|_| b.normal()).collect();
         assert_eq!(xs, ys);

@@ -426,10 +426,7 @@ impl Scene {
                 );
             }
             if cam.width_px == 0 || cam.height_px == 0 || cam.width_px * cam.height_px > 4_000_000 {
-                c.fail(
-                    f("width_px"),
-                    "image size must be between 1 px and 4 Mpx",
-                );
+                c.fail(f("width_px"), "image size must be between 1 px and 4 Mpx");
             }
             c.non_negative(&f("rate_hz"), cam.rate_hz);
         }

@@ -45,11 +45,11 @@ fn screen(xyz: [f64; 3], size: [f64; 2]) -> Leaf {
 fn visibility_of_the_peduncle() {
     let perception = Perception::new(PerceptionSpec::default(), 1);
     let (w, cam) = looking_at_the_bunch(vec![]);
-    let (clear, _) = perception.peduncle_visibility(&w, &cam, 0);
+    let (clear, _) = perception.peduncle_visibility(&w.truth(), &cam, 0);
     assert_eq!(clear, 1.0, "unoccluded");
 
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
-    let (covered, why) = perception.peduncle_visibility(&w, &cam, 0);
+    let (covered, why) = perception.peduncle_visibility(&w.truth(), &cam, 0);
     assert_eq!(
         (covered, why),
         (0.0, Some(Unseen::Occluded)),
@@ -58,9 +58,10 @@ fn visibility_of_the_peduncle() {
 
     // A leaf between camera and bunch (clear of the berries) whose top edge hides the
     // lower half of the sampled (free) part of the peduncle, by perspective.
-    let points = perception.peduncle_points(&w, 0);
+    let points = perception.peduncle_points(&w.truth(), 0);
     let middle = 0.5 * (points[0] + points[points.len() - 1]);
     let eye = w
+        .truth()
         .camera_view(&cam.spec.frame)
         .unwrap()
         .x_wc
@@ -69,7 +70,7 @@ fn visibility_of_the_peduncle() {
     let leaf_x = 0.30;
     let edge_z = eye.z + (middle.z - eye.z) * (leaf_x - eye.x) / (middle.x - eye.x);
     let (w, cam) = looking_at_the_bunch(vec![screen([leaf_x, -0.3, edge_z - 0.1], [0.2, 0.2])]);
-    let (half, _) = perception.peduncle_visibility(&w, &cam, 0);
+    let (half, _) = perception.peduncle_visibility(&w.truth(), &cam, 0);
     eprintln!("visibility: clear {clear}, covered {covered}, half covered {half}");
     assert!((half - 0.5).abs() <= 0.1, "half covered: {half}");
 }
@@ -84,7 +85,7 @@ fn out_of_view_or_range_is_a_failure_with_its_reason() {
     settle(&mut w, 5);
     let cam = PinholeCamera::new(&scene.cameras.wrist);
     assert_eq!(
-        perception.peduncle_visibility(&w, &cam, 0),
+        perception.peduncle_visibility(&w.truth(), &cam, 0),
         (0.0, Some(Unseen::OutOfView))
     );
     // In view but beyond a 0.3 m maximum range.
@@ -93,7 +94,7 @@ fn out_of_view_or_range_is_a_failure_with_its_reason() {
     short.max_range_m = 0.3;
     let cam = PinholeCamera::new(&short);
     assert_eq!(
-        perception.peduncle_visibility(&w, &cam, 0),
+        perception.peduncle_visibility(&w.truth(), &cam, 0),
         (0.0, Some(Unseen::OutOfRange))
     );
 }
@@ -101,9 +102,9 @@ fn out_of_view_or_range_is_a_failure_with_its_reason() {
 #[test]
 fn depth_and_segmentation_frames_show_the_scene() {
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.2, 1.5], [0.1, 0.1])]);
-    let view = w.camera_view(&cam.spec.frame).unwrap();
+    let view = w.truth().camera_view(&cam.spec.frame).unwrap();
     let x_wc = view.x_wc;
-    let frame = cam.render(&w.physics, &view);
+    let frame = cam.render(&w.truth(), &view);
     assert_eq!(frame.depth_m.len(), 160 * 120);
     let class = |c: Class| {
         frame
@@ -137,12 +138,15 @@ fn depth_and_segmentation_frames_show_the_scene() {
 #[test]
 fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
     let (w, cam) = looking_at_the_bunch(vec![]);
-    let truth = w.bunches[0].cut_point_w(&w.physics);
+    let truth = w.truth().bunch(0).unwrap().cut_point_w();
     let mut a = Perception::new(PerceptionSpec::default(), 5);
     let mut b = Perception::new(PerceptionSpec::default(), 5);
     let mut errors = Vec::new();
     for _ in 0..200 {
-        let (ea, eb) = (a.wrist_query(&w, &cam, 0), b.wrist_query(&w, &cam, 0));
+        let (ea, eb) = (
+            a.wrist_query(&w.truth(), &cam, 0),
+            b.wrist_query(&w.truth(), &cam, 0),
+        );
         assert_eq!(ea, eb);
         let WristEstimate::Found {
             cut_point_w,
@@ -165,7 +169,7 @@ fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
     assert!(rms > 0.005 && rms < 0.015, "RMS estimate error {rms}");
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
     assert!(matches!(
-        a.wrist_query(&w, &cam, 0),
+        a.wrist_query(&w.truth(), &cam, 0),
         WristEstimate::Failed {
             reason: Unseen::Occluded,
             ..
@@ -189,8 +193,8 @@ fn the_head_camera_finds_the_bunch_roughly() {
         let w = VineyardWorld::new(&scene, 3).unwrap();
         let head = PinholeCamera::new(&scene.cameras.head);
         let mut p = Perception::new(PerceptionSpec::default(), 9);
-        let truth = w.bunches[0].cluster_center_w(&w.physics);
-        let found: Vec<_> = (0..100).map(|_| p.head_query(&w, &head)).collect();
+        let truth = w.truth().bunch(0).unwrap().cluster_center_w();
+        let found: Vec<_> = (0..100).map(|_| p.head_query(&w.truth(), &head)).collect();
         (found, truth)
     };
     let (found, truth) = run(vec![]);

@@ -3,13 +3,16 @@
 //! naming the mesh and its link; the operator's hand pushes the tool with a bounded
 //! force that the wrist sensor feels.
 
+#[path = "../../tests/support/external.rs"]
+mod external;
+
 mod common;
 
 use nalgebra::{DVector, Isometry3, Vector3};
 use rapier3d::prelude::*;
-use vinebench_controller::ft::{external_wrench_at_tcp, Payload};
+use vinebench_controller::ft::external_wrench_at_tcp;
 use vinebench_controller::model::ChainSpec;
-use vinebench_sim::operator::hand::Hand;
+use vinebench_sim::operator::hand::{Hand, HandParams};
 use vinebench_sim::scene::Scene;
 use vinebench_sim::world::robot::{RobotConfig, SimRobot};
 use vinebench_sim::SimError;
@@ -33,6 +36,7 @@ fn tiago_config(erd: &std::path::Path) -> RobotConfig {
         },
         tool_link: None,
         ft_sensor_frame: "wrist_right_ft_link".into(),
+        tool_regions: Default::default(),
         initial_positions: vec![("arm_right_4_joint".into(), 1.0)],
     }
 }
@@ -40,7 +44,10 @@ fn tiago_config(erd: &std::path::Path) -> RobotConfig {
 #[test]
 fn tiago_dual_loads_with_its_meshes_and_moves() {
     let Some(erd) = example_robot_data() else {
-        eprintln!("SKIPPED: example-robot-data not installed (set VINEBENCH_EXAMPLE_ROBOT_DATA; .ci/run does)");
+        external::missing(
+            "example-robot-data",
+            "set VINEBENCH_EXAMPLE_ROBOT_DATA to its share/example-robot-data",
+        );
         return;
     };
     let mut world = PhysicsWorld::new();
@@ -74,7 +81,10 @@ fn tiago_dual_loads_with_its_meshes_and_moves() {
 #[test]
 fn a_missing_mesh_names_itself_and_its_link() {
     let Some(erd) = example_robot_data() else {
-        eprintln!("SKIPPED: example-robot-data not installed");
+        external::missing(
+            "example-robot-data",
+            "set VINEBENCH_EXAMPLE_ROBOT_DATA to its share/example-robot-data",
+        );
         return;
     };
     let mut config = tiago_config(&erd);
@@ -102,18 +112,14 @@ fn the_hand_pushes_with_a_bounded_force_the_sensor_feels() {
     common::settle(&mut w, 10);
     // The robot holds still (kinematic); the hand pulls toward a point 20 cm away.
     let target = tcp + Vector3::new(0.0, 0.2, 0.0);
-    w.set_hand(Some(Hand::new(target)));
-    let tool = w.robot.tool().unwrap();
-    let payload = Payload {
-        mass_kg: tool.mass_kg,
-        com_s: tool.com_in_sensor,
-    };
+    w.set_hand(Some(Hand::new(target, &HandParams::default())));
+    let payload = w.tool_payload();
     let mut felt = Vector3::zeros();
     for _ in 0..100 {
         w.step_tick();
         let (x_ws, x_we) = (
-            w.frame_pose("right_ft_sensor").unwrap(),
-            w.tcp_pose().unwrap(),
+            w.truth().frame_pose("right_ft_sensor").unwrap(),
+            w.truth().tcp_pose().unwrap(),
         );
         let h = external_wrench_at_tcp(
             &w.ft_reading(),

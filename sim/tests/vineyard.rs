@@ -18,8 +18,8 @@ fn world_with_tcp_at(scene: &mut Scene, tcp: &Isometry3<f64>) -> VineyardWorld {
 
 fn compensated(w: &VineyardWorld, payload: &Payload) -> vinebench_controller::spatial::Wrench {
     let (x_ws, x_we) = (
-        w.frame_pose("right_ft_sensor").unwrap(),
-        w.tcp_pose().unwrap(),
+        w.truth().frame_pose("right_ft_sensor").unwrap(),
+        w.truth().tcp_pose().unwrap(),
     );
     external_wrench_at_tcp(
         &w.ft_reading(),
@@ -37,14 +37,14 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
     let cut = Vector3::new(0.40, -0.3, 1.62 - b.cut_fraction * b.peduncle_length_m);
     let mut w = world_with_tcp_at(&mut scene, &approach(cut));
     settle(&mut w, 50);
-    let true_cut = w.bunches[0].cut_point_w(&w.physics);
+    let true_cut = w.truth().bunch(0).unwrap().cut_point_w();
     assert!(
         (true_cut - cut).norm() < 5e-3,
         "bunch hangs still: cut point {true_cut:?}"
     );
     assert_eq!(w.close_gripper(), GraspOutcome::Grasped(0));
     assert_eq!(w.close_scissors(), CutOutcome::Cut(0));
-    assert!(!w.bunches[0].attached());
+    assert!(!w.truth().bunch(0).unwrap().attached());
     // Lower the arm with the torso (up would drive the tool into the rigid cane): the
     // bunch comes along.
     let mut down = DVector::zeros(9);
@@ -54,7 +54,7 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
         w.step_tick();
     }
     settle(&mut w, 100);
-    let z = w.bunches[0].cut_point_w(&w.physics).z;
+    let z = w.truth().bunch(0).unwrap().cut_point_w().z;
     assert!(
         z < cut.z - 0.04,
         "the held bunch went down with the tool: {z}"
@@ -65,11 +65,7 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
         full.fixed_rows::<3>(0).norm() < 0.15,
         "compensated with bunch: {full:?}"
     );
-    let tool = w.robot.tool().unwrap();
-    let tool_only = Payload {
-        mass_kg: tool.mass_kg,
-        com_s: tool.com_in_sensor,
-    };
+    let tool_only = w.tool_payload();
     let missing = compensated(&w, &tool_only);
     assert!(
         (missing.z + 0.5 * 9.81).abs() < 0.25,
@@ -80,10 +76,10 @@ fn the_true_cut_point_harvests_and_the_payload_is_compensated() {
     w.open_gripper();
     settle(&mut w, 100);
     assert!(
-        w.bunches[0].cut_point_w(&w.physics).z < z - 0.3,
+        w.truth().bunch(0).unwrap().cut_point_w().z < z - 0.3,
         "released bunch falls"
     );
-    assert!(w.held_bunch().is_none());
+    assert!(w.truth().held_bunch().is_none());
 }
 
 /// A bunch harvested above the container and released there lands in it.
@@ -98,13 +94,13 @@ fn releasing_over_the_container_drops_the_bunch_in() {
     settle(&mut w, 20);
     assert_eq!(w.close_gripper(), GraspOutcome::Grasped(0));
     assert_eq!(w.close_scissors(), CutOutcome::Cut(0));
-    assert!(!w.in_container(0));
+    assert!(!w.truth().in_container(0));
     w.open_gripper();
     settle(&mut w, 150);
     assert!(
-        w.in_container(0),
+        w.truth().in_container(0),
         "bunch at {:?}",
-        w.bunches[0].cluster_center_w(&w.physics)
+        w.truth().bunch(0).unwrap().cluster_center_w()
     );
 }
 
@@ -124,7 +120,7 @@ fn an_estimate_three_centimetres_off_misses() {
         let mut w = world_with_tcp_at(&mut scene, &approach(cut + offset));
         settle(&mut w, 30);
         assert_eq!(w.close_scissors(), CutOutcome::Missed, "offset {offset:?}");
-        assert!(w.bunches[0].attached());
+        assert!(w.truth().bunch(0).unwrap().attached());
         assert_eq!(w.close_gripper(), GraspOutcome::Missed, "offset {offset:?}");
     }
 }
@@ -144,11 +140,7 @@ fn brushing_a_leaf_is_felt_by_the_wrist_sensor() {
     });
     let mut w = world_with_tcp_at(&mut scene, &approach(tcp));
     settle(&mut w, 30);
-    let tool = w.robot.tool().unwrap();
-    let payload = Payload {
-        mass_kg: tool.mass_kg,
-        com_s: tool.com_in_sensor,
-    };
+    let payload = w.tool_payload();
     let quiet = compensated(&w, &payload).fixed_rows::<3>(0).norm();
     // Push the tool forward through the leaf with the shoulder.
     let mut forward = DVector::zeros(9);
@@ -166,7 +158,7 @@ fn brushing_a_leaf_is_felt_by_the_wrist_sensor() {
 fn error_of(scene: &Scene) -> String {
     match VineyardWorld::new(scene, 1) {
         Ok(_) => panic!("accepted"),
-        Err(e @ SimError::Scene { .. }) => e.to_string(),
+        Err(e @ SimError::Param(_)) => e.to_string(),
         Err(e) => panic!("wrong error: {e}"),
     }
 }
@@ -213,7 +205,7 @@ fn same_seed_same_sensor_streams() {
             let (q, _) = w.joint_state();
             trace.extend(w.ft_reading().iter().copied());
             trace.extend(q.iter().copied());
-            trace.extend(w.bunches[0].cut_point_w(&w.physics).iter().copied());
+            trace.extend(w.truth().bunch(0).unwrap().cut_point_w().iter().copied());
         }
         trace
     };

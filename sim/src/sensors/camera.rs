@@ -126,7 +126,10 @@ impl PinholeCamera {
         let distance = to.norm();
         let ray = Ray::new(to_vec(&origin), to_vec(&(to / distance)));
         let filter = view.filter().exclude_collider(target);
-        match truth.physics().cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter) {
+        match truth
+            .physics()
+            .cast_ray(&ray, (distance - 1e-4).max(0.0) as Real, true, filter)
+        {
             Some(_) => Err(Unseen::Occluded),
             None => Ok(()),
         }
