@@ -1,6 +1,6 @@
 //! A run's Rerun recording is written whole (no partial file left), and Rerun's own
 //! decoder (the `rerun` CLI of the crate's version, PyPI rerun-sdk==0.36.3) verifies it
-//! and finds the entities and timelines of DESIGN.md §7.
+//! and finds the entities and timelines the recorder documents.
 
 use std::path::PathBuf;
 use std::process::Command;

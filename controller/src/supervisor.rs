@@ -1,4 +1,4 @@
-//! The shared-control supervisor (paper Fig. 2; DESIGN.md §4), as pure logic.
+//! The shared-control supervisor (paper Fig. 2), as pure logic.
 //!
 //! Each tick it reads an [`Observation`] (TCP pose, compensated wrench, the operator's
 //! button and hand offset, answers to its perception requests, tool feedback) and

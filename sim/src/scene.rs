@@ -1,4 +1,4 @@
-//! The scene description: everything physical a scenario file sets up (DESIGN.md §5–6).
+//! The scene description: everything physical a scenario file sets up (docs/ARCHITECTURE.md §5).
 //!
 //! Every type is serde with unknown keys rejected and realistic defaults, so the
 //! scenario files of the CLI can hold it verbatim. [`Scene::validate`] checks ranges and

@@ -1,4 +1,4 @@
-//! Pinhole RGB-D cameras by ray casting (DESIGN.md §5).
+//! Pinhole RGB-D cameras by ray casting.
 //!
 //! Intrinsics follow from the field of view and resolution: f_x = (w/2) / tan(hfov/2),
 //! f_y = (h/2) / tan(vfov/2), principal point at the image centre. Optical frame: z

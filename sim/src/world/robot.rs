@@ -4,7 +4,7 @@
 //!
 //! Rapier ignores URDF velocity and effort limits, and the multibody's own joint
 //! limits are cleared (a kinematic joint with limits panics on the first step,
-//! DESIGN.md §9): the actuation enforces both position and velocity limits itself, per
+//! docs/ARCHITECTURE.md §9): the actuation enforces both position and velocity limits itself, per
 //! physics substep. The engine integrates the kinematic joints exactly; encoders read
 //! the multibody's joint coordinates.
 

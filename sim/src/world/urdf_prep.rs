@@ -2,7 +2,7 @@
 //! be read, and fuse links held by fixed joints into their moving parent.
 //!
 //! rapier3d-urdf joins a `package://` URI onto the mesh folder and silently loads
-//! nothing (DESIGN.md §9), so URIs are resolved here against a package search path
+//! nothing (docs/ARCHITECTURE.md §9), so URIs are resolved here against a package search path
 //! (the scenario's, then `ROS_PACKAGE_PATH`), and a mesh that cannot be found or read
 //! is an error naming the mesh and its link. Fusing fixed links (sensor frames, covers,
 //! tool flanges…) into the moving link that carries them leaves one rigid body per
