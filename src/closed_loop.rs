@@ -13,7 +13,7 @@ use nalgebra::{DVector, Isometry3, Vector3};
 use vinebench_controller::model::RobotModel;
 use vinebench_controller::onboard::{Mounting, OnBoard};
 use vinebench_controller::spatial::{Twist, Wrench};
-use vinebench_controller::supervisor::{Command, Event, Mode, Phase};
+use vinebench_controller::supervisor::{BunchId, Command, Event, Mode, Phase};
 use vinebench_sim::operator::GRAVITY;
 use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
@@ -51,7 +51,7 @@ pub struct TickRecord {
     /// Whether every HQP level solved.
     pub hqp_ok: bool,
     /// The bunch the supervisor works on.
-    pub target: Option<usize>,
+    pub target: Option<BunchId>,
     /// The autonomous reference pose x^d in W, when tracking one.
     pub reference_w: Option<Isometry3<f64>>,
 }

@@ -217,7 +217,7 @@ impl Summary {
                 .chain(r.qdot.iter())
                 .chain(r.wrench.iter())
                 .any(|v| !v.is_finite());
-        if let Some(report) = r.target.and_then(|b| self.reports.get_mut(b)) {
+        if let Some(report) = r.target.and_then(|b| self.reports.get_mut(b.0)) {
             if !report.modes.ends_with(r.mode.letter()) {
                 report.modes.push(r.mode.letter());
             }
@@ -228,16 +228,16 @@ impl Summary {
         }
         for e in &r.events {
             if let EventKind::Query { bunch, .. } = e.kind {
-                if let Some(report) = self.reports.get_mut(bunch) {
+                if let Some(report) = self.reports.get_mut(bunch.0) {
                     report.queries += 1;
                 }
             }
             match e.kind {
-                EventKind::Harvested(b) if b < self.bunches.len() => {
-                    self.bunches[b] = BunchOutcome::Harvested(e.time_s)
+                EventKind::Harvested(b) if b.0 < self.bunches.len() => {
+                    self.bunches[b.0] = BunchOutcome::Harvested(e.time_s)
                 }
-                EventKind::GaveUp(b) if b < self.bunches.len() => {
-                    self.bunches[b] = BunchOutcome::GaveUp(e.time_s)
+                EventKind::GaveUp(b) if b.0 < self.bunches.len() => {
+                    self.bunches[b.0] = BunchOutcome::GaveUp(e.time_s)
                 }
                 EventKind::Query { .. } => self.queries += 1,
                 _ => {}

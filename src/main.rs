@@ -233,7 +233,7 @@ fn demo(urdf: &str) -> Result<()> {
             },
         )?;
         tick_us.push(t0.elapsed().as_secs_f64() * 1e6);
-        let v = out.kinematics.j_be() * &out.solution.qdot;
+        let v = Twist::from(out.kinematics.j_be() * &out.solution.qdot);
         peak_speed = peak_speed.max(v.fixed_rows::<3>(0).norm());
         worst_tracking = worst_tracking.max((v - twist).fixed_rows::<3>(0).norm());
         let level = match &out.solution.levels[0].status {
@@ -283,7 +283,7 @@ fn demo(urdf: &str) -> Result<()> {
     let mut v = last.1;
     for _ in 0..200 {
         let out = ctl.tick(&q, ModeCommand::HandGuiding { wrench: &push })?;
-        v = out.kinematics.j_be() * &out.solution.qdot;
+        v = Twist::from(out.kinematics.j_be() * &out.solution.qdot);
         q += &out.solution.qdot * ts;
     }
     println!("hand-guiding, 10 N push along +y for 2 s:");

@@ -143,160 +143,15 @@ impl RobotModel {
     /// Builds the model from an already parsed URDF.
     pub fn from_urdf(robot: &urdf_rs::Robot, source: PathBuf, spec: &ChainSpec) -> Result<Self> {
         let tree = Tree::new(robot, &source)?;
-        for link in [&spec.base_link, &spec.tip_link] {
-            if !tree.has_link(link) {
-                return Err(ControllerError::UnknownLink {
-                    path: source,
-                    link: link.clone(),
-                });
-            }
-        }
-        let path_joints = tree.path(&spec.base_link, &spec.tip_link).ok_or_else(|| {
-            ControllerError::FrameNotOnChain {
-                path: source.clone(),
-                frame: spec.tip_link.clone(),
-                base: spec.base_link.clone(),
-                tip: spec.tip_link.clone(),
-            }
-        })?;
-        let coordinate_of = |name: &str| spec.joints.iter().position(|j| j == name);
-
-        // Every listed joint is on the path, in order — or, for a joint that only drives
-        // mimic joints on the path (a gripper's actuated finger, say), led by one of them.
-        let mimic_leaders: Vec<&str> = path_joints
-            .iter()
-            .filter_map(|&j| robot.joints[j].mimic.as_ref().map(|m| m.joint.as_str()))
-            .collect();
-        let mut last = None;
-        let mut limits = Vec::with_capacity(spec.joints.len());
-        for name in &spec.joints {
-            let Some(joint) = robot.joints.iter().find(|j| &j.name == name) else {
-                return Err(ControllerError::UnknownJoint {
-                    path: source,
-                    joint: name.clone(),
-                });
-            };
-            let on_path = path_joints
-                .iter()
-                .position(|&j| robot.joints[j].name == *name);
-            match on_path {
-                Some(p) if last.is_none_or(|l| p > l) => last = Some(p),
-                None if mimic_leaders.contains(&name.as_str()) => {}
-                _ => {
-                    return Err(ControllerError::JointNotOnChain {
-                        path: source,
-                        joint: name.clone(),
-                        base: spec.base_link.clone(),
-                        tip: spec.tip_link.clone(),
-                    })
-                }
-            }
-            let limit = joint_limits(joint).map_err(|problem| ControllerError::BadJoint {
-                path: source.clone(),
-                joint: name.clone(),
-                problem,
-            })?;
-            limits.push(limit);
-        }
-
-        let mut segments = Vec::new();
-        let mut pending = Isometry3::identity();
-        // Links rigidly attached to the path so far: name → (segments before it, offset).
-        let mut attached: Vec<(String, usize, Isometry3<f64>)> =
-            vec![(spec.base_link.clone(), 0, Isometry3::identity())];
-        for &ji in &path_joints {
-            let joint = &robot.joints[ji];
-            let bad = |problem: String| ControllerError::BadJoint {
-                path: source.clone(),
-                joint: joint.name.clone(),
-                problem,
-            };
-            let origin = urdf_pose(&joint.origin);
-            if !origin.translation.vector.iter().all(|v| v.is_finite())
-                || !origin.rotation.coords.iter().all(|v| v.is_finite())
-            {
-                return Err(bad("origin is not finite".into()));
-            }
-            let kind = match joint.joint_type {
-                urdf_rs::JointType::Fixed => {
-                    pending *= origin;
-                    attached.push((joint.child.link.clone(), segments.len(), pending));
-                    continue;
-                }
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                    JointKind::Revolute
-                }
-                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
-                ref other => {
-                    return Err(ControllerError::UnsupportedJoint {
-                        path: source.clone(),
-                        joint: joint.name.clone(),
-                        kind: format!("{other:?}").to_lowercase(),
-                    })
-                }
-            };
-            let axis = Vector3::from(joint.axis.xyz.0);
-            let axis = Unit::try_new(axis, 1e-9)
-                .filter(|a| a.iter().all(|v| v.is_finite()))
-                .ok_or_else(|| bad(format!("axis {:?} is zero or not finite", joint.axis.xyz.0)))?;
-            let (coordinate, multiplier, offset) = if let Some(c) = coordinate_of(&joint.name) {
-                (c, 1.0, 0.0)
-            } else {
-                let unlisted = || ControllerError::UnlistedJoint {
-                    path: source.clone(),
-                    joint: joint.name.clone(),
-                    base: spec.base_link.clone(),
-                    tip: spec.tip_link.clone(),
-                };
-                let mimic = joint.mimic.as_ref().ok_or_else(unlisted)?;
-                let c = coordinate_of(&mimic.joint).ok_or_else(unlisted)?;
-                (
-                    c,
-                    mimic.multiplier.unwrap_or(1.0),
-                    mimic.offset.unwrap_or(0.0),
-                )
-            };
-            segments.push(Segment {
-                name: joint.name.clone(),
-                origin: pending * origin,
-                kind,
-                axis,
-                coordinate,
-                multiplier,
-                offset,
-            });
-            pending = Isometry3::identity();
-            attached.push((
-                joint.child.link.clone(),
-                segments.len(),
-                Isometry3::identity(),
-            ));
-        }
-
-        // Every link hanging off the path through fixed joints only is a usable frame.
-        let mut frames = Vec::new();
-        let mut frame_names = HashMap::new();
-        let mut queue: Vec<(String, usize, Isometry3<f64>)> = attached;
-        while let Some((link, after_segments, offset)) = queue.pop() {
-            if frame_names.contains_key(&link) {
-                continue;
-            }
-            frame_names.insert(link.clone(), FrameId(frames.len()));
-            frames.push(AttachedFrame {
-                after_segments,
-                offset,
-            });
-            for &ci in tree.children(&link) {
-                let child = &robot.joints[ci];
-                if child.joint_type == urdf_rs::JointType::Fixed {
-                    queue.push((
-                        child.child.link.clone(),
-                        after_segments,
-                        offset * urdf_pose(&child.origin),
-                    ));
-                }
-            }
-        }
+        let cut = ChainCut {
+            robot,
+            source: &source,
+            spec,
+        };
+        let path_joints = cut.path(&tree)?;
+        let limits = cut.listed_joint_limits(&path_joints)?;
+        let (segments, attached) = cut.segments(&path_joints)?;
+        let (frames, frame_names) = attached_frames(robot, &tree, attached);
         let tip = frame_names[&spec.tip_link];
         Ok(Self {
             source,
@@ -459,4 +314,208 @@ impl<'a> Tree<'a> {
         joints.reverse();
         Some(joints)
     }
+}
+
+/// A link rigidly attached to the chain: its name, how many segments precede it, and
+/// its pose after them.
+type Attached = (String, usize, Isometry3<f64>);
+
+/// Cutting one chain out of a URDF: the steps of [`RobotModel::from_urdf`].
+struct ChainCut<'a> {
+    robot: &'a urdf_rs::Robot,
+    source: &'a PathBuf,
+    spec: &'a ChainSpec,
+}
+
+impl ChainCut<'_> {
+    /// The joints on the tree path from the base link to the tip link.
+    fn path(&self, tree: &Tree) -> Result<Vec<usize>> {
+        let spec = self.spec;
+        for link in [&spec.base_link, &spec.tip_link] {
+            if !tree.has_link(link) {
+                return Err(ControllerError::UnknownLink {
+                    path: self.source.clone(),
+                    link: link.clone(),
+                });
+            }
+        }
+        tree.path(&spec.base_link, &spec.tip_link)
+            .ok_or_else(|| ControllerError::FrameNotOnChain {
+                path: self.source.clone(),
+                frame: spec.tip_link.clone(),
+                base: spec.base_link.clone(),
+                tip: spec.tip_link.clone(),
+            })
+    }
+
+    /// Every listed joint is on the path, in order — or, for a joint that only drives
+    /// mimic joints on the path (a gripper's actuated finger, say), led by one of them.
+    /// Returns their limits, in the chain's order.
+    fn listed_joint_limits(&self, path_joints: &[usize]) -> Result<Vec<JointLimits>> {
+        let (robot, spec) = (self.robot, self.spec);
+        let mimic_leaders: Vec<&str> = path_joints
+            .iter()
+            .filter_map(|&j| robot.joints[j].mimic.as_ref().map(|m| m.joint.as_str()))
+            .collect();
+        let mut last = None;
+        let mut limits = Vec::with_capacity(spec.joints.len());
+        for name in &spec.joints {
+            let Some(joint) = robot.joints.iter().find(|j| &j.name == name) else {
+                return Err(ControllerError::UnknownJoint {
+                    path: self.source.clone(),
+                    joint: name.clone(),
+                });
+            };
+            let on_path = path_joints
+                .iter()
+                .position(|&j| robot.joints[j].name == *name);
+            match on_path {
+                Some(p) if last.is_none_or(|l| p > l) => last = Some(p),
+                None if mimic_leaders.contains(&name.as_str()) => {}
+                _ => {
+                    return Err(ControllerError::JointNotOnChain {
+                        path: self.source.clone(),
+                        joint: name.clone(),
+                        base: spec.base_link.clone(),
+                        tip: spec.tip_link.clone(),
+                    })
+                }
+            }
+            let limit = joint_limits(joint).map_err(|problem| ControllerError::BadJoint {
+                path: self.source.clone(),
+                joint: name.clone(),
+                problem,
+            })?;
+            limits.push(limit);
+        }
+        Ok(limits)
+    }
+
+    /// The moving segments along the path (fixed joints folded into the next origin),
+    /// and the links rigidly attached to the path so far.
+    fn segments(&self, path_joints: &[usize]) -> Result<(Vec<Segment>, Vec<Attached>)> {
+        let mut segments = Vec::new();
+        let mut pending = Isometry3::identity();
+        let mut attached: Vec<Attached> =
+            vec![(self.spec.base_link.clone(), 0, Isometry3::identity())];
+        for &ji in path_joints {
+            let joint = &self.robot.joints[ji];
+            let origin = urdf_pose(&joint.origin);
+            if !origin.translation.vector.iter().all(|v| v.is_finite())
+                || !origin.rotation.coords.iter().all(|v| v.is_finite())
+            {
+                return Err(self.bad(joint, "origin is not finite".into()));
+            }
+            let Some(kind) = self.kind(joint)? else {
+                pending *= origin;
+                attached.push((joint.child.link.clone(), segments.len(), pending));
+                continue;
+            };
+            let axis = Vector3::from(joint.axis.xyz.0);
+            let axis = Unit::try_new(axis, 1e-9)
+                .filter(|a| a.iter().all(|v| v.is_finite()))
+                .ok_or_else(|| {
+                    self.bad(
+                        joint,
+                        format!("axis {:?} is zero or not finite", joint.axis.xyz.0),
+                    )
+                })?;
+            let (coordinate, multiplier, offset) = self.coordinate(joint)?;
+            segments.push(Segment {
+                name: joint.name.clone(),
+                origin: pending * origin,
+                kind,
+                axis,
+                coordinate,
+                multiplier,
+                offset,
+            });
+            pending = Isometry3::identity();
+            attached.push((
+                joint.child.link.clone(),
+                segments.len(),
+                Isometry3::identity(),
+            ));
+        }
+        Ok((segments, attached))
+    }
+
+    fn bad(&self, joint: &urdf_rs::Joint, problem: String) -> ControllerError {
+        ControllerError::BadJoint {
+            path: self.source.clone(),
+            joint: joint.name.clone(),
+            problem,
+        }
+    }
+
+    /// The joint's kind, or None for a fixed joint.
+    fn kind(&self, joint: &urdf_rs::Joint) -> Result<Option<JointKind>> {
+        match joint.joint_type {
+            urdf_rs::JointType::Fixed => Ok(None),
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                Ok(Some(JointKind::Revolute))
+            }
+            urdf_rs::JointType::Prismatic => Ok(Some(JointKind::Prismatic)),
+            ref other => Err(ControllerError::UnsupportedJoint {
+                path: self.source.clone(),
+                joint: joint.name.clone(),
+                kind: format!("{other:?}").to_lowercase(),
+            }),
+        }
+    }
+
+    /// The chain coordinate that drives a moving joint, with its mimic multiplier and
+    /// offset (1 and 0 for a listed joint).
+    fn coordinate(&self, joint: &urdf_rs::Joint) -> Result<(usize, f64, f64)> {
+        let spec = self.spec;
+        let coordinate_of = |name: &str| spec.joints.iter().position(|j| j == name);
+        if let Some(c) = coordinate_of(&joint.name) {
+            return Ok((c, 1.0, 0.0));
+        }
+        let unlisted = || ControllerError::UnlistedJoint {
+            path: self.source.clone(),
+            joint: joint.name.clone(),
+            base: spec.base_link.clone(),
+            tip: spec.tip_link.clone(),
+        };
+        let mimic = joint.mimic.as_ref().ok_or_else(unlisted)?;
+        let c = coordinate_of(&mimic.joint).ok_or_else(unlisted)?;
+        Ok((
+            c,
+            mimic.multiplier.unwrap_or(1.0),
+            mimic.offset.unwrap_or(0.0),
+        ))
+    }
+}
+
+/// Every link hanging off the path through fixed joints only is a usable frame.
+fn attached_frames(
+    robot: &urdf_rs::Robot,
+    tree: &Tree,
+    attached: Vec<Attached>,
+) -> (Vec<AttachedFrame>, HashMap<String, FrameId>) {
+    let mut frames = Vec::new();
+    let mut frame_names = HashMap::new();
+    let mut queue = attached;
+    while let Some((link, after_segments, offset)) = queue.pop() {
+        if frame_names.contains_key(&link) {
+            continue;
+        }
+        frame_names.insert(link.clone(), FrameId(frames.len()));
+        frames.push(AttachedFrame {
+            after_segments,
+            offset,
+        });
+        for &ci in tree.children(&link) {
+            let child = &robot.joints[ci];
+            if child.joint_type == urdf_rs::JointType::Fixed {
+                queue.push((
+                    child.child.link.clone(),
+                    after_segments,
+                    offset * urdf_pose(&child.origin),
+                ));
+            }
+        }
+    }
+    (frames, frame_names)
 }

@@ -26,7 +26,8 @@ use crate::model::{FrameId, RobotModel};
 use crate::params::{Checker, ParamError};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{
-    Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig, ToolFeedback,
+    BunchId, Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
+    ToolFeedback,
 };
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
 
@@ -129,7 +130,7 @@ pub struct OnBoardOutput {
     /// Operator hand offset estimated on board (B), once calibrated.
     pub operator_offset: Option<Vector3<f64>>,
     /// The bunch the supervisor works on.
-    pub target: Option<usize>,
+    pub target: Option<BunchId>,
 }
 
 /// The robot's on-board stack for one arm.
@@ -200,7 +201,7 @@ impl OnBoard {
         self.ticks += 1;
         Ok(OnBoardOutput {
             hqp_ok: out.solution.ok(),
-            tcp_twist: out.kinematics.j_be() * &out.solution.qdot,
+            tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
             qdot: out.solution.qdot,
             decision,
             x_be,

@@ -191,11 +191,22 @@ impl Default for SupervisorConfig {
     }
 }
 
+/// Which bunch: the perception module's identifier of a detected bunch (vinebench's
+/// perception model numbers them in scene order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BunchId(pub usize);
+
+impl std::fmt::Display for BunchId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
 /// A head-camera detection: which bunch (the perception module's id) and where.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
     /// Bunch id.
-    pub bunch: usize,
+    pub bunch: BunchId,
     /// Rough position of the bunch, B.
     pub position: Vector3<f64>,
 }
@@ -208,7 +219,7 @@ pub enum PerceptionAnswer {
     /// Wrist camera on a bunch: the cut point, or `None` (and why).
     Wrist {
         /// Bunch id.
-        bunch: usize,
+        bunch: BunchId,
         /// Estimated cut point, B.
         cut_point: Option<Vector3<f64>>,
         /// Why it failed, for the record.
@@ -277,7 +288,7 @@ pub enum PerceptionRequest {
     /// Head camera detection.
     Head,
     /// Wrist camera estimate of this bunch's cut point.
-    Wrist(usize),
+    Wrist(BunchId),
 }
 
 /// Something that happened, with its reason.
@@ -302,16 +313,16 @@ pub enum EventKind {
     /// A wrist query was answered.
     Query {
         /// Bunch id.
-        bunch: usize,
+        bunch: BunchId,
         /// Queries on this bunch so far (this one included).
         count: u32,
         /// Whether it gave a cut point.
         success: bool,
     },
     /// A bunch was placed in the container.
-    Harvested(usize),
+    Harvested(BunchId),
     /// A bunch was given up.
-    GaveUp(usize),
+    GaveUp(BunchId),
 }
 
 /// An event at a time, with the reason.
@@ -354,7 +365,7 @@ pub struct Supervisor {
     target: Option<Detection>,
     cut_point: Option<Vector3<f64>>,
     queries: u32,
-    done_bunches: Vec<usize>,
+    done_bunches: Vec<BunchId>,
     /// Requests issued and not yet answered.
     waiting: bool,
     /// Phase-entry time (timeouts) and teleop anchor.
@@ -401,12 +412,12 @@ impl Supervisor {
     }
 
     /// The bunch being worked on, if any.
-    pub fn target_bunch(&self) -> Option<usize> {
+    pub fn target_bunch(&self) -> Option<BunchId> {
         self.target.map(|t| t.bunch)
     }
 
     /// Bunches harvested or given up so far.
-    pub fn finished_bunches(&self) -> &[usize] {
+    pub fn finished_bunches(&self) -> &[BunchId] {
         &self.done_bunches
     }
 
@@ -495,7 +506,7 @@ impl Supervisor {
         self.segment = Some((Segment::new(*x_be, *x_be, 1.0, 1.0, 1e-3), self.now));
     }
 
-    /// One tick.
+    /// One tick: the current phase's step, then the level-2 command of the mode.
     pub fn step(&mut self, obs: &Observation) -> Decision {
         self.now = obs.time_s;
         if self.home.is_none() {
@@ -503,108 +514,14 @@ impl Supervisor {
         }
         let mut tool = None;
         let mut perception = None;
-        let c = self.config.clone();
-        let contact = obs.wrench.fixed_rows::<3>(0).norm() > c.contact_force_n
-            || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
-
         match self.phase {
-            Phase::Detect => match (&obs.perception, self.waiting) {
-                (Some(PerceptionAnswer::Head(found)), true) => {
-                    self.waiting = false;
-                    let next = found
-                        .iter()
-                        .filter(|d| !self.done_bunches.contains(&d.bunch))
-                        .min_by(|a, b| {
-                            let da = (a.position - obs.x_be.translation.vector).norm();
-                            let db = (b.position - obs.x_be.translation.vector).norm();
-                            da.total_cmp(&db)
-                        })
-                        .copied();
-                    match next {
-                        Some(d) => {
-                            self.target = Some(d);
-                            self.queries = 0;
-                            let view_point =
-                                d.position + Vector3::new(0.0, 0.0, c.peduncle_above_cluster_m);
-                            let view = self.harvest_pose(view_point, c.view_distance_m);
-                            self.move_to(&obs.x_be, view);
-                            self.set_phase(
-                                Phase::ApproachView,
-                                &format!("head camera sees bunch {}", d.bunch),
-                            );
-                        }
-                        None => {
-                            let reason = if found.is_empty() {
-                                "the head camera sees no bunch"
-                            } else {
-                                "every bunch the head camera sees is done"
-                            };
-                            self.say("I see no more grapes to harvest.", reason);
-                            self.set_phase(Phase::Done, reason);
-                        }
-                    }
-                }
-                (_, false) => {
-                    perception = Some(PerceptionRequest::Head);
-                    self.waiting = true;
-                }
-                _ => {}
-            },
+            Phase::Detect => self.detect(obs, &mut perception),
             Phase::ApproachView if self.arrived() => {
                 self.set_phase(Phase::QueryWrist, "at the view pose");
             }
             Phase::QueryWrist => self.query_wrist(obs, &mut perception),
-            Phase::Teleoperate => {
-                if obs.button && !self.waiting {
-                    if let Some(t) = self.target {
-                        perception = Some(PerceptionRequest::Wrist(t.bunch));
-                        self.waiting = true;
-                        self.since_s = self.now;
-                    }
-                } else if self.waiting {
-                    self.query_wrist(obs, &mut perception);
-                } else if self.now - self.since_s > c.teleop_timeout_s {
-                    self.say(
-                        "Nobody answered; I leave this bunch.",
-                        "teleoperation timed out",
-                    );
-                    self.finish_bunch(
-                        &obs.x_be,
-                        false,
-                        "no button press within the teleoperation timeout",
-                    );
-                }
-            }
-            Phase::HandGuide => {
-                if contact {
-                    self.last_contact_s = Some(self.now);
-                }
-                match self.last_contact_s {
-                    Some(t) if self.now - t >= c.release_s => {
-                        self.last_contact_s = None;
-                        self.set_mode(
-                            Mode::Autonomous,
-                            &format!("no wrench above threshold for {} s", c.release_s),
-                        );
-                        self.set_phase(Phase::CloseGripper, "the operator let go at the cut point");
-                        self.segment =
-                            Some((Segment::new(obs.x_be, obs.x_be, 1.0, 1.0, 1e-3), self.now));
-                        self.waiting = false;
-                    }
-                    None if self.now - self.since_s > c.guide_timeout_s => {
-                        self.say(
-                            "Nobody guided me; I leave this bunch.",
-                            "hand-guiding timed out",
-                        );
-                        self.finish_bunch(
-                            &obs.x_be,
-                            false,
-                            "no contact within the hand-guiding timeout",
-                        );
-                    }
-                    _ => {}
-                }
-            }
+            Phase::Teleoperate => self.teleoperate(obs, &mut perception),
+            Phase::HandGuide => self.hand_guide(obs),
             Phase::PreGrasp if self.arrived() => {
                 if let Some(cut) = self.cut_point {
                     self.move_to(&obs.x_be, self.harvest_pose(cut, 0.0));
@@ -614,94 +531,221 @@ impl Supervisor {
             Phase::Grasp if self.arrived() => {
                 self.set_phase(Phase::CloseGripper, "at the cut point");
             }
-            Phase::CloseGripper => match obs.tool {
-                Some(ToolFeedback::Gripper(true)) => {
-                    self.waiting = false;
-                    self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
-                }
-                Some(ToolFeedback::Gripper(false)) => {
-                    self.waiting = false;
-                    tool = Some(ToolCommand::OpenGripper);
-                    self.miss(obs, "the gripper closed on nothing");
-                }
-                _ if !self.waiting => {
-                    tool = Some(ToolCommand::CloseGripper);
-                    self.waiting = true;
-                }
-                _ => {}
-            },
-            Phase::CloseScissors => match obs.tool {
-                Some(ToolFeedback::Scissors(true)) => {
-                    self.waiting = false;
-                    let lift = Isometry3::from_parts(
-                        Translation3::from(
-                            obs.x_be.translation.vector
-                                - Vector3::new(0.0, 0.0, c.lift_m)
-                                - (obs.x_be.rotation * Vector3::z()) * c.lift_m,
-                        ),
-                        obs.x_be.rotation,
-                    );
-                    self.move_to(&obs.x_be, lift);
-                    self.set_phase(Phase::Lift, "the peduncle is cut");
-                }
-                Some(ToolFeedback::Scissors(false)) => {
-                    self.waiting = false;
-                    tool = Some(ToolCommand::OpenGripper);
-                    self.miss(obs, "the scissors cut nothing");
-                }
-                _ if !self.waiting => {
-                    tool = Some(ToolCommand::CloseScissors);
-                    self.waiting = true;
-                }
-                _ => {}
-            },
+            Phase::CloseGripper => self.close_gripper(obs, &mut tool),
+            Phase::CloseScissors => self.close_scissors(obs, &mut tool),
             Phase::Lift if self.arrived() => {
-                self.move_to(&obs.x_be, c.drop_pose);
+                self.move_to(&obs.x_be, self.config.drop_pose);
                 self.set_phase(Phase::Place, "the bunch is clear");
             }
             Phase::Place if self.arrived() => {
                 tool = Some(ToolCommand::OpenGripper);
                 self.set_phase(Phase::Release, "above the container");
             }
-            Phase::Release if self.now - self.since_s >= c.open_gripper_wait_s => {
-                if let Some(t) = self.target.take() {
-                    self.done_bunches.push(t.bunch);
-                    self.event(EventKind::Harvested(t.bunch), "released over the container");
-                }
-                let home = self.home.unwrap_or(obs.x_be);
-                self.move_to(&obs.x_be, home);
-                self.set_phase(Phase::Retreat, "released over the container");
+            Phase::Release if self.now - self.since_s >= self.config.open_gripper_wait_s => {
+                self.released(obs);
             }
             Phase::Retreat if self.arrived() => {
                 self.finish_bunch(&obs.x_be, true, "back at the starting pose");
             }
             _ => {}
         }
+        Decision {
+            mode: self.mode,
+            phase: self.phase,
+            command: self.command(obs),
+            tool,
+            perception,
+            events: std::mem::take(&mut self.events),
+        }
+    }
 
-        let command = match self.mode {
+    /// What level 2 does in the current mode.
+    fn command(&self, obs: &Observation) -> Command {
+        match self.mode {
             Mode::Autonomous => Command::Track(self.reference(&obs.x_be)),
             Mode::Teleoperation => {
                 let offset = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+                let above = Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
                 Command::Teleop {
                     input: TeleopInput {
                         position: self.anchor + offset,
                         velocity: Vector3::zeros(),
                     },
-                    look_at: self
-                        .target
-                        .map(|t| t.position + Vector3::new(0.0, 0.0, c.peduncle_above_cluster_m)),
+                    look_at: self.target.map(|t| t.position + above),
                 }
             }
             Mode::HandGuiding => Command::HandGuide,
-        };
-        Decision {
-            mode: self.mode,
-            phase: self.phase,
-            command,
-            tool,
-            perception,
-            events: std::mem::take(&mut self.events),
         }
+    }
+
+    /// Detect: ask the head camera (once); on its answer, head for the nearest bunch
+    /// not yet done, or finish.
+    fn detect(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+        match (&obs.perception, self.waiting) {
+            (Some(PerceptionAnswer::Head(found)), true) => {
+                self.waiting = false;
+                let next = found
+                    .iter()
+                    .filter(|d| !self.done_bunches.contains(&d.bunch))
+                    .min_by(|a, b| {
+                        let da = (a.position - obs.x_be.translation.vector).norm();
+                        let db = (b.position - obs.x_be.translation.vector).norm();
+                        da.total_cmp(&db)
+                    })
+                    .copied();
+                match next {
+                    Some(d) => self.approach(obs, d),
+                    None => {
+                        let reason = if found.is_empty() {
+                            "the head camera sees no bunch"
+                        } else {
+                            "every bunch the head camera sees is done"
+                        };
+                        self.say("I see no more grapes to harvest.", reason);
+                        self.set_phase(Phase::Done, reason);
+                    }
+                }
+            }
+            (_, false) => {
+                *perception = Some(PerceptionRequest::Head);
+                self.waiting = true;
+            }
+            _ => {}
+        }
+    }
+
+    /// Takes bunch `d` as the target and moves the wrist camera to its view pose.
+    fn approach(&mut self, obs: &Observation, d: Detection) {
+        self.target = Some(d);
+        self.queries = 0;
+        let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
+        let view = self.harvest_pose(view_point, self.config.view_distance_m);
+        self.move_to(&obs.x_be, view);
+        self.set_phase(
+            Phase::ApproachView,
+            &format!("head camera sees bunch {}", d.bunch),
+        );
+    }
+
+    /// Teleoperate: each button press is a new wrist query; no press for
+    /// `teleop_timeout_s` gives the bunch up.
+    fn teleoperate(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+        if obs.button && !self.waiting {
+            if let Some(t) = self.target {
+                *perception = Some(PerceptionRequest::Wrist(t.bunch));
+                self.waiting = true;
+                self.since_s = self.now;
+            }
+        } else if self.waiting {
+            self.query_wrist(obs, perception);
+        } else if self.now - self.since_s > self.config.teleop_timeout_s {
+            self.say(
+                "Nobody answered; I leave this bunch.",
+                "teleoperation timed out",
+            );
+            self.finish_bunch(
+                &obs.x_be,
+                false,
+                "no button press within the teleoperation timeout",
+            );
+        }
+    }
+
+    /// Hand-guide: once the wrench has stayed below threshold for `release_s` after a
+    /// contact, A resumes at "close gripper"; no contact for `guide_timeout_s` gives up.
+    fn hand_guide(&mut self, obs: &Observation) {
+        let c = &self.config;
+        let contact = obs.wrench.fixed_rows::<3>(0).norm() > c.contact_force_n
+            || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
+        let (release_s, guide_timeout_s) = (c.release_s, c.guide_timeout_s);
+        if contact {
+            self.last_contact_s = Some(self.now);
+        }
+        match self.last_contact_s {
+            Some(t) if self.now - t >= release_s => {
+                self.last_contact_s = None;
+                self.set_mode(
+                    Mode::Autonomous,
+                    &format!("no wrench above threshold for {release_s} s"),
+                );
+                self.set_phase(Phase::CloseGripper, "the operator let go at the cut point");
+                self.segment = Some((Segment::new(obs.x_be, obs.x_be, 1.0, 1.0, 1e-3), self.now));
+                self.waiting = false;
+            }
+            None if self.now - self.since_s > guide_timeout_s => {
+                self.say(
+                    "Nobody guided me; I leave this bunch.",
+                    "hand-guiding timed out",
+                );
+                self.finish_bunch(
+                    &obs.x_be,
+                    false,
+                    "no contact within the hand-guiding timeout",
+                );
+            }
+            _ => {}
+        }
+    }
+
+    /// Close gripper: command it (once); holding → scissors, nothing → ask for help.
+    fn close_gripper(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
+        match obs.tool {
+            Some(ToolFeedback::Gripper(true)) => {
+                self.waiting = false;
+                self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
+            }
+            Some(ToolFeedback::Gripper(false)) => {
+                self.waiting = false;
+                *tool = Some(ToolCommand::OpenGripper);
+                self.miss(obs, "the gripper closed on nothing");
+            }
+            _ if !self.waiting => {
+                *tool = Some(ToolCommand::CloseGripper);
+                self.waiting = true;
+            }
+            _ => {}
+        }
+    }
+
+    /// Close scissors: command them (once); cut → lift, nothing → ask for help.
+    fn close_scissors(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
+        match obs.tool {
+            Some(ToolFeedback::Scissors(true)) => {
+                self.waiting = false;
+                let lift_m = self.config.lift_m;
+                let lift = Isometry3::from_parts(
+                    Translation3::from(
+                        obs.x_be.translation.vector
+                            - Vector3::new(0.0, 0.0, lift_m)
+                            - (obs.x_be.rotation * Vector3::z()) * lift_m,
+                    ),
+                    obs.x_be.rotation,
+                );
+                self.move_to(&obs.x_be, lift);
+                self.set_phase(Phase::Lift, "the peduncle is cut");
+            }
+            Some(ToolFeedback::Scissors(false)) => {
+                self.waiting = false;
+                *tool = Some(ToolCommand::OpenGripper);
+                self.miss(obs, "the scissors cut nothing");
+            }
+            _ if !self.waiting => {
+                *tool = Some(ToolCommand::CloseScissors);
+                self.waiting = true;
+            }
+            _ => {}
+        }
+    }
+
+    /// Released over the container: the bunch counts as harvested; back home.
+    fn released(&mut self, obs: &Observation) {
+        if let Some(t) = self.target.take() {
+            self.done_bunches.push(t.bunch);
+            self.event(EventKind::Harvested(t.bunch), "released over the container");
+        }
+        let home = self.home.unwrap_or(obs.x_be);
+        self.move_to(&obs.x_be, home);
+        self.set_phase(Phase::Retreat, "released over the container");
     }
 
     /// Asks the wrist camera (once) and acts on its answer.

@@ -250,7 +250,7 @@ impl ArmController {
             levels.push(Level::new("posture", posture.update(&kinematics, ())));
         }
         let solution = self.hqp.solve(&Stack { joint_box, levels })?;
-        self.v_prev = kinematics.j_be() * &solution.qdot;
+        self.v_prev = Twist::from(kinematics.j_be() * &solution.qdot);
         Ok(TickOutput {
             kinematics,
             solution,

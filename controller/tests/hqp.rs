@@ -4,10 +4,11 @@
 
 mod common;
 
+use clarabel::solver::SolverStatus;
 use common::Rng;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
-use vinebench_controller::hqp::solver::{HqpSettings, HqpSolver, LevelStatus};
+use vinebench_controller::hqp::solver::{HqpSettings, HqpSolver, LevelFailure, LevelStatus};
 use vinebench_controller::hqp::{JointBox, Level, Rows, Stack};
 
 /// A random stack: 3–9 joints, 1–4 levels of 1–7 rows mixing equalities, two-sided,
@@ -234,7 +235,10 @@ fn a_failed_level_falls_back_to_the_safest_box_command() {
     let s = solver.solve(&stack).unwrap();
     assert_eq!(s.failed_level, Some(0));
     assert!(
-        matches!(&s.levels[0].status, LevelStatus::Failed(why) if why.contains("MaxIterations")),
+        matches!(
+            &s.levels[0].status,
+            LevelStatus::Failed(LevelFailure::Solver(SolverStatus::MaxIterations))
+        ),
         "{:?}",
         s.levels[0]
     );

@@ -116,7 +116,7 @@ fn a_joint_outside_its_range_is_brought_back() {
 }
 
 fn sinusoid(t: f64) -> Twist {
-    Vector6::new(
+    Twist::new(
         0.05 * (1.3 * t).sin(),
         0.04 * (0.9 * t).cos() - 0.04,
         0.03 * (1.1 * t).sin(),
@@ -157,7 +157,7 @@ fn admittance_tracks_the_reference_velocity_exactly() {
         assert!(out.solution.ok());
         assert_eq!(out.solution.min_norm, MinimumNorm::ClosedForm);
         let v = out.kinematics.j_be() * &out.solution.qdot;
-        worst = worst.max((v - v_d).norm() / v_d.norm().max(1e-3));
+        worst = worst.max((v - *v_d).norm() / v_d.norm().max(1e-3));
         let j = DMatrix::from_column_slice(6, 9, out.kinematics.j_be().as_slice());
         let qdot_min_norm =
             JacobiSvd::new(&j).solve(&DVector::from_column_slice(v_d.as_slice()), 1e-12);
@@ -198,10 +198,10 @@ fn hand_guiding_push_settles_at_the_damping_velocity() {
             let out = ctl
                 .tick(&q, ModeCommand::HandGuiding { wrench: &wrench })
                 .unwrap();
-            v = out.kinematics.j_be() * &out.solution.qdot;
+            v = Twist::from(out.kinematics.j_be() * &out.solution.qdot);
             q += &out.solution.qdot * TS;
         }
-        let rel = (v - expected).norm() / expected.norm();
+        let rel = (*v - expected).norm() / expected.norm();
         eprintln!(
             "h = {:?}: settled relative error {rel:e}",
             wrench.as_slice()

@@ -107,16 +107,16 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                 (0..world.cut_points.len())
                     .filter(|b| !world.harvested.contains(b))
                     .map(|b| Detection {
-                        bunch: b,
+                        bunch: BunchId(b),
                         position: world.cut_points[b] - Vector3::new(0.0, 0.0, 0.11),
                     })
                     .collect(),
             ),
-            PerceptionRequest::Wrist(b) => {
+            PerceptionRequest::Wrist(BunchId(b)) => {
                 world.queries[b] += 1;
                 let ok = (world.wrist_succeeds)(b, world.queries[b]);
                 PerceptionAnswer::Wrist {
-                    bunch: b,
+                    bunch: BunchId(b),
                     cut_point: ok.then_some(world.cut_points[b]),
                     reason: if ok {
                         "peduncle visible".into()
@@ -259,7 +259,10 @@ fn no_bunch_idle_operator_and_several_bunches() {
     };
     let trace = run(&mut idle, config, 60.0);
     assert_eq!(
-        count(&trace.events, |k| matches!(k, EventKind::GaveUp(0))),
+        count(&trace.events, |k| matches!(
+            k,
+            EventKind::GaveUp(BunchId(0))
+        )),
         1
     );
     assert_eq!(trace.end, Phase::Done);

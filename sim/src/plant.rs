@@ -10,7 +10,7 @@
 use nalgebra::{DVector, Isometry3, Point3, Vector3};
 use vinebench_controller::onboard::Sensors;
 use vinebench_controller::supervisor::{
-    Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
+    BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
 };
 
 use crate::error::SimError;
@@ -159,14 +159,14 @@ impl Plant {
                     found
                         .iter()
                         .map(|d| Detection {
-                            bunch: d.bunch,
+                            bunch: BunchId(d.bunch),
                             position: self.to_b(&d.position_w),
                         })
                         .collect(),
                 )
             }
             PerceptionRequest::Wrist(bunch) => {
-                match self.perception.wrist_query(&truth, &self.wrist, bunch) {
+                match self.perception.wrist_query(&truth, &self.wrist, bunch.0) {
                     WristEstimate::Found {
                         cut_point_w,
                         visibility,

@@ -73,10 +73,32 @@ pub enum LevelStatus {
     },
     /// Solved to reduced accuracy and accepted (see [`HqpSettings::accept_almost_solved`]).
     AlmostSolved,
-    /// Not solved; the text says why (Clarabel's status or a setup error).
-    Failed(String),
+    /// Not solved, and why.
+    Failed(LevelFailure),
     /// Not attempted because a higher level failed.
     Skipped,
+}
+
+/// Why a level was not solved.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LevelFailure {
+    /// Clarabel ended with this status (iteration cap, infeasibility, …) and it is not
+    /// accepted.
+    Solver(SolverStatus),
+    /// Clarabel reported a solution with non-finite values.
+    NonFinite,
+    /// Clarabel refused the problem at setup (the text is its message).
+    Setup(String),
+}
+
+impl std::fmt::Display for LevelFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LevelFailure::Solver(status) => write!(f, "Clarabel ended with {status:?}"),
+            LevelFailure::NonFinite => write!(f, "Clarabel's solution is not finite"),
+            LevelFailure::Setup(why) => write!(f, "solver setup: {why}"),
+        }
+    }
 }
 
 /// What happened on one level.
@@ -119,8 +141,8 @@ pub enum MinimumNorm {
     Qp,
     /// Solved by the exact active-set method.
     ActiveSet,
-    /// The QP failed (the text says why); the last level's own solution is used.
-    Failed(String),
+    /// The QP failed; the last level's own solution is used.
+    Failed(LevelFailure),
     /// Not run (a level failed, or there are no levels).
     NotRun,
 }
@@ -344,7 +366,7 @@ impl HqpSolver {
             Err(e) => {
                 self.cache[i] = None;
                 (
-                    LevelStatus::Failed(format!("solver setup: {e}")),
+                    LevelStatus::Failed(LevelFailure::Setup(e.to_string())),
                     Vec::new(),
                     0,
                 )
@@ -354,7 +376,11 @@ impl HqpSolver {
 
     fn run(&mut self, i: usize) -> (LevelStatus, Vec<f64>, u32) {
         let Some(cached) = self.cache[i].as_mut() else {
-            return (LevelStatus::Failed("no solver".into()), Vec::new(), 0);
+            return (
+                LevelStatus::Failed(LevelFailure::Setup("no cached solver".into())),
+                Vec::new(),
+                0,
+            );
         };
         cached.solver.solve();
         let sol = &cached.solver.solution;
@@ -364,7 +390,10 @@ impl HqpSolver {
             SolverStatus::AlmostSolved if finite && self.settings.accept_almost_solved => {
                 LevelStatus::AlmostSolved
             }
-            other => LevelStatus::Failed(format!("{other:?}")),
+            SolverStatus::Solved | SolverStatus::AlmostSolved if !finite => {
+                LevelStatus::Failed(LevelFailure::NonFinite)
+            }
+            other => LevelStatus::Failed(LevelFailure::Solver(other)),
         };
         (status, sol.x.clone(), sol.iterations)
     }

@@ -159,7 +159,7 @@ impl AdmittanceTask {
             .copy_from(&(x_be.translation.vector - r.pose.translation.vector));
         e.fixed_rows_mut::<3>(3)
             .copy_from(&orientation_error(&x_be.rotation, &r.pose.rotation));
-        Twist::from_fn(|i, _| {
+        Twist::from_fn(|i| {
             let rhs = input.wrench[i]
                 + g.k_m[i] * r.accel[i]
                 + g.k_m[i] / g.ts_s * input.v_prev[i]

@@ -82,7 +82,7 @@ impl FtSensor {
         // held by the test that weighs the tool at tilted poses.
         let p = &world.integration_parameters;
         let substep = p.dt as f64 / p.num_solver_iterations.max(1) as f64;
-        Wrench::from_fn(|k, _| {
+        Wrench::from_fn(|k| {
             if k < 3 {
                 i[k] as f64 / substep
             } else {

@@ -155,8 +155,6 @@ impl SimRobot {
         base_pose: &Isometry3<f64>,
     ) -> Result<Self, SimError> {
         let path = &config.urdf;
-        let search = urdf_prep::package_search_path(&config.package_path);
-        let detach: Vec<&str> = config.tool_link.iter().map(String::as_str).collect();
         let initial = |name: &str| {
             config
                 .initial_positions
@@ -165,120 +163,12 @@ impl SimRobot {
                 .map(|(_, v)| *v)
                 .unwrap_or(0.0)
         };
-        for (name, value) in &config.initial_positions {
-            if !value.is_finite() {
-                return Err(urdf_error(
-                    path,
-                    format!("initial position of `{name}` is not finite"),
-                ));
-            }
-        }
-        let in_chain = |name: &str| config.chain.joints.iter().any(|j| j == name);
-        let prepared = urdf_prep::prepare(path, &search, &detach, in_chain, initial)?;
-        for (name, _) in &config.initial_positions {
-            if !prepared
-                .original
-                .joints
-                .iter()
-                .any(|j| &j.name == name && j.joint_type != urdf_rs::JointType::Fixed)
-            {
-                return Err(urdf_error(
-                    path,
-                    format!("initial position for unknown joint `{name}`"),
-                ));
-            }
-        }
-        let options = UrdfLoaderOptions {
-            make_roots_fixed: true,
-            // A compound collider cannot hold triangle meshes: links become convex hulls.
-            mesh_converter: Some(MeshConverter::ConvexHull),
-            shift: to_pose(base_pose),
-            collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
-            // A slow robot must not fall asleep: its joints would stop integrating.
-            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            ..UrdfLoaderOptions::default()
-        };
-        let (mut urdf_robot, parsed) = UrdfRobot::from_str(&prepared.text, options, Path::new("/"))
-            .map_err(|e| urdf_error(path, format!("rapier3d-urdf: {e}")))?;
-        for joint in &mut urdf_robot.joints {
-            joint.joint.limit_axes = JointAxesMask::empty();
-        }
-        let link_names: Vec<String> = urdf_robot
-            .links
-            .iter()
-            .map(|l| parsed.links[l.urdf_link_index].name.clone())
-            .collect();
-        let joint_names: Vec<String> = urdf_robot
-            .joints
-            .iter()
-            .map(|j| parsed.joints[j.urdf_joint_index].name.clone())
-            .collect();
-        let handles = urdf_robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::JOINTS_ARE_KINEMATIC
-                | UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
-        let link_bodies: HashMap<String, RigidBodyHandle> = link_names
-            .iter()
-            .cloned()
-            .zip(handles.links.iter().map(|l| l.body))
-            .collect();
-
-        // Movable joints, by name, with their place in the generalized coordinates.
-        let mut joints = Vec::new();
-        let mut root = None;
-        for (name, jh) in joint_names.iter().zip(&handles.joints) {
-            let Some(handle) = jh.joint else { continue };
-            let Some((multibody, link_id)) = world.multibody_joints.get(handle) else {
-                continue;
-            };
-            root = Some(multibody.root().rigid_body_handle());
-            let Some(link) = multibody.link(link_id) else {
-                continue;
-            };
-            let free = !link.joint().data.locked_axes.bits();
-            let coordinate = if free & JointAxesMask::LIN_X.bits() != 0 {
-                0
-            } else if free & JointAxesMask::ANG_X.bits() != 0 {
-                3
-            } else {
-                continue; // fixed
-            };
-            let urdf_joint = prepared.original.joints.iter().find(|j| &j.name == name);
-            let limits = urdf_joint
-                .and_then(|j| joint_limits(j).ok())
-                .unwrap_or(JointLimits {
-                    position_min: f64::NEG_INFINITY,
-                    position_max: f64::INFINITY,
-                    velocity_max: f64::INFINITY,
-                    effort_max: f64::INFINITY,
-                });
-            joints.push(SimJoint {
-                name: name.clone(),
-                link_id,
-                coordinate,
-                limits,
-            });
-        }
-        let multibody_root =
-            root.ok_or_else(|| urdf_error(path, "the URDF has no movable joint".into()))?;
-        let chain = config
-            .chain
-            .joints
-            .iter()
-            .map(|name| {
-                joints.iter().position(|j| &j.name == name).ok_or_else(|| {
-                    urdf_error(
-                        path,
-                        format!(
-                            "chain joint `{name}` is not a movable joint of the simulated robot"
-                        ),
-                    )
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let prepared = prepare_urdf(config, initial)?;
+        let loaded = load_multibody(world, &prepared.text, path, base_pose)?;
+        let (joints, multibody_root) = movable_joints(world, &loaded, &prepared.original);
+        let multibody_root = multibody_root
+            .ok_or_else(|| urdf_error(path, "the URDF has no movable joint".into()))?;
+        let chain = chain_indices(config, &joints)?;
         let (sensor_link, sensor_in_link) = prepared
             .link_map
             .get(&config.ft_sensor_frame)
@@ -292,13 +182,12 @@ impl SimRobot {
                     ),
                 )
             })?;
-
         let mut robot = Self {
             multibody_root,
             command: vec![0.0; chain.len()],
             joints,
             chain,
-            link_bodies,
+            link_bodies: loaded.link_bodies,
             link_map: prepared.link_map.clone(),
             tool: None,
             sensor_link,
@@ -593,4 +482,158 @@ fn primitive_shape(geometry: &urdf_rs::Geometry) -> Option<SharedShape> {
         }
         urdf_rs::Geometry::Mesh { .. } => None,
     }
+}
+
+/// The URDF prepared for Rapier (package:// resolved, fixed links fused, the tool
+/// detached, joints outside the chain frozen at their initial positions), after
+/// checking the initial positions name movable joints with finite values.
+fn prepare_urdf(
+    config: &RobotConfig,
+    initial: impl Fn(&str) -> f64,
+) -> Result<urdf_prep::PreparedUrdf, SimError> {
+    let path = &config.urdf;
+    for (name, value) in &config.initial_positions {
+        if !value.is_finite() {
+            return Err(urdf_error(
+                path,
+                format!("initial position of `{name}` is not finite"),
+            ));
+        }
+    }
+    let search = urdf_prep::package_search_path(&config.package_path);
+    let detach: Vec<&str> = config.tool_link.iter().map(String::as_str).collect();
+    let in_chain = |name: &str| config.chain.joints.iter().any(|j| j == name);
+    let prepared = urdf_prep::prepare(path, &search, &detach, in_chain, initial)?;
+    for (name, _) in &config.initial_positions {
+        if !prepared
+            .original
+            .joints
+            .iter()
+            .any(|j| &j.name == name && j.joint_type != urdf_rs::JointType::Fixed)
+        {
+            return Err(urdf_error(
+                path,
+                format!("initial position for unknown joint `{name}`"),
+            ));
+        }
+    }
+    Ok(prepared)
+}
+
+/// The robot as rapier3d-urdf inserted it: link bodies by name, joint names and handles.
+struct LoadedMultibody {
+    link_bodies: HashMap<String, RigidBodyHandle>,
+    joint_names: Vec<String>,
+    joint_handles: Vec<Option<MultibodyJointHandle>>,
+}
+
+/// Loads the prepared URDF as a kinematic multibody (limits cleared: the actuation
+/// enforces them), its base at `base_pose`.
+fn load_multibody(
+    world: &mut PhysicsWorld,
+    text: &str,
+    path: &Path,
+    base_pose: &Isometry3<f64>,
+) -> Result<LoadedMultibody, SimError> {
+    let options = UrdfLoaderOptions {
+        make_roots_fixed: true,
+        // A compound collider cannot hold triangle meshes: links become convex hulls.
+        mesh_converter: Some(MeshConverter::ConvexHull),
+        shift: to_pose(base_pose),
+        collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
+        // A slow robot must not fall asleep: its joints would stop integrating.
+        rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        ..UrdfLoaderOptions::default()
+    };
+    let (mut urdf_robot, parsed) = UrdfRobot::from_str(text, options, Path::new("/"))
+        .map_err(|e| urdf_error(path, format!("rapier3d-urdf: {e}")))?;
+    for joint in &mut urdf_robot.joints {
+        joint.joint.limit_axes = JointAxesMask::empty();
+    }
+    let link_names: Vec<String> = urdf_robot
+        .links
+        .iter()
+        .map(|l| parsed.links[l.urdf_link_index].name.clone())
+        .collect();
+    let joint_names: Vec<String> = urdf_robot
+        .joints
+        .iter()
+        .map(|j| parsed.joints[j.urdf_joint_index].name.clone())
+        .collect();
+    let handles = urdf_robot.insert_using_multibody_joints(
+        &mut world.bodies,
+        &mut world.colliders,
+        &mut world.multibody_joints,
+        UrdfMultibodyOptions::JOINTS_ARE_KINEMATIC | UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+    Ok(LoadedMultibody {
+        link_bodies: link_names
+            .into_iter()
+            .zip(handles.links.iter().map(|l| l.body))
+            .collect(),
+        joint_names,
+        joint_handles: handles.joints.iter().map(|j| j.joint).collect(),
+    })
+}
+
+/// Movable joints, by name, with their place in the generalized coordinates, and the
+/// multibody's root body.
+fn movable_joints(
+    world: &PhysicsWorld,
+    loaded: &LoadedMultibody,
+    original: &urdf_rs::Robot,
+) -> (Vec<SimJoint>, Option<RigidBodyHandle>) {
+    let mut joints = Vec::new();
+    let mut root = None;
+    for (name, handle) in loaded.joint_names.iter().zip(&loaded.joint_handles) {
+        let Some(handle) = *handle else { continue };
+        let Some((multibody, link_id)) = world.multibody_joints.get(handle) else {
+            continue;
+        };
+        root = Some(multibody.root().rigid_body_handle());
+        let Some(link) = multibody.link(link_id) else {
+            continue;
+        };
+        let free = !link.joint().data.locked_axes.bits();
+        let coordinate = if free & JointAxesMask::LIN_X.bits() != 0 {
+            0
+        } else if free & JointAxesMask::ANG_X.bits() != 0 {
+            3
+        } else {
+            continue; // fixed
+        };
+        let urdf_joint = original.joints.iter().find(|j| &j.name == name);
+        let limits = urdf_joint
+            .and_then(|j| joint_limits(j).ok())
+            .unwrap_or(JointLimits {
+                position_min: f64::NEG_INFINITY,
+                position_max: f64::INFINITY,
+                velocity_max: f64::INFINITY,
+                effort_max: f64::INFINITY,
+            });
+        joints.push(SimJoint {
+            name: name.clone(),
+            link_id,
+            coordinate,
+            limits,
+        });
+    }
+    (joints, root)
+}
+
+/// Index in `joints` of each chain joint, in the chain's order.
+fn chain_indices(config: &RobotConfig, joints: &[SimJoint]) -> Result<Vec<usize>, SimError> {
+    config
+        .chain
+        .joints
+        .iter()
+        .map(|name| {
+            joints.iter().position(|j| &j.name == name).ok_or_else(|| {
+                urdf_error(
+                    &config.urdf,
+                    format!("chain joint `{name}` is not a movable joint of the simulated robot"),
+                )
+            })
+        })
+        .collect()
 }

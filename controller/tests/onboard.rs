@@ -1,0 +1,160 @@
+//! The on-board tick behind its boundary: from `Sensors` alone it compensates the F/T
+//! reading, asks the head camera first, keeps the command inside the joint box, sets
+//! t0 of the arm estimator at `calibration_s` (no operator offset before), and acts on
+//! a perception answer only when it arrives.
+
+mod common;
+
+use common::{ready_pose, right_arm};
+use nalgebra::{DVector, Vector3};
+use vinebench_controller::ft::Payload;
+use vinebench_controller::imu_arm::ImuSample;
+use vinebench_controller::kinematics::Kinematics;
+use vinebench_controller::onboard::{EstimatorConfig, Mounting, OnBoard, Sensors};
+use vinebench_controller::spatial::Wrench;
+use vinebench_controller::supervisor::{
+    BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, Phase, SupervisorConfig,
+};
+use vinebench_controller::tick::ControllerConfig;
+
+const G: f64 = 9.81;
+
+/// An IMU lying still, level, facing north: gravity up, field north and down.
+fn still_imu() -> ImuSample {
+    ImuSample {
+        gyro: Vector3::zeros(),
+        accel: Vector3::new(0.0, 0.0, G),
+        mag: Vector3::new(0.0, 24.9, -39.9),
+    }
+}
+
+/// What a still robot's sensors read at `time_s`: a tool of 1 kg hanging 5 cm below
+/// the sensor, weighed by it.
+fn sensors(
+    model: &vinebench_controller::model::RobotModel,
+    q: &DVector<f64>,
+    time_s: f64,
+) -> Sensors {
+    let kin = Kinematics::new(model, q).unwrap();
+    let x_bs = kin.frame_pose(model, model.frame("right_ft_sensor").unwrap());
+    let payload = Payload {
+        mass_kg: 1.0,
+        com_s: Vector3::new(0.0, 0.0, 0.05),
+    };
+    // The tool's weight, as the sensor sees it (force and moment about S, in S).
+    let f_s = x_bs.rotation.inverse() * Vector3::new(0.0, 0.0, -G * payload.mass_kg);
+    let t_s = payload.com_s.cross(&f_s);
+    Sensors {
+        time_s,
+        q: q.clone(),
+        qdot: DVector::zeros(q.len()),
+        ft_s: Wrench::from_parts(&f_s, &t_s),
+        payload,
+        imu_upper: still_imu(),
+        imu_fore: still_imu(),
+        button: false,
+        perception: None,
+        tool: None,
+    }
+}
+
+fn onboard() -> OnBoard {
+    let model = right_arm();
+    let controller = ControllerConfig::default();
+    let mounting = Mounting {
+        ft_sensor_frame: "right_ft_sensor".into(),
+        gravity_b: Vector3::new(0.0, 0.0, -G),
+    };
+    OnBoard::new(
+        model,
+        &controller,
+        SupervisorConfig::default(),
+        &EstimatorConfig::default(),
+        &mounting,
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_onboard_tick_works_from_its_sensors_alone() {
+    let mut robot = onboard();
+    let model = robot.model().clone();
+    let q = ready_pose();
+    let calibration_tick = 50; // EstimatorConfig::default().calibration_s / Ts
+    for tick in 0..60u32 {
+        let out = robot
+            .step(&sensors(&model, &q, tick as f64 * 0.01))
+            .unwrap();
+        // The tool's own weight is compensated away.
+        assert!(
+            out.wrench.norm() < 1e-9,
+            "tick {tick}: compensated wrench {:?}",
+            out.wrench
+        );
+        assert_eq!(out.decision.mode, Mode::Autonomous);
+        // The head camera is asked once, on the first tick, and nothing moves without
+        // an answer.
+        let asked_head = out.decision.perception == Some(PerceptionRequest::Head);
+        assert_eq!(
+            asked_head,
+            tick == 0,
+            "tick {tick}: {:?}",
+            out.decision.perception
+        );
+        assert_eq!(out.decision.phase, Phase::Detect);
+        assert!(out.qdot.norm() < 1e-9, "tick {tick}: q̇ = {}", out.qdot);
+        assert!(out.hqp_ok);
+        // No operator offset before t0 is set, one after.
+        assert_eq!(
+            out.operator_offset.is_some(),
+            tick >= calibration_tick,
+            "tick {tick}: offset {:?}",
+            out.operator_offset
+        );
+        if let Some(offset) = out.operator_offset {
+            assert!(offset.norm() < 1e-3, "a still arm moved by {offset}");
+        }
+    }
+    // An answer arrives: the robot heads for the bunch, inside its joint box.
+    let kin = Kinematics::new(&model, &q).unwrap();
+    let bunch = kin.x_be().translation.vector + Vector3::new(0.3, 0.0, 0.1);
+    let mut s = sensors(&model, &q, 0.6);
+    s.perception = Some(PerceptionAnswer::Head(vec![Detection {
+        bunch: BunchId(3),
+        position: bunch,
+    }]));
+    let out = robot.step(&s).unwrap();
+    assert_eq!(out.decision.phase, Phase::ApproachView);
+    assert_eq!(out.target, Some(BunchId(3)));
+    let mut moving = false;
+    let mut q = q;
+    for tick in 0..100 {
+        let out = robot
+            .step(&sensors(&model, &q, 0.61 + tick as f64 * 0.01))
+            .unwrap();
+        for (i, l) in model.limits().iter().enumerate() {
+            assert!(out.qdot[i].abs() <= l.velocity_max + 1e-12);
+        }
+        moving |= out.tcp_twist.linear().norm() > 1e-3;
+        q += &out.qdot * 0.01;
+    }
+    assert!(moving, "the TCP never moved toward the bunch");
+}
+
+#[test]
+fn bad_mounting_names_the_frame() {
+    let mounting = Mounting {
+        ft_sensor_frame: "no_such_sensor".into(),
+        gravity_b: Vector3::new(0.0, 0.0, -G),
+    };
+    let e = OnBoard::new(
+        right_arm(),
+        &ControllerConfig::default(),
+        SupervisorConfig::default(),
+        &EstimatorConfig::default(),
+        &mounting,
+    )
+    .err()
+    .expect("refused");
+    assert!(e.to_string().contains("no_such_sensor"), "{e}");
+}
