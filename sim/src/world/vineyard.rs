@@ -110,7 +110,6 @@ pub(crate) struct SimBunch {
     com_local: Vector3<f64>,
 }
 
-#[allow(missing_docs)]
 impl SimBunch {
     /// Body pose in W.
     pub(crate) fn pose(&self, world: &PhysicsWorld) -> Isometry3<f64> {
