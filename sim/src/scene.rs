@@ -444,6 +444,7 @@ impl Scene {
         c.non_negative("sensors.ft.torque_noise_nm", ft.torque_noise_nm);
         c.finite("sensors.ft.force_bias_n", &ft.force_bias_n);
         c.finite("sensors.ft.torque_bias_nm", &ft.torque_bias_nm);
+        c.finite("sensors.ft.cutoff_hz", &[ft.cutoff_hz]);
         let imu = &self.sensors.imu;
         for (name, v) in [
             ("gyro_noise_rad_s", imu.gyro_noise_rad_s),
@@ -454,6 +455,7 @@ impl Scene {
         ] {
             c.non_negative(&format!("sensors.imu.{name}"), v);
         }
+        c.finite("sensors.imu.magnetic_field_ut", &imu.magnetic_field_ut);
         c.finish().map_err(SimError::Param)
     }
 
