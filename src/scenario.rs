@@ -7,8 +7,9 @@
 //! names the file, the line and the key; a range error names the file and the key.
 //! Relative paths (the URDF, package folders) are relative to the scenario file.
 //!
-//! Two parameters are derived, not read: the controller's Ts is the plant's control
-//! period, and the supervisor's drop pose follows from the container.
+//! Three parameters are derived, not read: the controller's Ts is the plant's control
+//! period, its wrist-camera frame is the scene's, and the supervisor's drop pose
+//! follows from the container.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -99,13 +99,6 @@ impl Checker {
         }
     }
 
-    /// Every element a finite number ≥ 0; the key names the element.
-    pub fn non_negative_all(&mut self, key: &str, values: &[f64]) {
-        for (i, v) in values.iter().enumerate() {
-            self.non_negative(&format!("{key}[{i}]"), *v);
-        }
-    }
-
     /// Every element a finite number > 0; the key names the element.
     pub fn positive_all(&mut self, key: &str, values: &[f64]) {
         for (i, v) in values.iter().enumerate() {

@@ -141,6 +141,29 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
     assert!(moving, "the TCP never moved toward the bunch");
 }
 
+/// A 10 N push at the TCP shows in the on-board wrench as 10 N at E, in B, whatever
+/// the tool weighs.
+#[test]
+fn a_push_at_the_tcp_is_the_onboard_wrench() {
+    let mut robot = onboard();
+    let model = robot.model().clone();
+    let q = ready_pose();
+    let kin = Kinematics::new(&model, &q).unwrap();
+    let x_bs = kin.frame_pose(&model, model.frame("right_ft_sensor").unwrap());
+    let push_b = Vector3::new(10.0, -4.0, 2.0);
+    let push_s = x_bs.rotation.inverse() * push_b;
+    let tcp_s = x_bs.inverse_transform_point(&kin.x_be().translation.vector.into());
+    let mut s = sensors(&model, &q, 0.0);
+    let (f, t) = (s.ft_s.linear() + push_s, s.ft_s.angular() + tcp_s.coords.cross(&push_s));
+    s.ft_s = Wrench::from_parts(&f, &t);
+    let out = robot.step(&s).unwrap();
+    assert!(
+        (out.wrench.linear() - push_b).norm() < 1e-9 && out.wrench.angular().norm() < 1e-9,
+        "on-board wrench {}",
+        out.wrench
+    );
+}
+
 #[test]
 fn bad_mounting_names_the_frame() {
     let mounting = Mounting {

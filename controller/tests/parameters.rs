@@ -115,6 +115,23 @@ fn validation_names_the_key() {
     checker.within("f", 1.5, 0.0, 1.0);
     checker.at_least("n", 3, 1);
     assert_eq!(checker.finish().unwrap_err().key, "f");
+    // The bounds themselves are inside; one step out is not.
+    let mut checker = Checker::new();
+    checker.within("lo", 0.0, 0.0, 1.0);
+    checker.within("mid", 0.5, 0.0, 1.0);
+    checker.within("hi", 1.0, 0.0, 1.0);
+    checker.at_least("n", 1, 1);
+    checker.positive_all("v", &[1.0, 2.0]);
+    assert_eq!(checker.finish(), Ok(()));
+    for (key, check) in [
+        ("below", (|c: &mut Checker| c.within("below", -1e-9, 0.0, 1.0)) as fn(&mut Checker)),
+        ("count", |c| c.at_least("count", 0, 1)),
+        ("v[1]", |c| c.positive_all("v", &[1.0, 0.0])),
+    ] {
+        let mut checker = Checker::new();
+        check(&mut checker);
+        assert_eq!(checker.finish().unwrap_err().key, key);
+    }
 }
 
 fn c_with_bad_margin() -> ControllerConfig {
