@@ -154,7 +154,10 @@ fn a_push_at_the_tcp_is_the_onboard_wrench() {
     let push_s = x_bs.rotation.inverse() * push_b;
     let tcp_s = x_bs.inverse_transform_point(&kin.x_be().translation.vector.into());
     let mut s = sensors(&model, &q, 0.0);
-    let (f, t) = (s.ft_s.linear() + push_s, s.ft_s.angular() + tcp_s.coords.cross(&push_s));
+    let (f, t) = (
+        s.ft_s.linear() + push_s,
+        s.ft_s.angular() + tcp_s.coords.cross(&push_s),
+    );
     s.ft_s = Wrench::from_parts(&f, &t);
     let out = robot.step(&s).unwrap();
     assert!(

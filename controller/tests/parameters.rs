@@ -124,7 +124,10 @@ fn validation_names_the_key() {
     checker.positive_all("v", &[1.0, 2.0]);
     assert_eq!(checker.finish(), Ok(()));
     for (key, check) in [
-        ("below", (|c: &mut Checker| c.within("below", -1e-9, 0.0, 1.0)) as fn(&mut Checker)),
+        (
+            "below",
+            (|c: &mut Checker| c.within("below", -1e-9, 0.0, 1.0)) as fn(&mut Checker),
+        ),
         ("count", |c| c.at_least("count", 0, 1)),
         ("v[1]", |c| c.positive_all("v", &[1.0, 0.0])),
     ] {

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use vinebench_controller::params::Checker;
+use vinebench_controller::params::{Checker, ParamError};
 
 use crate::error::SimError;
 use crate::operator::ImuNoise;
@@ -345,107 +345,152 @@ impl Scene {
         let mut c = Checker::new();
         c.finite("robot_pose.xyz", &self.robot_pose.xyz);
         c.finite("robot_pose.rpy", &self.robot_pose.rpy);
-        let p = &self.pergola;
-        c.positive("pergola.height_m", p.height_m);
-        c.positive("pergola.wire_radius_m", p.wire_radius_m);
-        c.positive("pergola.cane_radius_m", p.cane_radius_m);
-        c.finite("pergola.wires_y_m", &p.wires_y_m);
-        if p.x_min_m.partial_cmp(&p.x_max_m) != Some(std::cmp::Ordering::Less) {
-            c.fail(
-                "pergola.x_max_m",
-                format!("{} must be above x_min_m = {}", p.x_max_m, p.x_min_m),
-            );
-        }
+        c.nested("robot.tool_regions", self.robot.tool_regions.validate());
+        c.nested("pergola", self.pergola.validate());
         for (i, b) in self.bunch.iter().enumerate() {
-            let f = |name: &str| format!("bunch[{i}].{name}");
-            c.finite(&f("attachment_m"), &b.attachment_m);
-            c.positive(&f("peduncle_length_m"), b.peduncle_length_m);
-            c.positive(&f("peduncle_radius_m"), b.peduncle_radius_m);
-            c.positive(&f("cluster_radius_m"), b.cluster_radius_m);
-            c.positive(&f("cluster_length_m"), b.cluster_length_m);
-            c.positive(&f("mass_kg"), b.mass_kg);
-            c.positive(&f("berry_radius_m"), b.berry_radius_m);
-            c.non_negative(&f("linear_damping"), b.linear_damping);
-            c.non_negative(&f("angular_damping"), b.angular_damping);
-            if !(b.cut_fraction > 0.0 && b.cut_fraction < 1.0) {
-                c.fail(
-                    f("cut_fraction"),
-                    format!("{} must lie strictly between 0 and 1", b.cut_fraction),
-                );
-            }
-            if b.berries == 0 || b.berries > 500 {
-                c.fail(
-                    f("berries"),
-                    format!("{} must be between 1 and 500", b.berries),
-                );
-            }
-            if b.attachment_m[2] <= b.peduncle_length_m + b.cluster_length_m {
-                c.fail(f("attachment_m"), "the bunch would reach the ground");
-            }
+            c.nested(&format!("bunch[{i}]"), b.validate());
         }
         for (i, l) in self.leaf.iter().enumerate() {
-            let f = |name: &str| format!("leaf[{i}].{name}");
-            c.finite(&f("pose.xyz"), &l.pose.xyz);
-            c.finite(&f("pose.rpy"), &l.pose.rpy);
-            c.positive(&f("size_m[0]"), l.size_m[0]);
-            c.positive(&f("size_m[1]"), l.size_m[1]);
-            c.positive(&f("thickness_m"), l.thickness_m);
-            c.positive(&f("mass_kg"), l.mass_kg);
-            c.non_negative(&f("stem_stiffness_nm_rad"), l.stem_stiffness_nm_rad);
-            c.non_negative(&f("stem_damping_nms_rad"), l.stem_damping_nms_rad);
-            c.non_negative(&f("angular_damping"), l.angular_damping);
+            c.nested(&format!("leaf[{i}]"), l.validate());
         }
-        let k = &self.container;
-        c.finite("container.floor_center_m", &k.floor_center_m);
-        for (j, v) in k.inner_size_m.iter().enumerate() {
-            c.positive(&format!("container.inner_size_m[{j}]"), *v);
+        c.nested("container", self.container.validate());
+        c.nested("cameras.head", self.cameras.head.validate());
+        c.nested("cameras.wrist", self.cameras.wrist.validate());
+        c.nested("physics", self.physics.validate());
+        c.nested("sensors", self.sensors.validate());
+        c.finish().map_err(SimError::Param)
+    }
+
+    /// The control period Ts = dt · steps per tick, s.
+    pub fn tick_s(&self) -> f64 {
+        self.physics.dt_s * self.physics.steps_per_tick as f64
+    }
+}
+
+impl Pergola {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.positive("height_m", self.height_m);
+        c.positive("wire_radius_m", self.wire_radius_m);
+        c.positive("cane_radius_m", self.cane_radius_m);
+        c.finite("wires_y_m", &self.wires_y_m);
+        if self.x_min_m.partial_cmp(&self.x_max_m) != Some(std::cmp::Ordering::Less) {
+            c.fail(
+                "x_max_m",
+                format!("{} must be above x_min_m = {}", self.x_max_m, self.x_min_m),
+            );
         }
-        c.positive("container.wall_m", k.wall_m);
-        for (name, cam) in [
-            ("cameras.head", &self.cameras.head),
-            ("cameras.wrist", &self.cameras.wrist),
-        ] {
-            let f = |field: &str| format!("{name}.{field}");
-            if !(cam.hfov_deg > 1.0 && cam.hfov_deg < 170.0) {
-                c.fail(
-                    f("hfov_deg"),
-                    format!("{} must be between 1 and 170", cam.hfov_deg),
-                );
+        c.finish()
+    }
+}
+
+impl Bunch {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.finite("attachment_m", &self.attachment_m);
+        c.positive("peduncle_length_m", self.peduncle_length_m);
+        c.positive("peduncle_radius_m", self.peduncle_radius_m);
+        c.positive("cluster_radius_m", self.cluster_radius_m);
+        c.positive("cluster_length_m", self.cluster_length_m);
+        c.positive("mass_kg", self.mass_kg);
+        c.positive("berry_radius_m", self.berry_radius_m);
+        c.non_negative("linear_damping", self.linear_damping);
+        c.non_negative("angular_damping", self.angular_damping);
+        if !(self.cut_fraction > 0.0 && self.cut_fraction < 1.0) {
+            c.fail(
+                "cut_fraction",
+                format!("{} must lie strictly between 0 and 1", self.cut_fraction),
+            );
+        }
+        if self.berries == 0 || self.berries > 500 {
+            c.fail(
+                "berries",
+                format!("{} must be between 1 and 500", self.berries),
+            );
+        }
+        if self.attachment_m[2] <= self.peduncle_length_m + self.cluster_length_m {
+            c.fail("attachment_m", "the bunch would reach the ground");
+        }
+        c.finish()
+    }
+}
+
+impl Leaf {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.finite("pose.xyz", &self.pose.xyz);
+        c.finite("pose.rpy", &self.pose.rpy);
+        c.positive("size_m[0]", self.size_m[0]);
+        c.positive("size_m[1]", self.size_m[1]);
+        c.positive("thickness_m", self.thickness_m);
+        c.positive("mass_kg", self.mass_kg);
+        c.non_negative("stem_stiffness_nm_rad", self.stem_stiffness_nm_rad);
+        c.non_negative("stem_damping_nms_rad", self.stem_damping_nms_rad);
+        c.non_negative("angular_damping", self.angular_damping);
+        c.finish()
+    }
+}
+
+impl Container {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.finite("floor_center_m", &self.floor_center_m);
+        c.positive_all("inner_size_m", &self.inner_size_m);
+        c.positive("wall_m", self.wall_m);
+        c.finish()
+    }
+}
+
+impl CameraSpec {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        for (key, fov) in [("hfov_deg", self.hfov_deg), ("vfov_deg", self.vfov_deg)] {
+            if !(fov > 1.0 && fov < 170.0) {
+                c.fail(key, format!("{fov} must be between 1 and 170"));
             }
-            if !(cam.vfov_deg > 1.0 && cam.vfov_deg < 170.0) {
-                c.fail(
-                    f("vfov_deg"),
-                    format!("{} must be between 1 and 170", cam.vfov_deg),
-                );
-            }
-            c.positive(&f("min_range_m"), cam.min_range_m);
-            if cam.max_range_m.partial_cmp(&cam.min_range_m) != Some(std::cmp::Ordering::Greater) {
-                c.fail(
-                    f("max_range_m"),
-                    format!("{} must exceed min_range_m", cam.max_range_m),
-                );
-            }
-            if cam.width_px == 0 || cam.height_px == 0 || cam.width_px * cam.height_px > 4_000_000 {
-                c.fail(f("width_px"), "image size must be between 1 px and 4 Mpx");
-            }
-            c.non_negative(&f("rate_hz"), cam.rate_hz);
         }
-        c.nested("robot.tool_regions", self.robot.tool_regions.validate());
-        let ph = &self.physics;
-        c.positive("physics.dt_s", ph.dt_s);
-        if ph.steps_per_tick == 0 {
-            c.fail("physics.steps_per_tick", "must be ≥ 1");
+        c.positive("min_range_m", self.min_range_m);
+        if self.max_range_m.partial_cmp(&self.min_range_m) != Some(std::cmp::Ordering::Greater) {
+            c.fail(
+                "max_range_m",
+                format!("{} must exceed min_range_m", self.max_range_m),
+            );
         }
-        if ph.solver_iterations == 0 {
-            c.fail("physics.solver_iterations", "must be ≥ 1");
+        if self.width_px == 0 || self.height_px == 0 || self.width_px * self.height_px > 4_000_000 {
+            c.fail("width_px", "image size must be between 1 px and 4 Mpx");
         }
-        let ft = &self.sensors.ft;
-        c.non_negative("sensors.ft.force_noise_n", ft.force_noise_n);
-        c.non_negative("sensors.ft.torque_noise_nm", ft.torque_noise_nm);
-        c.finite("sensors.ft.force_bias_n", &ft.force_bias_n);
-        c.finite("sensors.ft.torque_bias_nm", &ft.torque_bias_nm);
-        c.finite("sensors.ft.cutoff_hz", &[ft.cutoff_hz]);
-        let imu = &self.sensors.imu;
+        c.non_negative("rate_hz", self.rate_hz);
+        c.finish()
+    }
+}
+
+impl PhysicsSpec {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.positive("dt_s", self.dt_s);
+        c.at_least("steps_per_tick", self.steps_per_tick as u64, 1);
+        c.at_least("solver_iterations", self.solver_iterations as u64, 1);
+        c.finish()
+    }
+}
+
+impl SensorNoise {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        let ft = &self.ft;
+        c.non_negative("ft.force_noise_n", ft.force_noise_n);
+        c.non_negative("ft.torque_noise_nm", ft.torque_noise_nm);
+        c.finite("ft.force_bias_n", &ft.force_bias_n);
+        c.finite("ft.torque_bias_nm", &ft.torque_bias_nm);
+        c.finite("ft.cutoff_hz", &[ft.cutoff_hz]);
+        let imu = &self.imu;
         for (name, v) in [
             ("gyro_noise_rad_s", imu.gyro_noise_rad_s),
             ("gyro_bias_rad_s", imu.gyro_bias_rad_s),
@@ -453,14 +498,9 @@ impl Scene {
             ("accel_noise_m_s2", imu.accel_noise_m_s2),
             ("mag_noise_ut", imu.mag_noise_ut),
         ] {
-            c.non_negative(&format!("sensors.imu.{name}"), v);
+            c.non_negative(&format!("imu.{name}"), v);
         }
-        c.finite("sensors.imu.magnetic_field_ut", &imu.magnetic_field_ut);
-        c.finish().map_err(SimError::Param)
-    }
-
-    /// The control period Ts = dt · steps per tick, s.
-    pub fn tick_s(&self) -> f64 {
-        self.physics.dt_s * self.physics.steps_per_tick as f64
+        c.finite("imu.magnetic_field_ut", &imu.magnetic_field_ut);
+        c.finish()
     }
 }
