@@ -1,0 +1,91 @@
+//! The chain model's bookkeeping: the robot's name, the moving joints in chain order,
+//! joint limits as the URDF gives them (continuous and "0 = unset" joints unlimited,
+//! empty or NaN ranges refused, a single-point range accepted), the mid-range posture,
+//! and unknown base or tip links named as such.
+
+mod common;
+
+use common::right_arm;
+use vinebench_controller::model::{joint_limits, ChainSpec, RobotModel};
+use vinebench_controller::ControllerError;
+
+/// A two-joint arm: a continuous base yaw, then a revolute elbow with `limit`.
+fn arm(limit: &str) -> String {
+    format!(
+        r#"<robot name="probe">
+  <link name="base"/><link name="upper"/><link name="tip"/>
+  <joint name="yaw" type="continuous"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit effort="0" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="tip"/>
+    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>{limit}</joint>
+</robot>"#
+    )
+}
+
+fn spec(base: &str, tip: &str) -> ChainSpec {
+    ChainSpec {
+        base_link: base.into(),
+        tip_link: tip.into(),
+        joints: vec!["yaw".into(), "elbow".into()],
+    }
+}
+
+fn load(limit: &str, base: &str, tip: &str) -> vinebench_controller::Result<RobotModel> {
+    RobotModel::from_urdf_str(&arm(limit), "probe.urdf", &spec(base, tip))
+}
+
+#[test]
+fn names_joints_limits_and_mid_range() {
+    let ours = right_arm();
+    assert_eq!(ours.robot_name(), "vinebench_dual_arm");
+    let moving: Vec<&str> = ours.moving_joints_on_path().collect();
+    assert_eq!(moving, ChainSpec::vinebench_right_arm().joints);
+
+    let m = load(r#"<limit lower="-1.0" upper="2.0" effort="0" velocity="0"/>"#, "base", "tip")
+        .unwrap();
+    assert_eq!(m.robot_name(), "probe");
+    assert_eq!(m.moving_joints_on_path().collect::<Vec<_>>(), ["yaw", "elbow"]);
+    let (yaw, elbow) = (m.limits()[0], m.limits()[1]);
+    assert!(yaw.position_min == f64::NEG_INFINITY && yaw.position_max == f64::INFINITY);
+    assert_eq!(yaw.velocity_max, 2.0);
+    assert_eq!(yaw.effort_max, f64::INFINITY, "effort 0 means unset");
+    assert_eq!((elbow.position_min, elbow.position_max), (-1.0, 2.0));
+    assert_eq!(elbow.velocity_max, f64::INFINITY, "velocity 0 means unset");
+    // Mid-range: 0 where unlimited, the midpoint elsewhere.
+    assert_eq!(m.mid_range().as_slice(), &[0.0, 0.5]);
+    let lifted = load(r#"<limit lower="0.2" upper="0.6" effort="1" velocity="1"/>"#, "base", "tip")
+        .unwrap();
+    assert!((lifted.mid_range()[1] - 0.4).abs() < 1e-15);
+}
+
+#[test]
+fn joint_ranges_must_be_numbers_and_not_empty() {
+    assert!(load(r#"<limit lower="0.5" upper="0.5" effort="1" velocity="1"/>"#, "base", "tip").is_ok());
+    for bad in [
+        r#"<limit lower="1.0" upper="-1.0" effort="1" velocity="1"/>"#,
+        r#"<limit lower="NaN" upper="1.0" effort="1" velocity="1"/>"#,
+        r#"<limit lower="-1.0" upper="NaN" effort="1" velocity="1"/>"#,
+    ] {
+        let e = load(bad, "base", "tip").err().expect("refused");
+        assert!(
+            matches!(&e, ControllerError::BadJoint { joint, .. } if joint == "elbow"),
+            "{bad}: {e}"
+        );
+    }
+    let robot = urdf_rs::read_from_string(&arm(r#"<limit lower="-1" upper="1" effort="-3" velocity="-2"/>"#)).unwrap();
+    let elbow = robot.joints.iter().find(|j| j.name == "elbow").unwrap();
+    let l = joint_limits(elbow).unwrap();
+    assert_eq!((l.velocity_max, l.effort_max), (f64::INFINITY, f64::INFINITY));
+}
+
+#[test]
+fn unknown_base_or_tip_links_are_named() {
+    let limit = r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#;
+    for (base, tip, missing) in [("nowhere", "tip", "nowhere"), ("base", "nothing", "nothing")] {
+        let e = load(limit, base, tip).err().expect("refused");
+        assert!(
+            matches!(&e, ControllerError::UnknownLink { link, .. } if link == missing),
+            "{e}"
+        );
+    }
+}
