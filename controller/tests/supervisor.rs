@@ -30,6 +30,10 @@ struct Trace {
     tools: Vec<ToolCommand>,
     events: Vec<Event>,
     end: Phase,
+    /// Each phase entered, with the TCP pose at that moment.
+    entered: Vec<(Phase, Isometry3<f64>)>,
+    /// Largest TCP move in one tick while tracking a reference (A), m.
+    max_track_step_m: f64,
 }
 
 fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
@@ -41,6 +45,8 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
         tools: vec![],
         events: vec![],
         end: Phase::Detect,
+        entered: vec![],
+        max_track_step_m: 0.0,
     };
     for k in 0..(seconds / TS) as usize {
         let t = k as f64 * TS;
@@ -65,9 +71,18 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             trace.modes.push(d.mode);
         }
         trace.events.extend(d.events.iter().cloned());
+        for e in &d.events {
+            if let EventKind::Phase { to, .. } = e.kind {
+                trace.entered.push((to, world.x_be));
+            }
+        }
         // The world reacts.
         match &d.command {
-            Command::Track(r) => world.x_be = r.pose,
+            Command::Track(r) => {
+                let step = (r.pose.translation.vector - world.x_be.translation.vector).norm();
+                trace.max_track_step_m = trace.max_track_step_m.max(step);
+                world.x_be = r.pose;
+            }
             Command::Teleop { input, .. } => world.x_be.translation.vector = input.position,
             Command::HandGuide => {
                 if guiding {
@@ -170,6 +185,59 @@ fn a_clear_view_is_harvested_autonomously() {
     assert!(
         trace.events.iter().all(|e| !e.reason.is_empty()),
         "every event has a reason"
+    );
+}
+
+/// The harvest's waypoints, where each phase begins: the view pose `view_distance_m`
+/// behind the cut point along the approach axis, the pre-grasp pose
+/// `pregrasp_distance_m` behind it, the cut point itself, the drop pose, the starting
+/// pose; and the TCP gets there at the trajectory's speed cap, never faster.
+#[test]
+fn phases_begin_at_their_waypoints_reached_at_capped_speed() {
+    let cut = Vector3::new(0.4, -0.3, 1.59);
+    let mut w = world(vec![cut], |_, _| true);
+    let start = w.x_be;
+    let config = SupervisorConfig::default();
+    let trace = run(&mut w, config.clone(), 60.0);
+    let approach = config.harvest_orientation * Vector3::z();
+    let at = |phase: Phase| {
+        trace
+            .entered
+            .iter()
+            .find(|(p, _)| *p == phase)
+            .map(|(_, x)| *x)
+            .unwrap_or_else(|| panic!("{phase:?} never entered"))
+    };
+    let close = |phase: Phase, want: Vector3<f64>| {
+        let got = at(phase).translation.vector;
+        assert!(
+            (got - want).norm() < 1e-6,
+            "{phase:?} began at {got:?}, not {want:?}"
+        );
+    };
+    close(Phase::QueryWrist, cut - approach * config.view_distance_m);
+    close(Phase::Grasp, cut - approach * config.pregrasp_distance_m);
+    close(Phase::CloseGripper, cut);
+    close(Phase::Release, config.drop_pose.translation.vector);
+    let home = trace
+        .entered
+        .iter()
+        .rev()
+        .find(|(p, _)| *p == Phase::Detect)
+        .unwrap()
+        .1;
+    assert!((home.translation.vector - start.translation.vector).norm() < 1e-6);
+    assert!(
+        at(Phase::CloseGripper)
+            .rotation
+            .angle_to(&config.harvest_orientation)
+            < 1e-6
+    );
+    let cap = config.max_speed_m_s * TS;
+    assert!(
+        trace.max_track_step_m <= cap * (1.0 + 1e-6) && trace.max_track_step_m > 0.5 * cap,
+        "largest step {} m against a cap of {cap} m per tick",
+        trace.max_track_step_m
     );
 }
 
