@@ -23,6 +23,8 @@ struct World {
     /// Operator: button presses (times), hand offset, and a hand-guiding script.
     presses: Vec<f64>,
     guide: Option<(f64, f64)>, // contact from..to (s) moving the TCP to the true cut point
+    /// Error of the wrist camera's cut-point estimate (a wrong estimate misses).
+    estimate_error: Vector3<f64>,
 }
 
 struct Trace {
@@ -132,7 +134,7 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                 let ok = (world.wrist_succeeds)(b, world.queries[b]);
                 PerceptionAnswer::Wrist {
                     bunch: BunchId(b),
-                    cut_point: ok.then_some(world.cut_points[b]),
+                    cut_point: ok.then_some(world.cut_points[b] + world.estimate_error),
                     reason: if ok {
                         "peduncle visible".into()
                     } else {
@@ -160,6 +162,7 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
         queries: vec![0; n],
         presses: vec![],
         guide: None,
+        estimate_error: Vector3::zeros(),
     }
 }
 
@@ -238,6 +241,107 @@ fn phases_begin_at_their_waypoints_reached_at_capped_speed() {
         trace.max_track_step_m <= cap * (1.0 + 1e-6) && trace.max_track_step_m > 0.5 * cap,
         "largest step {} m against a cap of {cap} m per tick",
         trace.max_track_step_m
+    );
+}
+
+/// A wrong estimate makes the gripper close on nothing: it opens again, the robot says
+/// so and hands over to teleoperation; with nobody pressing, T times out, and with
+/// nobody guiding, G times out too — each gives the bunch up, once.
+#[test]
+fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
+    let cut = Vector3::new(0.4, -0.3, 1.59);
+    let mut w = world(vec![cut], |_, _| true);
+    w.estimate_error = Vector3::new(0.0, 0.05, 0.0);
+    let config = SupervisorConfig {
+        teleop_timeout_s: 5.0,
+        ..SupervisorConfig::default()
+    };
+    let trace = run(&mut w, config, 60.0);
+    assert_eq!(
+        &trace.tools[..2],
+        &[ToolCommand::CloseGripper, ToolCommand::OpenGripper],
+        "{:?}",
+        trace.tools
+    );
+    assert_eq!(
+        trace.modes,
+        vec![Mode::Autonomous, Mode::Teleoperation, Mode::Autonomous]
+    );
+    assert!(trace.events.iter().any(
+        |e| matches!(&e.kind, EventKind::Say(t) if t.contains("missed"))
+            && e.reason.contains("closed on nothing")
+    ));
+    assert_eq!(
+        count(&trace.events, |k| matches!(k, EventKind::GaveUp(_))),
+        1
+    );
+    let gave_up = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .unwrap();
+    let teleop_since = trace
+        .events
+        .iter()
+        .find(|e| {
+            matches!(
+                e.kind,
+                EventKind::Mode {
+                    to: Mode::Teleoperation,
+                    ..
+                }
+            )
+        })
+        .unwrap()
+        .time_s;
+    let waited = gave_up.time_s - teleop_since;
+    assert!(
+        waited > 5.0 && waited < 5.0 + 2.0 * TS,
+        "gave up after {waited} s in T"
+    );
+    assert!(w.harvested.is_empty());
+
+    // Four failed queries lead to G; nobody comes; after guide_timeout_s it gives up.
+    let mut w = world(vec![cut], |_, _| false);
+    w.presses = vec![10.0, 12.0, 14.0];
+    let config = SupervisorConfig {
+        guide_timeout_s: 4.0,
+        ..SupervisorConfig::default()
+    };
+    let trace = run(&mut w, config, 60.0);
+    assert_eq!(
+        trace.modes,
+        vec![
+            Mode::Autonomous,
+            Mode::Teleoperation,
+            Mode::HandGuiding,
+            Mode::Autonomous
+        ]
+    );
+    let g = trace
+        .events
+        .iter()
+        .find(|e| {
+            matches!(
+                e.kind,
+                EventKind::Mode {
+                    to: Mode::HandGuiding,
+                    ..
+                }
+            )
+        })
+        .unwrap()
+        .time_s;
+    let gave_up = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .expect("gave up")
+        .time_s;
+    assert!(
+        gave_up - g > 4.0 && gave_up - g < 4.0 + 2.0 * TS,
+        "gave up {} s after G",
+        gave_up - g
     );
 }
 
