@@ -82,7 +82,9 @@ fn joint_ranges_must_be_numbers_and_not_empty() {
         r#"<limit lower="NaN" upper="1.0" effort="1" velocity="1"/>"#,
         r#"<limit lower="-1.0" upper="NaN" effort="1" velocity="1"/>"#,
     ] {
-        let e = load(bad, "base", "tip").err().expect("refused");
+        let Err(e) = load(bad, "base", "tip") else {
+            panic!("{bad}: accepted")
+        };
         assert!(
             matches!(&e, ControllerError::BadJoint { joint, .. } if joint == "elbow"),
             "{bad}: {e}"
@@ -107,7 +109,9 @@ fn unknown_base_or_tip_links_are_named() {
         ("nowhere", "tip", "nowhere"),
         ("base", "nothing", "nothing"),
     ] {
-        let e = load(limit, base, tip).err().expect("refused");
+        let Err(e) = load(limit, base, tip) else {
+            panic!("{base} → {tip}: accepted")
+        };
         assert!(
             matches!(&e, ControllerError::UnknownLink { link, .. } if link == missing),
             "{e}"
