@@ -689,51 +689,66 @@ impl Supervisor {
 
     /// Close gripper: command it (once); holding → scissors, nothing → ask for help.
     fn close_gripper(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
-        match obs.tool {
-            Some(ToolFeedback::Gripper(true)) => {
-                self.waiting = false;
-                self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
-            }
-            Some(ToolFeedback::Gripper(false)) => {
-                self.waiting = false;
-                *tool = Some(ToolCommand::OpenGripper);
-                self.miss(obs, "the gripper closed on nothing");
-            }
-            _ if !self.waiting => {
-                *tool = Some(ToolCommand::CloseGripper);
-                self.waiting = true;
-            }
-            _ => {}
+        let result = match obs.tool {
+            Some(ToolFeedback::Gripper(ok)) => Some(ok),
+            _ => None,
+        };
+        let miss = "the gripper closed on nothing";
+        if self.tool_done(obs, ToolCommand::CloseGripper, result, miss, tool) {
+            self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
         }
     }
 
     /// Close scissors: command them (once); cut → lift, nothing → ask for help.
     fn close_scissors(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
-        match obs.tool {
-            Some(ToolFeedback::Scissors(true)) => {
+        let result = match obs.tool {
+            Some(ToolFeedback::Scissors(ok)) => Some(ok),
+            _ => None,
+        };
+        let miss = "the scissors cut nothing";
+        if self.tool_done(obs, ToolCommand::CloseScissors, result, miss, tool) {
+            let lift_m = self.config.lift_m;
+            let lift = Isometry3::from_parts(
+                Translation3::from(
+                    obs.x_be.translation.vector
+                        - Vector3::new(0.0, 0.0, lift_m)
+                        - (obs.x_be.rotation * Vector3::z()) * lift_m,
+                ),
+                obs.x_be.rotation,
+            );
+            self.move_to(&obs.x_be, lift);
+            self.set_phase(Phase::Lift, "the peduncle is cut");
+        }
+    }
+
+    /// Sends `command` once and waits for its `result`: true once it succeeded; a
+    /// failure opens the gripper and asks the operator for help (`miss_reason`).
+    fn tool_done(
+        &mut self,
+        obs: &Observation,
+        command: ToolCommand,
+        result: Option<bool>,
+        miss_reason: &str,
+        tool: &mut Option<ToolCommand>,
+    ) -> bool {
+        match result {
+            Some(true) => {
                 self.waiting = false;
-                let lift_m = self.config.lift_m;
-                let lift = Isometry3::from_parts(
-                    Translation3::from(
-                        obs.x_be.translation.vector
-                            - Vector3::new(0.0, 0.0, lift_m)
-                            - (obs.x_be.rotation * Vector3::z()) * lift_m,
-                    ),
-                    obs.x_be.rotation,
-                );
-                self.move_to(&obs.x_be, lift);
-                self.set_phase(Phase::Lift, "the peduncle is cut");
+                true
             }
-            Some(ToolFeedback::Scissors(false)) => {
+            Some(false) => {
                 self.waiting = false;
                 *tool = Some(ToolCommand::OpenGripper);
-                self.miss(obs, "the scissors cut nothing");
+                self.miss(obs, miss_reason);
+                false
             }
-            _ if !self.waiting => {
-                *tool = Some(ToolCommand::CloseScissors);
-                self.waiting = true;
+            None => {
+                if !self.waiting {
+                    *tool = Some(command);
+                    self.waiting = true;
+                }
+                false
             }
-            _ => {}
         }
     }
 

@@ -166,6 +166,20 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
     }
 }
 
+/// Time of the first event matching `f`.
+fn first(events: &[Event], f: impl Fn(&EventKind) -> bool) -> f64 {
+    events
+        .iter()
+        .find(|e| f(&e.kind))
+        .map(|e| e.time_s)
+        .expect("no such event")
+}
+
+/// Whether the event is entering `mode`.
+fn entered(kind: &EventKind, mode: Mode) -> bool {
+    matches!(kind, EventKind::Mode { to, .. } if *to == mode)
+}
+
 fn count(events: &[Event], f: impl Fn(&EventKind) -> bool) -> usize {
     events.iter().filter(|e| f(&e.kind)).count()
 }
@@ -275,26 +289,9 @@ fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
         count(&trace.events, |k| matches!(k, EventKind::GaveUp(_))),
         1
     );
-    let gave_up = trace
-        .events
-        .iter()
-        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
-        .unwrap();
-    let teleop_since = trace
-        .events
-        .iter()
-        .find(|e| {
-            matches!(
-                e.kind,
-                EventKind::Mode {
-                    to: Mode::Teleoperation,
-                    ..
-                }
-            )
-        })
-        .unwrap()
-        .time_s;
-    let waited = gave_up.time_s - teleop_since;
+    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(_)));
+    let teleop_since = first(&trace.events, |k| entered(k, Mode::Teleoperation));
+    let waited = gave_up - teleop_since;
     assert!(
         waited > 5.0 && waited < 5.0 + 2.0 * TS,
         "gave up after {waited} s in T"
@@ -318,26 +315,8 @@ fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
             Mode::Autonomous
         ]
     );
-    let g = trace
-        .events
-        .iter()
-        .find(|e| {
-            matches!(
-                e.kind,
-                EventKind::Mode {
-                    to: Mode::HandGuiding,
-                    ..
-                }
-            )
-        })
-        .unwrap()
-        .time_s;
-    let gave_up = trace
-        .events
-        .iter()
-        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
-        .expect("gave up")
-        .time_s;
+    let g = first(&trace.events, |k| entered(k, Mode::HandGuiding));
+    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(_)));
     assert!(
         gave_up - g > 4.0 && gave_up - g < 4.0 + 2.0 * TS,
         "gave up {} s after G",
