@@ -197,7 +197,7 @@ impl OnBoard {
             tool: sensors.tool,
         };
         let decision = self.supervisor.step(&observation);
-        let out = self.control(&sensors.q, &decision.command, &wrench)?;
+        let out = self.control(&sensors.q, kinematics, &decision.command, &wrench)?;
         self.ticks += 1;
         Ok(OnBoardOutput {
             hqp_ok: out.solution.ok(),
@@ -237,6 +237,7 @@ impl OnBoard {
     fn control(
         &mut self,
         q: &DVector<f64>,
+        kinematics: Kinematics,
         command: &Command,
         wrench: &Wrench,
     ) -> Result<crate::tick::TickOutput> {
@@ -248,6 +249,6 @@ impl OnBoard {
             },
             Command::HandGuide => ModeCommand::HandGuiding { wrench },
         };
-        self.controller.tick(q, mode)
+        self.controller.tick_at(q, kinematics, mode)
     }
 }

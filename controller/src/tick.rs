@@ -209,6 +209,17 @@ impl ArmController {
     /// One control tick at measured joint positions `q`.
     pub fn tick(&mut self, q: &DVector<f64>, command: ModeCommand<'_>) -> Result<TickOutput> {
         let kinematics = Kinematics::new(&self.model, q)?;
+        self.tick_at(q, kinematics, command)
+    }
+
+    /// One control tick with the kinematics at `q` already computed (by the caller,
+    /// for F/T compensation), so the tick does not compute them again.
+    pub fn tick_at(
+        &mut self,
+        q: &DVector<f64>,
+        kinematics: Kinematics,
+        command: ModeCommand<'_>,
+    ) -> Result<TickOutput> {
         let joint_box = self.limits.joint_box(q);
         let mut levels = Vec::with_capacity(3);
         match command {
