@@ -42,10 +42,16 @@ pub struct TickRecord {
     pub tcp_w: Isometry3<f64>,
     /// Commanded TCP twist J q̇ (B).
     pub tcp_twist: Twist,
+    /// Measured TCP linear speed over the previous tick (from the TCP's motion in W),
+    /// m/s.
+    pub tcp_speed_measured_m_s: f64,
     /// Compensated external wrench at E (B).
     pub wrench: Wrench,
     /// Operator hand offset estimated on board (B), once calibrated.
     pub operator_offset: Option<Vector3<f64>>,
+    /// Ground truth: the operator's hand displacement from rest, as the person means it
+    /// for the robot (B).
+    pub operator_offset_true: Vector3<f64>,
     /// Supervisor events of this tick.
     pub events: Vec<Event>,
     /// Whether every HQP level solved.
@@ -63,6 +69,8 @@ pub struct ClosedLoop {
     onboard: OnBoard,
     duration_s: f64,
     judge: crate::judge::JudgeConfig,
+    /// The TCP in W at the previous tick (measured speed).
+    previous_tcp_w: Option<Vector3<f64>>,
 }
 
 impl ClosedLoop {
@@ -100,6 +108,7 @@ impl ClosedLoop {
             onboard,
             duration_s: scenario.meta.duration_s,
             judge: scenario.judge.clone(),
+            previous_tcp_w: None,
         })
     }
 
@@ -137,18 +146,27 @@ impl ClosedLoop {
             tool: decision.tool,
             perception: decision.perception,
             mode: decision.mode,
+            target: out.target,
         });
         let x_wb = *self.plant.x_wb();
+        let tcp_w = x_wb * out.x_be;
+        let tick_s = self.plant.scene().tick_s();
+        let tcp_speed_measured_m_s = self
+            .previous_tcp_w
+            .replace(tcp_w.translation.vector)
+            .map_or(0.0, |p| (tcp_w.translation.vector - p).norm() / tick_s);
         Ok(TickRecord {
             time_s: sensors.time_s,
             mode: decision.mode,
             phase: decision.phase,
             q: sensors.q,
             qdot: out.qdot,
-            tcp_w: x_wb * out.x_be,
+            tcp_w,
             tcp_twist: out.tcp_twist,
+            tcp_speed_measured_m_s,
             wrench: out.wrench,
             operator_offset: out.operator_offset,
+            operator_offset_true: self.plant.hand_offset_true_b(),
             events: decision.events,
             hqp_ok: out.hqp_ok,
             target: out.target,

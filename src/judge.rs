@@ -27,6 +27,9 @@ pub struct JudgeConfig {
     /// The approach force (`expect.approach_force_at_least_n`) is measured from this
     /// time on, s (default 0.1: the sensor settles).
     pub approach_force_from_s: f64,
+    /// Ticks with a failed HQP level the run may show (default 0: any failure fails
+    /// the run).
+    pub hqp_failures_allowed: usize,
 }
 
 impl Default for JudgeConfig {
@@ -36,6 +39,7 @@ impl Default for JudgeConfig {
             speed_tolerance: 1e-9,
             max_force_n: 5000.0,
             approach_force_from_s: 0.1,
+            hqp_failures_allowed: 0,
         }
     }
 }
@@ -63,6 +67,14 @@ pub struct Expect {
     pub harvested: Option<usize>,
     /// Total wrist queries.
     pub queries: Option<u32>,
+    /// At most this many wrist queries.
+    pub queries_at_most: Option<u32>,
+    /// The mode sequence is one of these (letters, e.g. "ATA").
+    pub modes_one_of: Option<Vec<String>>,
+    /// Number of bunches given up.
+    pub given_up: Option<usize>,
+    /// Texts that must appear in the events (what the robot said, or a reason).
+    pub events_include: Option<Vec<String>>,
     /// The run must end before this time, s.
     pub finished_before_s: Option<f64>,
     /// The compensated force at the TCP must have reached at least this before any
@@ -139,10 +151,23 @@ pub struct Summary {
     pub queries: u32,
     /// Smallest distance of any joint to its limit over the run (negative: violated).
     pub worst_limit_margin: f64,
+    /// Smallest distance to its limit of where any commanded joint velocity, held for
+    /// one tick, takes its joint (q + Ts q̇; negative: the controller commanded past
+    /// the box, before any clamp of the plant).
+    pub worst_commanded_margin: f64,
     /// Largest commanded joint speed over its limit (≤ 1 when respected).
     pub worst_speed_ratio: f64,
-    /// Peak commanded TCP linear speed, m/s.
+    /// Peak commanded TCP linear speed ‖J q̇‖, m/s.
     pub peak_tcp_speed_m_s: f64,
+    /// Peak measured TCP linear speed (from the TCP's motion in the world), m/s.
+    pub peak_tcp_speed_measured_m_s: f64,
+    /// Teleoperation: RMS and largest error of the on-board operator offset against the
+    /// person's true hand displacement, m (0 when there was no teleoperation).
+    pub teleop_offset_error_rms_m: f64,
+    /// See `teleop_offset_error_rms_m`.
+    pub teleop_offset_error_max_m: f64,
+    teleop_error_sum_sq: f64,
+    teleop_error_ticks: usize,
     /// Peak compensated force at the TCP, N.
     pub peak_force_n: f64,
     /// Peak compensated force on the way to a bunch (before the pre-grasp pose), N.
@@ -168,8 +193,14 @@ impl Summary {
             timeline: Vec::new(),
             queries: 0,
             worst_limit_margin: f64::INFINITY,
+            worst_commanded_margin: f64::INFINITY,
             worst_speed_ratio: 0.0,
             peak_tcp_speed_m_s: 0.0,
+            peak_tcp_speed_measured_m_s: 0.0,
+            teleop_offset_error_rms_m: 0.0,
+            teleop_offset_error_max_m: 0.0,
+            teleop_error_sum_sq: 0.0,
+            teleop_error_ticks: 0,
             peak_force_n: 0.0,
             peak_approach_force_n: 0.0,
             hqp_failures: 0,
@@ -196,6 +227,11 @@ impl Summary {
                 .worst_limit_margin
                 .min(r.q[i] - l.position_min)
                 .min(l.position_max - r.q[i]);
+            let commanded = r.q[i] + tick_s * r.qdot[i];
+            self.worst_commanded_margin = self
+                .worst_commanded_margin
+                .min(commanded - l.position_min)
+                .min(l.position_max - commanded);
             if l.velocity_max.is_finite() {
                 self.worst_speed_ratio =
                     self.worst_speed_ratio.max(r.qdot[i].abs() / l.velocity_max);
@@ -204,6 +240,17 @@ impl Summary {
         self.peak_tcp_speed_m_s = self
             .peak_tcp_speed_m_s
             .max(r.tcp_twist.fixed_rows::<3>(0).norm());
+        self.peak_tcp_speed_measured_m_s = self
+            .peak_tcp_speed_measured_m_s
+            .max(r.tcp_speed_measured_m_s);
+        if let (Mode::Teleoperation, Some(estimated)) = (r.mode, r.operator_offset) {
+            let e = (estimated - r.operator_offset_true).norm();
+            self.teleop_error_sum_sq += e * e;
+            self.teleop_error_ticks += 1;
+            self.teleop_offset_error_max_m = self.teleop_offset_error_max_m.max(e);
+            self.teleop_offset_error_rms_m =
+                (self.teleop_error_sum_sq / self.teleop_error_ticks as f64).sqrt();
+        }
         let force = r.wrench.fixed_rows::<3>(0).norm();
         self.peak_force_n = self.peak_force_n.max(force);
         if matches!(r.phase, Phase::ApproachView | Phase::QueryWrist)
@@ -300,6 +347,32 @@ impl Summary {
                 out.push(format!("queries: expected {q}, got {}", self.queries));
             }
         }
+        if let Some(q) = expect.queries_at_most {
+            if self.queries > q {
+                out.push(format!("queries_at_most: expected ≤ {q}, got {}", self.queries));
+            }
+        }
+        if let Some(any) = &expect.modes_one_of {
+            let got = self.mode_sequence();
+            if !any.iter().any(|m| m.trim() == got) {
+                out.push(format!("modes_one_of: expected one of {any:?}, got {got}"));
+            }
+        }
+        if let Some(n) = expect.given_up {
+            let given_up = self
+                .bunches
+                .iter()
+                .filter(|b| matches!(b, BunchOutcome::GaveUp(_)))
+                .count();
+            if n != given_up {
+                out.push(format!("given_up: expected {n}, got {given_up}"));
+            }
+        }
+        for text in expect.events_include.iter().flatten() {
+            if !self.events.iter().any(|e| event_text(e).contains(text.as_str())) {
+                out.push(format!("events_include: no event mentions \"{text}\""));
+            }
+        }
         if let Some(t) = expect.finished_before_s {
             if self.sim_time_s > t {
                 out.push(format!(
@@ -320,6 +393,18 @@ impl Summary {
             out.push(format!(
                 "a joint left its limits by {:.2e}",
                 -self.worst_limit_margin
+            ));
+        }
+        if self.worst_commanded_margin < -judge.limit_tolerance {
+            out.push(format!(
+                "the controller commanded a joint {:.2e} past its limit (q + Ts q̇)",
+                -self.worst_commanded_margin
+            ));
+        }
+        if self.hqp_failures > judge.hqp_failures_allowed {
+            out.push(format!(
+                "{} tick(s) with a failed HQP level (allowed: {})",
+                self.hqp_failures, judge.hqp_failures_allowed
             ));
         }
         if self.worst_speed_ratio > 1.0 + judge.speed_tolerance {
@@ -382,12 +467,28 @@ impl Summary {
                 format!("{:.4} rad|m", self.worst_limit_margin),
             ),
             (
+                "worst commanded margin",
+                format!("{:.4} rad|m", self.worst_commanded_margin),
+            ),
+            (
                 "worst speed / limit",
                 format!("{:.3}", self.worst_speed_ratio),
             ),
             (
-                "peak TCP speed",
+                "peak TCP speed, measured",
+                format!("{:.1} cm/s", self.peak_tcp_speed_measured_m_s * 100.0),
+            ),
+            (
+                "  commanded (J q̇)",
                 format!("{:.1} cm/s", self.peak_tcp_speed_m_s * 100.0),
+            ),
+            (
+                "teleop offset error",
+                format!(
+                    "{:.1} mm RMS, {:.1} mm max",
+                    self.teleop_offset_error_rms_m * 1e3,
+                    self.teleop_offset_error_max_m * 1e3
+                ),
             ),
             (
                 "peak force at the TCP",
@@ -409,25 +510,30 @@ impl Summary {
         }
         let _ = writeln!(s, "\nevents:");
         for e in &self.events {
-            let what = match &e.kind {
-                EventKind::Mode { from, to } => format!("mode {} → {}", from.letter(), to.letter()),
-                EventKind::Phase { from, to } => format!("phase {from:?} → {to:?}"),
-                EventKind::Say(text) => format!("says \"{text}\""),
-                EventKind::Query {
-                    bunch,
-                    count,
-                    success,
-                } => {
-                    format!(
-                        "wrist query {count} on bunch {bunch}: {}",
-                        if *success { "found" } else { "failed" }
-                    )
-                }
-                EventKind::Harvested(b) => format!("bunch {b} harvested"),
-                EventKind::GaveUp(b) => format!("bunch {b} given up"),
-            };
-            let _ = writeln!(s, "  {:8.2} s  {what}  ({})", e.time_s, e.reason);
+            let _ = writeln!(s, "  {:8.2} s  {}", e.time_s, event_text(e));
         }
         s
     }
+}
+
+/// One event as a line of text: what happened, and why.
+pub fn event_text(e: &Event) -> String {
+    let what = match &e.kind {
+        EventKind::Mode { from, to } => format!("mode {} → {}", from.letter(), to.letter()),
+        EventKind::Phase { from, to } => format!("phase {from:?} → {to:?}"),
+        EventKind::Say(text) => format!("says \"{text}\""),
+        EventKind::Query {
+            bunch,
+            count,
+            success,
+        } => {
+            format!(
+                "wrist query {count} on bunch {bunch}: {}",
+                if *success { "found" } else { "failed" }
+            )
+        }
+        EventKind::Harvested(b) => format!("bunch {b} harvested"),
+        EventKind::GaveUp(b) => format!("bunch {b} given up"),
+    };
+    format!("{what}  ({})", e.reason)
 }

@@ -282,6 +282,10 @@ impl Recorder {
             format!("plots/tcp_speed/{}", r.mode.letter()),
             &rr::Scalars::single(speed),
         )?;
+        rec.log(
+            "plots/tcp_speed_measured",
+            &rr::Scalars::single(r.tcp_speed_measured_m_s),
+        )?;
         rec.log("plots/mode", &rr::Scalars::single(mode_value(r.mode)))?;
         for (axis, k) in [("x", 0), ("y", 1), ("z", 2)] {
             rec.log(

@@ -127,6 +127,25 @@ pub struct SupervisorConfig {
     pub teleop_timeout_s: f64,
     /// Give up a bunch after this long in G without contact, s (default 60).
     pub guide_timeout_s: f64,
+    /// A waypoint is reached when the TCP is this close to it, m (default 0.01).
+    pub arrival_tolerance_m: f64,
+    /// The view pose is reached when the TCP is this close to it, m (default 0.05: the
+    /// camera need not be exact, and a leaf the arm brushes may hold it back).
+    pub view_tolerance_m: f64,
+    /// ... and its orientation this close, rad (default 0.05).
+    pub arrival_tolerance_rad: f64,
+    /// The gripper opens once the TCP is this close to the drop pose, m (default 0.2:
+    /// anywhere above the container's opening will do; the default drop pose lies
+    /// beyond the arm's reach with the harvesting orientation).
+    pub drop_tolerance_m: f64,
+    /// Time after a trajectory's end within which the TCP must reach the waypoint, s;
+    /// later, a harvest waypoint counts as out of reach and the bunch is skipped
+    /// (default 4).
+    pub arrival_timeout_s: f64,
+    /// Whether the autonomous wrist query counts toward `max_queries` (default true:
+    /// the paper's experiment 2 reaches four with one autonomous and three operator
+    /// queries; false counts only the queries the operator sends).
+    pub count_autonomous_query: bool,
 }
 
 impl SupervisorConfig {
@@ -142,6 +161,11 @@ impl SupervisorConfig {
             ("min_segment_s", self.min_segment_s),
             ("teleop_timeout_s", self.teleop_timeout_s),
             ("guide_timeout_s", self.guide_timeout_s),
+            ("arrival_tolerance_m", self.arrival_tolerance_m),
+            ("arrival_tolerance_rad", self.arrival_tolerance_rad),
+            ("drop_tolerance_m", self.drop_tolerance_m),
+            ("view_tolerance_m", self.view_tolerance_m),
+            ("arrival_timeout_s", self.arrival_timeout_s),
             ("open_gripper_wait_s", self.open_gripper_wait_s),
             ("contact_force_n", self.contact_force_n),
             ("contact_torque_nm", self.contact_torque_nm),
@@ -187,6 +211,12 @@ impl Default for SupervisorConfig {
             min_segment_s: 0.5,
             teleop_timeout_s: 60.0,
             guide_timeout_s: 60.0,
+            arrival_tolerance_m: 0.01,
+            arrival_tolerance_rad: 0.05,
+            drop_tolerance_m: 0.2,
+            view_tolerance_m: 0.05,
+            arrival_timeout_s: 4.0,
+            count_autonomous_query: true,
         }
     }
 }
@@ -364,19 +394,42 @@ pub struct Supervisor {
     /// The bunch being harvested and what is known of it.
     target: Option<Detection>,
     cut_point: Option<Vector3<f64>>,
+    /// Wrist queries answered on the target: all of them, and those that count toward
+    /// `max_queries`.
     queries: u32,
+    counted_queries: u32,
     done_bunches: Vec<BunchId>,
+    /// Every bunch the head camera has detected so far (latest position of each): a
+    /// bunch the arm hides from the head later is not forgotten.
+    known: Vec<Detection>,
     /// Requests issued and not yet answered.
     waiting: bool,
-    /// Phase-entry time (timeouts) and teleop anchor.
+    /// Phase-entry time (timeouts).
     since_s: f64,
+    /// Teleoperation: the TCP position and the operator offset when the episode began
+    /// (each episode starts from its own origin, so the offset an earlier episode left
+    /// does not make the tool jump).
     anchor: Vector3<f64>,
+    offset_origin: Vector3<f64>,
     /// Hand-guiding: last time a contact was felt, and whether one was at all.
     last_contact_s: Option<f64>,
     events: Vec<Event>,
     now: f64,
     /// The TCP pose at the first tick: where the arm retreats between bunches.
     home: Option<Isometry3<f64>>,
+    /// Open the gripper at the next tick (a bunch given up while the gripper may hold).
+    release_tool: bool,
+}
+
+/// How far the TCP is on its way to the current waypoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Arrival {
+    /// The trajectory runs, or the TCP is still settling onto its end.
+    OnTheWay,
+    /// Within tolerance of the waypoint.
+    There,
+    /// The trajectory ended `arrival_timeout_s` ago and the TCP is still this far.
+    Stuck { distance_m: f64 },
 }
 
 impl Supervisor {
@@ -390,14 +443,18 @@ impl Supervisor {
             target: None,
             cut_point: None,
             queries: 0,
+            counted_queries: 0,
             done_bunches: Vec::new(),
+            known: Vec::new(),
             waiting: false,
             since_s: 0.0,
             anchor: Vector3::zeros(),
+            offset_origin: Vector3::zeros(),
             last_contact_s: None,
             events: Vec::new(),
             now: 0.0,
             home: None,
+            release_tool: false,
         }
     }
 
@@ -480,27 +537,89 @@ impl Supervisor {
         }
     }
 
-    fn arrived(&self) -> bool {
-        self.segment
-            .as_ref()
-            .is_none_or(|(s, start)| s.finished(self.now - start))
+    /// Whether the TCP has reached the current segment's end: the trajectory is over
+    /// and the measured pose is within tolerance of its end.
+    fn arrival_within(&self, x_be: &Isometry3<f64>, tolerance_m: f64) -> Arrival {
+        let Some((segment, start)) = &self.segment else {
+            return Arrival::There;
+        };
+        let elapsed = self.now - start;
+        if !segment.finished(elapsed) {
+            return Arrival::OnTheWay;
+        }
+        let c = &self.config;
+        let distance_m = (segment.to.translation.vector - x_be.translation.vector).norm();
+        let angle_rad = segment.to.rotation.angle_to(&x_be.rotation);
+        if distance_m <= tolerance_m && angle_rad <= c.arrival_tolerance_rad {
+            Arrival::There
+        } else if elapsed - segment.duration_s > c.arrival_timeout_s {
+            Arrival::Stuck { distance_m }
+        } else {
+            Arrival::OnTheWay
+        }
     }
 
-    fn finish_bunch(&mut self, x_be: &Isometry3<f64>, harvested: bool, reason: &str) {
+    /// Reaching a harvest waypoint (view, pre-grasp, cut point): there → `next`; stuck
+    /// short of it → the bunch is out of reach, said and skipped.
+    fn reach_harvest_waypoint(
+        &mut self,
+        x_be: &Isometry3<f64>,
+        what: &str,
+        tolerance_m: f64,
+    ) -> bool {
+        match self.arrival_within(x_be, tolerance_m) {
+            Arrival::There => true,
+            Arrival::OnTheWay => false,
+            Arrival::Stuck { distance_m } => {
+                let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
+                let reason = format!(
+                    "out of reach: the TCP stopped {distance_m:.3} m short of {what}"
+                );
+                self.say(&format!("Bunch {bunch} is out of reach."), &reason);
+                self.give_up(x_be, &reason);
+                false
+            }
+        }
+    }
+
+    /// Reaching a carrying waypoint (lift, container, home): there, or stuck short of it
+    /// (said, and the harvest goes on from where the tool is).
+    fn reach_waypoint(&mut self, x_be: &Isometry3<f64>, what: &str, tolerance_m: f64) -> bool {
+        match self.arrival_within(x_be, tolerance_m) {
+            Arrival::There => true,
+            Arrival::OnTheWay => false,
+            Arrival::Stuck { distance_m } => {
+                self.say(
+                    &format!("I cannot reach {what}; I go on from here."),
+                    &format!("the TCP stopped {distance_m:.3} m short of {what}"),
+                );
+                true
+            }
+        }
+    }
+
+    /// Gives the target up: said, recorded, the gripper opened, and back to the starting
+    /// pose before looking for the next bunch (from there the head camera sees the row).
+    fn give_up(&mut self, x_be: &Isometry3<f64>, reason: &str) {
         if let Some(t) = self.target.take() {
             self.done_bunches.push(t.bunch);
-            self.event(
-                if harvested {
-                    EventKind::Harvested(t.bunch)
-                } else {
-                    EventKind::GaveUp(t.bunch)
-                },
-                reason,
-            );
+            self.event(EventKind::GaveUp(t.bunch), reason);
         }
+        self.release_tool = true;
+        self.waiting = false;
+        self.set_mode(Mode::Autonomous, reason);
+        let home = self.home.unwrap_or(*x_be);
+        self.move_to(x_be, home);
+        self.set_phase(Phase::Retreat, reason);
+    }
+
+    /// Back at the starting pose: ask the head camera for the next bunch.
+    fn next_bunch(&mut self, x_be: &Isometry3<f64>, reason: &str) {
+        self.target = None;
         self.cut_point = None;
         self.queries = 0;
-        self.segment = None;
+        self.counted_queries = 0;
+        self.waiting = false;
         self.set_mode(Mode::Autonomous, reason);
         self.set_phase(Phase::Detect, reason);
         self.segment = Some((Segment::new(*x_be, *x_be, 1.0, 1.0, 1e-3), self.now));
@@ -514,40 +633,48 @@ impl Supervisor {
         }
         let mut tool = None;
         let mut perception = None;
-        match self.phase {
+        let x_be = obs.x_be;
+        let phase = self.phase;
+        let c = &self.config;
+        let (tolerance_m, view_m, drop_m) =
+            (c.arrival_tolerance_m, c.view_tolerance_m, c.drop_tolerance_m);
+        match phase {
             Phase::Detect => self.detect(obs, &mut perception),
-            Phase::ApproachView if self.arrived() => {
+            Phase::ApproachView if self.reach_harvest_waypoint(&x_be, "the view pose", view_m) => {
                 self.set_phase(Phase::QueryWrist, "at the view pose");
             }
             Phase::QueryWrist => self.query_wrist(obs, &mut perception),
             Phase::Teleoperate => self.teleoperate(obs, &mut perception),
             Phase::HandGuide => self.hand_guide(obs),
-            Phase::PreGrasp if self.arrived() => {
+            Phase::PreGrasp if self.reach_harvest_waypoint(&x_be, "the pre-grasp pose", tolerance_m) => {
                 if let Some(cut) = self.cut_point {
-                    self.move_to(&obs.x_be, self.harvest_pose(cut, 0.0));
+                    self.move_to(&x_be, self.harvest_pose(cut, 0.0));
                 }
                 self.set_phase(Phase::Grasp, "at the pre-grasp pose");
             }
-            Phase::Grasp if self.arrived() => {
+            Phase::Grasp if self.reach_harvest_waypoint(&x_be, "the cut point", tolerance_m) => {
                 self.set_phase(Phase::CloseGripper, "at the cut point");
             }
             Phase::CloseGripper => self.close_gripper(obs, &mut tool),
             Phase::CloseScissors => self.close_scissors(obs, &mut tool),
-            Phase::Lift if self.arrived() => {
-                self.move_to(&obs.x_be, self.config.drop_pose);
+            Phase::Lift if self.reach_waypoint(&x_be, "the lift pose", tolerance_m) => {
+                self.move_to(&x_be, self.config.drop_pose);
                 self.set_phase(Phase::Place, "the bunch is clear");
             }
-            Phase::Place if self.arrived() => {
+            Phase::Place if self.reach_waypoint(&x_be, "the container", drop_m) => {
                 tool = Some(ToolCommand::OpenGripper);
                 self.set_phase(Phase::Release, "above the container");
             }
             Phase::Release if self.now - self.since_s >= self.config.open_gripper_wait_s => {
                 self.released(obs);
             }
-            Phase::Retreat if self.arrived() => {
-                self.finish_bunch(&obs.x_be, true, "back at the starting pose");
+            Phase::Retreat if self.reach_waypoint(&x_be, "the starting pose", tolerance_m) => {
+                self.next_bunch(&x_be, "back at the starting pose");
             }
             _ => {}
+        }
+        if std::mem::take(&mut self.release_tool) && tool.is_none() {
+            tool = Some(ToolCommand::OpenGripper);
         }
         Decision {
             mode: self.mode,
@@ -568,7 +695,7 @@ impl Supervisor {
                 let above = Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
                 Command::Teleop {
                     input: TeleopInput {
-                        position: self.anchor + offset,
+                        position: self.anchor + offset - self.offset_origin,
                         velocity: Vector3::zeros(),
                     },
                     look_at: self.target.map(|t| t.position + above),
@@ -584,7 +711,14 @@ impl Supervisor {
         match (&obs.perception, self.waiting) {
             (Some(PerceptionAnswer::Head(found)), true) => {
                 self.waiting = false;
-                let next = found
+                for d in found {
+                    match self.known.iter_mut().find(|k| k.bunch == d.bunch) {
+                        Some(k) => *k = *d,
+                        None => self.known.push(*d),
+                    }
+                }
+                let next = self
+                    .known
                     .iter()
                     .filter(|d| !self.done_bunches.contains(&d.bunch))
                     .min_by(|a, b| {
@@ -596,7 +730,7 @@ impl Supervisor {
                 match next {
                     Some(d) => self.approach(obs, d),
                     None => {
-                        let reason = if found.is_empty() {
+                        let reason = if self.known.is_empty() {
                             "the head camera sees no bunch"
                         } else {
                             "every bunch the head camera sees is done"
@@ -618,6 +752,7 @@ impl Supervisor {
     fn approach(&mut self, obs: &Observation, d: Detection) {
         self.target = Some(d);
         self.queries = 0;
+        self.counted_queries = 0;
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
         let view = self.harvest_pose(view_point, self.config.view_distance_m);
         self.move_to(&obs.x_be, view);
@@ -643,11 +778,7 @@ impl Supervisor {
                 "Nobody answered; I leave this bunch.",
                 "teleoperation timed out",
             );
-            self.finish_bunch(
-                &obs.x_be,
-                false,
-                "no button press within the teleoperation timeout",
-            );
+            self.give_up(&obs.x_be, "no button press within the teleoperation timeout");
         }
     }
 
@@ -677,11 +808,7 @@ impl Supervisor {
                     "Nobody guided me; I leave this bunch.",
                     "hand-guiding timed out",
                 );
-                self.finish_bunch(
-                    &obs.x_be,
-                    false,
-                    "no contact within the hand-guiding timeout",
-                );
+                self.give_up(&obs.x_be, "no contact within the hand-guiding timeout");
             }
             _ => {}
         }
@@ -774,7 +901,11 @@ impl Supervisor {
             }) if self.waiting && *bunch == target.bunch => {
                 self.waiting = false;
                 self.queries += 1;
+                if self.config.count_autonomous_query || self.mode == Mode::Teleoperation {
+                    self.counted_queries += 1;
+                }
                 let count = self.queries;
+                let counted = self.counted_queries;
                 self.event(
                     EventKind::Query {
                         bunch: *bunch,
@@ -791,7 +922,7 @@ impl Supervisor {
                         self.set_mode(Mode::Autonomous, "the wrist camera found the cut point");
                         self.set_phase(Phase::PreGrasp, "the wrist camera found the cut point");
                     }
-                    None if count >= self.config.max_queries => {
+                    None if counted >= self.config.max_queries => {
                         self.say(
                             "I cannot find the cut point. Please guide my hand to it.",
                             reason,
@@ -803,7 +934,7 @@ impl Supervisor {
                     None => {
                         if self.mode != Mode::Teleoperation {
                             self.say("I cannot see the cut point. Please move my camera and press the button.", reason);
-                            self.anchor = obs.x_be.translation.vector;
+                            self.begin_teleoperation(obs);
                         }
                         self.set_mode(
                             Mode::Teleoperation,
@@ -821,12 +952,19 @@ impl Supervisor {
         }
     }
 
+    /// A teleoperation episode starts here: the tool stays where it is until the
+    /// operator's hand moves from where it is now.
+    fn begin_teleoperation(&mut self, obs: &Observation) {
+        self.anchor = obs.x_be.translation.vector;
+        self.offset_origin = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+    }
+
     /// A grasp or cut that missed: the estimate was wrong; ask the operator.
     fn miss(&mut self, obs: &Observation, reason: &str) {
         self.say("I missed the peduncle. Please help me.", reason);
-        self.anchor = obs.x_be.translation.vector;
+        self.begin_teleoperation(obs);
         self.cut_point = None;
-        if self.queries >= self.config.max_queries {
+        if self.counted_queries >= self.config.max_queries {
             self.set_mode(Mode::HandGuiding, reason);
             self.set_phase(Phase::HandGuide, reason);
         } else {

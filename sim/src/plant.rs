@@ -7,14 +7,15 @@
 //! answers the request (delivered with the next `sense`), gripper and scissors act on
 //! the true peduncle, the joints move, and physics runs one tick.
 
-use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
 use vinebench_controller::onboard::Sensors;
 use vinebench_controller::supervisor::{
     BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
 };
 
 use crate::error::SimError;
-use crate::operator::behaviour::{OperatorConfig, ScriptedOperator};
+use crate::operator::behaviour::{Announcement, Behaviour, OperatorConfig};
+use crate::operator::goal::Look;
 use crate::operator::{HandScript, Operator};
 use crate::perception::{Perception, PerceptionSpec, WristEstimate};
 use crate::scene::Scene;
@@ -33,13 +34,19 @@ pub struct Actuation<'a> {
     /// The mode the robot announces (its text-to-speech, its lights): the operator
     /// reacts to it.
     pub mode: Mode,
+    /// The bunch the robot works on (it names it when it asks for help).
+    pub target: Option<BunchId>,
 }
 
 /// The simulated vineyard, the operator and the perception model.
 pub struct Plant {
     world: VineyardWorld,
     person: Operator,
-    behaviour: ScriptedOperator,
+    behaviour: Behaviour,
+    /// The person's true heading toward the robot (earth → B is Rz(−heading)).
+    person_heading_rad: f64,
+    /// The hand's true displacement at the last `sense`, earth frame.
+    hand_offset_true: Vector3<f64>,
     perception: Perception,
     head: PinholeCamera,
     wrist: PinholeCamera,
@@ -60,12 +67,16 @@ impl Plant {
         perception.validate()?;
         operator.validate()?;
         let world = VineyardWorld::new(scene, seed)?;
-        let person = Operator::new(operator.arm, scene.sensors.imu, HandScript::default(), seed);
+        let skill = &operator.skill;
+        let person = Operator::new(operator.arm, scene.sensors.imu, HandScript::default(), seed)
+            .with_body(operator.body, skill.tremor_m, skill.tremor_hz, seed);
         Ok(Self {
             head: PinholeCamera::new(&scene.cameras.head),
             wrist: PinholeCamera::new(&scene.cameras.wrist),
             perception: Perception::new(perception.clone(), seed),
-            behaviour: ScriptedOperator::new(operator.clone()),
+            behaviour: Behaviour::new(operator.clone(), seed),
+            person_heading_rad: operator.true_heading_rad(),
+            hand_offset_true: Vector3::zeros(),
             x_wb: scene.robot_pose.isometry(),
             answer: None,
             feedback: None,
@@ -99,6 +110,7 @@ impl Plant {
         let t = self.world.time_s();
         let (q, qdot) = self.world.joint_state();
         let imu = self.person.sample(t, self.world.scene().tick_s());
+        self.hand_offset_true = imu.hand_offset_true;
         Sensors {
             time_s: t,
             q,
@@ -113,11 +125,37 @@ impl Plant {
         }
     }
 
+    /// Ground truth: the operator's hand displacement from rest at the last `sense`, as
+    /// the person means it for the robot (turned into B by their true heading), m.
+    pub fn hand_offset_true_b(&self) -> Vector3<f64> {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -self.person_heading_rad)
+            * self.hand_offset_true
+    }
+
     /// Applies what the robot does and runs physics for one tick.
     pub fn act(&mut self, actuation: &Actuation) {
         let t = self.world.time_s();
+        let said = Announcement {
+            mode: actuation.mode,
+            target: actuation.target,
+            answered: actuation.perception.is_some(),
+        };
+        let look = match (actuation.mode, actuation.target) {
+            (Mode::Teleoperation, Some(bunch)) => {
+                let truth = self.world.truth();
+                truth.sim_bunch(bunch.0).map(|b| Look {
+                    camera: &self.wrist,
+                    peduncle_w: self.perception.peduncle_points(&truth, bunch.0),
+                    peduncle: b.peduncle,
+                    x_wb: self.x_wb,
+                    hand_offset_earth: self.person.hand_offset(t),
+                    reach: self.person.reach(),
+                })
+            }
+            _ => None,
+        };
         self.behaviour
-            .react(actuation.mode, t, &mut self.person, &mut self.world);
+            .react(&said, t, &mut self.person, &mut self.world, look);
         self.answer = actuation.perception.map(|request| self.perceive(request));
         if let Some(command) = actuation.tool {
             self.feedback = self.use_tool(command);

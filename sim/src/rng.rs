@@ -18,6 +18,10 @@ pub enum Stream {
     BunchBerries = 501,
     /// The perception model's estimate noise.
     Perception = 601,
+    /// The operator's body (tremor phases).
+    OperatorBody = 701,
+    /// The operator's decisions (reaction times, endpoint scatter, missed presses).
+    OperatorPolicy = 702,
 }
 
 impl From<Stream> for u64 {

@@ -1,20 +1,29 @@
-//! What the synthetic operator decides: a scripted, event-reactive policy.
+//! What the synthetic operator decides, and the `[operator]` section that configures it.
 //!
-//! In teleoperation (the robot announces mode T) the operator does the next move of
-//! the script whenever the previous one is over, as long as the robot still asks; the
-//! rest of the list waits for the next request. In hand-guiding (mode G) the operator
-//! pulls the tool to the true cut point of the first bunch still on its cane, holds it
-//! there, and lets go. The person's body — arm, IMUs, hand — is [`super::Operator`] and
+//! Three policies:
+//! * `goal` (the default): a person with a goal ([`super::goal`]) — in teleoperation they
+//!   look for a viewpoint that shows the peduncle and move the camera there with human
+//!   imperfection; in hand-guiding they pull the tool to the cut point of the bunch the
+//!   robot asked about, hold it, and let go.
+//! * `script`: the paper's experiments replayed exactly — whenever the robot asks for
+//!   teleoperation and the previous move is over, the next move of `teleop` is done; in
+//!   hand-guiding the same pull as `goal`.
+//! * `absent`: nobody answers (the robot's timeouts decide).
+//!
+//! The person's body — arm, IMUs, hand — is [`super::Operator`] and
 //! [`super::hand::Hand`]; this module only chooses what they do.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use vinebench_controller::params::{Checker, ParamError};
-use vinebench_controller::supervisor::Mode;
+use vinebench_controller::supervisor::{BunchId, Mode};
 
 use super::arm::HumanArm;
+use super::body::BodyMismatch;
+use super::goal::{GoalDirected, Look, TeleopSkill};
 use super::hand::{Hand, HandParams};
-use super::{HandKeyframe, Operator};
+use super::Operator;
+use crate::rng::{Rng, Stream};
 use crate::world::VineyardWorld;
 
 /// One move of the operator in teleoperation: after `wait_s`, move the hand by `move_m`
@@ -40,41 +49,73 @@ fn yes() -> bool {
     true
 }
 
-/// The synthetic operator (the scenario file's `[operator]`): the person's arm and
-/// hand, and what they do when the robot asks for help.
+/// Which policy the operator follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyKind {
+    /// A person with a goal: looks for a viewpoint that shows the peduncle (default).
+    #[default]
+    Goal,
+    /// Replays the `teleop` moves (the paper's experiments).
+    Script,
+    /// Nobody answers.
+    Absent,
+}
+
+/// The synthetic operator (the scenario file's `[operator]`): the person's arm, body
+/// and hand, and what they do when the robot asks for help.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct OperatorConfig {
-    /// The person's arm.
+    /// The policy: "goal" (default), "script" or "absent".
+    pub policy: PolicyKind,
+    /// The person's real arm (the estimator has its own model in `[estimator.arm]`;
+    /// default 2 cm longer segments than it: 0.30 and 0.25 m).
     pub arm: HumanArm,
+    /// How the person's body departs from the estimator's model.
+    pub body: BodyMismatch,
+    /// How the person teleoperates (policy "goal"; its tremor applies to every policy).
+    pub skill: TeleopSkill,
     /// How the hand pulls the tool in hand-guiding.
     pub hand: HandParams,
-    /// Moves done one after the other while the robot asks for teleoperation.
+    /// Moves done one after the other while the robot asks for teleoperation (policy
+    /// "script").
     pub teleop: Vec<TeleopMove>,
-    /// In hand-guiding: take the tool to the true cut point, hold it there this long,
-    /// let go, s (unset: the operator never comes).
-    pub guide_hold_s: Option<f64>,
+    /// In hand-guiding: take the tool to the cut point, hold it there this long, let
+    /// go, s (default 1).
+    pub guide_hold_s: f64,
     /// Distance from the cut point at which the operator considers the tool there, m
     /// (default 0.004).
     pub guide_reach_tolerance_m: f64,
-    /// Time from the end of a move to the button press, s (default 0.1).
+    /// Script: time from the end of a move to the button press, s (default 0.1).
     pub press_delay_s: f64,
-    /// Time the operator leaves the robot to answer a press before the next move, s
-    /// (default 0.5).
+    /// Script: time the operator leaves the robot to answer a press before the next
+    /// move, s (default 0.5).
     pub answer_wait_s: f64,
+    /// The person's heading toward the robot, rad: earth north is the robot's +x when
+    /// it is π/2 (default π/2 plus `body.heading_error_deg`).
+    pub heading_rad: f64,
 }
 
 impl Default for OperatorConfig {
     fn default() -> Self {
         Self {
-            arm: HumanArm::default(),
+            policy: PolicyKind::Goal,
+            arm: HumanArm {
+                upper_arm_m: 0.30,
+                forearm_m: 0.25,
+            },
+            body: BodyMismatch::default(),
+            skill: TeleopSkill::default(),
             hand: HandParams::default(),
             teleop: Vec::new(),
-            guide_hold_s: None,
+            guide_hold_s: 1.0,
             guide_reach_tolerance_m: 0.004,
             press_delay_s: 0.1,
             answer_wait_s: 0.5,
+            heading_rad: std::f64::consts::FRAC_PI_2,
         }
     }
 }
@@ -85,40 +126,63 @@ impl OperatorConfig {
         let mut c = Checker::new();
         c.positive("arm.upper_arm_m", self.arm.upper_arm_m);
         c.positive("arm.forearm_m", self.arm.forearm_m);
+        c.nested("body", self.body.validate());
+        c.nested("skill", self.skill.validate());
         c.nested("hand", self.hand.validate());
         for (i, m) in self.teleop.iter().enumerate() {
             c.non_negative(&format!("teleop[{i}].wait_s"), m.wait_s);
             c.finite(&format!("teleop[{i}].move_m"), &m.move_m);
             c.positive(&format!("teleop[{i}].over_s"), m.over_s);
         }
-        if let Some(hold) = self.guide_hold_s {
-            c.non_negative("guide_hold_s", hold);
+        if self.policy == PolicyKind::Script && self.teleop.is_empty() {
+            c.fail("teleop", "policy \"script\" needs at least one move");
         }
+        if self.policy != PolicyKind::Script && !self.teleop.is_empty() {
+            c.fail("teleop", "moves are only replayed with policy = \"script\"");
+        }
+        c.non_negative("guide_hold_s", self.guide_hold_s);
         c.positive("guide_reach_tolerance_m", self.guide_reach_tolerance_m);
         c.non_negative("press_delay_s", self.press_delay_s);
         c.non_negative("answer_wait_s", self.answer_wait_s);
+        c.finite("heading_rad", &[self.heading_rad]);
         c.finish()
+    }
+
+    /// The person's true heading toward the robot, rad.
+    pub fn true_heading_rad(&self) -> f64 {
+        self.heading_rad + self.body.heading_error_deg.to_radians()
     }
 }
 
-/// The first keyframe of a move sits this long after the move's start, so that
-/// keyframe times strictly increase (s).
-const KEYFRAME_GAP_S: f64 = 1e-3;
+/// What the robot announces this tick (by voice and lights) and hears back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Announcement {
+    /// The robot's mode.
+    pub mode: Mode,
+    /// The bunch it works on (it names it when it asks for help).
+    pub target: Option<BunchId>,
+    /// A perception request left the robot this tick (the person hears an answer).
+    pub answered: bool,
+}
 
-/// The scripted policy and where it is in its script.
+/// The operator's policy and where it is.
 #[derive(Debug, Clone)]
-pub struct ScriptedOperator {
+pub struct Behaviour {
     config: OperatorConfig,
+    goal: GoalDirected,
+    /// Script: the next move, and when the operator is free again.
     next_move: usize,
     busy_until_s: f64,
     guide_reached_s: Option<f64>,
     last_mode: Mode,
 }
 
-impl ScriptedOperator {
-    /// The policy at the start of a run.
-    pub fn new(config: OperatorConfig) -> Self {
+impl Behaviour {
+    /// The policy at the start of a run, with its own random stream.
+    pub fn new(config: OperatorConfig, seed: u64) -> Self {
+        let rng = Rng::new(seed, Stream::OperatorPolicy);
         Self {
+            goal: GoalDirected::new(config.skill, config.true_heading_rad(), rng),
             config,
             next_move: 0,
             busy_until_s: 0.0,
@@ -127,20 +191,45 @@ impl ScriptedOperator {
         }
     }
 
-    /// Reacts at time `t` to the mode the robot announces: plans teleoperation moves on
-    /// the person's hand script, and puts the hand on the tool or takes it off.
-    pub fn react(&mut self, mode: Mode, t: f64, person: &mut Operator, world: &mut VineyardWorld) {
-        if mode != self.last_mode {
-            if mode == Mode::HandGuiding {
+    /// Reacts at time `t` to what the robot announces: moves the hand and presses in
+    /// teleoperation, puts the hand on the tool or takes it off in hand-guiding.
+    pub fn react(
+        &mut self,
+        said: &Announcement,
+        t: f64,
+        person: &mut Operator,
+        world: &mut VineyardWorld,
+        look: Option<Look>,
+    ) {
+        if said.mode != self.last_mode {
+            if said.mode == Mode::HandGuiding {
                 self.guide_reached_s = None;
             }
-            self.last_mode = mode;
+            if self.last_mode == Mode::Teleoperation {
+                self.goal.end_episode();
+            }
+            self.last_mode = said.mode;
         }
-        self.teleoperate(mode, t, person);
-        self.guide(mode, t, world);
+        match self.config.policy {
+            PolicyKind::Absent => return,
+            PolicyKind::Script => self.scripted_teleop(said.mode, t, person),
+            PolicyKind::Goal if said.mode == Mode::Teleoperation => {
+                if let Some(look) = look {
+                    let act = self.goal.teleoperate(t, &world.truth(), &look, said.answered);
+                    if let Some(m) = act.hand {
+                        person.push_move(m.start_s, m.duration_s, &m.delta_earth);
+                    }
+                    if let Some(p) = act.press_s {
+                        person.press_at(p);
+                    }
+                }
+            }
+            PolicyKind::Goal => {}
+        }
+        self.guide(said, t, world);
     }
 
-    fn teleoperate(&mut self, mode: Mode, t: f64, person: &mut Operator) {
+    fn scripted_teleop(&mut self, mode: Mode, t: f64, person: &mut Operator) {
         if mode != Mode::Teleoperation || t < self.busy_until_s {
             return;
         }
@@ -148,44 +237,37 @@ impl ScriptedOperator {
             return;
         };
         self.next_move += 1;
-        let mut at = t + m.wait_s.max(0.0);
-        let offset = person.hand_offset(t);
-        let script = person.script_mut();
-        script.keyframes.push(HandKeyframe {
-            t_s: at + KEYFRAME_GAP_S,
-            offset_m: offset.into(),
-        });
-        at += m.over_s.max(0.01);
-        script.keyframes.push(HandKeyframe {
-            t_s: at,
-            offset_m: (offset + Vector3::from(m.move_m)).into(),
-        });
+        let start = t + m.wait_s.max(0.0);
+        let over = m.over_s.max(0.01);
+        person.push_move(start, over, &Vector3::from(m.move_m));
+        let mut at = start + over;
         if m.press {
             at += self.config.press_delay_s;
-            script.button_presses_s.push(at);
+            person.press_at(at);
         }
         self.busy_until_s = at + self.config.answer_wait_s;
     }
 
-    fn guide(&mut self, mode: Mode, t: f64, world: &mut VineyardWorld) {
-        let Some(hold_s) = self.config.guide_hold_s else {
-            return;
-        };
-        if mode != Mode::HandGuiding {
+    /// Hand-guiding: pull the tool to the cut point of the bunch the robot asked about
+    /// (or, if it named none, the first still on its cane), hold, let go.
+    fn guide(&mut self, said: &Announcement, t: f64, world: &mut VineyardWorld) {
+        if said.mode != Mode::HandGuiding {
             world.set_hand(None);
             return;
         }
         let truth = world.truth();
-        let target = truth
-            .bunches()
-            .find(|b| b.attached())
+        let target = said
+            .target
+            .and_then(|b| truth.bunch(b.0))
+            .filter(|b| b.attached())
+            .or_else(|| truth.bunches().find(|b| b.attached()))
             .map(|b| b.cut_point_w());
         let (Some(target), Some(tcp)) = (target, truth.tcp_pose()) else {
             return;
         };
         let there = (tcp.translation.vector - target).norm() < self.config.guide_reach_tolerance_m;
         match self.guide_reached_s {
-            Some(since) if t - since >= hold_s => world.set_hand(None),
+            Some(since) if t - since >= self.config.guide_hold_s => world.set_hand(None),
             None if there => self.guide_reached_s = Some(t),
             None if world.hand().is_none() => {
                 world.set_hand(Some(Hand::new(target, &self.config.hand)))
@@ -194,3 +276,4 @@ impl ScriptedOperator {
         }
     }
 }
+

@@ -11,6 +11,8 @@
 
 pub mod arm;
 pub mod behaviour;
+pub mod body;
+pub mod goal;
 pub mod hand;
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -19,6 +21,7 @@ use vinebench_controller::imu_arm::ImuSample;
 
 use crate::rng::{Rng, Stream};
 use arm::{imu_mount, ArmPose, HumanArm};
+use body::BodyMismatch;
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;
@@ -121,6 +124,10 @@ impl HandScript {
     }
 }
 
+/// The first keyframe of a move sits this long after the move's start, so that
+/// keyframe times strictly increase (s).
+pub const KEYFRAME_GAP_S: f64 = 1e-3;
+
 /// Minimum-jerk blend 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1].
 fn min_jerk(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
@@ -143,6 +150,9 @@ pub struct OperatorSample {
     pub fore: ImuSample,
     /// Ground truth: wrist relative to the shoulder, earth frame, m.
     pub wrist_true: Vector3<f64>,
+    /// Ground truth: the hand's displacement in space from its rest position (what the
+    /// person means the robot to follow), earth frame, m.
+    pub hand_offset_true: Vector3<f64>,
     /// Whether the button was pressed during the sample interval (t − dt, t].
     pub button: bool,
 }
@@ -154,6 +164,45 @@ pub struct Operator {
     noise: ImuNoise,
     script: HandScript,
     imus: [ImuState; 2],
+    body: BodyMismatch,
+    /// The wrist at rest (t0), relative to the shoulder, earth frame.
+    rest_wrist: Vector3<f64>,
+    tremor: Tremor,
+}
+
+/// Where a person's hand can go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reach {
+    rest_wrist: Vector3<f64>,
+    shoulder_follow: f64,
+    length_m: f64,
+}
+
+impl Reach {
+    /// Whether the hand can be displaced by `offset` (earth frame) from its rest
+    /// position: the arm, with the shoulder's share of the move, still reaches, with a
+    /// little slack (a person does not stretch to the limit).
+    pub fn reachable(&self, offset: &Vector3<f64>) -> bool {
+        let wrist = self.rest_wrist + offset * (1.0 - self.shoulder_follow);
+        wrist.norm() <= 0.97 * self.length_m
+    }
+}
+
+/// Physiological tremor: a small oscillation of the hand on each axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Tremor {
+    amplitude_m: f64,
+    omega_rad_s: f64,
+    phase_rad: [f64; 3],
+}
+
+impl Tremor {
+    fn at(&self, t: f64) -> Vector3<f64> {
+        if self.amplitude_m == 0.0 {
+            return Vector3::zeros();
+        }
+        Vector3::from_fn(|k, _| (self.omega_rad_s * t + self.phase_rad[k]).sin()) * self.amplitude_m
+    }
 }
 
 impl Operator {
@@ -165,14 +214,66 @@ impl Operator {
             ImuState { bias, rng }
         };
         let imus = [make(Stream::UpperArmImu), make(Stream::ForearmImu)];
+        let hanging = Vector3::new(0.0, 0.0, -(arm.upper_arm_m + arm.forearm_m));
         Self {
             arm,
             noise,
             script,
             imus,
+            body: BodyMismatch::none(),
+            rest_wrist: hanging,
+            tremor: Tremor {
+                amplitude_m: 0.0,
+                omega_rad_s: 0.0,
+                phase_rad: [0.0; 3],
+            },
         }
     }
 
+    /// The same operator with a real body that departs from the estimator's model by
+    /// `body`, and a tremor of `tremor_m` at `tremor_hz` (phases drawn from `seed`).
+    pub fn with_body(mut self, body: BodyMismatch, tremor_m: f64, tremor_hz: f64, seed: u64) -> Self {
+        let rest = ArmPose {
+            upper: UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                body.rest_upper_pitch_deg.to_radians(),
+            ),
+            fore: UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                (body.rest_upper_pitch_deg + body.rest_elbow_deg).to_radians(),
+            ),
+        };
+        self.rest_wrist = self.arm.elbow_and_wrist(&rest).1;
+        self.body = body;
+        let mut rng = Rng::new(seed, Stream::OperatorBody);
+        self.tremor = Tremor {
+            amplitude_m: tremor_m,
+            omega_rad_s: std::f64::consts::TAU * tremor_hz,
+            phase_rad: [0, 1, 2].map(|_| std::f64::consts::TAU * rng.uniform()),
+        };
+        self
+    }
+
+    /// Starts a hand move (the policy's decision) at `start_s`: from the hand's scripted
+    /// offset then, by `delta_m` (earth), over `duration_s`.
+    pub fn push_move(&mut self, start_s: f64, duration_s: f64, delta_m: &Vector3<f64>) {
+        let from = self.script.offset(start_s);
+        let keyframes = &mut self.script.keyframes;
+        keyframes.retain(|k| k.t_s <= start_s);
+        keyframes.push(HandKeyframe {
+            t_s: start_s + KEYFRAME_GAP_S,
+            offset_m: from.into(),
+        });
+        keyframes.push(HandKeyframe {
+            t_s: start_s + duration_s.max(2.0 * KEYFRAME_GAP_S),
+            offset_m: (from + delta_m).into(),
+        });
+    }
+
+    /// A button press at `t_s`.
+    pub fn press_at(&mut self, t_s: f64) {
+        self.script.button_presses_s.push(t_s);
+    }
     /// The hand script, to extend while running (an event-reactive operator plans its
     /// next moves when the robot asks for help).
     pub fn script_mut(&mut self) -> &mut HandScript {
@@ -184,14 +285,41 @@ impl Operator {
         self.script.offset(t)
     }
 
-    /// The arm pose at time t (exact).
+    /// Where the person's hand can go.
+    pub fn reach(&self) -> Reach {
+        Reach {
+            rest_wrist: self.rest_wrist,
+            shoulder_follow: self.body.shoulder_follow,
+            length_m: self.arm.upper_arm_m + self.arm.forearm_m,
+        }
+    }
+
+    /// The hand's displacement in space from its rest position at time t (script and
+    /// tremor), earth frame.
+    pub fn hand_offset_true(&self, t: f64) -> Vector3<f64> {
+        self.script.offset(t) + self.tremor.at(t)
+    }
+
+    /// The arm pose at time t (exact): the wrist, relative to the shoulder that follows
+    /// a part of the hand's displacement, reached with the body's elbow swivel.
     pub fn pose(&self, t: f64) -> ArmPose {
-        let hanging = Vector3::new(0.0, 0.0, -(self.arm.upper_arm_m + self.arm.forearm_m));
-        let offset = self.script.offset(t);
-        if offset.norm() == 0.0 {
+        let offset = self.hand_offset_true(t);
+        if offset.norm() == 0.0 && self.body == BodyMismatch::none() {
             return ArmPose::hanging();
         }
-        self.arm.inverse_kinematics(&(hanging + offset))
+        let wrist = self.rest_wrist + offset * (1.0 - self.body.shoulder_follow);
+        let pose = self.arm.inverse_kinematics(&wrist);
+        if self.body.swivel_rad == 0.0 {
+            return pose;
+        }
+        let swivel = UnitQuaternion::from_axis_angle(
+            &nalgebra::Unit::new_normalize(wrist),
+            self.body.swivel_rad,
+        );
+        ArmPose {
+            upper: swivel * pose.upper,
+            fore: swivel * pose.fore,
+        }
     }
 
     /// The samples of both IMUs at time t, taken `dt_s` (> 0) after the previous ones.
@@ -238,6 +366,7 @@ impl Operator {
             upper: out[0],
             fore: out[1],
             wrist_true: self.arm.elbow_and_wrist(&now).1,
+            hand_offset_true: self.hand_offset_true(t),
             button,
         }
     }

@@ -1,0 +1,437 @@
+//! The goal-directed operator: in teleoperation the simulated person looks at the scene
+//! from where they stand, judges where the wrist camera must go to see the peduncle past
+//! what hides it, moves their hand there as a person does, and presses the button.
+//!
+//! One attempt, as the policy runs it:
+//!
+//! ```text
+//! notice (reaction time) ─► choose a viewpoint ─► move the hand (min-jerk, speed,
+//! endpoint error growing with distance) ─► look (correct once or twice if the camera
+//! ended far from the viewpoint) ─► press (a press can be missed) ─► wait for the answer
+//! ```
+//!
+//! Viewpoints are candidates around the camera's current position, on rings in its
+//! image plane, each looking at the peduncle (the robot keeps the bunch centred in T);
+//! the person judges a candidate by the same visibility rays the perception uses, and
+//! takes the nearest one that shows enough of the stem, trying candidates they have not
+//! tried yet. The person keeps trying until the robot leaves T, or their patience ends.
+//! The mapping from a tool displacement (B) to a hand displacement (earth) is the
+//! person's own heading toward the robot; what the estimator assumes may differ (see
+//! [`super::body::BodyMismatch`]).
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use vinebench_controller::params::{Checker, ParamError};
+
+use crate::rng::Rng;
+use crate::sensors::camera::{CameraView, PinholeCamera};
+use crate::world::Truth;
+
+/// How a person teleoperates (the scenario file's `[operator.skill]`). The defaults are
+/// those of an attentive, trained operator: reaction ≈ 0.6 s, deliberate hand moves at
+/// ≈ 8 cm/s, endpoint scatter of a few millimetres plus 8 % of the distance moved
+/// (signal-dependent noise), physiological tremor of 0.3 mm at 9 Hz, one press in
+/// twenty missed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct TeleopSkill {
+    /// Median time from a cue (the robot's request, the end of a move) to acting, s
+    /// (default 0.6).
+    pub reaction_s: f64,
+    /// Spread of the reaction time (σ of its logarithm; default 0.25).
+    pub reaction_spread: f64,
+    /// Mean hand speed of a deliberate move, m/s (default 0.08).
+    pub hand_speed_m_s: f64,
+    /// Shortest move, s (default 0.6).
+    pub min_move_s: f64,
+    /// Endpoint scatter of a move (σ per axis) independent of its length, m
+    /// (default 0.003).
+    pub endpoint_error_m: f64,
+    /// Endpoint scatter growth with the distance moved, m/m (default 0.08).
+    pub endpoint_error_per_m: f64,
+    /// Amplitude of physiological tremor, m (default 0.0003).
+    pub tremor_m: f64,
+    /// Tremor frequency, Hz (default 9).
+    pub tremor_hz: f64,
+    /// Time spent looking at the result of a move before judging it, s (default 0.8).
+    pub look_s: f64,
+    /// The person corrects a move when the camera ended this far from the viewpoint
+    /// they chose, m (default 0.015).
+    pub correction_threshold_m: f64,
+    /// Corrective moves at most per attempt (default 2).
+    pub max_corrections: u32,
+    /// Probability that a press does not register (default 0.05); the person presses
+    /// again when no answer comes.
+    pub missed_press_probability: f64,
+    /// The person stops teleoperating after this long in one episode, s (default 90);
+    /// the robot's own timeout then decides.
+    pub patience_s: f64,
+    /// Spacing of the candidate viewpoints' rings, m (default 0.03).
+    pub search_step_m: f64,
+    /// Rings of candidates around the current view (default 4: up to 12 cm away).
+    pub search_rings: u32,
+    /// Fraction of the peduncle the person wants to see before pressing (default 0.8).
+    pub wanted_visible: f64,
+}
+
+impl Default for TeleopSkill {
+    fn default() -> Self {
+        Self {
+            reaction_s: 0.6,
+            reaction_spread: 0.25,
+            hand_speed_m_s: 0.08,
+            min_move_s: 0.6,
+            endpoint_error_m: 0.003,
+            endpoint_error_per_m: 0.08,
+            tremor_m: 0.0003,
+            tremor_hz: 9.0,
+            look_s: 0.8,
+            correction_threshold_m: 0.015,
+            max_corrections: 2,
+            missed_press_probability: 0.05,
+            patience_s: 90.0,
+            search_step_m: 0.03,
+            search_rings: 4,
+            wanted_visible: 0.8,
+        }
+    }
+}
+
+impl TeleopSkill {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        for (key, v) in [
+            ("reaction_s", self.reaction_s),
+            ("hand_speed_m_s", self.hand_speed_m_s),
+            ("min_move_s", self.min_move_s),
+            ("patience_s", self.patience_s),
+            ("search_step_m", self.search_step_m),
+            ("correction_threshold_m", self.correction_threshold_m),
+        ] {
+            c.positive(key, v);
+        }
+        for (key, v) in [
+            ("reaction_spread", self.reaction_spread),
+            ("endpoint_error_m", self.endpoint_error_m),
+            ("endpoint_error_per_m", self.endpoint_error_per_m),
+            ("tremor_m", self.tremor_m),
+            ("tremor_hz", self.tremor_hz),
+            ("look_s", self.look_s),
+        ] {
+            c.non_negative(key, v);
+        }
+        c.within(
+            "missed_press_probability",
+            self.missed_press_probability,
+            0.0,
+            1.0,
+        );
+        c.within("wanted_visible", self.wanted_visible, 0.0, 1.0);
+        c.at_least("search_rings", self.search_rings.into(), 1);
+        c.finish()
+    }
+}
+
+/// Time from deciding to press to the button closing, s.
+const PRESS_S: f64 = 0.05;
+
+/// A hand move the policy asks the body for: from where the hand is, by `delta_earth`
+/// over `duration_s`, starting at `start_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandMove {
+    /// Start time, s.
+    pub start_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Displacement of the hand, earth frame, m.
+    pub delta_earth: Vector3<f64>,
+}
+
+/// What the goal-directed policy is doing in a teleoperation episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Step {
+    /// Noticing the request, or the end of a move, until this time.
+    Waiting { until_s: f64, then: Next },
+    /// A hand move runs until this time.
+    Moving { until_s: f64 },
+    /// The press has gone; the answer is awaited until this time.
+    Answer { until_s: f64 },
+    /// Patience is over.
+    Resting,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Next {
+    Choose,
+    Judge,
+    Press,
+}
+
+/// The outcome of one tick of the policy.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Act {
+    /// A hand move to start.
+    pub hand: Option<HandMove>,
+    /// A button press at this time (it may be missed: then `press` is `None`).
+    pub press_s: Option<f64>,
+}
+
+/// What the person looks at in this tick: the wrist camera and the stem of the bunch the
+/// robot asked about (with the truth of the scene, passed alongside).
+pub struct Look<'a> {
+    /// The wrist camera model.
+    pub camera: &'a PinholeCamera,
+    /// Points along the target's peduncle, W.
+    pub peduncle_w: Vec<Vector3<f64>>,
+    /// The peduncle's collider (excluded from its own rays).
+    pub peduncle: rapier3d::prelude::ColliderHandle,
+    /// Robot base pose in W.
+    pub x_wb: Isometry3<f64>,
+    /// The hand's offset from rest now, earth frame.
+    pub hand_offset_earth: Vector3<f64>,
+    /// Where the hand can go.
+    pub reach: super::Reach,
+}
+
+/// The goal-directed teleoperation policy and where it is in its episode.
+#[derive(Debug, Clone)]
+pub struct GoalDirected {
+    skill: TeleopSkill,
+    /// The person's heading toward the robot (earth → B is Rz(−heading)).
+    heading_rad: f64,
+    rng: Rng,
+    step: Step,
+    episode_start_s: f64,
+    in_episode: bool,
+    /// Camera positions already tried in this episode, W.
+    tried: Vec<Vector3<f64>>,
+    /// The viewpoint of the current attempt, W, and corrections made toward it.
+    goal: Option<Vector3<f64>>,
+    corrections: u32,
+}
+
+impl GoalDirected {
+    /// A person with `skill`, facing the robot at `heading_rad`, with their own random
+    /// stream.
+    pub fn new(skill: TeleopSkill, heading_rad: f64, rng: Rng) -> Self {
+        Self {
+            skill,
+            heading_rad,
+            rng,
+            step: Step::Resting,
+            episode_start_s: 0.0,
+            in_episode: false,
+            tried: Vec::new(),
+            goal: None,
+            corrections: 0,
+        }
+    }
+
+    /// The skill parameters.
+    pub fn skill(&self) -> &TeleopSkill {
+        &self.skill
+    }
+
+    fn reaction(&mut self) -> f64 {
+        let s = &self.skill;
+        s.reaction_s * (s.reaction_spread * self.rng.normal()).exp()
+    }
+
+    /// The robot left T: the episode is over.
+    pub fn end_episode(&mut self) {
+        self.in_episode = false;
+        self.step = Step::Resting;
+        self.tried.clear();
+        self.goal = None;
+    }
+
+    /// One tick in T: returns the hand move or press to start now. `answered` is true
+    /// in the tick a perception answer reached the robot (the person hears the robot's
+    /// reply, or sees it move).
+    pub fn teleoperate(&mut self, t: f64, truth: &Truth, look: &Look, answered: bool) -> Act {
+        if !self.in_episode {
+            self.in_episode = true;
+            self.episode_start_s = t;
+            self.tried.clear();
+            let until_s = t + self.reaction();
+            self.step = Step::Waiting {
+                until_s,
+                then: Next::Choose,
+            };
+        }
+        if t - self.episode_start_s > self.skill.patience_s {
+            self.step = Step::Resting;
+        }
+        match self.step {
+            Step::Waiting { until_s, then } if t >= until_s => match then {
+                Next::Choose => self.choose_and_move(t, truth, look),
+                Next::Judge => self.judge(t, truth, look),
+                Next::Press => self.press(t),
+            },
+            Step::Moving { until_s } if t >= until_s => {
+                self.step = Step::Waiting {
+                    until_s: t + self.skill.look_s,
+                    then: Next::Judge,
+                };
+                Act::default()
+            }
+            Step::Answer { until_s } if answered || t >= until_s => {
+                // No answer (a missed press) or a failed one: try again.
+                let until_s = t + self.reaction();
+                self.step = Step::Waiting {
+                    until_s,
+                    then: if answered { Next::Choose } else { Next::Press },
+                };
+                Act::default()
+            }
+            _ => Act::default(),
+        }
+    }
+
+    /// Where the camera is (W), from the truth the person sees.
+    fn camera_now(truth: &Truth, look: &Look) -> Option<Isometry3<f64>> {
+        truth.frame_pose(&look.camera.spec.frame)
+    }
+
+    /// Picks the viewpoint of the next attempt and starts the hand toward it.
+    fn choose_and_move(&mut self, t: f64, truth: &Truth, look: &Look) -> Act {
+        let Some(x_wc) = Self::camera_now(truth, look) else {
+            return Act::default();
+        };
+        let here = x_wc.translation.vector;
+        self.tried.push(here);
+        let goal = self.best_viewpoint(&x_wc, truth, look).unwrap_or(here);
+        if std::env::var("VB_DEBUG").is_ok() { eprintln!("t={t:.2} here={here:?} goal={goal:?} vis_goal={:.2} vis_here={:.2}", visible_from(&goal, &x_wc, truth, look), visible_from(&here, &x_wc, truth, look)); }
+        self.goal = Some(goal);
+        self.tried.push(goal);
+        self.corrections = 0;
+        self.move_toward(t, goal - here, look)
+    }
+
+    /// After looking: correct toward the goal, or press.
+    fn judge(&mut self, t: f64, truth: &Truth, look: &Look) -> Act {
+        let (Some(x_wc), Some(goal)) = (Self::camera_now(truth, look), self.goal) else {
+            return self.press(t);
+        };
+        let miss = goal - x_wc.translation.vector;
+        if std::env::var("VB_DEBUG").is_ok() { eprintln!("t={t:.2} judge miss={:.3} {miss:?} vis_now={:.2}", miss.norm(), visible_from(&x_wc.translation.vector, &x_wc, truth, look)); }
+        if miss.norm() > self.skill.correction_threshold_m
+            && self.corrections < self.skill.max_corrections
+        {
+            self.corrections += 1;
+            return self.move_toward(t, miss, look);
+        }
+        self.press(t)
+    }
+
+    fn press(&mut self, t: f64) -> Act {
+        let registered = self.rng.uniform() >= self.skill.missed_press_probability;
+        // The robot answers within a few ticks; the person waits a reaction time more.
+        let until_s = t + 1.0 + self.reaction();
+        self.step = Step::Answer { until_s };
+        // The thumb reaches the button a moment after deciding to press.
+        Act {
+            hand: None,
+            press_s: registered.then_some(t + PRESS_S),
+        }
+    }
+
+    /// A hand move that should displace the camera by `delta_w` (W), with the person's
+    /// endpoint scatter.
+    fn move_toward(&mut self, t: f64, delta_w: Vector3<f64>, look: &Look) -> Act {
+        let s = self.skill;
+        let distance = delta_w.norm();
+        let sigma = s.endpoint_error_m + s.endpoint_error_per_m * distance;
+        let aimed_w = delta_w + self.rng.normal3(sigma);
+        let delta_earth = self.to_earth(&aimed_w, look);
+        let duration_s = (aimed_w.norm() / s.hand_speed_m_s).max(s.min_move_s);
+        self.step = Step::Moving {
+            until_s: t + duration_s,
+        };
+        Act {
+            hand: Some(HandMove {
+                start_s: t,
+                duration_s,
+                delta_earth,
+            }),
+            press_s: None,
+        }
+    }
+
+    /// The hand displacement (earth) the person makes for a tool displacement (W).
+    fn to_earth(&self, delta_w: &Vector3<f64>, look: &Look) -> Vector3<f64> {
+        let b_to_earth = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.heading_rad);
+        b_to_earth * (look.x_wb.rotation.inverse() * delta_w)
+    }
+
+    /// The nearest untried candidate viewpoint that shows at least `wanted_visible` of
+    /// the stem; failing that, the untried one that shows most.
+    fn best_viewpoint(
+        &self,
+        x_wc: &Isometry3<f64>,
+        truth: &Truth,
+        look: &Look,
+    ) -> Option<Vector3<f64>> {
+        let s = &self.skill;
+        let here = x_wc.translation.vector;
+        let (right, down) = (x_wc.rotation * Vector3::x(), x_wc.rotation * Vector3::y());
+        let mut best: Option<(f64, f64, Vector3<f64>)> = None; // (visible, distance, p)
+        for ring in 0..=s.search_rings {
+            let radius = ring as f64 * s.search_step_m;
+            let directions = if ring == 0 { 1 } else { 8 };
+            for k in 0..directions {
+                let angle = k as f64 * std::f64::consts::TAU / directions as f64;
+                let p = here + (right * angle.cos() + down * angle.sin()) * radius;
+                let hand = look.hand_offset_earth + self.to_earth(&(p - here), look);
+                if !look.reach.reachable(&hand)
+                    || self.tried.iter().any(|q| (q - p).norm() < 0.5 * s.search_step_m)
+                {
+                    continue;
+                }
+                let visible = visible_from(&p, x_wc, truth, look);
+                let better = match best {
+                    None => true,
+                    Some((v, d, _)) => {
+                        let good = visible >= s.wanted_visible;
+                        let was_good = v >= s.wanted_visible;
+                        (good && !was_good)
+                            || (good && was_good && radius < d)
+                            || (!good && !was_good && visible > v)
+                    }
+                };
+                if better {
+                    best = Some((visible, radius, p));
+                }
+            }
+            if best.is_some_and(|(v, _, _)| v >= s.wanted_visible) {
+                break;
+            }
+        }
+        best.map(|(_, _, p)| p)
+    }
+}
+
+/// Fraction of the stem a camera at `p` (turned from `x_wc` to look at the stem) sees.
+pub fn visible_from(p: &Vector3<f64>, x_wc: &Isometry3<f64>, truth: &Truth, look: &Look) -> f64 {
+    let Some(mid) = mean(&look.peduncle_w) else {
+        return 0.0;
+    };
+    let forward = x_wc.rotation * Vector3::z();
+    let turn = UnitQuaternion::rotation_between(&forward, &(mid - p))
+        .unwrap_or_else(UnitQuaternion::identity);
+    let x_wc = Isometry3::from_parts((*p).into(), turn * x_wc.rotation);
+    let mount = truth
+        .camera_view(&look.camera.spec.frame)
+        .and_then(|v| v.mount);
+    let view = CameraView { x_wc, mount };
+    look.camera
+        .visibility(truth, &view, &look.peduncle_w, look.peduncle)
+        .0
+}
+
+fn mean(points: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    (!points.is_empty())
+        .then(|| points.iter().fold(Vector3::zeros(), |a, p| a + p) / points.len() as f64)
+}
