@@ -27,7 +27,7 @@ use crate::params::{Checker, ParamError};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{
     BunchId, Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
-    ToolFeedback,
+    ToolFeedback, Workspace,
 };
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
 
@@ -133,6 +133,32 @@ pub struct OnBoardOutput {
     pub target: Option<BunchId>,
 }
 
+/// The arm's workspace as the on-board model knows it: a pose is reachable when
+/// inverse kinematics from the current joints, inside the joint limits, reaches it
+/// within `tolerance` (position error in m plus orientation error in rad).
+struct ArmWorkspace<'a> {
+    model: &'a RobotModel,
+    q: &'a DVector<f64>,
+    tolerance: f64,
+}
+
+impl Workspace for ArmWorkspace<'_> {
+    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
+        // From the joints now and from the middle of the joint box: damped Newton steps
+        // clamped at the limits can stall from one start.
+        let middle = DVector::from_iterator(
+            self.q.len(),
+            self.model
+                .limits()
+                .iter()
+                .map(|l| 0.5 * (l.position_min + l.position_max)),
+        );
+        let starts = [self.q.clone(), middle];
+        crate::kinematics::inverse_kinematics(self.model, pose, &starts)
+            .is_ok_and(|(_, residual)| residual <= self.tolerance)
+    }
+}
+
 /// The robot's on-board stack for one arm.
 pub struct OnBoard {
     model: RobotModel,
@@ -144,6 +170,7 @@ pub struct OnBoard {
     ts_s: f64,
     calibration_tick: u64,
     ticks: u64,
+    reach_tolerance: f64,
 }
 
 impl OnBoard {
@@ -157,6 +184,7 @@ impl OnBoard {
         mounting: &Mounting,
     ) -> Result<Self> {
         let ts_s = controller.gains.ts_s;
+        let reach_tolerance = supervisor.reach_tolerance;
         let ft_frame = model.frame(&mounting.ft_sensor_frame)?;
         Ok(Self {
             controller: ArmController::new(model.clone(), controller)?,
@@ -167,6 +195,7 @@ impl OnBoard {
             ts_s,
             calibration_tick: (estimator.calibration_s / ts_s).round() as u64,
             ticks: 0,
+            reach_tolerance,
             model,
         })
     }
@@ -196,7 +225,12 @@ impl OnBoard {
             perception: sensors.perception.clone(),
             tool: sensors.tool,
         };
-        let decision = self.supervisor.step(&observation);
+        let workspace = ArmWorkspace {
+            model: &self.model,
+            q: &sensors.q,
+            tolerance: self.reach_tolerance,
+        };
+        let decision = self.supervisor.step_in(&observation, &workspace);
         let out = self.control(&sensors.q, kinematics, &decision.command, &wrench)?;
         self.ticks += 1;
         Ok(OnBoardOutput {

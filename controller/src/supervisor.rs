@@ -142,6 +142,10 @@ pub struct SupervisorConfig {
     /// later, a harvest waypoint counts as out of reach and the bunch is skipped
     /// (default 4).
     pub arrival_timeout_s: f64,
+    /// A harvest pose counts as reachable when the arm's inverse kinematics, inside
+    /// the joint limits, gets within this of it (position error in m plus orientation
+    /// error in rad; default 0.02).
+    pub reach_tolerance: f64,
     /// Whether the autonomous wrist query counts toward `max_queries` (default true:
     /// the paper's experiment 2 reaches four with one autonomous and three operator
     /// queries; false counts only the queries the operator sends).
@@ -165,6 +169,7 @@ impl SupervisorConfig {
             ("arrival_tolerance_rad", self.arrival_tolerance_rad),
             ("drop_tolerance_m", self.drop_tolerance_m),
             ("view_tolerance_m", self.view_tolerance_m),
+            ("reach_tolerance", self.reach_tolerance),
             ("arrival_timeout_s", self.arrival_timeout_s),
             ("open_gripper_wait_s", self.open_gripper_wait_s),
             ("contact_force_n", self.contact_force_n),
@@ -217,6 +222,7 @@ impl Default for SupervisorConfig {
             view_tolerance_m: 0.05,
             arrival_timeout_s: 4.0,
             count_autonomous_query: true,
+            reach_tolerance: 0.02,
         }
     }
 }
@@ -283,6 +289,23 @@ pub struct Observation {
     pub perception: Option<PerceptionAnswer>,
     /// Tool feedback, if a tool command completed this tick.
     pub tool: Option<ToolFeedback>,
+}
+
+/// What the arm can reach: the on-board stack answers with its kinematic model (joint
+/// limits included); the supervisor asks before it heads for a bunch.
+pub trait Workspace {
+    /// Whether the TCP can be put at `pose` (B).
+    fn reachable(&self, pose: &Isometry3<f64>) -> bool;
+}
+
+/// A workspace that reaches everywhere (for tests of the logic alone).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Everywhere;
+
+impl Workspace for Everywhere {
+    fn reachable(&self, _: &Isometry3<f64>) -> bool {
+        true
+    }
 }
 
 /// What level 2 should do this tick.
@@ -540,6 +563,15 @@ impl Supervisor {
     /// Whether the TCP has reached the current segment's end: the trajectory is over
     /// and the measured pose is within tolerance of its end.
     fn arrival_within(&self, x_be: &Isometry3<f64>, tolerance_m: f64) -> Arrival {
+        self.arrival_within_pose(x_be, tolerance_m, self.config.arrival_tolerance_rad)
+    }
+
+    fn arrival_within_pose(
+        &self,
+        x_be: &Isometry3<f64>,
+        tolerance_m: f64,
+        tolerance_rad: f64,
+    ) -> Arrival {
         let Some((segment, start)) = &self.segment else {
             return Arrival::There;
         };
@@ -550,7 +582,7 @@ impl Supervisor {
         let c = &self.config;
         let distance_m = (segment.to.translation.vector - x_be.translation.vector).norm();
         let angle_rad = segment.to.rotation.angle_to(&x_be.rotation);
-        if distance_m <= tolerance_m && angle_rad <= c.arrival_tolerance_rad {
+        if distance_m <= tolerance_m && angle_rad <= tolerance_rad {
             Arrival::There
         } else if elapsed - segment.duration_s > c.arrival_timeout_s {
             Arrival::Stuck { distance_m }
@@ -559,33 +591,57 @@ impl Supervisor {
         }
     }
 
-    /// Reaching a harvest waypoint (view, pre-grasp, cut point): there → `next`; stuck
-    /// short of it → the bunch is out of reach, said and skipped.
-    fn reach_harvest_waypoint(
-        &mut self,
-        x_be: &Isometry3<f64>,
-        what: &str,
-        tolerance_m: f64,
-    ) -> bool {
-        match self.arrival_within(x_be, tolerance_m) {
+    /// Reaching a harvest waypoint (view, pre-grasp, cut point), which the workspace
+    /// check found reachable: there, or stuck short of it — something holds the tool
+    /// back (a leaf, a cane): the harvest goes on from here, and the gripper or the
+    /// camera tells whether that was good enough.
+    fn reach_harvest_waypoint(&mut self, obs: &Observation, what: &str, tolerance_m: f64) -> bool {
+        match self.arrival_within(&obs.x_be, tolerance_m) {
             Arrival::There => true,
             Arrival::OnTheWay => false,
             Arrival::Stuck { distance_m } => {
-                let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
-                let reason = format!(
-                    "out of reach: the TCP stopped {distance_m:.3} m short of {what}"
+                self.say(
+                    &format!("Something holds me back from {what}; I go on from here."),
+                    &format!("the TCP stopped {distance_m:.3} m short of {what}"),
                 );
-                self.say(&format!("Bunch {bunch} is out of reach."), &reason);
-                self.give_up(x_be, &reason);
-                false
+                true
             }
         }
+    }
+
+    /// Whether every pose of a harvest at `cut` (view, pre-grasp, cut point) is
+    /// reachable; if not, the bunch is said to be out of reach and given up.
+    fn check_reach(&mut self, obs: &Observation, cut: Vector3<f64>, workspace: &dyn Workspace) -> bool {
+        let c = &self.config;
+        let poses = [
+            ("the view pose", c.view_distance_m),
+            ("the pre-grasp pose", c.pregrasp_distance_m),
+            ("the cut point", 0.0),
+        ];
+        let Some(what) = poses
+            .iter()
+            .find(|(_, back)| !workspace.reachable(&self.harvest_pose(cut, *back)))
+            .map(|(what, _)| *what)
+        else {
+            return true;
+        };
+        let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
+        let reason = format!("out of reach: the arm cannot reach {what}");
+        self.say(&format!("Bunch {bunch} is out of reach."), &reason);
+        self.give_up(&obs.x_be, &reason);
+        false
     }
 
     /// Reaching a carrying waypoint (lift, container, home): there, or stuck short of it
     /// (said, and the harvest goes on from where the tool is).
     fn reach_waypoint(&mut self, x_be: &Isometry3<f64>, what: &str, tolerance_m: f64) -> bool {
-        match self.arrival_within(x_be, tolerance_m) {
+        // Over the container, the tool's orientation does not matter.
+        let tolerance_rad = if self.phase == Phase::Place {
+            std::f64::consts::PI
+        } else {
+            self.config.arrival_tolerance_rad
+        };
+        match self.arrival_within_pose(x_be, tolerance_m, tolerance_rad) {
             Arrival::There => true,
             Arrival::OnTheWay => false,
             Arrival::Stuck { distance_m } => {
@@ -627,6 +683,12 @@ impl Supervisor {
 
     /// One tick: the current phase's step, then the level-2 command of the mode.
     pub fn step(&mut self, obs: &Observation) -> Decision {
+        self.step_in(obs, &Everywhere)
+    }
+
+    /// One tick, with the arm's `workspace` to check a bunch's poses against before
+    /// heading for it.
+    pub fn step_in(&mut self, obs: &Observation, workspace: &dyn Workspace) -> Decision {
         self.now = obs.time_s;
         if self.home.is_none() {
             self.home = Some(obs.x_be);
@@ -639,20 +701,20 @@ impl Supervisor {
         let (tolerance_m, view_m, drop_m) =
             (c.arrival_tolerance_m, c.view_tolerance_m, c.drop_tolerance_m);
         match phase {
-            Phase::Detect => self.detect(obs, &mut perception),
-            Phase::ApproachView if self.reach_harvest_waypoint(&x_be, "the view pose", view_m) => {
+            Phase::Detect => self.detect(obs, &mut perception, workspace),
+            Phase::ApproachView if self.reach_harvest_waypoint(obs, "the view pose", view_m) => {
                 self.set_phase(Phase::QueryWrist, "at the view pose");
             }
-            Phase::QueryWrist => self.query_wrist(obs, &mut perception),
-            Phase::Teleoperate => self.teleoperate(obs, &mut perception),
+            Phase::QueryWrist => self.query_wrist(obs, &mut perception, workspace),
+            Phase::Teleoperate => self.teleoperate(obs, &mut perception, workspace),
             Phase::HandGuide => self.hand_guide(obs),
-            Phase::PreGrasp if self.reach_harvest_waypoint(&x_be, "the pre-grasp pose", tolerance_m) => {
+            Phase::PreGrasp if self.reach_harvest_waypoint(obs, "the pre-grasp pose", tolerance_m) => {
                 if let Some(cut) = self.cut_point {
                     self.move_to(&x_be, self.harvest_pose(cut, 0.0));
                 }
                 self.set_phase(Phase::Grasp, "at the pre-grasp pose");
             }
-            Phase::Grasp if self.reach_harvest_waypoint(&x_be, "the cut point", tolerance_m) => {
+            Phase::Grasp if self.reach_harvest_waypoint(obs, "the cut point", tolerance_m) => {
                 self.set_phase(Phase::CloseGripper, "at the cut point");
             }
             Phase::CloseGripper => self.close_gripper(obs, &mut tool),
@@ -707,7 +769,12 @@ impl Supervisor {
 
     /// Detect: ask the head camera (once); on its answer, head for the nearest bunch
     /// not yet done, or finish.
-    fn detect(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+    fn detect(
+        &mut self,
+        obs: &Observation,
+        perception: &mut Option<PerceptionRequest>,
+        workspace: &dyn Workspace,
+    ) {
         match (&obs.perception, self.waiting) {
             (Some(PerceptionAnswer::Head(found)), true) => {
                 self.waiting = false;
@@ -728,7 +795,7 @@ impl Supervisor {
                     })
                     .copied();
                 match next {
-                    Some(d) => self.approach(obs, d),
+                    Some(d) => self.approach(obs, d, workspace),
                     None => {
                         let reason = if self.known.is_empty() {
                             "the head camera sees no bunch"
@@ -749,11 +816,14 @@ impl Supervisor {
     }
 
     /// Takes bunch `d` as the target and moves the wrist camera to its view pose.
-    fn approach(&mut self, obs: &Observation, d: Detection) {
+    fn approach(&mut self, obs: &Observation, d: Detection, workspace: &dyn Workspace) {
         self.target = Some(d);
         self.queries = 0;
         self.counted_queries = 0;
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
+        if !self.check_reach(obs, view_point, workspace) {
+            return;
+        }
         let view = self.harvest_pose(view_point, self.config.view_distance_m);
         self.move_to(&obs.x_be, view);
         self.set_phase(
@@ -764,7 +834,12 @@ impl Supervisor {
 
     /// Teleoperate: each button press is a new wrist query; no press for
     /// `teleop_timeout_s` gives the bunch up.
-    fn teleoperate(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+    fn teleoperate(
+        &mut self,
+        obs: &Observation,
+        perception: &mut Option<PerceptionRequest>,
+        workspace: &dyn Workspace,
+    ) {
         if obs.button && !self.waiting {
             if let Some(t) = self.target {
                 *perception = Some(PerceptionRequest::Wrist(t.bunch));
@@ -772,7 +847,7 @@ impl Supervisor {
                 self.since_s = self.now;
             }
         } else if self.waiting {
-            self.query_wrist(obs, perception);
+            self.query_wrist(obs, perception, workspace);
         } else if self.now - self.since_s > self.config.teleop_timeout_s {
             self.say(
                 "Nobody answered; I leave this bunch.",
@@ -891,7 +966,12 @@ impl Supervisor {
     }
 
     /// Asks the wrist camera (once) and acts on its answer.
-    fn query_wrist(&mut self, obs: &Observation, perception: &mut Option<PerceptionRequest>) {
+    fn query_wrist(
+        &mut self,
+        obs: &Observation,
+        perception: &mut Option<PerceptionRequest>,
+        workspace: &dyn Workspace,
+    ) {
         let Some(target) = self.target else { return };
         match &obs.perception {
             Some(PerceptionAnswer::Wrist {
@@ -915,6 +995,7 @@ impl Supervisor {
                     reason.clone(),
                 );
                 match cut_point {
+                    Some(cut) if !self.check_reach(obs, *cut, workspace) => {}
                     Some(cut) => {
                         self.cut_point = Some(*cut);
                         let pre = self.harvest_pose(*cut, self.config.pregrasp_distance_m);

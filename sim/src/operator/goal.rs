@@ -303,7 +303,6 @@ impl GoalDirected {
         let here = x_wc.translation.vector;
         self.tried.push(here);
         let goal = self.best_viewpoint(&x_wc, truth, look).unwrap_or(here);
-        if std::env::var("VB_DEBUG").is_ok() { eprintln!("t={t:.2} here={here:?} goal={goal:?} vis_goal={:.2} vis_here={:.2}", visible_from(&goal, &x_wc, truth, look), visible_from(&here, &x_wc, truth, look)); }
         self.goal = Some(goal);
         self.tried.push(goal);
         self.corrections = 0;
@@ -316,7 +315,6 @@ impl GoalDirected {
             return self.press(t);
         };
         let miss = goal - x_wc.translation.vector;
-        if std::env::var("VB_DEBUG").is_ok() { eprintln!("t={t:.2} judge miss={:.3} {miss:?} vis_now={:.2}", miss.norm(), visible_from(&x_wc.translation.vector, &x_wc, truth, look)); }
         if miss.norm() > self.skill.correction_threshold_m
             && self.corrections < self.skill.max_corrections
         {
