@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use vinebench::closed_loop::ClosedLoop;
 use vinebench::judge::Summary;
 use vinebench::scenario::Scenario;
+use vinebench_controller::supervisor::Mode;
 
 fn scenario_files() -> Vec<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -40,36 +41,110 @@ fn fingerprint(s: &Summary) -> String {
     )
 }
 
+/// Seeds every bundled scenario is run at: a scenario that passes at one seed only is a
+/// demo, not a test (the note of issue 8 gives the pass rate over seeds 1–20).
+const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+
+/// Runs `jobs` on both cores (scenarios are independent and deterministic).
+fn in_parallel<T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send>>) -> Vec<T> {
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
+    let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
+    let results = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| loop {
+                let Some((i, job)) = queue.lock().unwrap().pop() else {
+                    break;
+                };
+                let out = job();
+                results.lock().unwrap().push((i, out));
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap();
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
+}
+
 #[test]
-fn every_bundled_scenario_meets_its_expectations() {
+fn every_bundled_scenario_meets_its_expectations_at_every_seed() {
     let files = scenario_files();
     assert!(!files.is_empty(), "no scenarios found");
-    let mut failed = Vec::new();
+    let mut jobs: Vec<Box<dyn FnOnce() -> (String, Vec<String>, String) + Send>> = Vec::new();
     for path in &files {
-        let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
-        let summary = run(&scenario);
-        let failures = summary.failures(&scenario.expect, &scenario.judge);
-        eprintln!(
-            "{}: modes {}, {} harvested, {} queries, {:.1}× real time{}",
-            path.display(),
-            summary.mode_sequence(),
-            summary.in_container,
-            summary.queries,
-            summary.real_time_factor(),
-            if failures.is_empty() {
-                String::new()
-            } else {
-                format!(" — FAILED: {failures:?}")
-            }
-        );
-        if !failures.is_empty() {
-            failed.push((path.clone(), failures, summary.table()));
+        for seed in SEEDS {
+            let path = path.clone();
+            jobs.push(Box::new(move || {
+                let mut scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                scenario.meta.seed = seed;
+                let summary = run(&scenario);
+                let failures = summary.failures(&scenario.expect, &scenario.judge);
+                let line = format!(
+                    "{} seed {seed}: modes {}, {} harvested, {} queries, {:.1}× real time",
+                    path.display(),
+                    summary.mode_sequence(),
+                    summary.in_container,
+                    summary.queries,
+                    summary.real_time_factor(),
+                );
+                (line, failures, summary.table())
+            }));
         }
     }
-    for (path, failures, table) in &failed {
-        eprintln!("\n{}: {failures:?}\n{table}", path.display());
+    let mut failed = 0;
+    for (line, failures, table) in in_parallel(jobs) {
+        eprintln!("{line}");
+        if !failures.is_empty() {
+            failed += 1;
+            eprintln!("  FAILED: {failures:?}\n{table}");
+        }
     }
-    assert!(failed.is_empty(), "{} scenario(s) failed", failed.len());
+    assert_eq!(failed, 0, "{failed} scenario run(s) failed");
+}
+
+/// Each teleoperation episode starts from its own origin: when the second begins, the
+/// hand still holds the offset of the first, and the tool must not jump by it. Within
+/// the person's reaction time after T is entered, the tool stays where it was.
+#[test]
+fn a_second_teleoperation_episode_starts_without_a_jump() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/two_occluded.toml");
+    let jobs: Vec<Box<dyn FnOnce() -> Vec<(f64, f64)> + Send>> = SEEDS
+        .iter()
+        .map(|&seed| {
+            let path = path.clone();
+            Box::new(move || {
+                let mut scenario = Scenario::load(&path).unwrap();
+                scenario.meta.seed = seed;
+                let mut sim = ClosedLoop::new(&scenario).unwrap();
+                // (entry time, peak commanded TCP speed in the 0.3 s after it)
+                let mut entries: Vec<(f64, f64)> = Vec::new();
+                let mut last = Mode::Autonomous;
+                sim.run(|r| {
+                    if r.mode == Mode::Teleoperation && last != Mode::Teleoperation {
+                        entries.push((r.time_s, 0.0));
+                    }
+                    last = r.mode;
+                    if let Some((t0, peak)) = entries.last_mut() {
+                        if r.time_s - *t0 <= 0.3 {
+                            *peak = peak.max(r.tcp_twist.fixed_rows::<3>(0).norm());
+                        }
+                    }
+                })
+                .unwrap();
+                entries
+            }) as Box<dyn FnOnce() -> Vec<(f64, f64)> + Send>
+        })
+        .collect();
+    for (seed, entries) in SEEDS.iter().zip(in_parallel(jobs)) {
+        assert!(entries.len() >= 2, "seed {seed}: {} T episode(s)", entries.len());
+        for (t0, peak) in entries {
+            assert!(
+                peak < 0.02,
+                "seed {seed}: the tool moved at {:.3} m/s right after T began at {t0:.2} s",
+                peak
+            );
+        }
+    }
 }
 
 #[test]

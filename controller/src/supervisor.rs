@@ -146,6 +146,8 @@ pub struct SupervisorConfig {
     /// the joint limits, gets within this of it (position error in m plus orientation
     /// error in rad; default 0.02).
     pub reach_tolerance: f64,
+    /// A bunch is given up after this many grasps or cuts that missed (default 2).
+    pub max_tool_misses: u32,
     /// Whether the autonomous wrist query counts toward `max_queries` (default true:
     /// the paper's experiment 2 reaches four with one autonomous and three operator
     /// queries; false counts only the queries the operator sends).
@@ -157,6 +159,7 @@ impl SupervisorConfig {
     pub fn validate(&self) -> Result<(), crate::params::ParamError> {
         let mut c = crate::params::Checker::new();
         c.at_least("max_queries", self.max_queries.into(), 1);
+        c.at_least("max_tool_misses", self.max_tool_misses.into(), 1);
         for (key, v) in [
             ("release_s", self.release_s),
             ("view_distance_m", self.view_distance_m),
@@ -222,6 +225,7 @@ impl Default for SupervisorConfig {
             view_tolerance_m: 0.05,
             arrival_timeout_s: 4.0,
             count_autonomous_query: true,
+            max_tool_misses: 2,
             reach_tolerance: 0.02,
         }
     }
@@ -421,6 +425,8 @@ pub struct Supervisor {
     /// `max_queries`.
     queries: u32,
     counted_queries: u32,
+    /// Grasps and cuts on the target that missed.
+    tool_misses: u32,
     done_bunches: Vec<BunchId>,
     /// Every bunch the head camera has detected so far (latest position of each): a
     /// bunch the arm hides from the head later is not forgotten.
@@ -467,6 +473,7 @@ impl Supervisor {
             cut_point: None,
             queries: 0,
             counted_queries: 0,
+            tool_misses: 0,
             done_bunches: Vec::new(),
             known: Vec::new(),
             waiting: false,
@@ -820,6 +827,7 @@ impl Supervisor {
         self.target = Some(d);
         self.queries = 0;
         self.counted_queries = 0;
+        self.tool_misses = 0;
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
         if !self.check_reach(obs, view_point, workspace) {
             return;
@@ -1042,6 +1050,13 @@ impl Supervisor {
 
     /// A grasp or cut that missed: the estimate was wrong; ask the operator.
     fn miss(&mut self, obs: &Observation, reason: &str) {
+        self.tool_misses += 1;
+        if self.tool_misses >= self.config.max_tool_misses {
+            let misses = self.tool_misses;
+            self.say("I cannot harvest this bunch; I leave it.", reason);
+            self.give_up(&obs.x_be, &format!("{reason}, {misses} times"));
+            return;
+        }
         self.say("I missed the peduncle. Please help me.", reason);
         self.begin_teleoperation(obs);
         self.cut_point = None;

@@ -5,7 +5,6 @@
 //! names the offending field (`bunch[2].mass_kg`); geometric conflicts (a bunch inside
 //! the robot) are checked when the world is built.
 
-use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -321,12 +320,8 @@ pub struct Scene {
 
 impl Default for Scene {
     fn default() -> Self {
-        let urdf = PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/robot/vinebench_dual_arm.urdf"
-        ));
         Self {
-            robot: RobotConfig::vinebench(urdf),
+            robot: RobotConfig::default(),
             robot_pose: PoseSpec::default(),
             pergola: Pergola::default(),
             bunch: vec![Bunch::default()],

@@ -24,7 +24,7 @@ use crate::error::SimError;
 /// Which robot, which chain is commanded, where the tool and its sensor are.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
     /// The URDF file.
     pub urdf: PathBuf,
@@ -45,6 +45,17 @@ pub struct RobotConfig {
     /// keeps Rapier's multibody small (its cost grows with its degrees of freedom).
     #[serde(default)]
     pub initial_positions: Vec<(String, f64)>,
+}
+
+/// vinebench's own robot (`assets/robot/vinebench_dual_arm.urdf`): a `[robot]` section
+/// changes only the keys it gives.
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self::vinebench(PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/robot/vinebench_dual_arm.urdf"
+        )))
+    }
 }
 
 impl RobotConfig {
@@ -71,16 +82,25 @@ impl RobotConfig {
 pub struct ToolRegions {
     /// Gripper jaws, half-extents (x, y, z), m (default 0.015, 0.015, 0.02).
     pub grasp_half_m: [f64; 3],
-    /// Scissor blades, half-extents (x, y, z), m (default 0.015, 0.015, 0.02: as wide as
-    /// the jaws, so that a cut-point estimate that the jaws hold is also cut).
+    /// Centre of the jaws' region in the TCP frame, m (default at the TCP).
+    pub grasp_center_m: [f64; 3],
+    /// Scissor blades, half-extents (x, y, z), m (default 0.015, 0.004, 0.02: a thin
+    /// slab across the stem).
     pub blade_half_m: [f64; 3],
+    /// Centre of the blades' region in the TCP frame, m (default 0.006 m up the stem
+    /// from the jaws, along the TCP's +y, which is up in the harvesting orientation:
+    /// the cut is made above the grip, so the jaws keep the bunch; a stem that ends
+    /// below the blades is grasped but not cut).
+    pub blade_center_m: [f64; 3],
 }
 
 impl Default for ToolRegions {
     fn default() -> Self {
         Self {
             grasp_half_m: [0.015, 0.015, 0.02],
-            blade_half_m: [0.015, 0.015, 0.02],
+            grasp_center_m: [0.0, 0.0, 0.0],
+            blade_half_m: [0.015, 0.004, 0.02],
+            blade_center_m: [0.0, 0.006, 0.0],
         }
     }
 }
@@ -91,6 +111,8 @@ impl ToolRegions {
         let mut c = vinebench_controller::params::Checker::new();
         c.positive_all("grasp_half_m", &self.grasp_half_m);
         c.positive_all("blade_half_m", &self.blade_half_m);
+        c.finite("grasp_center_m", &self.grasp_center_m);
+        c.finite("blade_center_m", &self.blade_center_m);
         c.finish()
     }
 }

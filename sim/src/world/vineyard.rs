@@ -384,15 +384,16 @@ impl VineyardWorld {
         self.held.map(|(i, _)| i)
     }
 
-    fn peduncles_in(&self, half: [f64; 3], only_attached: bool) -> Option<usize> {
+    fn peduncles_in(&self, half: [f64; 3], center: [f64; 3], only_attached: bool) -> Option<usize> {
         let tcp = self.tcp_pose()?;
+        let center = Vector3::from(center);
         self.bunches.iter().enumerate().find_map(|(i, b)| {
             if only_attached && !b.attached() {
                 return None;
             }
             let (top, bottom) = b.peduncle_w(&self.physics);
-            let a = tcp.inverse_transform_point(&Point3::from(top)).coords;
-            let c = tcp.inverse_transform_point(&Point3::from(bottom)).coords;
+            let a = tcp.inverse_transform_point(&Point3::from(top)).coords - center;
+            let c = tcp.inverse_transform_point(&Point3::from(bottom)).coords - center;
             segment_crosses_box(&a, &c, &Vector3::from(half)).then_some(i)
         })
     }
@@ -403,7 +404,11 @@ impl VineyardWorld {
             return GraspOutcome::Grasped(i);
         }
         let (Some(i), Some(tool)) = (
-            self.peduncles_in(self.scene.robot.tool_regions.grasp_half_m, false),
+            self.peduncles_in(
+                self.scene.robot.tool_regions.grasp_half_m,
+                self.scene.robot.tool_regions.grasp_center_m,
+                false,
+            ),
             self.robot.tool(),
         ) else {
             return GraspOutcome::Missed;
@@ -450,7 +455,8 @@ impl VineyardWorld {
 
     /// Closes the scissors: cuts the peduncle between the blades from its cane, if any.
     pub fn close_scissors(&mut self) -> CutOutcome {
-        let Some(i) = self.peduncles_in(self.scene.robot.tool_regions.blade_half_m, true) else {
+        let regions = &self.scene.robot.tool_regions;
+        let Some(i) = self.peduncles_in(regions.blade_half_m, regions.blade_center_m, true) else {
             return CutOutcome::Missed;
         };
         if let Some(joint) = self.bunches[i].cane_joint.take() {
