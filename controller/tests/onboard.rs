@@ -117,7 +117,8 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
     }
     // An answer arrives: the robot heads for the bunch, inside its joint box.
     let kin = Kinematics::new(&model, &q).unwrap();
-    let bunch = kin.x_be().translation.vector + Vector3::new(0.3, 0.0, 0.1);
+    // A bunch the arm can reach (the on-board stack checks the harvest poses first).
+    let bunch = kin.x_be().translation.vector + Vector3::new(0.2, 0.0, -0.05);
     let mut s = sensors(&model, &q, 0.6);
     s.perception = Some(PerceptionAnswer::Head(vec![Detection {
         bunch: BunchId(3),

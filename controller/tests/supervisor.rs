@@ -25,6 +25,17 @@ struct World {
     guide: Option<(f64, f64)>, // contact from..to (s) moving the TCP to the true cut point
     /// Error of the wrist camera's cut-point estimate (a wrong estimate misses).
     estimate_error: Vector3<f64>,
+    /// The arm reaches poses up to this far forward (x in B), m.
+    reach_x_m: f64,
+}
+
+/// The arm reaches every pose up to `.0` forward.
+struct ReachUpTo(f64);
+
+impl Workspace for ReachUpTo {
+    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
+        pose.translation.x <= self.0
+    }
 }
 
 struct Trace {
@@ -68,7 +79,7 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             perception: answer.take(),
             tool: feedback.take(),
         };
-        let d = sup.step(&obs);
+        let d = sup.step_in(&obs, &ReachUpTo(world.reach_x_m));
         if trace.modes.last() != Some(&d.mode) {
             trace.modes.push(d.mode);
         }
@@ -163,6 +174,7 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
         presses: vec![],
         guide: None,
         estimate_error: Vector3::zeros(),
+        reach_x_m: f64::INFINITY,
     }
 }
 
@@ -432,4 +444,56 @@ fn no_bunch_idle_operator_and_several_bunches() {
         count(&trace.events, |k| matches!(k, EventKind::Harvested(_))),
         3
     );
+}
+
+/// A bunch whose harvest poses the arm cannot reach is said to be out of reach and
+/// skipped before the arm moves; giving it up does not end the run: the bunch beside it
+/// is harvested.
+#[test]
+fn an_unreachable_bunch_is_skipped_and_the_next_harvested() {
+    let mut w = world(
+        vec![Vector3::new(0.9, -0.3, 1.59), Vector3::new(0.4, -0.45, 1.59)],
+        |_, _| true,
+    );
+    w.reach_x_m = 0.6;
+    let trace = run(&mut w, SupervisorConfig::default(), 120.0);
+    assert_eq!(w.harvested, vec![1]);
+    let gave_up = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(0))))
+        .expect("bunch 0 given up");
+    assert!(gave_up.reason.contains("out of reach"), "{}", gave_up.reason);
+    assert!(trace
+        .events
+        .iter()
+        .any(|e| matches!(&e.kind, EventKind::Say(t) if t.contains("out of reach"))));
+    assert_eq!(trace.end, Phase::Done);
+    assert_eq!(trace.modes, vec![Mode::Autonomous]);
+}
+
+/// Counting only the operator's queries toward `max_queries` gives them the full
+/// allowance: four presses before hand-guiding instead of three.
+#[test]
+fn the_autonomous_query_counts_only_when_configured() {
+    for (count_autonomous, queries_before_g) in [(true, 4), (false, 5)] {
+        let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| false);
+        w.presses = (1..=8).map(|k| 10.0 + 4.0 * k as f64).collect();
+        let config = SupervisorConfig {
+            count_autonomous_query: count_autonomous,
+            guide_timeout_s: 5.0,
+            ..SupervisorConfig::default()
+        };
+        let trace = run(&mut w, config, 60.0);
+        let to_g = first(&trace.events, |k| entered(k, Mode::HandGuiding));
+        let before = count(
+            &trace.events
+                .iter()
+                .filter(|e| e.time_s <= to_g)
+                .cloned()
+                .collect::<Vec<_>>(),
+            |k| matches!(k, EventKind::Query { .. }),
+        );
+        assert_eq!(before, queries_before_g, "count_autonomous_query = {count_autonomous}");
+    }
 }
