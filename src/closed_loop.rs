@@ -58,6 +58,8 @@ pub struct TickRecord {
     pub hqp_ok: bool,
     /// The bunch the supervisor works on.
     pub target: Option<BunchId>,
+    /// Mass of what the gripper holds, identified on board from the F/T reading, kg.
+    pub held_mass_identified_kg: Option<f64>,
     /// The autonomous reference pose x^d in W, when tracking one.
     pub reference_w: Option<Isometry3<f64>>,
 }
@@ -170,6 +172,7 @@ impl ClosedLoop {
             events: decision.events,
             hqp_ok: out.hqp_ok,
             target: out.target,
+            held_mass_identified_kg: out.held_payload.map(|p| p.mass_kg),
             reference_w: match &decision.command {
                 Command::Track(reference) => Some(x_wb * reference.pose),
                 _ => None,

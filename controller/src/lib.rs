@@ -34,6 +34,7 @@ pub mod linalg;
 pub mod model;
 pub mod onboard;
 pub mod params;
+pub mod payload;
 pub mod spatial;
 pub mod supervisor;
 pub mod tasks;

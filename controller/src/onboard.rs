@@ -24,6 +24,7 @@ use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry, ImuSample};
 use crate::kinematics::Kinematics;
 use crate::model::{FrameId, RobotModel};
 use crate::params::{Checker, ParamError};
+use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{
     BunchId, Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
@@ -42,8 +43,8 @@ pub struct Sensors {
     pub qdot: DVector<f64>,
     /// The wrist F/T reading: the wrench the tool side exerts on the wrist, at S, in S.
     pub ft_s: Wrench,
-    /// What hangs on the F/T sensor: the tool (its datasheet) and, after a grasp, the
-    /// bunch (the gripper's report).
+    /// The tool's own payload on the F/T sensor (its datasheet). What the gripper holds
+    /// is identified on board from the reading.
     pub payload: Payload,
     /// The operator's upper-arm IMU.
     pub imu_upper: ImuSample,
@@ -71,6 +72,8 @@ pub struct EstimatorConfig {
     /// Time after the start at which the arm is taken to hang straight down and t0 of
     /// eq. 13 is set, s (default 0.5: the filters have converged by then).
     pub calibration_s: f64,
+    /// Identification of a held bunch's mass and centre of mass from the F/T reading.
+    pub payload: PayloadIdConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -83,6 +86,7 @@ impl Default for EstimatorConfig {
             },
             ahrs: AhrsGains::default(),
             calibration_s: 0.5,
+            payload: PayloadIdConfig::default(),
         }
     }
 }
@@ -98,6 +102,7 @@ impl EstimatorConfig {
         c.non_negative("ahrs.k_i", self.ahrs.k_i);
         c.non_negative("ahrs.k_m", self.ahrs.k_m);
         c.non_negative("calibration_s", self.calibration_s);
+        c.positive("payload.window_s", self.payload.window_s);
         c.finish()
     }
 }
@@ -131,6 +136,8 @@ pub struct OnBoardOutput {
     pub operator_offset: Option<Vector3<f64>>,
     /// The bunch the supervisor works on.
     pub target: Option<BunchId>,
+    /// What the gripper holds, as identified from the F/T reading.
+    pub held_payload: Option<Payload>,
 }
 
 /// The arm's workspace as the on-board model knows it: a pose is reachable when
@@ -171,6 +178,8 @@ pub struct OnBoard {
     calibration_tick: u64,
     ticks: u64,
     reach_tolerance: f64,
+    payload_id: PayloadId,
+    payload_window_ticks: usize,
 }
 
 impl OnBoard {
@@ -196,6 +205,8 @@ impl OnBoard {
             calibration_tick: (estimator.calibration_s / ts_s).round() as u64,
             ticks: 0,
             reach_tolerance,
+            payload_id: PayloadId::default(),
+            payload_window_ticks: (estimator.payload.window_s / ts_s).round().max(1.0) as usize,
             model,
         })
     }
@@ -214,7 +225,7 @@ impl OnBoard {
     pub fn step(&mut self, sensors: &Sensors) -> Result<OnBoardOutput> {
         let kinematics = Kinematics::new(&self.model, &sensors.q)?;
         let x_be = *kinematics.x_be();
-        let wrench = self.external_wrench(&kinematics, sensors);
+        let wrench = self.identify_and_compensate(&kinematics, sensors);
         let operator_offset = self.estimate_operator(sensors)?;
         let observation = Observation {
             time_s: sensors.time_s,
@@ -231,6 +242,9 @@ impl OnBoard {
             tolerance: self.reach_tolerance,
         };
         let decision = self.supervisor.step_in(&observation, &workspace);
+        if decision.tool == Some(crate::supervisor::ToolCommand::OpenGripper) {
+            self.payload_id.release();
+        }
         let out = self.control(&sensors.q, kinematics, &decision.command, &wrench)?;
         self.ticks += 1;
         Ok(OnBoardOutput {
@@ -242,17 +256,33 @@ impl OnBoard {
             wrench,
             operator_offset,
             target: self.supervisor.target_bunch(),
+            held_payload: self.payload_id.payload(),
         })
     }
 
-    /// The F/T reading compensated for the payload, moved to the TCP, in B.
-    fn external_wrench(&self, kinematics: &Kinematics, sensors: &Sensors) -> Wrench {
+    /// Identifies what the gripper holds once the scissors have cut, then compensates
+    /// the F/T reading for the tool and that payload and moves it to the TCP, in B.
+    fn identify_and_compensate(&mut self, kinematics: &Kinematics, sensors: &Sensors) -> Wrench {
         let x_bs = kinematics.frame_pose(&self.model, self.ft_frame);
+        if sensors.tool == Some(ToolFeedback::Scissors(true)) {
+            self.payload_id.start();
+        }
+        let gravity_s = x_bs.rotation.inverse() * self.gravity_b;
+        self.payload_id.add(
+            &sensors.ft_s,
+            &sensors.payload,
+            &gravity_s,
+            self.payload_window_ticks,
+        );
+        let payload = match self.payload_id.payload() {
+            Some(held) => sensors.payload.with(&held),
+            None => sensors.payload,
+        };
         external_wrench_at_tcp(
             &sensors.ft_s,
             &x_bs,
             kinematics.x_be(),
-            &sensors.payload,
+            &payload,
             &self.gravity_b,
         )
     }

@@ -116,7 +116,7 @@ impl Plant {
             q,
             qdot,
             ft_s: self.world.ft_reading(),
-            payload: self.world.payload(),
+            payload: self.world.tool_payload(),
             imu_upper: imu.upper,
             imu_fore: imu.fore,
             button: imu.button,
