@@ -27,8 +27,8 @@ use crate::params::{Checker, ParamError};
 use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{
-    BunchId, Command, Decision, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
-    ToolFeedback, Workspace,
+    BunchId, Command, Decision, Mode, Observation, PerceptionAnswer, Supervisor,
+    SupervisorConfig, ToolFeedback, Workspace,
 };
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
 
@@ -180,6 +180,8 @@ pub struct OnBoard {
     reach_tolerance: f64,
     payload_id: PayloadId,
     payload_window_ticks: usize,
+    /// Whether t0 was set for the current teleoperation episode.
+    episode_anchored: bool,
 }
 
 impl OnBoard {
@@ -206,6 +208,7 @@ impl OnBoard {
             ticks: 0,
             reach_tolerance,
             payload_id: PayloadId::default(),
+            episode_anchored: false,
             payload_window_ticks: (estimator.payload.window_s / ts_s).round().max(1.0) as usize,
             model,
         })
@@ -226,13 +229,14 @@ impl OnBoard {
         let kinematics = Kinematics::new(&self.model, &sensors.q)?;
         let x_be = *kinematics.x_be();
         let wrench = self.identify_and_compensate(&kinematics, sensors);
-        let operator_offset = self.estimate_operator(sensors)?;
+        let (operator_offset, operator_reanchored) = self.estimate_operator(sensors)?;
         let observation = Observation {
             time_s: sensors.time_s,
             x_be,
             wrench,
             button: sensors.button,
             operator_offset: operator_offset.filter(|_| self.estimator.is_calibrated()),
+            operator_reanchored,
             perception: sensors.perception.clone(),
             tool: sensors.tool,
         };
@@ -287,14 +291,19 @@ impl OnBoard {
         )
     }
 
-    /// Runs the IMU arm estimator; t0 of eq. 13 is set at the calibration tick.
-    fn estimate_operator(&mut self, sensors: &Sensors) -> Result<Option<Vector3<f64>>> {
+    /// Runs the IMU arm estimator. t0 of eq. 13 is set at the calibration tick and
+    /// again at the first tick of each teleoperation episode (the operator starts it
+    /// from the reference pose, as in the paper): the attitude filters' drift since the
+    /// last t0 does not reach the tool. Returns the offset and whether t0 was set now.
+    fn estimate_operator(&mut self, sensors: &Sensors) -> Result<(Option<Vector3<f64>>, bool)> {
         self.estimator
             .update(&sensors.imu_upper, &sensors.imu_fore, self.ts_s)?;
-        if self.ticks == self.calibration_tick {
-            self.estimator.calibrate();
-        }
-        Ok(self.estimator.offset_base())
+        let in_teleoperation = self.supervisor.mode() == Mode::Teleoperation;
+        let new_episode = in_teleoperation && !self.episode_anchored;
+        self.episode_anchored = in_teleoperation;
+        let reanchored = (self.ticks == self.calibration_tick || new_episode)
+            && self.estimator.calibrate();
+        Ok((self.estimator.offset_base(), reanchored))
     }
 
     /// Level 2 for the supervisor's command, under the joint-limit box.

@@ -289,6 +289,9 @@ pub struct Observation {
     pub button: bool,
     /// The operator's hand offset (eq. 13), B, when the IMU estimator is calibrated.
     pub operator_offset: Option<Vector3<f64>>,
+    /// The estimator set a new t0 this tick (the start of a teleoperation episode):
+    /// the offset starts again from here.
+    pub operator_reanchored: bool,
     /// Answer to the last perception request, if it arrived this tick.
     pub perception: Option<PerceptionAnswer>,
     /// Tool feedback, if a tool command completed this tick.
@@ -702,6 +705,9 @@ impl Supervisor {
         }
         let mut tool = None;
         let mut perception = None;
+        if obs.operator_reanchored && self.mode == Mode::Teleoperation {
+            self.offset_origin = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+        }
         let x_be = obs.x_be;
         let phase = self.phase;
         let c = &self.config;

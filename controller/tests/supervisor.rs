@@ -76,6 +76,7 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             wrench,
             button: world.presses.iter().any(|&p| p > t - TS && p <= t),
             operator_offset: Some(Vector3::new(0.0, 0.02 * t.sin(), 0.0)),
+            operator_reanchored: false,
             perception: answer.take(),
             tool: feedback.take(),
         };

@@ -69,7 +69,7 @@ impl Plant {
         let world = VineyardWorld::new(scene, seed)?;
         let skill = &operator.skill;
         let person = Operator::new(operator.arm, scene.sensors.imu, HandScript::default(), seed)
-            .with_body(operator.body, skill.tremor_m, skill.tremor_hz, seed);
+            .with_body(operator.body, skill.tremor_rad, skill.tremor_hz, seed);
         Ok(Self {
             head: PinholeCamera::new(&scene.cameras.head),
             wrist: PinholeCamera::new(&scene.cameras.wrist),

@@ -205,8 +205,9 @@ impl Behaviour {
             if said.mode == Mode::HandGuiding {
                 self.guide_reached_s = None;
             }
-            if self.last_mode == Mode::Teleoperation {
+            if self.last_mode == Mode::Teleoperation && self.config.policy == PolicyKind::Goal {
                 self.goal.end_episode();
+                self.rest_arm(t, person);
             }
             self.last_mode = said.mode;
         }
@@ -227,6 +228,16 @@ impl Behaviour {
             PolicyKind::Goal => {}
         }
         self.guide(said, t, world);
+    }
+
+    /// After an episode the person lets the arm hang again (the reference pose the next
+    /// episode starts from), after a reaction time and at their own pace.
+    fn rest_arm(&mut self, t: f64, person: &mut Operator) {
+        let skill = &self.config.skill;
+        let start = t + skill.reaction_s;
+        let back = -person.hand_offset(start);
+        let duration = (back.norm() / skill.hand_speed_m_s).max(skill.min_move_s);
+        person.push_move(start, duration, &back);
     }
 
     fn scripted_teleop(&mut self, mode: Mode, t: f64, person: &mut Operator) {

@@ -30,7 +30,7 @@ use crate::world::Truth;
 /// How a person teleoperates (the scenario file's `[operator.skill]`). The defaults are
 /// those of an attentive, trained operator: reaction ≈ 0.6 s, deliberate hand moves at
 /// ≈ 8 cm/s, endpoint scatter of a few millimetres plus 8 % of the distance moved
-/// (signal-dependent noise), physiological tremor of 0.3 mm at 9 Hz, one press in
+/// (signal-dependent noise), physiological tremor of 0.002 rad of each segment at 9 Hz, one press in
 /// twenty missed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
@@ -50,8 +50,9 @@ pub struct TeleopSkill {
     pub endpoint_error_m: f64,
     /// Endpoint scatter growth with the distance moved, m/m (default 0.08).
     pub endpoint_error_per_m: f64,
-    /// Amplitude of physiological tremor, m (default 0.0003).
-    pub tremor_m: f64,
+    /// Amplitude of physiological tremor of each arm segment, rad (default 0.002:
+    /// about a millimetre at the hand).
+    pub tremor_rad: f64,
     /// Tremor frequency, Hz (default 9).
     pub tremor_hz: f64,
     /// Time spent looking at the result of a move before judging it, s (default 0.8).
@@ -84,7 +85,7 @@ impl Default for TeleopSkill {
             min_move_s: 0.6,
             endpoint_error_m: 0.003,
             endpoint_error_per_m: 0.08,
-            tremor_m: 0.0003,
+            tremor_rad: 0.002,
             tremor_hz: 9.0,
             look_s: 0.8,
             correction_threshold_m: 0.015,
@@ -116,7 +117,7 @@ impl TeleopSkill {
             ("reaction_spread", self.reaction_spread),
             ("endpoint_error_m", self.endpoint_error_m),
             ("endpoint_error_per_m", self.endpoint_error_per_m),
-            ("tremor_m", self.tremor_m),
+            ("tremor_rad", self.tremor_rad),
             ("tremor_hz", self.tremor_hz),
             ("look_s", self.look_s),
         ] {
@@ -315,8 +316,10 @@ impl GoalDirected {
             return self.press(t);
         };
         let miss = goal - x_wc.translation.vector;
+        let hand = look.hand_offset_earth + self.to_earth(&miss, look);
         if miss.norm() > self.skill.correction_threshold_m
             && self.corrections < self.skill.max_corrections
+            && look.reach.reachable(&hand)
         {
             self.corrections += 1;
             return self.move_toward(t, miss, look);

@@ -188,20 +188,31 @@ impl Reach {
     }
 }
 
-/// Physiological tremor: a small oscillation of the hand on each axis.
+/// Physiological tremor: a small oscillation of each arm segment about two horizontal
+/// axes (a rotation of the segments, not of the hand through the arm's inverse
+/// kinematics, which near the straight arm would turn a millimetre into degrees).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Tremor {
-    amplitude_m: f64,
+    amplitude_rad: f64,
     omega_rad_s: f64,
-    phase_rad: [f64; 3],
+    /// Phases: upper arm about x, y; forearm about x, y.
+    phase_rad: [f64; 4],
 }
 
 impl Tremor {
-    fn at(&self, t: f64) -> Vector3<f64> {
-        if self.amplitude_m == 0.0 {
-            return Vector3::zeros();
+    fn apply(&self, t: f64, pose: ArmPose) -> ArmPose {
+        if self.amplitude_rad == 0.0 {
+            return pose;
         }
-        Vector3::from_fn(|k, _| (self.omega_rad_s * t + self.phase_rad[k]).sin()) * self.amplitude_m
+        let wobble = |k: usize| {
+            let a = |j: usize| self.amplitude_rad * (self.omega_rad_s * t + self.phase_rad[j]).sin();
+            UnitQuaternion::from_scaled_axis(Vector3::new(a(k), a(k + 1), 0.0))
+        };
+        let upper = wobble(0) * pose.upper;
+        ArmPose {
+            upper,
+            fore: upper * pose.upper.inverse() * wobble(2) * pose.fore,
+        }
     }
 }
 
@@ -223,16 +234,17 @@ impl Operator {
             body: BodyMismatch::none(),
             rest_wrist: hanging,
             tremor: Tremor {
-                amplitude_m: 0.0,
+                amplitude_rad: 0.0,
                 omega_rad_s: 0.0,
-                phase_rad: [0.0; 3],
+                phase_rad: [0.0; 4],
             },
         }
     }
 
     /// The same operator with a real body that departs from the estimator's model by
-    /// `body`, and a tremor of `tremor_m` at `tremor_hz` (phases drawn from `seed`).
-    pub fn with_body(mut self, body: BodyMismatch, tremor_m: f64, tremor_hz: f64, seed: u64) -> Self {
+    /// `body`, and a segment tremor of `tremor_rad` at `tremor_hz` (phases drawn from
+    /// `seed`).
+    pub fn with_body(mut self, body: BodyMismatch, tremor_rad: f64, tremor_hz: f64, seed: u64) -> Self {
         let rest = ArmPose {
             upper: UnitQuaternion::from_axis_angle(
                 &Vector3::x_axis(),
@@ -247,9 +259,9 @@ impl Operator {
         self.body = body;
         let mut rng = Rng::new(seed, Stream::OperatorBody);
         self.tremor = Tremor {
-            amplitude_m: tremor_m,
+            amplitude_rad: tremor_rad,
             omega_rad_s: std::f64::consts::TAU * tremor_hz,
-            phase_rad: [0, 1, 2].map(|_| std::f64::consts::TAU * rng.uniform()),
+            phase_rad: [0, 1, 2, 3].map(|_| std::f64::consts::TAU * rng.uniform()),
         };
         self
     }
@@ -294,16 +306,29 @@ impl Operator {
         }
     }
 
-    /// The hand's displacement in space from its rest position at time t (script and
-    /// tremor), earth frame.
+    /// The displacement the person means at time t, earth frame: where the hand goes
+    /// when the arm reaches.
+    fn hand_offset_meant(&self, t: f64) -> Vector3<f64> {
+        self.script.offset(t)
+    }
+
+    /// The hand's real displacement in space from its rest position at time t, earth
+    /// frame: the wrist the arm reaches, plus the shoulder's share of the move.
     pub fn hand_offset_true(&self, t: f64) -> Vector3<f64> {
-        self.script.offset(t) + self.tremor.at(t)
+        let meant = self.hand_offset_meant(t);
+        let (_, wrist) = self.arm.elbow_and_wrist(&self.pose(t));
+        wrist - self.rest_wrist + meant * self.body.shoulder_follow
     }
 
     /// The arm pose at time t (exact): the wrist, relative to the shoulder that follows
     /// a part of the hand's displacement, reached with the body's elbow swivel.
     pub fn pose(&self, t: f64) -> ArmPose {
-        let offset = self.hand_offset_true(t);
+        self.tremor.apply(t, self.pose_meant(t))
+    }
+
+    /// The arm pose without tremor.
+    fn pose_meant(&self, t: f64) -> ArmPose {
+        let offset = self.hand_offset_meant(t);
         if offset.norm() == 0.0 && self.body == BodyMismatch::none() {
             return ArmPose::hanging();
         }
