@@ -23,7 +23,7 @@ use vinebench_controller::tick::ControllerConfig;
 use vinebench_sim::operator::behaviour::OperatorConfig;
 use vinebench_sim::perception::PerceptionSpec;
 use vinebench_sim::scene::{
-    Bunch, Cameras, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise,
+    Bunch, Cameras, Container, Leaf, Tendril, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise,
 };
 use vinebench_sim::world::robot::RobotConfig;
 
@@ -77,6 +77,9 @@ pub struct ScenarioFile {
     /// Leaves (none unless listed).
     #[serde(default)]
     pub leaf: Vec<Leaf>,
+    /// Tendrils and thin stems near the bunches (none unless listed).
+    #[serde(default)]
+    pub tendril: Vec<Tendril>,
     /// The container the bunches go into.
     #[serde(default)]
     pub container: Container,
@@ -134,6 +137,7 @@ impl ScenarioFile {
             pergola: Pergola::default(),
             bunch: vec![Bunch::default()],
             leaf: vec![Leaf::default()],
+            tendril: Vec::new(),
             container: Container::default(),
             cameras: Cameras::default(),
             sensors: SensorNoise::default(),
@@ -270,6 +274,7 @@ fn scene_of(file: &ScenarioFile, dir: &Path) -> Scene {
         pergola: file.pergola.clone(),
         bunch: file.bunch.clone(),
         leaf: file.leaf.clone(),
+        tendril: file.tendril.clone(),
         container: file.container.clone(),
         cameras: file.cameras.clone(),
         sensors: file.sensors.clone(),

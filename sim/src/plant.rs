@@ -209,11 +209,13 @@ impl Plant {
                         cut_point_w,
                         visibility,
                         distance_m,
+                        confidence,
+                        ..
                     } => PerceptionAnswer::Wrist {
                         bunch,
                         cut_point: Some(self.to_b(&cut_point_w)),
                         reason: format!(
-                            "peduncle {:.0} % visible at {distance_m:.2} m",
+                            "peduncle {:.0} % visible at {distance_m:.2} m, confidence {confidence:.2}",
                             visibility * 100.0
                         ),
                     },

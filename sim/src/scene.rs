@@ -123,6 +123,36 @@ impl Default for Bunch {
     }
 }
 
+/// A tendril or a thin stem near a bunch: a static thin capsule that cameras see and
+/// nothing touches; the wrist detector can take it for a peduncle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
+pub struct Tendril {
+    /// Upper end, W, m.
+    pub from_m: [f64; 3],
+    /// Lower end, W, m.
+    pub to_m: [f64; 3],
+    /// Radius, m (default 0.002).
+    #[serde(default = "tendril_radius")]
+    pub radius_m: f64,
+}
+
+fn tendril_radius() -> f64 {
+    0.002
+}
+
+impl Tendril {
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let mut c = Checker::new();
+        c.finite("from_m", &self.from_m);
+        c.finite("to_m", &self.to_m);
+        c.positive("radius_m", self.radius_m);
+        c.finish()
+    }
+}
+
 /// A leaf: a thin rectangle. Static leaves are fixed; compliant ones are dynamic bodies
 /// hinged at their stem (the top edge's midpoint) with angular springs, so that the arm
 /// brushing them pushes them aside and feels it.
@@ -308,6 +338,8 @@ pub struct Scene {
     pub bunch: Vec<Bunch>,
     /// Leaves.
     pub leaf: Vec<Leaf>,
+    /// Tendrils and thin stems.
+    pub tendril: Vec<Tendril>,
     /// The container.
     pub container: Container,
     /// Cameras.
@@ -326,6 +358,7 @@ impl Default for Scene {
             pergola: Pergola::default(),
             bunch: vec![Bunch::default()],
             leaf: Vec::new(),
+            tendril: Vec::new(),
             container: Container::default(),
             cameras: Cameras::default(),
             sensors: SensorNoise::default(),
@@ -347,6 +380,9 @@ impl Scene {
         }
         for (i, l) in self.leaf.iter().enumerate() {
             c.nested(&format!("leaf[{i}]"), l.validate());
+        }
+        for (i, t) in self.tendril.iter().enumerate() {
+            c.nested(&format!("tendril[{i}]"), t.validate());
         }
         c.nested("container", self.container.validate());
         c.nested("cameras.head", self.cameras.head.validate());

@@ -7,8 +7,9 @@ mod common;
 
 use common::{approach, approach_yaw, settle, world_with_tcp_at};
 use nalgebra::Vector3;
+use vinebench_sim::perception::wrist::StemSource;
 use vinebench_sim::perception::{Perception, PerceptionSpec, WristEstimate};
-use vinebench_sim::scene::{Leaf, PoseSpec, Scene};
+use vinebench_sim::scene::{Leaf, PoseSpec, Scene, Tendril};
 use vinebench_sim::sensors::camera::{PinholeCamera, Unseen};
 use vinebench_sim::world::{Class, VineyardWorld};
 
@@ -135,39 +136,62 @@ fn depth_and_segmentation_frames_show_the_scene() {
     }
 }
 
+/// The wrist estimate comes from the rendered depth and segmentation: seeded, close to
+/// the truth when the stem is in plain sight at the working distances 0.25–0.6 m
+/// (bias and spread printed: they are the figures the issue asks for), and a failure
+/// when a screen hides the stem.
 #[test]
-fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
-    let (w, cam) = looking_at_the_bunch(vec![]);
-    let truth = w.truth().bunch(0).unwrap().cut_point_w();
-    let mut a = Perception::new(PerceptionSpec::default(), 5);
-    let mut b = Perception::new(PerceptionSpec::default(), 5);
-    let mut errors = Vec::new();
-    for _ in 0..200 {
-        let (ea, eb) = (
-            a.wrist_query(&w.truth(), &cam, 0),
-            b.wrist_query(&w.truth(), &cam, 0),
+fn wrist_estimates_from_the_image_bias_and_spread_by_distance() {
+    for camera_distance_m in [0.25, 0.35, 0.45, 0.6] {
+        let tcp = Vector3::from(CUT) - Vector3::new(camera_distance_m - 0.10, 0.0, 0.0);
+        let mut scene = Scene::default();
+        let mut w = world_with_tcp_at(&mut scene, &approach(tcp), 11);
+        settle(&mut w, 20);
+        let cam = PinholeCamera::new(&scene.cameras.wrist);
+        let truth = w.truth().bunch(0).unwrap().cut_point_w();
+        let mut a = Perception::new(PerceptionSpec::default(), 5);
+        let mut b = Perception::new(PerceptionSpec::default(), 5);
+        let mut estimates = Vec::new();
+        let mut distance = 0.0;
+        for _ in 0..100 {
+            let (ea, eb) = (
+                a.wrist_query(&w.truth(), &cam, 0),
+                b.wrist_query(&w.truth(), &cam, 0),
+            );
+            assert_eq!(ea, eb, "same seed, same answers");
+            if let WristEstimate::Found {
+                cut_point_w,
+                distance_m,
+                source,
+                ..
+            } = ea
+            {
+                assert_eq!(source, StemSource::Peduncle);
+                estimates.push(cut_point_w);
+                distance = distance_m;
+            }
+        }
+        let found = estimates.len();
+        assert!(found >= 95, "{found} of 100 queries found the stem at {camera_distance_m} m");
+        let mean = estimates.iter().fold(Vector3::zeros(), |a, p| a + p) / found as f64;
+        let bias = mean - truth;
+        let spread = (estimates.iter().map(|p| (p - mean).norm_squared()).sum::<f64>()
+            / found as f64)
+            .sqrt();
+        eprintln!(
+            "camera {camera_distance_m:.2} m (cut point at {distance:.2} m): {found}/100 found, \
+             bias [{:.1} {:.1} {:.1}] mm (|{:.1}| mm), spread {:.1} mm RMS",
+            bias.x * 1e3,
+            bias.y * 1e3,
+            bias.z * 1e3,
+            bias.norm() * 1e3,
+            spread * 1e3
         );
-        assert_eq!(ea, eb);
-        let WristEstimate::Found {
-            cut_point_w,
-            distance_m,
-            ..
-        } = ea
-        else {
-            panic!("{ea:?}")
-        };
-        assert!((distance_m - 0.35).abs() < 0.1);
-        errors.push((cut_point_w - truth).norm());
+        assert!(bias.norm() < 0.012, "bias {bias:?} at {camera_distance_m} m");
+        assert!(spread < 0.012, "spread {spread} at {camera_distance_m} m");
     }
-    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-    // σ = 2 mm + 1 % of ~0.35 m per axis ⇒ RMS of the 3-D error ≈ √3 · 5.5 mm.
-    eprintln!(
-        "wrist estimate RMS error {:.2} mm at {:.2} m",
-        rms * 1e3,
-        0.35
-    );
-    assert!(rms > 0.005 && rms < 0.015, "RMS estimate error {rms}");
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
+    let mut a = Perception::new(PerceptionSpec::default(), 5);
     assert!(matches!(
         a.wrist_query(&w.truth(), &cam, 0),
         WristEstimate::Failed {
@@ -175,6 +199,40 @@ fn wrist_estimates_are_noisy_seeded_and_only_when_seen() {
             ..
         }
     ));
+}
+
+/// A tendril beside a half-hidden peduncle is taken for it: the estimate is plainly
+/// wrong, as a real detector's can be.
+#[test]
+fn a_tendril_beside_a_hidden_stem_is_taken_for_the_peduncle() {
+    let mut scene = Scene {
+        tendril: vec![Tendril {
+            from_m: [0.40, -0.26, 1.64],
+            to_m: [0.40, -0.26, 1.56],
+            radius_m: 0.002,
+        }],
+        // The upper part of the stem hidden (a leaf just in front of it).
+        leaf: vec![screen([0.37, -0.3, 1.605], [0.04, 0.03])],
+        ..Scene::default()
+    };
+    let tcp = Vector3::from(CUT) - Vector3::new(0.25, 0.0, 0.0);
+    let mut w = world_with_tcp_at(&mut scene, &approach(tcp), 11);
+    settle(&mut w, 20);
+    let cam = PinholeCamera::new(&scene.cameras.wrist);
+    let mut p = Perception::new(PerceptionSpec::default(), 7);
+    let mut wrong = 0;
+    for _ in 0..50 {
+        if let WristEstimate::Found { source: StemSource::Tendril, cut_point_w, .. } =
+            p.wrist_query(&w.truth(), &cam, 0)
+        {
+            wrong += 1;
+            let truth = w.truth().bunch(0).unwrap().cut_point_w();
+            assert!((cut_point_w - truth).norm() > 0.03, "a tendril estimate is off by cm");
+        }
+    }
+    eprintln!("the tendril was taken for the peduncle {wrong} times of 50");
+    // The rest of the time nothing is confident enough: the query fails.
+    assert!(wrong >= 40, "{wrong}");
 }
 
 /// The head camera, tilted down toward the canopy, detects the bunch with a rough

@@ -41,6 +41,19 @@ pub struct Frame {
     pub segmentation: Vec<u16>,
 }
 
+/// A rectangle of pixels: columns `col_min..col_max`, rows `row_min..row_max`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    /// First column.
+    pub col_min: usize,
+    /// First row.
+    pub row_min: usize,
+    /// One past the last column.
+    pub col_max: usize,
+    /// One past the last row.
+    pub row_max: usize,
+}
+
 /// Where a camera is this tick: its optical frame in W and the robot body it is
 /// mounted on (its own housing never blocks its view).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,6 +180,49 @@ impl PinholeCamera {
 
     /// Renders depth and segmentation by one ray per pixel centre.
     pub fn render(&self, truth: &Truth, view: &CameraView) -> Frame {
+        let all = PixelRect {
+            col_min: 0,
+            row_min: 0,
+            col_max: self.spec.width_px,
+            row_max: self.spec.height_px,
+        };
+        self.render_rect(truth, view, &all)
+    }
+
+    /// The pixels around the projections of `points_w`, enlarged by `margin_px`, or
+    /// `None` if no point projects in front of the camera.
+    pub fn rect_around(
+        &self,
+        x_wc: &Isometry3<f64>,
+        points_w: &[Vector3<f64>],
+        margin_px: f64,
+    ) -> Option<PixelRect> {
+        let mut bounds: Option<(f64, f64, f64, f64)> = None;
+        for p in points_w {
+            let c = x_wc.inverse_transform_point(&Point3::from(*p));
+            if c.z <= 1e-3 {
+                continue;
+            }
+            let (u, v) = (self.cx + self.fx * c.x / c.z, self.cy + self.fy * c.y / c.z);
+            bounds = Some(match bounds {
+                None => (u, v, u, v),
+                Some((a, b, cc, d)) => (a.min(u), b.min(v), cc.max(u), d.max(v)),
+            });
+        }
+        let (u0, v0, u1, v1) = bounds?;
+        let clamp = |x: f64, hi: usize| x.clamp(0.0, hi as f64) as usize;
+        let rect = PixelRect {
+            col_min: clamp((u0 - margin_px).floor(), self.spec.width_px),
+            row_min: clamp((v0 - margin_px).floor(), self.spec.height_px),
+            col_max: clamp((u1 + margin_px).ceil(), self.spec.width_px),
+            row_max: clamp((v1 + margin_px).ceil(), self.spec.height_px),
+        };
+        (rect.col_max > rect.col_min && rect.row_max > rect.row_min).then_some(rect)
+    }
+
+    /// Renders only the pixels of `rect` (the rest of the frame stays empty): what a
+    /// query needs, at a fraction of a full frame's cost.
+    pub fn render_rect(&self, truth: &Truth, view: &CameraView, rect: &PixelRect) -> Frame {
         let world = truth.physics();
         let x_wc = &view.x_wc;
         let (w, h) = (self.spec.width_px, self.spec.height_px);
@@ -175,8 +231,8 @@ impl PinholeCamera {
         let origin = to_vec(&x_wc.translation.vector);
         let max_toi = self.spec.max_range_m * 2.0;
         let query = world.query_pipeline_with_filter(view.filter());
-        for row in 0..h {
-            for col in 0..w {
+        for row in rect.row_min..rect.row_max.min(h) {
+            for col in rect.col_min..rect.col_max.min(w) {
                 let d_c = Vector3::new(
                     (col as f64 + 0.5 - self.cx) / self.fx,
                     (row as f64 + 0.5 - self.cy) / self.fy,

@@ -42,6 +42,10 @@ pub enum Class {
     Container = 7,
     /// The ground.
     Ground = 8,
+    /// A cane from a wire down to a bunch (instance: the bunch).
+    Cane = 9,
+    /// A tendril or thin stem.
+    Tendril = 10,
 }
 
 impl Class {
@@ -56,6 +60,8 @@ impl Class {
             6 => Class::Pergola,
             7 => Class::Container,
             8 => Class::Ground,
+            9 => Class::Cane,
+            10 => Class::Tendril,
             _ => Class::None,
         };
         (class, (user_data >> 8) as u32)
@@ -532,7 +538,7 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
             .insert_with_parent(wire, ground, &mut physics.bodies);
     }
     // A cane from the nearest wire down to each bunch's attachment.
-    for b in &scene.bunch {
+    for (i, b) in scene.bunch.iter().enumerate() {
         let a = Vector3::from(b.attachment_m);
         let Some(&wire_y) = p
             .wires_y_m
@@ -554,12 +560,24 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
             cane_radius as Real,
         )
         // Canes bend; rigid, they would stop the tool with kilonewtons. They occlude
-        // cameras but touch nothing.
-        .collision_groups(groups(G_STATIC, Group::NONE))
-        .user_data(Class::Pergola.encode(0));
+        // cameras (only camera rays are in their filter) but touch nothing.
+        .collision_groups(groups(G_STATIC, G_CAMERA))
+        .user_data(Class::Cane.encode(i as u32 + 1));
         physics
             .colliders
             .insert_with_parent(cane, ground, &mut physics.bodies);
+    }
+    for (i, t) in scene.tendril.iter().enumerate() {
+        let tendril = ColliderBuilder::capsule_from_endpoints(
+            to_vec(&Vector3::from(t.from_m)),
+            to_vec(&Vector3::from(t.to_m)),
+            t.radius_m as Real,
+        )
+        .collision_groups(groups(G_STATIC, G_CAMERA))
+        .user_data(Class::Tendril.encode(i as u32));
+        physics
+            .colliders
+            .insert_with_parent(tendril, ground, &mut physics.bodies);
     }
 }
 

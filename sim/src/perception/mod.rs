@@ -5,49 +5,48 @@
 //! * Head: a bunch is detected if at least `head_min_visible` of its berry centres are
 //!   seen (in view, in range, unoccluded); the estimate is its cluster centre plus
 //!   isotropic Gaussian noise of σ = `head_noise_m_per_m` × distance.
-//! * Wrist: the cut point is estimated if at least `visibility_threshold` of
-//!   `peduncle_samples` points along the peduncle's free part are seen; the estimate is the true
-//!   cut point plus Gaussian noise of σ = `wrist_noise_m` + `wrist_noise_m_per_m` ×
-//!   distance. Otherwise the query fails with the reason.
+//! * Wrist: from the rendered depth and segmentation around the bunch ([`wrist`]): a
+//!   detector picks the most confident stem-like pixel group — the peduncle, or a cane
+//!   or tendril taken for it — and the cut point follows from its back-projected,
+//!   noisy pixels. The peduncle's confidence grows with the fraction of
+//!   `peduncle_samples` points along its free part that rays reach. Nothing confident
+//!   enough: the query fails with the reason.
 //!
 //! All noise comes from one seeded stream: same seed and same queries, same answers.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+pub mod wrist;
+
 use crate::rng::Rng;
 use crate::rng::Stream;
 use crate::sensors::camera::{PinholeCamera, Unseen};
 use crate::world::Truth;
+use wrist::{StemSource, WristImageModel};
 
 /// Parameters of the perception model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PerceptionSpec {
-    /// Fraction of the peduncle the wrist camera must see (default 0.6).
-    pub visibility_threshold: f64,
     /// Points sampled along the peduncle (default 16).
     pub peduncle_samples: usize,
     /// Fraction of berries the head camera must see to detect a bunch (default 0.2).
     pub head_min_visible: f64,
     /// Head estimate noise per metre of distance, m/m (default 0.03).
     pub head_noise_m_per_m: f64,
-    /// Wrist estimate noise at zero distance, m (default 0.002).
-    pub wrist_noise_m: f64,
-    /// Wrist estimate noise growth per metre, m/m (default 0.01).
-    pub wrist_noise_m_per_m: f64,
+    /// The wrist estimate from the image: depth noise, detector confidences.
+    pub wrist: WristImageModel,
 }
 
 impl Default for PerceptionSpec {
     fn default() -> Self {
         Self {
-            visibility_threshold: 0.6,
             peduncle_samples: 16,
             head_min_visible: 0.2,
             head_noise_m_per_m: 0.03,
-            wrist_noise_m: 0.002,
-            wrist_noise_m_per_m: 0.01,
+            wrist: WristImageModel::default(),
         }
     }
 }
@@ -56,12 +55,10 @@ impl PerceptionSpec {
     /// Range checks; the error names the key.
     pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
         let mut c = vinebench_controller::params::Checker::new();
-        c.within("visibility_threshold", self.visibility_threshold, 0.0, 1.0);
         c.at_least("peduncle_samples", self.peduncle_samples as u64, 1);
         c.within("head_min_visible", self.head_min_visible, 0.0, 1.0);
         c.non_negative("head_noise_m_per_m", self.head_noise_m_per_m);
-        c.non_negative("wrist_noise_m", self.wrist_noise_m);
-        c.non_negative("wrist_noise_m_per_m", self.wrist_noise_m_per_m);
+        c.nested("wrist", self.wrist.validate());
         c.finish()
     }
 }
@@ -88,6 +85,10 @@ pub enum WristEstimate {
         visibility: f64,
         /// Camera-to-peduncle distance, m.
         distance_m: f64,
+        /// The detector's confidence.
+        confidence: f64,
+        /// What the detector took for the peduncle (ground truth).
+        source: StemSource,
     },
     /// Not enough of the peduncle was seen.
     Failed {
@@ -173,7 +174,7 @@ impl Perception {
         found
     }
 
-    /// A wrist-camera attempt at bunch `i`'s cut point.
+    /// A wrist-camera attempt at bunch `i`'s cut point, from the image.
     pub fn wrist_query(
         &mut self,
         truth: &Truth,
@@ -181,28 +182,25 @@ impl Perception {
         i: usize,
     ) -> WristEstimate {
         let (visibility, reason) = self.peduncle_visibility(truth, camera, i);
-        if visibility < self.spec.visibility_threshold {
-            return WristEstimate::Failed {
-                visibility,
-                reason: reason.unwrap_or(Unseen::Occluded),
-            };
-        }
-        let Some(cut) = truth.bunch(i).map(|b| b.cut_point_w()) else {
-            return WristEstimate::Failed {
-                visibility,
-                reason: Unseen::OutOfView,
-            };
-        };
-        let origin = truth
-            .frame_pose(&camera.spec.frame)
-            .map(|x| x.translation.vector)
-            .unwrap_or(cut);
-        let distance_m = (cut - origin).norm();
-        let sigma = self.spec.wrist_noise_m + self.spec.wrist_noise_m_per_m * distance_m;
-        WristEstimate::Found {
-            cut_point_w: cut + self.rng.normal3(sigma),
+        let failed = WristEstimate::Failed {
             visibility,
-            distance_m,
+            reason: reason.unwrap_or(Unseen::Occluded),
+        };
+        let Some(view) = truth.camera_view(&camera.spec.frame) else {
+            return failed;
+        };
+        let points = self.peduncle_points(truth, i);
+        let model = self.spec.wrist;
+        let Some(e) = wrist::estimate(&model, truth, camera, &view, i, &points, visibility, &mut self.rng)
+        else {
+            return failed;
+        };
+        WristEstimate::Found {
+            cut_point_w: e.cut_point_w,
+            visibility,
+            distance_m: (e.cut_point_w - view.x_wc.translation.vector).norm(),
+            confidence: e.confidence,
+            source: e.source,
         }
     }
 }
