@@ -72,6 +72,8 @@ pub struct TeleopSkill {
     pub search_step_m: f64,
     /// Rings of candidates around the current view (default 4: up to 12 cm away).
     pub search_rings: u32,
+    /// Candidates are also tried this far back along the view, m (default 0.12).
+    pub step_back_m: f64,
     /// Fraction of the peduncle the person wants to see before pressing (default 0.8).
     pub wanted_visible: f64,
 }
@@ -94,6 +96,7 @@ impl Default for TeleopSkill {
             patience_s: 90.0,
             search_step_m: 0.03,
             search_rings: 4,
+            step_back_m: 0.12,
             wanted_visible: 0.8,
         }
     }
@@ -120,6 +123,7 @@ impl TeleopSkill {
             ("tremor_rad", self.tremor_rad),
             ("tremor_hz", self.tremor_hz),
             ("look_s", self.look_s),
+            ("step_back_m", self.step_back_m),
         ] {
             c.non_negative(key, v);
         }
@@ -378,13 +382,17 @@ impl GoalDirected {
         let s = &self.skill;
         let here = x_wc.translation.vector;
         let (right, down) = (x_wc.rotation * Vector3::x(), x_wc.rotation * Vector3::y());
+        let back = -(x_wc.rotation * Vector3::z());
         let mut best: Option<(f64, f64, Vector3<f64>)> = None; // (visible, distance, p)
         for ring in 0..=s.search_rings {
             let radius = ring as f64 * s.search_step_m;
             let directions = if ring == 0 { 1 } else { 8 };
-            for k in 0..directions {
-                let angle = k as f64 * std::f64::consts::TAU / directions as f64;
-                let p = here + (right * angle.cos() + down * angle.sin()) * radius;
+            // In the image plane, and stepped back (too close, the camera sees nothing).
+            for k in 0..2 * directions {
+                let angle = (k % directions) as f64 * std::f64::consts::TAU / directions as f64;
+                let step_back = if k < directions { 0.0 } else { s.step_back_m };
+                let p = here + (right * angle.cos() + down * angle.sin()) * radius + back * step_back;
+                let radius = (p - here).norm();
                 let hand = look.hand_offset_earth + self.to_earth(&(p - here), look);
                 if !look.reach.reachable(&hand)
                     || self.tried.iter().any(|q| (q - p).norm() < 0.5 * s.search_step_m)

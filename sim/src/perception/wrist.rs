@@ -38,13 +38,15 @@ pub struct WristImageModel {
     pub roi_margin_m: f64,
     /// Confidence of a fully seen peduncle (default 0.9).
     pub peduncle_score: f64,
-    /// Confidence of a tendril or another bunch's peduncle in full sight (default 0.6).
+    /// Confidence of a tendril or another bunch's peduncle in full sight (default 0.65).
     pub tendril_score: f64,
-    /// Confidence of a cane in full sight (default 0.35).
+    /// Confidence of a cane in full sight (default 0.2: thicker and straighter than a
+    /// peduncle, rarely mistaken for one).
     pub cane_score: f64,
     /// Noise of every confidence (σ; default 0.08).
     pub score_noise: f64,
-    /// A group is taken for the peduncle only above this confidence (default 0.4).
+    /// A group is taken for the peduncle only above this confidence (default 0.5: a
+    /// peduncle needs a bit more than half of it in sight).
     pub confidence_threshold: f64,
     /// Pixels at which a confuser looks as stem-like as it can (default 12).
     pub confuser_full_px: usize,
@@ -63,10 +65,10 @@ impl Default for WristImageModel {
             edge_jump_m: 0.02,
             roi_margin_m: 0.06,
             peduncle_score: 0.9,
-            tendril_score: 0.6,
-            cane_score: 0.35,
+            tendril_score: 0.65,
+            cane_score: 0.2,
             score_noise: 0.08,
-            confidence_threshold: 0.4,
+            confidence_threshold: 0.5,
             confuser_full_px: 12,
             min_pixels: 3,
             cut_fraction: 0.35,
