@@ -15,7 +15,12 @@
 //! `release_s`, A resumes at "close gripper". What the paper leaves open: no bunch
 //! seen (done, with the reason), no button press for `teleop_timeout_s` or no guidance
 //! for `guide_timeout_s` (the bunch is given up), a grasp or a cut that misses (the
-//! gripper opens and the operator is asked to help), several bunches in a row.
+//! gripper opens and the operator is asked to help; after `max_tool_misses` the bunch
+//! is given up), several bunches in a row (a bunch given up sends the arm home and the
+//! harvest goes on with the next), a bunch the arm cannot reach (checked against the
+//! on-board [`Workspace`] before moving: said, skipped). A waypoint is reached when the
+//! measured TCP is within tolerance of it; a TCP stuck short of it is held back, and
+//! the harvest goes on from where it is.
 //!
 //! Positions are in the robot base B.
 
@@ -449,7 +454,8 @@ pub struct Supervisor {
     now: f64,
     /// The TCP pose at the first tick: where the arm retreats between bunches.
     home: Option<Isometry3<f64>>,
-    /// Open the gripper at the next tick (a bunch given up while the gripper may hold).
+    /// Open the gripper with this tick's decision (a bunch given up while the gripper
+    /// may hold).
     release_tool: bool,
 }
 
@@ -619,9 +625,16 @@ impl Supervisor {
         }
     }
 
-    /// Whether every pose of a harvest at `cut` (view, pre-grasp, cut point) is
-    /// reachable; if not, the bunch is said to be out of reach and given up.
-    fn check_reach(&mut self, obs: &Observation, cut: Vector3<f64>, workspace: &dyn Workspace) -> bool {
+    /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
+    /// (when `with_view`), the pre-grasp pose and the cut point; if not, the bunch is
+    /// said to be out of reach and given up.
+    fn check_reach(
+        &mut self,
+        obs: &Observation,
+        cut: Vector3<f64>,
+        with_view: bool,
+        workspace: &dyn Workspace,
+    ) -> bool {
         let c = &self.config;
         let poses = [
             ("the view pose", c.view_distance_m),
@@ -630,6 +643,7 @@ impl Supervisor {
         ];
         let Some(what) = poses
             .iter()
+            .skip(usize::from(!with_view))
             .find(|(_, back)| !workspace.reachable(&self.harvest_pose(cut, *back)))
             .map(|(what, _)| *what)
         else {
@@ -835,7 +849,7 @@ impl Supervisor {
         self.counted_queries = 0;
         self.tool_misses = 0;
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
-        if !self.check_reach(obs, view_point, workspace) {
+        if !self.check_reach(obs, view_point, true, workspace) {
             return;
         }
         let view = self.harvest_pose(view_point, self.config.view_distance_m);
@@ -1009,7 +1023,7 @@ impl Supervisor {
                     reason.clone(),
                 );
                 match cut_point {
-                    Some(cut) if !self.check_reach(obs, *cut, workspace) => {}
+                    Some(cut) if !self.check_reach(obs, *cut, false, workspace) => {}
                     Some(cut) => {
                         self.cut_point = Some(*cut);
                         let pre = self.harvest_pose(*cut, self.config.pregrasp_distance_m);

@@ -2,9 +2,10 @@
 //! position, the wrist camera the peduncle cut point — only when it can really see the
 //! peduncle.
 //!
-//! * Head: a bunch is detected if at least `head_min_visible` of its berry centres are
-//!   seen (in view, in range, unoccluded); the estimate is its cluster centre plus
-//!   isotropic Gaussian noise of σ = `head_noise_m_per_m` × distance.
+//! * Head: from the rendered head image around each bunch: a bunch is detected when at
+//!   least `head_min_pixels` of its berry pixels are seen; the estimate is their
+//!   back-projected centroid (on the visible surface) plus the detector's localisation
+//!   noise of σ = `head_noise_m_per_m` × distance.
 //! * Wrist: from the rendered depth and segmentation around the bunch ([`wrist`]): a
 //!   detector picks the most confident stem-like pixel group — the peduncle, or a cane
 //!   or tendril taken for it — and the cut point follows from its back-projected,
@@ -17,6 +18,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+pub mod depth;
 pub mod wrist;
 
 use crate::rng::Rng;
@@ -32,9 +34,10 @@ use wrist::{StemSource, WristImageModel};
 pub struct PerceptionSpec {
     /// Points sampled along the peduncle (default 16).
     pub peduncle_samples: usize,
-    /// Fraction of berries the head camera must see to detect a bunch (default 0.2).
-    pub head_min_visible: f64,
-    /// Head estimate noise per metre of distance, m/m (default 0.03).
+    /// Berry pixels the head camera must see to detect a bunch (default 8).
+    pub head_min_pixels: usize,
+    /// Head detector's localisation noise per metre of distance, m/m (default 0.015;
+    /// the back-projected centroid adds its own surface bias).
     pub head_noise_m_per_m: f64,
     /// The wrist estimate from the image: depth noise, detector confidences.
     pub wrist: WristImageModel,
@@ -44,8 +47,8 @@ impl Default for PerceptionSpec {
     fn default() -> Self {
         Self {
             peduncle_samples: 16,
-            head_min_visible: 0.2,
-            head_noise_m_per_m: 0.03,
+            head_min_pixels: 8,
+            head_noise_m_per_m: 0.015,
             wrist: WristImageModel::default(),
         }
     }
@@ -56,7 +59,7 @@ impl PerceptionSpec {
     pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
         let mut c = vinebench_controller::params::Checker::new();
         c.at_least("peduncle_samples", self.peduncle_samples as u64, 1);
-        c.within("head_min_visible", self.head_min_visible, 0.0, 1.0);
+        c.at_least("head_min_pixels", self.head_min_pixels as u64, 1);
         c.non_negative("head_noise_m_per_m", self.head_noise_m_per_m);
         c.nested("wrist", self.wrist.validate());
         c.finish()
@@ -70,8 +73,8 @@ pub struct BunchDetection {
     pub bunch: usize,
     /// Rough position of its cluster centre, W, m.
     pub position_w: Vector3<f64>,
-    /// Fraction of its berries seen.
-    pub visible: f64,
+    /// Berry pixels behind the detection.
+    pub pixels: usize,
 }
 
 /// The answer of a wrist-camera query.
@@ -145,7 +148,10 @@ impl Perception {
         camera.visibility(truth, &view, &points, bunch.peduncle)
     }
 
-    /// Every bunch the head camera detects, with rough positions.
+    /// Every bunch the head camera detects, with rough positions: from the rendered
+    /// head image around each bunch, its berry pixels back-projected with the depth
+    /// sensor's noise; their centroid (on the berries' visible surface, so a little
+    /// nearer than the cluster's centre) plus the detector's localisation noise.
     pub fn head_query(&mut self, truth: &Truth, camera: &PinholeCamera) -> Vec<BunchDetection> {
         let Some(view) = truth.camera_view(&camera.spec.frame) else {
             return Vec::new();
@@ -154,22 +160,38 @@ impl Perception {
         let mut found = Vec::new();
         for (i, b) in truth.bunches().enumerate() {
             let points = b.berry_centres_w();
-            let Some(berries) = truth.sim_bunch(i).map(|s| s.berries) else {
+            let radius = b.spec().berry_radius_m;
+            let Some(depth) = points
+                .iter()
+                .map(|p| x_wc.inverse_transform_point(&nalgebra::Point3::from(*p)).z)
+                .reduce(f64::min)
+                .filter(|z| *z > 0.0)
+            else {
                 continue;
             };
-            // The berries themselves are one collider: exclude it so a berry's own
-            // surface does not hide its centre.
-            let (visible, _) = camera.visibility(truth, &view, &points, berries);
-            if visible >= self.spec.head_min_visible {
-                let center = b.cluster_center_w();
-                let sigma =
-                    self.spec.head_noise_m_per_m * (center - x_wc.translation.vector).norm();
-                found.push(BunchDetection {
-                    bunch: i,
-                    position_w: center + self.rng.normal3(sigma),
-                    visible,
-                });
+            let margin_px = camera.fx * 2.0 * radius / depth;
+            let Some(rect) = camera.rect_around(&x_wc, &points, margin_px) else {
+                continue;
+            };
+            let frame = camera.render_rect(truth, &view, &rect);
+            let surface = depth::back_project(
+                camera,
+                &frame,
+                |class, instance| class == crate::world::Class::Berries && instance as usize == i + 1,
+                self.spec.wrist.depth_noise_m_per_m2,
+                &mut self.rng,
+            );
+            if surface.len() < self.spec.head_min_pixels {
+                continue;
             }
+            let centroid_c = surface.iter().fold(Vector3::zeros(), |a, p| a + p) / surface.len() as f64;
+            let centroid = (x_wc * nalgebra::Point3::from(centroid_c)).coords;
+            let sigma = self.spec.head_noise_m_per_m * centroid_c.norm();
+            found.push(BunchDetection {
+                bunch: i,
+                position_w: centroid + self.rng.normal3(sigma),
+                pixels: surface.len(),
+            });
         }
         found
     }

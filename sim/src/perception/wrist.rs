@@ -220,12 +220,7 @@ fn stem_groups(
             if on_edge(frame, row, col, model.edge_jump_m) && rng.uniform() < model.edge_dropout {
                 continue;
             }
-            let z = z + model.depth_noise_m_per_m2 * z * z * rng.normal();
-            let p = Vector3::new(
-                (col as f64 + 0.5 - camera.cx) / camera.fx * z,
-                (row as f64 + 0.5 - camera.cy) / camera.fy * z,
-                z,
-            );
+            let p = super::depth::pixel_point(camera, row, col, z, model.depth_noise_m_per_m2, rng);
             match groups
                 .iter_mut()
                 .find(|g| g.class == class && g.instance == instance)
