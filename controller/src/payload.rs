@@ -87,3 +87,66 @@ impl PayloadId {
         Some(Payload { mass_kg, com_s })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    /// The reading of a sensor carrying `tool` and `held` at rest, gravity `g_s` in S.
+    fn reading(tool: &Payload, held: &Payload, g_s: &Vector3<f64>) -> Wrench {
+        let load = tool.with(held);
+        let f = g_s * load.mass_kg;
+        let t = load.com_s.cross(&f);
+        Wrench::new(f.x, f.y, f.z, t.x, t.y, t.z)
+    }
+
+    #[test]
+    fn a_held_payload_is_identified_from_readings_at_rest() {
+        let tool = Payload {
+            mass_kg: 0.8,
+            com_s: Vector3::new(0.0, 0.01, 0.06),
+        };
+        let held = Payload {
+            mass_kg: 0.45,
+            com_s: Vector3::new(0.03, -0.02, 0.2),
+        };
+        let g_s = UnitQuaternion::from_euler_angles(0.3, -0.2, 0.1) * Vector3::new(0.0, 0.0, -9.81);
+        let mut id = PayloadId::default();
+        id.add(&reading(&tool, &held, &g_s), &tool, &g_s, 10);
+        assert_eq!(id.payload(), None, "nothing is identified before the cut");
+        id.start();
+        for _ in 0..20 {
+            id.add(&reading(&tool, &held, &g_s), &tool, &g_s, 10);
+        }
+        let p = id.payload().expect("identified");
+        assert!((p.mass_kg - held.mass_kg).abs() < 1e-12, "{}", p.mass_kg);
+        // Only the part of the centre of mass across gravity is observable in one attitude.
+        let g = g_s.normalize();
+        let across = held.com_s - g * g.dot(&held.com_s);
+        assert!((p.com_s - across).norm() < 1e-12, "{:?} vs {across:?}", p.com_s);
+        // Once the window is full, later readings (the arm accelerating) do not count.
+        id.add(&(reading(&tool, &held, &g_s) * 2.0), &tool, &g_s, 10);
+        assert_eq!(id.payload(), Some(p));
+        id.release();
+        assert_eq!(id.payload(), None);
+    }
+
+    #[test]
+    fn the_mass_is_the_mean_over_the_window() {
+        let tool = Payload::NONE;
+        let g_s = Vector3::new(0.0, 0.0, -9.81);
+        let mut id = PayloadId::default();
+        id.start();
+        for m in [0.4, 0.6] {
+            let held = Payload {
+                mass_kg: m,
+                com_s: Vector3::new(0.01, 0.0, 0.1),
+            };
+            id.add(&reading(&tool, &held, &g_s), &tool, &g_s, 2);
+        }
+        let p = id.payload().unwrap();
+        assert!((p.mass_kg - 0.5).abs() < 1e-12, "{}", p.mass_kg);
+        assert!((p.com_s - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-12, "{:?}", p.com_s);
+    }
+}
