@@ -116,6 +116,7 @@ mod tests {
         id.add(&reading(&tool, &held, &g_s), &tool, &g_s, 10);
         assert_eq!(id.payload(), None, "nothing is identified before the cut");
         id.start();
+        assert_eq!(id.payload(), None, "nor before the first reading after it");
         for _ in 0..20 {
             id.add(&reading(&tool, &held, &g_s), &tool, &g_s, 10);
         }
