@@ -720,7 +720,8 @@ impl Supervisor {
         let mut tool = None;
         let mut perception = None;
         if obs.operator_reanchored && self.mode == Mode::Teleoperation {
-            self.offset_origin = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+            // A new t0: the tool stays where it is and follows the offset from here.
+            self.begin_teleoperation(obs);
         }
         let x_be = obs.x_be;
         let phase = self.phase;

@@ -27,6 +27,14 @@ struct World {
     estimate_error: Vector3<f64>,
     /// The arm reaches poses up to this far forward (x in B), m.
     reach_x_m: f64,
+    /// Something holds the tool back beyond this x (B), m: it stops there.
+    held_back_x_m: f64,
+    /// The head camera sees bunches only at its first query (later the arm hides them).
+    head_sees_once: bool,
+    head_queries: u32,
+    /// The operator's hand offset jumps by this at `offset_jump.0` s, when the estimator
+    /// re-anchors.
+    offset_jump: Option<(f64, Vector3<f64>)>,
 }
 
 /// The arm reaches every pose up to `.0` forward.
@@ -47,6 +55,10 @@ struct Trace {
     entered: Vec<(Phase, Isometry3<f64>)>,
     /// Largest TCP move in one tick while tracking a reference (A), m.
     max_track_step_m: f64,
+    /// In T: time, commanded position, the operator offset fed in.
+    teleop: Vec<(f64, Vector3<f64>, Vector3<f64>)>,
+    /// Bunches the supervisor reports finished, at the end.
+    finished: Vec<BunchId>,
 }
 
 fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
@@ -60,6 +72,8 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
         end: Phase::Detect,
         entered: vec![],
         max_track_step_m: 0.0,
+        teleop: vec![],
+        finished: vec![],
     };
     for k in 0..(seconds / TS) as usize {
         let t = k as f64 * TS;
@@ -75,8 +89,10 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             x_be: world.x_be,
             wrench,
             button: world.presses.iter().any(|&p| p > t - TS && p <= t),
-            operator_offset: Some(Vector3::new(0.0, 0.02 * t.sin(), 0.0)),
-            operator_reanchored: false,
+            operator_offset: Some(offset(world, t)),
+            operator_reanchored: world
+                .offset_jump
+                .is_some_and(|(at, _)| t >= at && t < at + 0.5 * TS),
             perception: answer.take(),
             tool: feedback.take(),
         };
@@ -96,8 +112,13 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                 let step = (r.pose.translation.vector - world.x_be.translation.vector).norm();
                 trace.max_track_step_m = trace.max_track_step_m.max(step);
                 world.x_be = r.pose;
+                let x = &mut world.x_be.translation.vector.x;
+                *x = x.min(world.held_back_x_m);
             }
-            Command::Teleop { input, .. } => world.x_be.translation.vector = input.position,
+            Command::Teleop { input, .. } => {
+                trace.teleop.push((t, input.position, offset(world, t)));
+                world.x_be.translation.vector = input.position;
+            }
             Command::HandGuide => {
                 if guiding {
                     // The operator drags the tool onto the target bunch's cut point.
@@ -132,15 +153,17 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             };
         }
         answer = d.perception.map(|req| match req {
-            PerceptionRequest::Head => PerceptionAnswer::Head(
+            PerceptionRequest::Head => PerceptionAnswer::Head({
+                world.head_queries += 1;
+                let blind = world.head_sees_once && world.head_queries > 1;
                 (0..world.cut_points.len())
-                    .filter(|b| !world.harvested.contains(b))
+                    .filter(|b| !world.harvested.contains(b) && !blind)
                     .map(|b| Detection {
                         bunch: BunchId(b),
                         position: world.cut_points[b] - Vector3::new(0.0, 0.0, 0.11),
                     })
-                    .collect(),
-            ),
+                    .collect()
+            }),
             PerceptionRequest::Wrist(BunchId(b)) => {
                 world.queries[b] += 1;
                 let ok = (world.wrist_succeeds)(b, world.queries[b]);
@@ -156,11 +179,21 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             }
         });
         trace.end = d.phase;
+        trace.finished = sup.finished_bunches().to_vec();
         if d.phase == Phase::Done {
             break;
         }
     }
     trace
+}
+
+/// The operator's hand offset the estimator reports at `t`.
+fn offset(world: &World, t: f64) -> Vector3<f64> {
+    let jump = match world.offset_jump {
+        Some((at, by)) if t >= at => by,
+        _ => Vector3::zeros(),
+    };
+    Vector3::new(0.0, 0.02 * t.sin(), 0.0) + jump
 }
 
 fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'static) -> World {
@@ -176,6 +209,10 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
         guide: None,
         estimate_error: Vector3::zeros(),
         reach_x_m: f64::INFINITY,
+        held_back_x_m: f64::INFINITY,
+        head_sees_once: false,
+        head_queries: 0,
+        offset_jump: None,
     }
 }
 
@@ -497,4 +534,110 @@ fn the_autonomous_query_counts_only_when_configured() {
         );
         assert_eq!(before, queries_before_g, "count_autonomous_query = {count_autonomous}");
     }
+}
+
+/// Names and ids print as the paper and the perception module write them; the logic-only
+/// workspace reaches everywhere.
+#[test]
+fn letters_ids_and_the_open_workspace() {
+    let letters: String = [Mode::Autonomous, Mode::Teleoperation, Mode::HandGuiding]
+        .iter()
+        .map(Mode::letter)
+        .collect();
+    assert_eq!(letters, "ATG");
+    assert_eq!(BunchId(3).to_string(), "3");
+    assert!(Everywhere.reachable(&Isometry3::translation(9.0, 9.0, 9.0)));
+}
+
+/// Bunches are taken nearest first from where the arm starts, and a bunch the head
+/// camera saw once is remembered when the arm later hides it.
+#[test]
+fn nearest_first_and_remembered() {
+    let cuts = vec![
+        Vector3::new(0.4, -0.45, 1.59),
+        Vector3::new(0.4, -0.3, 1.59),
+        Vector3::new(0.4, -0.15, 1.62),
+    ];
+    let mut w = world(cuts.clone(), |_, _| true);
+    let trace = run(&mut w, SupervisorConfig::default(), 200.0);
+    assert_eq!(w.harvested, vec![1, 0, 2], "nearest first");
+    assert_eq!(trace.finished, vec![BunchId(1), BunchId(0), BunchId(2)]);
+
+    let mut w = world(cuts, |_, _| true);
+    w.head_sees_once = true;
+    run(&mut w, SupervisorConfig::default(), 200.0);
+    assert_eq!(w.harvested, vec![1, 0, 2], "remembered from the first look");
+}
+
+/// A waypoint counts as reached only within tolerance; a TCP held back short of it is
+/// waited for `arrival_timeout_s` after the trajectory's end, then the harvest goes on
+/// from there (said, with the shortfall).
+#[test]
+fn a_tool_held_back_waits_then_goes_on() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| true);
+    w.held_back_x_m = 0.37; // 3 cm short of the cut point, past the pre-grasp pose
+    let config = SupervisorConfig::default();
+    let timeout = config.arrival_timeout_s;
+    let trace = run(&mut w, config, 120.0);
+    let grasp = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::Grasp, .. }));
+    let said = trace
+        .events
+        .iter()
+        .find(|e| matches!(&e.kind, EventKind::Say(t) if t.contains("holds me back from the cut point")))
+        .expect("said it is held back");
+    assert!(said.reason.contains("0.030 m short"), "{}", said.reason);
+    // The grasp segment (10 cm at the speed cap) lasts well under 2 s; the wait is the
+    // timeout after it, not less.
+    let waited = said.time_s - grasp;
+    assert!(waited > timeout && waited < timeout + 2.0, "waited {waited} s");
+    let closed = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::CloseGripper, .. }));
+    assert!((closed - said.time_s).abs() < 1e-9);
+    // Held back short of the jaws' reach, the gripper closes on nothing.
+    assert!(trace.events.iter().any(|e| e.reason.contains("closed on nothing")));
+}
+
+/// Over the container the gripper opens and the bunch counts as harvested only after
+/// `open_gripper_wait_s`.
+#[test]
+fn the_bunch_counts_after_the_release_wait() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| true);
+    let config = SupervisorConfig::default();
+    let wait = config.open_gripper_wait_s;
+    let trace = run(&mut w, config, 90.0);
+    let release = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::Release, .. }));
+    let harvested = first(&trace.events, |k| matches!(k, EventKind::Harvested(_)));
+    let waited = harvested - release;
+    assert!(waited >= wait - 1e-9 && waited < wait + 2.0 * TS, "waited {waited} s");
+}
+
+/// In T the tool follows the operator's offset from where the episode began: at entry
+/// it stays where it is, whatever offset the hand already holds; it then moves by the
+/// offset's change; when the estimator re-anchors (a new t0) the offset's jump does not
+/// reach the tool.
+#[test]
+fn teleoperation_follows_the_offset_from_its_origin() {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, n| n > 1);
+    w.presses = vec![30.0];
+    w.offset_jump = Some((20.0, Vector3::new(0.05, -0.04, 0.03)));
+    let trace = run(&mut w, SupervisorConfig::default(), 60.0);
+    let (t0, p0, o0) = trace.teleop[0];
+    let entered = first(&trace.events, |k| entered(k, Mode::Teleoperation));
+    assert!((t0 - entered).abs() < 1e-9);
+    let x_entry = trace
+        .entered
+        .iter()
+        .find(|(phase, _)| *phase == Phase::Teleoperate)
+        .unwrap()
+        .1
+        .translation
+        .vector;
+    assert!((p0 - x_entry).norm() < 1e-12, "the tool jumped at entry: {p0} vs {x_entry}");
+    // The first tick at or after the re-anchoring, and where the tool was just before.
+    let r = trace.teleop.iter().position(|(t, _, _)| *t >= 20.0 - 1e-9).unwrap();
+    let (t_r, x_r, o_r) = (trace.teleop[r].0, trace.teleop[r - 1].1, trace.teleop[r].2);
+    for &(t, p, o) in &trace.teleop {
+        let expected = if t < t_r { x_entry + (o - o0) } else { x_r + (o - o_r) };
+        assert!((p - expected).norm() < 1e-9, "t = {t}: {p} vs {expected}");
+    }
+    assert!(trace.teleop.len() > 100 && r > 10);
 }
