@@ -66,3 +66,32 @@ fn the_operator_reveals_the_peduncle_in_experiment_1_at_95_percent_of_seeds() {
     // is centimetres, not decimetres.
     assert!(rms[rms.len() / 2] < 0.08, "median offset error {} m", rms[rms.len() / 2]);
 }
+
+/// The scripted policy stays available to replay the paper's experiment 1 exactly: the
+/// operator makes the two listed moves, pressing after each, whatever the robot sees.
+#[test]
+fn the_scripted_operator_replays_its_moves() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/teleoperation.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "policy = \"goal\"",
+        "policy = \"script\"\nteleop = [\n  { wait_s = 1.0, move_m = [-0.06, 0.0, 0.0], over_s = 2.5 },\n  { wait_s = 1.0, move_m = [-0.06, 0.0, 0.0], over_s = 2.5 },\n]",
+    );
+    let scenario = Scenario::parse(&text, &path).unwrap();
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let mut last_true = nalgebra::Vector3::zeros();
+    let summary = sim
+        .run(|r| {
+            if r.mode == Mode::Teleoperation {
+                last_true = r.operator_offset_true;
+            }
+        })
+        .unwrap();
+    // The autonomous query, then one per move (the second move's press reveals the stem
+    // at this seed; a first-move reveal would stop the script there).
+    let moves = summary.queries as f64 - 1.0;
+    assert!((1.0..=2.0).contains(&moves), "{} queries", summary.queries);
+    // West in the earth frame is the robot's +y (the person faces its front, 3° off):
+    // 6 cm per move, within the tremor.
+    assert!((last_true.y - 0.06 * moves).abs() < 0.01, "{last_true}");
+    assert!(last_true.x.abs() < 0.012 && last_true.z.abs() < 0.01, "{last_true}");
+}
