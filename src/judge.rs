@@ -349,7 +349,10 @@ impl Summary {
         }
         if let Some(q) = expect.queries_at_most {
             if self.queries > q {
-                out.push(format!("queries_at_most: expected ≤ {q}, got {}", self.queries));
+                out.push(format!(
+                    "queries_at_most: expected ≤ {q}, got {}",
+                    self.queries
+                ));
             }
         }
         if let Some(any) = &expect.modes_one_of {
@@ -369,7 +372,11 @@ impl Summary {
             }
         }
         for text in expect.events_include.iter().flatten() {
-            if !self.events.iter().any(|e| event_text(e).contains(text.as_str())) {
+            if !self
+                .events
+                .iter()
+                .any(|e| event_text(e).contains(text.as_str()))
+            {
                 out.push(format!("events_include: no event mentions \"{text}\""));
             }
         }

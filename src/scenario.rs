@@ -23,7 +23,7 @@ use vinebench_controller::tick::ControllerConfig;
 use vinebench_sim::operator::behaviour::OperatorConfig;
 use vinebench_sim::perception::PerceptionSpec;
 use vinebench_sim::scene::{
-    Bunch, Cameras, Container, Leaf, Tendril, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise,
+    Bunch, Cameras, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise, Tendril,
 };
 use vinebench_sim::world::robot::RobotConfig;
 

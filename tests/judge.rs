@@ -9,7 +9,12 @@ use vinebench::judge::{JudgeConfig, Summary};
 use vinebench::scenario::Scenario;
 
 /// Two seconds of a real run: its records, limits and tick.
-fn records() -> (Vec<TickRecord>, Vec<vinebench_controller::model::JointLimits>, f64, Scenario) {
+fn records() -> (
+    Vec<TickRecord>,
+    Vec<vinebench_controller::model::JointLimits>,
+    f64,
+    Scenario,
+) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml");
     let scenario = Scenario::load(&path).unwrap();
     let mut sim = ClosedLoop::new(&scenario).unwrap();
@@ -18,7 +23,12 @@ fn records() -> (Vec<TickRecord>, Vec<vinebench_controller::model::JointLimits>,
     (records, limits, scenario.scene.tick_s(), scenario)
 }
 
-fn judge(records: &[TickRecord], limits: &[vinebench_controller::model::JointLimits], tick_s: f64, judge: &JudgeConfig) -> Vec<String> {
+fn judge(
+    records: &[TickRecord],
+    limits: &[vinebench_controller::model::JointLimits],
+    tick_s: f64,
+    judge: &JudgeConfig,
+) -> Vec<String> {
     let mut summary = Summary::new("judged", 1);
     for r in records {
         summary.add(r, limits, tick_s, judge);

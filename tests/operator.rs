@@ -44,7 +44,10 @@ fn the_operator_reveals_the_peduncle_in_experiment_1_at_95_percent_of_seeds() {
                 })
             })
             .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
     });
     let revealed = outcomes.iter().filter(|(_, r, _)| *r).count();
     let mut rms: Vec<f64> = outcomes.iter().map(|(_, _, e)| *e).collect();
@@ -61,10 +64,18 @@ fn the_operator_reveals_the_peduncle_in_experiment_1_at_95_percent_of_seeds() {
             eprintln!("  seed {seed}: not revealed");
         }
     }
-    assert!(revealed * 100 >= 95 * outcomes.len(), "{revealed} of {}", outcomes.len());
+    assert!(
+        revealed * 100 >= 95 * outcomes.len(),
+        "{revealed} of {}",
+        outcomes.len()
+    );
     // With the default mismatch (a few cm, a few degrees) and MEMS-grade IMUs the error
     // is centimetres, not decimetres.
-    assert!(rms[rms.len() / 2] < 0.08, "median offset error {} m", rms[rms.len() / 2]);
+    assert!(
+        rms[rms.len() / 2] < 0.08,
+        "median offset error {} m",
+        rms[rms.len() / 2]
+    );
 }
 
 /// The scripted policy stays available to replay the paper's experiment 1 exactly: the
@@ -93,5 +104,8 @@ fn the_scripted_operator_replays_its_moves() {
     // West in the earth frame is the robot's +y (the person faces its front, 3° off):
     // 6 cm per move, within the tremor.
     assert!((last_true.y - 0.06 * moves).abs() < 0.01, "{last_true}");
-    assert!(last_true.x.abs() < 0.012 && last_true.z.abs() < 0.01, "{last_true}");
+    assert!(
+        last_true.x.abs() < 0.012 && last_true.z.abs() < 0.01,
+        "{last_true}"
+    );
 }

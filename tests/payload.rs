@@ -24,7 +24,10 @@ fn the_held_bunch_mass_is_identified_from_the_ft_reading() {
         .unwrap();
         let m = identified.unwrap_or_else(|| panic!("seed {seed}: nothing identified"));
         let error = (m - truth_kg).abs() / truth_kg;
-        eprintln!("seed {seed}: identified {m:.4} kg, true {truth_kg:.4} kg ({:.2} %)", error * 100.0);
+        eprintln!(
+            "seed {seed}: identified {m:.4} kg, true {truth_kg:.4} kg ({:.2} %)",
+            error * 100.0
+        );
         assert!(error < 0.05, "seed {seed}: {m} kg for {truth_kg} kg");
     }
 }

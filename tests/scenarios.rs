@@ -47,7 +47,9 @@ const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
 /// Runs `jobs` on both cores (scenarios are independent and deterministic).
 fn in_parallel<T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send>>) -> Vec<T> {
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(4);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(4);
     let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
     let results = std::sync::Mutex::new(Vec::new());
     std::thread::scope(|scope| {
@@ -136,7 +138,11 @@ fn a_second_teleoperation_episode_starts_without_a_jump() {
         })
         .collect();
     for (seed, entries) in SEEDS.iter().zip(in_parallel(jobs)) {
-        assert!(entries.len() >= 2, "seed {seed}: {} T episode(s)", entries.len());
+        assert!(
+            entries.len() >= 2,
+            "seed {seed}: {} T episode(s)",
+            entries.len()
+        );
         for (t0, peak) in entries {
             assert!(
                 peak < 0.02,

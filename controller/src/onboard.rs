@@ -27,8 +27,8 @@ use crate::params::{Checker, ParamError};
 use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{
-    BunchId, Command, Decision, Mode, Observation, PerceptionAnswer, Supervisor,
-    SupervisorConfig, ToolFeedback, Workspace,
+    BunchId, Command, Decision, Mode, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
+    ToolFeedback, Workspace,
 };
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
 
@@ -301,8 +301,8 @@ impl OnBoard {
         let in_teleoperation = self.supervisor.mode() == Mode::Teleoperation;
         let new_episode = in_teleoperation && !self.episode_anchored;
         self.episode_anchored = in_teleoperation;
-        let reanchored = (self.ticks == self.calibration_tick || new_episode)
-            && self.estimator.calibrate();
+        let reanchored =
+            (self.ticks == self.calibration_tick || new_episode) && self.estimator.calibrate();
         Ok((self.estimator.offset_base(), reanchored))
     }
 

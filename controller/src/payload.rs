@@ -58,7 +58,13 @@ impl PayloadId {
 
     /// Adds one reading (until `window_ticks` readings were taken): `reading_s` the F/T
     /// reading, `tool` the tool's own payload, `gravity_s` gravity in S.
-    pub fn add(&mut self, reading_s: &Wrench, tool: &Payload, gravity_s: &Vector3<f64>, window_ticks: usize) {
+    pub fn add(
+        &mut self,
+        reading_s: &Wrench,
+        tool: &Payload,
+        gravity_s: &Vector3<f64>,
+        window_ticks: usize,
+    ) {
         if !self.holding || self.samples >= window_ticks {
             return;
         }
@@ -75,7 +81,11 @@ impl PayloadId {
             return None;
         }
         let n = self.samples as f64;
-        let (force, torque, gravity) = (self.sum_force / n, self.sum_torque / n, self.sum_gravity / n);
+        let (force, torque, gravity) = (
+            self.sum_force / n,
+            self.sum_torque / n,
+            self.sum_gravity / n,
+        );
         let g2 = gravity.norm_squared();
         let mass_kg = (force.dot(&gravity) / g2).max(0.0);
         let f2 = force.norm_squared();
@@ -125,7 +135,11 @@ mod tests {
         // Only the part of the centre of mass across gravity is observable in one attitude.
         let g = g_s.normalize();
         let across = held.com_s - g * g.dot(&held.com_s);
-        assert!((p.com_s - across).norm() < 1e-12, "{:?} vs {across:?}", p.com_s);
+        assert!(
+            (p.com_s - across).norm() < 1e-12,
+            "{:?} vs {across:?}",
+            p.com_s
+        );
         // Once the window is full, later readings (the arm accelerating) do not count.
         id.add(&(reading(&tool, &held, &g_s) * 2.0), &tool, &g_s, 10);
         assert_eq!(id.payload(), Some(p));
@@ -148,6 +162,10 @@ mod tests {
         }
         let p = id.payload().unwrap();
         assert!((p.mass_kg - 0.5).abs() < 1e-12, "{}", p.mass_kg);
-        assert!((p.com_s - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-12, "{:?}", p.com_s);
+        assert!(
+            (p.com_s - Vector3::new(0.01, 0.0, 0.0)).norm() < 1e-12,
+            "{:?}",
+            p.com_s
+        );
     }
 }

@@ -726,8 +726,11 @@ impl Supervisor {
         let x_be = obs.x_be;
         let phase = self.phase;
         let c = &self.config;
-        let (tolerance_m, view_m, drop_m) =
-            (c.arrival_tolerance_m, c.view_tolerance_m, c.drop_tolerance_m);
+        let (tolerance_m, view_m, drop_m) = (
+            c.arrival_tolerance_m,
+            c.view_tolerance_m,
+            c.drop_tolerance_m,
+        );
         match phase {
             Phase::Detect => self.detect(obs, &mut perception, workspace),
             Phase::ApproachView if self.reach_harvest_waypoint(obs, "the view pose", view_m) => {
@@ -736,7 +739,9 @@ impl Supervisor {
             Phase::QueryWrist => self.query_wrist(obs, &mut perception, workspace),
             Phase::Teleoperate => self.teleoperate(obs, &mut perception, workspace),
             Phase::HandGuide => self.hand_guide(obs),
-            Phase::PreGrasp if self.reach_harvest_waypoint(obs, "the pre-grasp pose", tolerance_m) => {
+            Phase::PreGrasp
+                if self.reach_harvest_waypoint(obs, "the pre-grasp pose", tolerance_m) =>
+            {
                 if let Some(cut) = self.cut_point {
                     self.move_to(&x_be, self.harvest_pose(cut, 0.0));
                 }
@@ -882,7 +887,10 @@ impl Supervisor {
                 "Nobody answered; I leave this bunch.",
                 "teleoperation timed out",
             );
-            self.give_up(&obs.x_be, "no button press within the teleoperation timeout");
+            self.give_up(
+                &obs.x_be,
+                "no button press within the teleoperation timeout",
+            );
         }
     }
 

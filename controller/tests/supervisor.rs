@@ -490,7 +490,10 @@ fn no_bunch_idle_operator_and_several_bunches() {
 #[test]
 fn an_unreachable_bunch_is_skipped_and_the_next_harvested() {
     let mut w = world(
-        vec![Vector3::new(0.9, -0.3, 1.59), Vector3::new(0.4, -0.45, 1.59)],
+        vec![
+            Vector3::new(0.9, -0.3, 1.59),
+            Vector3::new(0.4, -0.45, 1.59),
+        ],
         |_, _| true,
     );
     w.reach_x_m = 0.6;
@@ -501,7 +504,11 @@ fn an_unreachable_bunch_is_skipped_and_the_next_harvested() {
         .iter()
         .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(0))))
         .expect("bunch 0 given up");
-    assert!(gave_up.reason.contains("out of reach"), "{}", gave_up.reason);
+    assert!(
+        gave_up.reason.contains("out of reach"),
+        "{}",
+        gave_up.reason
+    );
     assert!(trace
         .events
         .iter()
@@ -525,14 +532,18 @@ fn the_autonomous_query_counts_only_when_configured() {
         let trace = run(&mut w, config, 60.0);
         let to_g = first(&trace.events, |k| entered(k, Mode::HandGuiding));
         let before = count(
-            &trace.events
+            &trace
+                .events
                 .iter()
                 .filter(|e| e.time_s <= to_g)
                 .cloned()
                 .collect::<Vec<_>>(),
             |k| matches!(k, EventKind::Query { .. }),
         );
-        assert_eq!(before, queries_before_g, "count_autonomous_query = {count_autonomous}");
+        assert_eq!(
+            before, queries_before_g,
+            "count_autonomous_query = {count_autonomous}"
+        );
     }
 }
 
@@ -579,7 +590,15 @@ fn a_tool_held_back_waits_then_goes_on() {
     let config = SupervisorConfig::default();
     let timeout = config.arrival_timeout_s;
     let trace = run(&mut w, config, 120.0);
-    let grasp = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::Grasp, .. }));
+    let grasp = first(&trace.events, |k| {
+        matches!(
+            k,
+            EventKind::Phase {
+                to: Phase::Grasp,
+                ..
+            }
+        )
+    });
     let said = trace
         .events
         .iter()
@@ -589,11 +608,25 @@ fn a_tool_held_back_waits_then_goes_on() {
     // The grasp segment (10 cm at the speed cap) lasts well under 2 s; the wait is the
     // timeout after it, not less.
     let waited = said.time_s - grasp;
-    assert!(waited > timeout && waited < timeout + 2.0, "waited {waited} s");
-    let closed = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::CloseGripper, .. }));
+    assert!(
+        waited > timeout && waited < timeout + 2.0,
+        "waited {waited} s"
+    );
+    let closed = first(&trace.events, |k| {
+        matches!(
+            k,
+            EventKind::Phase {
+                to: Phase::CloseGripper,
+                ..
+            }
+        )
+    });
     assert!((closed - said.time_s).abs() < 1e-9);
     // Held back short of the jaws' reach, the gripper closes on nothing.
-    assert!(trace.events.iter().any(|e| e.reason.contains("closed on nothing")));
+    assert!(trace
+        .events
+        .iter()
+        .any(|e| e.reason.contains("closed on nothing")));
 }
 
 /// Over the container the gripper opens and the bunch counts as harvested only after
@@ -604,10 +637,21 @@ fn the_bunch_counts_after_the_release_wait() {
     let config = SupervisorConfig::default();
     let wait = config.open_gripper_wait_s;
     let trace = run(&mut w, config, 90.0);
-    let release = first(&trace.events, |k| matches!(k, EventKind::Phase { to: Phase::Release, .. }));
+    let release = first(&trace.events, |k| {
+        matches!(
+            k,
+            EventKind::Phase {
+                to: Phase::Release,
+                ..
+            }
+        )
+    });
     let harvested = first(&trace.events, |k| matches!(k, EventKind::Harvested(_)));
     let waited = harvested - release;
-    assert!(waited >= wait - 1e-9 && waited < wait + 2.0 * TS, "waited {waited} s");
+    assert!(
+        waited >= wait - 1e-9 && waited < wait + 2.0 * TS,
+        "waited {waited} s"
+    );
 }
 
 /// In T the tool follows the operator's offset from where the episode began: at entry
@@ -631,12 +675,23 @@ fn teleoperation_follows_the_offset_from_its_origin() {
         .1
         .translation
         .vector;
-    assert!((p0 - x_entry).norm() < 1e-12, "the tool jumped at entry: {p0} vs {x_entry}");
+    assert!(
+        (p0 - x_entry).norm() < 1e-12,
+        "the tool jumped at entry: {p0} vs {x_entry}"
+    );
     // The first tick at or after the re-anchoring, and where the tool was just before.
-    let r = trace.teleop.iter().position(|(t, _, _)| *t >= 20.0 - 1e-9).unwrap();
+    let r = trace
+        .teleop
+        .iter()
+        .position(|(t, _, _)| *t >= 20.0 - 1e-9)
+        .unwrap();
     let (t_r, x_r, o_r) = (trace.teleop[r].0, trace.teleop[r - 1].1, trace.teleop[r].2);
     for &(t, p, o) in &trace.teleop {
-        let expected = if t < t_r { x_entry + (o - o0) } else { x_r + (o - o_r) };
+        let expected = if t < t_r {
+            x_entry + (o - o0)
+        } else {
+            x_r + (o - o_r)
+        };
         assert!((p - expected).norm() < 1e-9, "t = {t}: {p} vs {expected}");
     }
     assert!(trace.teleop.len() > 100 && r > 10);

@@ -5,7 +5,6 @@
 //! names the offending field (`bunch[2].mass_kg`); geometric conflicts (a bunch inside
 //! the robot) are checked when the world is built.
 
-
 use serde::{Deserialize, Serialize};
 
 use vinebench_controller::params::{Checker, ParamError};

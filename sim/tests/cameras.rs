@@ -172,10 +172,16 @@ fn wrist_estimates_from_the_image_bias_and_spread_by_distance() {
             }
         }
         let found = estimates.len();
-        assert!(found >= 95, "{found} of 100 queries found the stem at {camera_distance_m} m");
+        assert!(
+            found >= 95,
+            "{found} of 100 queries found the stem at {camera_distance_m} m"
+        );
         let mean = estimates.iter().fold(Vector3::zeros(), |a, p| a + p) / found as f64;
         let bias = mean - truth;
-        let spread = (estimates.iter().map(|p| (p - mean).norm_squared()).sum::<f64>()
+        let spread = (estimates
+            .iter()
+            .map(|p| (p - mean).norm_squared())
+            .sum::<f64>()
             / found as f64)
             .sqrt();
         eprintln!(
@@ -187,7 +193,10 @@ fn wrist_estimates_from_the_image_bias_and_spread_by_distance() {
             bias.norm() * 1e3,
             spread * 1e3
         );
-        assert!(bias.norm() < 0.012, "bias {bias:?} at {camera_distance_m} m");
+        assert!(
+            bias.norm() < 0.012,
+            "bias {bias:?} at {camera_distance_m} m"
+        );
         assert!(spread < 0.012, "spread {spread} at {camera_distance_m} m");
     }
     let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.3, 1.59], [0.3, 0.3])]);
@@ -222,12 +231,18 @@ fn a_tendril_beside_a_hidden_stem_is_taken_for_the_peduncle() {
     let mut p = Perception::new(PerceptionSpec::default(), 7);
     let mut wrong = 0;
     for _ in 0..50 {
-        if let WristEstimate::Found { source: StemSource::Tendril, cut_point_w, .. } =
-            p.wrist_query(&w.truth(), &cam, 0)
+        if let WristEstimate::Found {
+            source: StemSource::Tendril,
+            cut_point_w,
+            ..
+        } = p.wrist_query(&w.truth(), &cam, 0)
         {
             wrong += 1;
             let truth = w.truth().bunch(0).unwrap().cut_point_w();
-            assert!((cut_point_w - truth).norm() > 0.03, "a tendril estimate is off by cm");
+            assert!(
+                (cut_point_w - truth).norm() > 0.03,
+                "a tendril estimate is off by cm"
+            );
         }
     }
     eprintln!("the tendril was taken for the peduncle {wrong} times of 50");

@@ -216,7 +216,9 @@ impl Behaviour {
             PolicyKind::Script => self.scripted_teleop(said.mode, t, person),
             PolicyKind::Goal if said.mode == Mode::Teleoperation => {
                 if let Some(look) = look {
-                    let act = self.goal.teleoperate(t, &world.truth(), &look, said.answered);
+                    let act = self
+                        .goal
+                        .teleoperate(t, &world.truth(), &look, said.answered);
                     if let Some(m) = act.hand {
                         person.push_move(m.start_s, m.duration_s, &m.delta_earth);
                     }
@@ -287,4 +289,3 @@ impl Behaviour {
         }
     }
 }
-

@@ -57,7 +57,12 @@ impl BodyMismatch {
     /// Range checks; the error names the key.
     pub fn validate(&self) -> Result<(), ParamError> {
         let mut c = Checker::new();
-        c.within("rest_upper_pitch_deg", self.rest_upper_pitch_deg, -45.0, 45.0);
+        c.within(
+            "rest_upper_pitch_deg",
+            self.rest_upper_pitch_deg,
+            -45.0,
+            45.0,
+        );
         c.within("rest_elbow_deg", self.rest_elbow_deg, 0.0, 90.0);
         c.finite("swivel_rad", &[self.swivel_rad]);
         c.within("shoulder_follow", self.shoulder_follow, 0.0, 0.9);

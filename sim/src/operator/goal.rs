@@ -391,11 +391,15 @@ impl GoalDirected {
             for k in 0..2 * directions {
                 let angle = (k % directions) as f64 * std::f64::consts::TAU / directions as f64;
                 let step_back = if k < directions { 0.0 } else { s.step_back_m };
-                let p = here + (right * angle.cos() + down * angle.sin()) * radius + back * step_back;
+                let p =
+                    here + (right * angle.cos() + down * angle.sin()) * radius + back * step_back;
                 let radius = (p - here).norm();
                 let hand = look.hand_offset_earth + self.to_earth(&(p - here), look);
                 if !look.reach.reachable(&hand)
-                    || self.tried.iter().any(|q| (q - p).norm() < 0.5 * s.search_step_m)
+                    || self
+                        .tried
+                        .iter()
+                        .any(|q| (q - p).norm() < 0.5 * s.search_step_m)
                 {
                     continue;
                 }

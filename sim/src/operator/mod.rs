@@ -205,7 +205,8 @@ impl Tremor {
             return pose;
         }
         let wobble = |k: usize| {
-            let a = |j: usize| self.amplitude_rad * (self.omega_rad_s * t + self.phase_rad[j]).sin();
+            let a =
+                |j: usize| self.amplitude_rad * (self.omega_rad_s * t + self.phase_rad[j]).sin();
             UnitQuaternion::from_scaled_axis(Vector3::new(a(k), a(k + 1), 0.0))
         };
         let upper = wobble(0) * pose.upper;
@@ -244,7 +245,13 @@ impl Operator {
     /// The same operator with a real body that departs from the estimator's model by
     /// `body`, and a segment tremor of `tremor_rad` at `tremor_hz` (phases drawn from
     /// `seed`).
-    pub fn with_body(mut self, body: BodyMismatch, tremor_rad: f64, tremor_hz: f64, seed: u64) -> Self {
+    pub fn with_body(
+        mut self,
+        body: BodyMismatch,
+        tremor_rad: f64,
+        tremor_hz: f64,
+        seed: u64,
+    ) -> Self {
         let rest = ArmPose {
             upper: UnitQuaternion::from_axis_angle(
                 &Vector3::x_axis(),

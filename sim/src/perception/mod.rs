@@ -177,14 +177,17 @@ impl Perception {
             let surface = depth::back_project(
                 camera,
                 &frame,
-                |class, instance| class == crate::world::Class::Berries && instance as usize == i + 1,
+                |class, instance| {
+                    class == crate::world::Class::Berries && instance as usize == i + 1
+                },
                 self.spec.wrist.depth_noise_m_per_m2,
                 &mut self.rng,
             );
             if surface.len() < self.spec.head_min_pixels {
                 continue;
             }
-            let centroid_c = surface.iter().fold(Vector3::zeros(), |a, p| a + p) / surface.len() as f64;
+            let centroid_c =
+                surface.iter().fold(Vector3::zeros(), |a, p| a + p) / surface.len() as f64;
             let centroid = (x_wc * nalgebra::Point3::from(centroid_c)).coords;
             let sigma = self.spec.head_noise_m_per_m * centroid_c.norm();
             found.push(BunchDetection {
@@ -213,8 +216,16 @@ impl Perception {
         };
         let points = self.peduncle_points(truth, i);
         let model = self.spec.wrist;
-        let Some(e) = wrist::estimate(&model, truth, camera, &view, i, &points, visibility, &mut self.rng)
-        else {
+        let Some(e) = wrist::estimate(
+            &model,
+            truth,
+            camera,
+            &view,
+            i,
+            &points,
+            visibility,
+            &mut self.rng,
+        ) else {
             return failed;
         };
         WristEstimate::Found {

@@ -168,7 +168,8 @@ pub fn estimate(
             let prior = match g.source {
                 StemSource::Peduncle => model.peduncle_score * visible,
                 StemSource::Cane => {
-                    model.cane_score * (g.points_c.len() as f64 / model.confuser_full_px as f64).min(1.0)
+                    model.cane_score
+                        * (g.points_c.len() as f64 / model.confuser_full_px as f64).min(1.0)
                 }
                 StemSource::OtherPeduncle | StemSource::Tendril => {
                     model.tendril_score
@@ -276,10 +277,12 @@ fn cut_point(
     if axis.dot(&up_c) < 0.0 {
         axis = -axis;
     }
-    let (low, high) = points_c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-        let t = (p - mean).dot(&axis);
-        (lo.min(t), hi.max(t))
-    });
+    let (low, high) = points_c
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = (p - mean).dot(&axis);
+            (lo.min(t), hi.max(t))
+        });
     if !(low.is_finite() && high.is_finite()) {
         return None;
     }
