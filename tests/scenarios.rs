@@ -46,7 +46,10 @@ fn fingerprint(s: &Summary) -> String {
 const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
 /// Runs `jobs` on both cores (scenarios are independent and deterministic).
-fn in_parallel<T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send>>) -> Vec<T> {
+/// A scenario run to do on a worker thread.
+type Job<T> = Box<dyn FnOnce() -> T + Send>;
+
+fn in_parallel<T: Send>(jobs: Vec<Job<T>>) -> Vec<T> {
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(4);
@@ -72,7 +75,7 @@ fn in_parallel<T: Send>(jobs: Vec<Box<dyn FnOnce() -> T + Send>>) -> Vec<T> {
 fn every_bundled_scenario_meets_its_expectations_at_every_seed() {
     let files = scenario_files();
     assert!(!files.is_empty(), "no scenarios found");
-    let mut jobs: Vec<Box<dyn FnOnce() -> (String, Vec<String>, String) + Send>> = Vec::new();
+    let mut jobs: Vec<Job<(String, Vec<String>, String)>> = Vec::new();
     for path in &files {
         for seed in SEEDS {
             let path = path.clone();
@@ -110,7 +113,7 @@ fn every_bundled_scenario_meets_its_expectations_at_every_seed() {
 #[test]
 fn a_second_teleoperation_episode_starts_without_a_jump() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/two_occluded.toml");
-    let jobs: Vec<Box<dyn FnOnce() -> Vec<(f64, f64)> + Send>> = SEEDS
+    let jobs: Vec<Job<Vec<(f64, f64)>>> = SEEDS
         .iter()
         .map(|&seed| {
             let path = path.clone();
@@ -134,7 +137,7 @@ fn a_second_teleoperation_episode_starts_without_a_jump() {
                 })
                 .unwrap();
                 entries
-            }) as Box<dyn FnOnce() -> Vec<(f64, f64)> + Send>
+            }) as Job<Vec<(f64, f64)>>
         })
         .collect();
     for (seed, entries) in SEEDS.iter().zip(in_parallel(jobs)) {

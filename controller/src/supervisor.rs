@@ -139,12 +139,12 @@ pub struct SupervisorConfig {
     pub view_tolerance_m: f64,
     /// ... and its orientation this close, rad (default 0.05).
     pub arrival_tolerance_rad: f64,
-    /// The gripper opens once the TCP is this close to the drop pose, m (default 0.2:
-    /// anywhere above the container's opening will do; the default drop pose lies
-    /// beyond the arm's reach with the harvesting orientation).
+    /// The gripper opens once the TCP is this close to the drop pose, in any
+    /// orientation, m (default 0.2: anywhere above the container's opening will do; the
+    /// default drop pose lies beyond the arm's reach with the harvesting orientation).
     pub drop_tolerance_m: f64,
-    /// Time after a trajectory's end within which the TCP must reach the waypoint, s;
-    /// later, a harvest waypoint counts as out of reach and the bunch is skipped
+    /// Time after a trajectory's end within which the TCP should reach the waypoint, s;
+    /// later it counts as held back and the harvest goes on from where it is
     /// (default 4).
     pub arrival_timeout_s: f64,
     /// A harvest pose counts as reachable when the arm's inverse kinematics, inside
@@ -576,18 +576,9 @@ impl Supervisor {
         }
     }
 
-    /// Whether the TCP has reached the current segment's end: the trajectory is over
-    /// and the measured pose is within tolerance of its end.
-    fn arrival_within(&self, x_be: &Isometry3<f64>, tolerance_m: f64) -> Arrival {
-        self.arrival_within_pose(x_be, tolerance_m, self.config.arrival_tolerance_rad)
-    }
-
-    fn arrival_within_pose(
-        &self,
-        x_be: &Isometry3<f64>,
-        tolerance_m: f64,
-        tolerance_rad: f64,
-    ) -> Arrival {
+    /// How far the TCP is on its way to the current segment's end: the trajectory is
+    /// over and the measured pose within `tolerance_m` and `tolerance_rad` of its end.
+    fn arrival(&self, x_be: &Isometry3<f64>, tolerance_m: f64, tolerance_rad: f64) -> Arrival {
         let Some((segment, start)) = &self.segment else {
             return Arrival::There;
         };
@@ -595,24 +586,29 @@ impl Supervisor {
         if !segment.finished(elapsed) {
             return Arrival::OnTheWay;
         }
-        let c = &self.config;
         let distance_m = (segment.to.translation.vector - x_be.translation.vector).norm();
         let angle_rad = segment.to.rotation.angle_to(&x_be.rotation);
         if distance_m <= tolerance_m && angle_rad <= tolerance_rad {
             Arrival::There
-        } else if elapsed - segment.duration_s > c.arrival_timeout_s {
+        } else if elapsed - segment.duration_s > self.config.arrival_timeout_s {
             Arrival::Stuck { distance_m }
         } else {
             Arrival::OnTheWay
         }
     }
 
-    /// Reaching a harvest waypoint (view, pre-grasp, cut point), which the workspace
-    /// check found reachable: there, or stuck short of it — something holds the tool
-    /// back (a leaf, a cane): the harvest goes on from here, and the gripper or the
-    /// camera tells whether that was good enough.
-    fn reach_harvest_waypoint(&mut self, obs: &Observation, what: &str, tolerance_m: f64) -> bool {
-        match self.arrival_within(&obs.x_be, tolerance_m) {
+    /// Whether the waypoint `what` is reached. The workspace check found it reachable,
+    /// so a TCP stuck short of it is held back (a leaf, the bunch): said, and the
+    /// harvest goes on from where the tool is — the camera, the gripper or the
+    /// container then tells whether that was good enough.
+    fn reached(
+        &mut self,
+        x_be: &Isometry3<f64>,
+        what: &str,
+        tolerance_m: f64,
+        tolerance_rad: f64,
+    ) -> bool {
+        match self.arrival(x_be, tolerance_m, tolerance_rad) {
             Arrival::There => true,
             Arrival::OnTheWay => false,
             Arrival::Stuck { distance_m } => {
@@ -654,28 +650,6 @@ impl Supervisor {
         self.say(&format!("Bunch {bunch} is out of reach."), &reason);
         self.give_up(&obs.x_be, &reason);
         false
-    }
-
-    /// Reaching a carrying waypoint (lift, container, home): there, or stuck short of it
-    /// (said, and the harvest goes on from where the tool is).
-    fn reach_waypoint(&mut self, x_be: &Isometry3<f64>, what: &str, tolerance_m: f64) -> bool {
-        // Over the container, the tool's orientation does not matter.
-        let tolerance_rad = if self.phase == Phase::Place {
-            std::f64::consts::PI
-        } else {
-            self.config.arrival_tolerance_rad
-        };
-        match self.arrival_within_pose(x_be, tolerance_m, tolerance_rad) {
-            Arrival::There => true,
-            Arrival::OnTheWay => false,
-            Arrival::Stuck { distance_m } => {
-                self.say(
-                    &format!("I cannot reach {what}; I go on from here."),
-                    &format!("the TCP stopped {distance_m:.3} m short of {what}"),
-                );
-                true
-            }
-        }
     }
 
     /// Gives the target up: said, recorded, the gripper opened, and back to the starting
@@ -726,44 +700,41 @@ impl Supervisor {
         let x_be = obs.x_be;
         let phase = self.phase;
         let c = &self.config;
-        let (tolerance_m, view_m, drop_m) = (
-            c.arrival_tolerance_m,
-            c.view_tolerance_m,
-            c.drop_tolerance_m,
-        );
+        let (near_m, near_rad) = (c.arrival_tolerance_m, c.arrival_tolerance_rad);
+        let view_m = c.view_tolerance_m;
+        // Over the container only the position matters, and loosely.
+        let (drop_m, any_rad) = (c.drop_tolerance_m, std::f64::consts::PI);
         match phase {
             Phase::Detect => self.detect(obs, &mut perception, workspace),
-            Phase::ApproachView if self.reach_harvest_waypoint(obs, "the view pose", view_m) => {
+            Phase::ApproachView if self.reached(&x_be, "the view pose", view_m, near_rad) => {
                 self.set_phase(Phase::QueryWrist, "at the view pose");
             }
             Phase::QueryWrist => self.query_wrist(obs, &mut perception, workspace),
             Phase::Teleoperate => self.teleoperate(obs, &mut perception, workspace),
             Phase::HandGuide => self.hand_guide(obs),
-            Phase::PreGrasp
-                if self.reach_harvest_waypoint(obs, "the pre-grasp pose", tolerance_m) =>
-            {
+            Phase::PreGrasp if self.reached(&x_be, "the pre-grasp pose", near_m, near_rad) => {
                 if let Some(cut) = self.cut_point {
                     self.move_to(&x_be, self.harvest_pose(cut, 0.0));
                 }
                 self.set_phase(Phase::Grasp, "at the pre-grasp pose");
             }
-            Phase::Grasp if self.reach_harvest_waypoint(obs, "the cut point", tolerance_m) => {
+            Phase::Grasp if self.reached(&x_be, "the cut point", near_m, near_rad) => {
                 self.set_phase(Phase::CloseGripper, "at the cut point");
             }
             Phase::CloseGripper => self.close_gripper(obs, &mut tool),
             Phase::CloseScissors => self.close_scissors(obs, &mut tool),
-            Phase::Lift if self.reach_waypoint(&x_be, "the lift pose", tolerance_m) => {
+            Phase::Lift if self.reached(&x_be, "the lift pose", near_m, near_rad) => {
                 self.move_to(&x_be, self.config.drop_pose);
                 self.set_phase(Phase::Place, "the bunch is clear");
             }
-            Phase::Place if self.reach_waypoint(&x_be, "the container", drop_m) => {
+            Phase::Place if self.reached(&x_be, "the container", drop_m, any_rad) => {
                 tool = Some(ToolCommand::OpenGripper);
                 self.set_phase(Phase::Release, "above the container");
             }
             Phase::Release if self.now - self.since_s >= self.config.open_gripper_wait_s => {
                 self.released(obs);
             }
-            Phase::Retreat if self.reach_waypoint(&x_be, "the starting pose", tolerance_m) => {
+            Phase::Retreat if self.reached(&x_be, "the starting pose", near_m, near_rad) => {
                 self.next_bunch(&x_be, "back at the starting pose");
             }
             _ => {}

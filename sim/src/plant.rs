@@ -141,7 +141,7 @@ impl Plant {
             answered: actuation.perception.is_some(),
         };
         let look = match (actuation.mode, actuation.target) {
-            (Mode::Teleoperation, Some(bunch)) => {
+            (Mode::Teleoperation, Some(bunch)) if self.behaviour.looks() => {
                 let truth = self.world.truth();
                 truth.sim_bunch(bunch.0).map(|b| Look {
                     camera: &self.wrist,

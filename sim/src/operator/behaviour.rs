@@ -191,6 +191,12 @@ impl Behaviour {
         }
     }
 
+    /// Whether the policy looks at the scene in teleoperation (only the goal-directed
+    /// person does: the plant builds their view only then).
+    pub fn looks(&self) -> bool {
+        self.config.policy == PolicyKind::Goal
+    }
+
     /// Reacts at time `t` to what the robot announces: moves the hand and presses in
     /// teleoperation, puts the hand on the tool or takes it off in hand-guiding.
     pub fn react(

@@ -234,11 +234,6 @@ impl GoalDirected {
         }
     }
 
-    /// The skill parameters.
-    pub fn skill(&self) -> &TeleopSkill {
-        &self.skill
-    }
-
     fn reaction(&mut self) -> f64 {
         let s = &self.skill;
         s.reaction_s * (s.reaction_spread * self.rng.normal()).exp()
@@ -384,6 +379,15 @@ impl GoalDirected {
         let (right, down) = (x_wc.rotation * Vector3::x(), x_wc.rotation * Vector3::y());
         let back = -(x_wc.rotation * Vector3::z());
         let mut best: Option<(f64, f64, Vector3<f64>)> = None; // (visible, distance, p)
+                                                               // A view that shows enough beats one that does not; among those that do the
+                                                               // nearest wins, among the rest the one that shows most.
+        let rank = |visible: f64, distance: f64| {
+            if visible >= s.wanted_visible {
+                (1, -distance)
+            } else {
+                (0, visible)
+            }
+        };
         for ring in 0..=s.search_rings {
             let radius = ring as f64 * s.search_step_m;
             let directions = if ring == 0 { 1 } else { 8 };
@@ -404,17 +408,7 @@ impl GoalDirected {
                     continue;
                 }
                 let visible = visible_from(&p, x_wc, truth, look);
-                let better = match best {
-                    None => true,
-                    Some((v, d, _)) => {
-                        let good = visible >= s.wanted_visible;
-                        let was_good = v >= s.wanted_visible;
-                        (good && !was_good)
-                            || (good && was_good && radius < d)
-                            || (!good && !was_good && visible > v)
-                    }
-                };
-                if better {
+                if best.is_none_or(|(v, d, _)| rank(visible, radius) > rank(v, d)) {
                     best = Some((visible, radius, p));
                 }
             }

@@ -322,9 +322,13 @@ impl Operator {
     /// The hand's real displacement in space from its rest position at time t, earth
     /// frame: the wrist the arm reaches, plus the shoulder's share of the move.
     pub fn hand_offset_true(&self, t: f64) -> Vector3<f64> {
-        let meant = self.hand_offset_meant(t);
-        let (_, wrist) = self.arm.elbow_and_wrist(&self.pose(t));
-        wrist - self.rest_wrist + meant * self.body.shoulder_follow
+        self.hand_offset_at(t, &self.pose(t))
+    }
+
+    /// [`Self::hand_offset_true`] with the arm's pose at t already known.
+    fn hand_offset_at(&self, t: f64, pose: &ArmPose) -> Vector3<f64> {
+        let (_, wrist) = self.arm.elbow_and_wrist(pose);
+        wrist - self.rest_wrist + self.hand_offset_meant(t) * self.body.shoulder_follow
     }
 
     /// The arm pose at time t (exact): the wrist, relative to the shoulder that follows
@@ -398,7 +402,7 @@ impl Operator {
             upper: out[0],
             fore: out[1],
             wrist_true: self.arm.elbow_and_wrist(&now).1,
-            hand_offset_true: self.hand_offset_true(t),
+            hand_offset_true: self.hand_offset_at(t, &now),
             button,
         }
     }

@@ -178,7 +178,8 @@ impl Perception {
                 camera,
                 &frame,
                 |class, instance| {
-                    class == crate::world::Class::Berries && instance as usize == i + 1
+                    class == crate::world::Class::Berries
+                        && instance == crate::world::Class::instance_of(i)
                 },
                 self.spec.wrist.depth_noise_m_per_m2,
                 &mut self.rng,
@@ -221,9 +222,11 @@ impl Perception {
             truth,
             camera,
             &view,
-            i,
-            &points,
-            visibility,
+            wrist::StemQuery {
+                bunch: i,
+                peduncle_w: &points,
+                visible: visibility,
+            },
             &mut self.rng,
         ) else {
             return failed;

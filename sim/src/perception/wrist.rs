@@ -138,19 +138,31 @@ struct Group {
     points_c: Vec<Vector3<f64>>,
 }
 
-/// Estimates bunch `bunch`'s cut point from the wrist image. `visible` is the fraction of
-/// its peduncle in sight (the detector's confidence grows with it), `peduncle_w` points
-/// along it (where to render).
+/// The bunch a wrist query is about.
+#[derive(Debug, Clone, Copy)]
+pub struct StemQuery<'a> {
+    /// Its index in the scene.
+    pub bunch: usize,
+    /// Points along its peduncle, W (where to render).
+    pub peduncle_w: &'a [Vector3<f64>],
+    /// Fraction of the peduncle in sight (the detector's confidence grows with it).
+    pub visible: f64,
+}
+
+/// Estimates the cut point of the bunch of `query` from the wrist image.
 pub fn estimate(
     model: &WristImageModel,
     truth: &Truth,
     camera: &PinholeCamera,
     view: &CameraView,
-    bunch: usize,
-    peduncle_w: &[Vector3<f64>],
-    visible: f64,
+    query: StemQuery,
     rng: &mut Rng,
 ) -> Option<StemEstimate> {
+    let StemQuery {
+        bunch,
+        peduncle_w,
+        visible,
+    } = query;
     let x_wc = &view.x_wc;
     let depth = peduncle_w
         .iter()
@@ -211,8 +223,7 @@ fn stem_groups(
             }
             let (class, instance) = Class::decode(frame.segmentation[i] as u128);
             let source = match class {
-                // Bunch instances count from 1 (0 is "no instance").
-                Class::Peduncle if instance as usize == bunch + 1 => StemSource::Peduncle,
+                Class::Peduncle if instance == Class::instance_of(bunch) => StemSource::Peduncle,
                 Class::Peduncle => StemSource::OtherPeduncle,
                 Class::Cane => StemSource::Cane,
                 Class::Tendril => StemSource::Tendril,

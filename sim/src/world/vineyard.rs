@@ -67,6 +67,12 @@ impl Class {
         (class, (user_data >> 8) as u32)
     }
 
+    /// The segmentation instance of scene item `index` (bunches, leaves, canes,
+    /// tendrils): instances count from 1, 0 is "no instance".
+    pub fn instance_of(index: usize) -> u32 {
+        index as u32 + 1
+    }
+
     fn encode(self, instance: u32) -> u128 {
         self as u128 | ((instance as u128) << 8)
     }
@@ -562,7 +568,7 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
         // Canes bend; rigid, they would stop the tool with kilonewtons. They occlude
         // cameras (only camera rays are in their filter) but touch nothing.
         .collision_groups(groups(G_STATIC, G_CAMERA))
-        .user_data(Class::Cane.encode(i as u32 + 1));
+        .user_data(Class::Cane.encode(Class::instance_of(i)));
         physics
             .colliders
             .insert_with_parent(cane, ground, &mut physics.bodies);
@@ -574,7 +580,7 @@ fn add_pergola(physics: &mut PhysicsWorld, ground: RigidBodyHandle, scene: &Scen
             t.radius_m as Real,
         )
         .collision_groups(groups(G_STATIC, G_CAMERA))
-        .user_data(Class::Tendril.encode(i as u32));
+        .user_data(Class::Tendril.encode(Class::instance_of(i)));
         physics
             .colliders
             .insert_with_parent(tendril, ground, &mut physics.bodies);
@@ -661,7 +667,7 @@ fn add_bunch(
         .translation(Vector::new(0.0, 0.0, (-0.5 * l) as Real))
         .density(0.0)
         .collision_groups(groups(G_BUNCH, interacts & !G_STATIC))
-        .user_data(Class::Peduncle.encode(index as u32 + 1));
+        .user_data(Class::Peduncle.encode(Class::instance_of(index)));
     let peduncle = physics
         .colliders
         .insert_with_parent(peduncle, body, &mut physics.bodies);
@@ -679,7 +685,7 @@ fn add_bunch(
         .sensor(true)
         .density(0.0)
         .collision_groups(groups(G_BUNCH, G_CAMERA))
-        .user_data(Class::Berries.encode(index as u32 + 1));
+        .user_data(Class::Berries.encode(Class::instance_of(index)));
     let berries = physics
         .colliders
         .insert_with_parent(berries, body, &mut physics.bodies);
@@ -691,7 +697,7 @@ fn add_bunch(
             .density(0.0)
             .friction(0.8)
             .collision_groups(groups(G_PROXY, interacts))
-            .user_data(Class::Berries.encode(index as u32 + 1));
+            .user_data(Class::Berries.encode(Class::instance_of(index)));
         physics
             .colliders
             .insert_with_parent(proxy, body, &mut physics.bodies)
@@ -727,7 +733,7 @@ fn add_leaf(
     )
     .friction(0.5)
     .collision_groups(groups(G_LEAF, G_ROBOT | G_TOOL | BUNCH_SOLIDS))
-    .user_data(Class::Leaf.encode(index as u32 + 1));
+    .user_data(Class::Leaf.encode(Class::instance_of(index)));
     if !spec.compliant {
         let body = physics
             .bodies
