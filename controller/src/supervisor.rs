@@ -145,14 +145,24 @@ pub struct SupervisorConfig {
     pub drop_tolerance_m: f64,
     /// Time after a trajectory's end within which the TCP should reach the waypoint, s;
     /// later it counts as held back and the harvest goes on from where it is
-    /// (default 4).
+    /// (default 4). Counted from the end of the last re-planned trajectory.
     pub arrival_timeout_s: f64,
+    /// A waypoint the TCP is not within tolerance of when its trajectory ends is
+    /// re-planned from the measured pose, up to this many times, before the arrival
+    /// timeout runs (default 2). With the paper's K_P = 0 the admittance tracks the
+    /// reference's velocity, not its position: a contact that pushed the tool back on
+    /// the way leaves it short for good unless the supervisor plans again.
+    pub max_replans: u32,
     /// A harvest pose counts as reachable when the arm's inverse kinematics, inside
     /// the joint limits, gets within this of it (position error in m plus orientation
     /// error in rad; default 0.02).
     pub reach_tolerance: f64,
     /// A bunch is given up after this many grasps or cuts that missed (default 2).
     pub max_tool_misses: u32,
+    /// After a grasp closed on nothing, the wrist camera is told not to take a stem
+    /// whose cut point lies this close to the missed one for the peduncle, m (default
+    /// 0.02: the gripper's reach; a real detector would suppress that detection).
+    pub missed_radius_m: f64,
     /// Whether the autonomous wrist query counts toward `max_queries` (default true:
     /// the paper's experiment 2 reaches four with one autonomous and three operator
     /// queries; false counts only the queries the operator sends).
@@ -178,6 +188,7 @@ impl SupervisorConfig {
             ("drop_tolerance_m", self.drop_tolerance_m),
             ("view_tolerance_m", self.view_tolerance_m),
             ("reach_tolerance", self.reach_tolerance),
+            ("missed_radius_m", self.missed_radius_m),
             ("arrival_timeout_s", self.arrival_timeout_s),
             ("open_gripper_wait_s", self.open_gripper_wait_s),
             ("contact_force_n", self.contact_force_n),
@@ -229,8 +240,10 @@ impl Default for SupervisorConfig {
             drop_tolerance_m: 0.2,
             view_tolerance_m: 0.05,
             arrival_timeout_s: 4.0,
+            max_replans: 2,
             count_autonomous_query: true,
             max_tool_misses: 2,
+            missed_radius_m: 0.02,
             reach_tolerance: 0.02,
         }
     }
@@ -348,12 +361,25 @@ pub enum ToolCommand {
 }
 
 /// Perception requests.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum PerceptionRequest {
     /// Head camera detection.
     Head,
-    /// Wrist camera estimate of this bunch's cut point.
-    Wrist(BunchId),
+    /// Wrist camera estimate of a bunch's cut point.
+    Wrist(WristRequest),
+}
+
+/// A wrist query: which bunch, and where its peduncle is known not to be.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WristRequest {
+    /// The bunch asked about.
+    pub bunch: BunchId,
+    /// Cut points where the gripper closed on nothing on this bunch (B): what the
+    /// camera took for the peduncle there was something else.
+    pub missed_b: Vec<Vector3<f64>>,
+    /// A stem-like group whose cut point lies this close to a missed one is not taken
+    /// for the peduncle, m.
+    pub missed_radius_m: f64,
 }
 
 /// Something that happened, with its reason.
@@ -426,6 +452,8 @@ pub struct Supervisor {
     phase: Phase,
     /// Current motion and when it started.
     segment: Option<(Segment, f64)>,
+    /// Times the current waypoint was re-planned from the measured pose.
+    replans: u32,
     /// The bunch being harvested and what is known of it.
     target: Option<Detection>,
     cut_point: Option<Vector3<f64>>,
@@ -433,8 +461,9 @@ pub struct Supervisor {
     /// `max_queries`.
     queries: u32,
     counted_queries: u32,
-    /// Grasps and cuts on the target that missed.
+    /// Grasps and cuts on the target that missed, and where the grasps were (B).
     tool_misses: u32,
+    missed_b: Vec<Vector3<f64>>,
     done_bunches: Vec<BunchId>,
     /// Every bunch the head camera has detected so far (latest position of each): a
     /// bunch the arm hides from the head later is not forgotten.
@@ -466,6 +495,8 @@ enum Arrival {
     OnTheWay,
     /// Within tolerance of the waypoint.
     There,
+    /// The trajectory ended short of the waypoint, with re-plans left.
+    Short,
     /// The trajectory ended `arrival_timeout_s` ago and the TCP is still this far.
     Stuck { distance_m: f64 },
 }
@@ -478,11 +509,13 @@ impl Supervisor {
             mode: Mode::Autonomous,
             phase: Phase::Detect,
             segment: None,
+            replans: 0,
             target: None,
             cut_point: None,
             queries: 0,
             counted_queries: 0,
             tool_misses: 0,
+            missed_b: Vec::new(),
             done_bunches: Vec::new(),
             known: Vec::new(),
             waiting: false,
@@ -547,6 +580,12 @@ impl Supervisor {
     }
 
     fn move_to(&mut self, from: &Isometry3<f64>, to: Isometry3<f64>) {
+        self.replans = 0;
+        self.plan(from, to);
+    }
+
+    /// A trajectory from `from` to `to`, starting now.
+    fn plan(&mut self, from: &Isometry3<f64>, to: Isometry3<f64>) {
         let c = &self.config;
         self.segment = Some((
             Segment::new(
@@ -590,6 +629,8 @@ impl Supervisor {
         let angle_rad = segment.to.rotation.angle_to(&x_be.rotation);
         if distance_m <= tolerance_m && angle_rad <= tolerance_rad {
             Arrival::There
+        } else if self.replans < self.config.max_replans {
+            Arrival::Short
         } else if elapsed - segment.duration_s > self.config.arrival_timeout_s {
             Arrival::Stuck { distance_m }
         } else {
@@ -611,6 +652,14 @@ impl Supervisor {
         match self.arrival(x_be, tolerance_m, tolerance_rad) {
             Arrival::There => true,
             Arrival::OnTheWay => false,
+            Arrival::Short => {
+                if let Some((segment, _)) = &self.segment {
+                    let to = segment.to;
+                    self.replans += 1;
+                    self.plan(x_be, to);
+                }
+                false
+            }
             Arrival::Stuck { distance_m } => {
                 self.say(
                     &format!("Something holds me back from {what}; I go on from here."),
@@ -825,6 +874,7 @@ impl Supervisor {
         self.queries = 0;
         self.counted_queries = 0;
         self.tool_misses = 0;
+        self.missed_b.clear();
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
         if !self.check_reach(obs, view_point, true, workspace) {
             return;
@@ -847,7 +897,7 @@ impl Supervisor {
     ) {
         if obs.button && !self.waiting {
             if let Some(t) = self.target {
-                *perception = Some(PerceptionRequest::Wrist(t.bunch));
+                *perception = Some(self.wrist_request(t.bunch));
                 self.waiting = true;
                 self.since_s = self.now;
             }
@@ -949,6 +999,11 @@ impl Supervisor {
             Some(false) => {
                 self.waiting = false;
                 *tool = Some(ToolCommand::OpenGripper);
+                if command == ToolCommand::CloseGripper {
+                    // Nothing between the jaws: the camera took something else for the
+                    // peduncle there. (Scissors that miss a held stem say nothing of it.)
+                    self.missed_b.extend(self.cut_point);
+                }
                 self.miss(obs, miss_reason);
                 false
             }
@@ -1034,11 +1089,19 @@ impl Supervisor {
                 }
             }
             _ if !self.waiting => {
-                *perception = Some(PerceptionRequest::Wrist(target.bunch));
+                *perception = Some(self.wrist_request(target.bunch));
                 self.waiting = true;
             }
             _ => {}
         }
+    }
+
+    fn wrist_request(&self, bunch: BunchId) -> PerceptionRequest {
+        PerceptionRequest::Wrist(WristRequest {
+            bunch,
+            missed_b: self.missed_b.clone(),
+            missed_radius_m: self.config.missed_radius_m,
+        })
     }
 
     /// A teleoperation episode starts here: the tool stays where it is until the

@@ -35,6 +35,15 @@ struct World {
     /// The operator's hand offset jumps by this at `offset_jump.0` s, when the estimator
     /// re-anchors.
     offset_jump: Option<(f64, Vector3<f64>)>,
+    /// The TCP follows the reference's velocity, not its pose (the admittance with
+    /// K_P = 0): a push is never made up by the tracking itself.
+    velocity_tracking: bool,
+    /// A contact shoves the TCP by `.1` (B) once, half a second into phase `.0`.
+    push: Option<(Phase, Vector3<f64>)>,
+    /// Every wrist request, in order.
+    wrist_requests: Vec<WristRequest>,
+    /// Whether the scissors cut a held stem.
+    scissors_cut: bool,
 }
 
 /// The arm reaches every pose up to `.0` forward.
@@ -75,6 +84,7 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
         teleop: vec![],
         finished: vec![],
     };
+    let mut phase_ticks = 0;
     for k in 0..(seconds / TS) as usize {
         let t = k as f64 * TS;
         let guiding =
@@ -111,7 +121,21 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             Command::Track(r) => {
                 let step = (r.pose.translation.vector - world.x_be.translation.vector).norm();
                 trace.max_track_step_m = trace.max_track_step_m.max(step);
-                world.x_be = r.pose;
+                if world.velocity_tracking {
+                    world.x_be.translation.vector += r.twist.linear() * TS;
+                    world.x_be.rotation = r.pose.rotation;
+                } else {
+                    world.x_be = r.pose;
+                }
+                if let Some((phase, by)) = world.push {
+                    let since = trace.entered.iter().rev().find(|(p, _)| *p == phase);
+                    if d.phase == phase && since.is_some() {
+                        phase_ticks += 1;
+                        if phase_ticks == 50 {
+                            world.x_be.translation.vector += by;
+                        }
+                    }
+                }
                 let x = &mut world.x_be.translation.vector.x;
                 *x = x.min(world.held_back_x_m);
             }
@@ -143,7 +167,9 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                     world.held = near(world);
                     Some(ToolFeedback::Gripper(world.held.is_some()))
                 }
-                ToolCommand::CloseScissors => Some(ToolFeedback::Scissors(world.held.is_some())),
+                ToolCommand::CloseScissors => Some(ToolFeedback::Scissors(
+                    world.held.is_some() && world.scissors_cut,
+                )),
                 ToolCommand::OpenGripper => {
                     if let Some(b) = world.held.take() {
                         world.harvested.push(b);
@@ -164,7 +190,9 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                     })
                     .collect()
             }),
-            PerceptionRequest::Wrist(BunchId(b)) => {
+            PerceptionRequest::Wrist(request) => {
+                world.wrist_requests.push(request.clone());
+                let BunchId(b) = request.bunch;
                 world.queries[b] += 1;
                 let ok = (world.wrist_succeeds)(b, world.queries[b]);
                 PerceptionAnswer::Wrist {
@@ -213,6 +241,10 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
         head_sees_once: false,
         head_queries: 0,
         offset_jump: None,
+        velocity_tracking: false,
+        push: None,
+        wrist_requests: vec![],
+        scissors_cut: true,
     }
 }
 
@@ -588,7 +620,9 @@ fn a_tool_held_back_waits_then_goes_on() {
     let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| true);
     w.held_back_x_m = 0.37; // 3 cm short of the cut point, past the pre-grasp pose
     let config = SupervisorConfig::default();
-    let timeout = config.arrival_timeout_s;
+    // Re-planned first (each re-plan is a shortest segment), then waited for.
+    let replanning = f64::from(config.max_replans) * config.min_segment_s;
+    let timeout = config.arrival_timeout_s + replanning;
     let trace = run(&mut w, config, 120.0);
     let grasp = first(&trace.events, |k| {
         matches!(
@@ -606,7 +640,7 @@ fn a_tool_held_back_waits_then_goes_on() {
         .expect("said it is held back");
     assert!(said.reason.contains("0.030 m short"), "{}", said.reason);
     // The grasp segment (10 cm at the speed cap) lasts well under 2 s; the wait is the
-    // timeout after it, not less.
+    // re-plans and the timeout after them, not less.
     let waited = said.time_s - grasp;
     assert!(
         waited > timeout && waited < timeout + 2.0,
@@ -695,4 +729,98 @@ fn teleoperation_follows_the_offset_from_its_origin() {
         assert!((p - expected).norm() < 1e-9, "t = {t}: {p} vs {expected}");
     }
     assert!(trace.teleop.len() > 100 && r > 10);
+}
+
+/// The admittance tracks the reference's velocity (K_P = 0), so a shove on the way to
+/// the pre-grasp pose leaves the tool short when the trajectory ends; the supervisor
+/// plans again from where the tool is and gets there, without saying it is held back.
+/// With no re-plans allowed the same shove leaves it short, said so (the next segment,
+/// planned from the measured pose, then makes it up).
+#[test]
+fn a_shove_on_the_way_is_made_up_by_planning_again() {
+    let shoved = |max_replans: u32| {
+        let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| true);
+        w.velocity_tracking = true;
+        // On the way to the pre-grasp pose (its segment lasts over a second).
+        w.push = Some((Phase::PreGrasp, Vector3::new(0.0, 0.05, 0.0)));
+        let config = SupervisorConfig {
+            max_replans,
+            ..SupervisorConfig::default()
+        };
+        let trace = run(&mut w, config, 120.0);
+        let held_back = trace
+            .events
+            .iter()
+            .filter(|e| matches!(&e.kind, EventKind::Say(t) if t.contains("holds me back")))
+            .count();
+        let at_pregrasp = trace
+            .entered
+            .iter()
+            .find(|(p, _)| *p == Phase::Grasp)
+            .map(|(_, x)| x.translation.vector)
+            .expect("reached the pre-grasp pose");
+        (w.harvested.clone(), held_back, at_pregrasp)
+    };
+    // The pre-grasp pose lies behind the cut point along the approach axis (x).
+    let cut_y = -0.3;
+    let (harvested, held_back, at_pregrasp) = shoved(2);
+    assert_eq!(harvested, vec![0]);
+    assert_eq!(held_back, 0, "re-planned, never held back");
+    let tolerance = SupervisorConfig::default().arrival_tolerance_m;
+    assert!(
+        (at_pregrasp.y - cut_y).abs() <= tolerance,
+        "at the pre-grasp pose within tolerance: y {}",
+        at_pregrasp.y
+    );
+    let (_, held_back, at_pregrasp) = shoved(0);
+    assert!(held_back >= 1, "without re-plans the shove is not made up");
+    assert!(
+        (at_pregrasp.y - cut_y - 0.05).abs() < 1e-6,
+        "{}",
+        at_pregrasp.y
+    );
+}
+
+/// After the gripper closed on nothing, later wrist queries on the bunch tell the
+/// camera where that was, so the same wrong stem is not taken again; a new bunch starts
+/// with nothing excluded. Scissors that cut nothing exclude nothing: the gripper held
+/// the stem, so the camera was right about it.
+#[test]
+fn a_missed_grasp_tells_the_camera_where_the_stem_is_not() {
+    let cuts = vec![Vector3::new(0.4, -0.3, 1.59), Vector3::new(0.4, 0.1, 1.59)];
+    let mut w = world(cuts.clone(), |_, _| true);
+    w.estimate_error = Vector3::new(0.0, 0.04, 0.0); // every estimate 4 cm off: misses
+    w.presses = vec![30.0, 60.0];
+    let config = SupervisorConfig::default();
+    let radius = config.missed_radius_m;
+    run(&mut w, config, 200.0);
+    let on = |b: usize| -> Vec<&WristRequest> {
+        w.wrist_requests
+            .iter()
+            .filter(|r| r.bunch == BunchId(b))
+            .collect()
+    };
+    let first_bunch = on(0);
+    assert!(first_bunch.len() >= 2, "asked again after the miss");
+    assert!(first_bunch[0].missed_b.is_empty());
+    let missed = &first_bunch[1].missed_b;
+    assert_eq!(missed.len(), 1);
+    assert!((missed[0] - (cuts[0] + w.estimate_error)).norm() < 1e-9);
+    assert!((first_bunch[1].missed_radius_m - radius).abs() < 1e-12);
+    let second_bunch = on(1);
+    assert!(!second_bunch.is_empty(), "went on to the next bunch");
+    assert!(
+        second_bunch[0].missed_b.is_empty(),
+        "a new bunch excludes nothing"
+    );
+
+    let mut w = world(vec![cuts[0]], |_, _| true);
+    w.scissors_cut = false;
+    w.presses = vec![30.0];
+    run(&mut w, SupervisorConfig::default(), 100.0);
+    assert!(
+        w.wrist_requests.len() >= 2,
+        "asked again after the cut missed"
+    );
+    assert!(w.wrist_requests.iter().all(|r| r.missed_b.is_empty()));
 }

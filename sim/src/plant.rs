@@ -11,6 +11,7 @@ use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
 use vinebench_controller::onboard::Sensors;
 use vinebench_controller::supervisor::{
     BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
+    WristRequest,
 };
 
 use crate::error::SimError;
@@ -23,7 +24,7 @@ use crate::sensors::camera::PinholeCamera;
 use crate::world::{CutOutcome, GraspOutcome, Truth, VineyardWorld};
 
 /// What the robot does to the world in one tick.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Actuation<'a> {
     /// Joint-velocity command of the chain, held for the tick.
     pub qdot: &'a DVector<f64>,
@@ -156,7 +157,10 @@ impl Plant {
         };
         self.behaviour
             .react(&said, t, &mut self.person, &mut self.world, look);
-        self.answer = actuation.perception.map(|request| self.perceive(request));
+        self.answer = actuation
+            .perception
+            .as_ref()
+            .map(|request| self.perceive(request));
         if let Some(command) = actuation.tool {
             self.feedback = self.use_tool(command);
         }
@@ -188,7 +192,7 @@ impl Plant {
     }
 
     /// The perception module's answer, in B, from what the cameras really see.
-    fn perceive(&mut self, request: PerceptionRequest) -> PerceptionAnswer {
+    fn perceive(&mut self, request: &PerceptionRequest) -> PerceptionAnswer {
         let truth = self.world.truth();
         match request {
             PerceptionRequest::Head => {
@@ -203,8 +207,23 @@ impl Plant {
                         .collect(),
                 )
             }
-            PerceptionRequest::Wrist(bunch) => {
-                match self.perception.wrist_query(&truth, &self.wrist, bunch.0) {
+            PerceptionRequest::Wrist(WristRequest {
+                bunch,
+                missed_b,
+                missed_radius_m,
+            }) => {
+                let missed_w: Vec<_> = missed_b
+                    .iter()
+                    .map(|p| (self.x_wb * Point3::from(*p)).coords)
+                    .collect();
+                let estimate = self.perception.wrist_query_excluding(
+                    &truth,
+                    &self.wrist,
+                    bunch.0,
+                    &missed_w,
+                    *missed_radius_m,
+                );
+                match estimate {
                     WristEstimate::Found {
                         cut_point_w,
                         visibility,
@@ -212,7 +231,7 @@ impl Plant {
                         confidence,
                         ..
                     } => PerceptionAnswer::Wrist {
-                        bunch,
+                        bunch: *bunch,
                         cut_point: Some(self.to_b(&cut_point_w)),
                         reason: format!(
                             "peduncle {:.0} % visible at {distance_m:.2} m, confidence {confidence:.2}",
@@ -220,7 +239,7 @@ impl Plant {
                         ),
                     },
                     WristEstimate::Failed { visibility, reason } => PerceptionAnswer::Wrist {
-                        bunch,
+                        bunch: *bunch,
                         cut_point: None,
                         reason: format!(
                             "peduncle {:.0} % visible ({reason:?})",

@@ -248,6 +248,45 @@ fn a_tendril_beside_a_hidden_stem_is_taken_for_the_peduncle() {
     eprintln!("the tendril was taken for the peduncle {wrong} times of 50");
     // The rest of the time nothing is confident enough: the query fails.
     assert!(wrong >= 40, "{wrong}");
+
+    // Told where the gripper closed on nothing (the tendril's estimate), the detector
+    // leaves that stem alone: the query then finds the peduncle or fails, never the
+    // tendril. Excluding a point far from every stem changes nothing.
+    let Some(missed) = (0..20).find_map(|_| match p.wrist_query(&w.truth(), &cam, 0) {
+        WristEstimate::Found {
+            source: StemSource::Tendril,
+            cut_point_w,
+            ..
+        } => Some(cut_point_w),
+        _ => None,
+    }) else {
+        panic!("the tendril was never taken");
+    };
+    let truth = w.truth();
+    for _ in 0..50 {
+        let e = p.wrist_query_excluding(&truth, &cam, 0, &[missed], 0.02);
+        assert!(
+            !matches!(
+                e,
+                WristEstimate::Found {
+                    source: StemSource::Tendril,
+                    ..
+                }
+            ),
+            "the excluded tendril taken again"
+        );
+    }
+    let far = missed + Vector3::new(0.0, 0.0, 0.5);
+    let (mut plain, mut excluding_far) = (
+        Perception::new(PerceptionSpec::default(), 9),
+        Perception::new(PerceptionSpec::default(), 9),
+    );
+    for _ in 0..10 {
+        assert_eq!(
+            plain.wrist_query(&truth, &cam, 0),
+            excluding_far.wrist_query_excluding(&truth, &cam, 0, &[far], 0.02),
+        );
+    }
 }
 
 /// The head camera, tilted down toward the canopy, detects the bunch with a rough

@@ -6,8 +6,10 @@
 //!
 //! ```text
 //! notice (reaction time) ─► choose a viewpoint ─► move the hand (min-jerk, speed,
-//! endpoint error growing with distance) ─► look (correct once or twice if the camera
-//! ended far from the viewpoint) ─► press (a press can be missed) ─► wait for the answer
+//! endpoint error growing with distance) ─► look: the stem in sight from where the
+//! camera is? press (a press can be missed) and wait for the answer; if not, correct
+//! toward the viewpoint (the camera ended far from it) or pick another one, at most
+//! `max_corrections` times, then press anyway
 //! ```
 //!
 //! Viewpoints are candidates around the camera's current position, on rings in its
@@ -60,7 +62,8 @@ pub struct TeleopSkill {
     /// The person corrects a move when the camera ended this far from the viewpoint
     /// they chose, m (default 0.015).
     pub correction_threshold_m: f64,
-    /// Corrective moves at most per attempt (default 2).
+    /// Moves at most per attempt after the first one, correcting toward the viewpoint
+    /// or to another viewpoint when the stem is not in sight (default 2).
     pub max_corrections: u32,
     /// Probability that a press does not register (default 0.05); the person presses
     /// again when no answer comes.
@@ -309,21 +312,33 @@ impl GoalDirected {
         self.move_toward(t, goal - here, look)
     }
 
-    /// After looking: correct toward the goal, or press.
+    /// After looking: press if the camera sees the stem from where it is; if not,
+    /// correct toward the viewpoint when the camera ended far from it, or try another
+    /// viewpoint; out of corrections, press anyway.
     fn judge(&mut self, t: f64, truth: &Truth, look: &Look) -> Act {
         let (Some(x_wc), Some(goal)) = (Self::camera_now(truth, look), self.goal) else {
             return self.press(t);
         };
-        let miss = goal - x_wc.translation.vector;
+        let here = x_wc.translation.vector;
+        let in_sight = visible_from(&here, &x_wc, truth, look) >= self.skill.wanted_visible;
+        if in_sight || self.corrections >= self.skill.max_corrections {
+            return self.press(t);
+        }
+        self.corrections += 1;
+        let miss = goal - here;
         let hand = look.hand_offset_earth + self.to_earth(&miss, look);
-        if miss.norm() > self.skill.correction_threshold_m
-            && self.corrections < self.skill.max_corrections
-            && look.reach.reachable(&hand)
-        {
-            self.corrections += 1;
+        if miss.norm() > self.skill.correction_threshold_m && look.reach.reachable(&hand) {
             return self.move_toward(t, miss, look);
         }
-        self.press(t)
+        self.tried.push(here);
+        match self.best_viewpoint(&x_wc, truth, look) {
+            Some(next) => {
+                self.goal = Some(next);
+                self.tried.push(next);
+                self.move_toward(t, next - here, look)
+            }
+            None => self.press(t),
+        }
     }
 
     fn press(&mut self, t: f64) -> Act {

@@ -207,6 +207,19 @@ impl Perception {
         camera: &PinholeCamera,
         i: usize,
     ) -> WristEstimate {
+        self.wrist_query_excluding(truth, camera, i, &[], 0.0)
+    }
+
+    /// A wrist query that does not take a stem whose cut point lies within `radius_m`
+    /// of one of `excluded_w` (W) for the peduncle.
+    pub fn wrist_query_excluding(
+        &mut self,
+        truth: &Truth,
+        camera: &PinholeCamera,
+        i: usize,
+        excluded_w: &[Vector3<f64>],
+        radius_m: f64,
+    ) -> WristEstimate {
         let (visibility, reason) = self.peduncle_visibility(truth, camera, i);
         let failed = WristEstimate::Failed {
             visibility,
@@ -226,6 +239,8 @@ impl Perception {
                 bunch: i,
                 peduncle_w: &points,
                 visible: visibility,
+                excluded_w,
+                excluded_radius_m: radius_m,
             },
             &mut self.rng,
         ) else {

@@ -147,6 +147,12 @@ pub struct StemQuery<'a> {
     pub peduncle_w: &'a [Vector3<f64>],
     /// Fraction of the peduncle in sight (the detector's confidence grows with it).
     pub visible: f64,
+    /// Where the peduncle is known not to be (W): a group whose cut point lies within
+    /// `excluded_radius_m` of one of these is not taken (the robot grasped there and
+    /// closed on nothing).
+    pub excluded_w: &'a [Vector3<f64>],
+    /// See `excluded_w`, m.
+    pub excluded_radius_m: f64,
 }
 
 /// Estimates the cut point of the bunch of `query` from the wrist image.
@@ -162,6 +168,8 @@ pub fn estimate(
         bunch,
         peduncle_w,
         visible,
+        excluded_w,
+        excluded_radius_m,
     } = query;
     let x_wc = &view.x_wc;
     let depth = peduncle_w
@@ -173,7 +181,7 @@ pub fn estimate(
     let rect = camera.rect_around(x_wc, peduncle_w, margin_px)?;
     let frame = camera.render_rect(truth, view, &rect);
     let groups = stem_groups(model, camera, &frame, bunch, rng);
-    let best = groups
+    let candidates: Vec<(f64, Group)> = groups
         .into_iter()
         .filter(|g| g.points_c.len() >= model.min_pixels)
         .map(|g| {
@@ -192,11 +200,22 @@ pub fn estimate(
             (confidence, g)
         })
         .filter(|(confidence, _)| *confidence >= model.confidence_threshold)
+        .collect();
+    let excluded = |p_w: &Vector3<f64>| {
+        excluded_w
+            .iter()
+            .any(|q| (q - p_w).norm() <= excluded_radius_m)
+    };
+    let (confidence, group, cut_point_w) = candidates
+        .into_iter()
+        .filter_map(|(confidence, g)| {
+            let cut_c = cut_point(&g.points_c, model.cut_fraction, x_wc)?;
+            let cut_w = (x_wc * Point3::from(cut_c)).coords;
+            (!excluded(&cut_w)).then_some((confidence, g, cut_w))
+        })
         .max_by(|a, b| a.0.total_cmp(&b.0))?;
-    let (confidence, group) = best;
-    let cut_c = cut_point(&group.points_c, model.cut_fraction, x_wc)?;
     Some(StemEstimate {
-        cut_point_w: (x_wc * Point3::from(cut_c)).coords,
+        cut_point_w,
         confidence,
         pixels: group.points_c.len(),
         source: group.source,
