@@ -8,17 +8,29 @@
 //!   parameter struct; validation naming the file and the key.
 //! * [`closed_loop`] — one tick: `plant.sense()` → on-board step → `plant.act()`.
 //! * [`judge`] — the summary of a run, its invariants and its `[expect]`.
-//! * [`recorder`] — the Rerun `.rrd` recording of a run.
+//! * [`recorder`] — the Rerun `.rrd` recording of a run, with its blueprint.
+//! * [`figures`] — the paper's Fig. 5 / 6 of a run (PNG and SVG); [`rrd_read`] reads
+//!   their data back from a recording.
+//! * [`csv_export`] — the per-tick series as CSV.
+//! * [`outputs`] — what a run writes (recording, CSV, figures); [`atomic`] writes each
+//!   file whole or not at all.
+//! * [`progress`] — the run's progress on stderr (a bar on a terminal, lines in a log).
 //! * [`defaults`] — the annotated default scenario (`vinebench defaults`).
 //! * [`error`] — the bench's error type.
 
 #![warn(missing_docs)]
 
+pub mod atomic;
 pub mod closed_loop;
+pub mod csv_export;
 pub mod defaults;
 pub mod error;
+pub mod figures;
 pub mod judge;
+pub mod outputs;
+pub mod progress;
 pub mod recorder;
+pub mod rrd_read;
 pub mod scenario;
 
 pub use error::BenchError;

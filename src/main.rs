@@ -8,7 +8,8 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use nalgebra::{DVector, Isometry3, Translation3, Vector3};
 use vinebench::closed_loop::ClosedLoop;
-use vinebench::recorder::Recorder;
+use vinebench::outputs::{OutputPaths, RunOutputs};
+use vinebench::progress::RunProgress;
 use vinebench::scenario::Scenario;
 use vinebench_controller::hqp::solver::LevelStatus;
 use vinebench_controller::kinematics::Kinematics;
@@ -17,14 +18,19 @@ use vinebench_controller::spatial::{Twist, Wrench};
 use vinebench_controller::tasks::admittance::Reference;
 use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 
-const USAGE: &str = "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH]
+const USAGE: &str =
+    "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH] [--figures DIR] [--csv PATH]
+       vinebench figures RUN.rrd... --out DIR
        vinebench check SCENARIO.toml...
        vinebench defaults
        vinebench demo [--urdf PATH]
 
   run       simulate a scenario end to end (supervisor, perception, HQP controller,
-            physics), print its summary, record it to PATH (Rerun .rrd); exit status 1
-            if its [expect] is not met
+            physics), print its summary; exit status 1 if its [expect] is not met.
+            --rrd PATH      record it (Rerun .rrd)
+            --figures DIR   the paper's Fig. 5/6 of the run: DIR/<scenario>.png and .svg
+            --csv PATH      the per-tick series (columns: docs/OUTPUTS.md)
+  figures   the same figures from recordings: DIR/<recording name>.png and .svg
   check     validate scenario files: everything `run` does before the first tick
             (parameters, URDF and meshes, chain and frames, the world)
   defaults  print a scenario with every key at its default, each with a comment
@@ -49,27 +55,12 @@ fn main() -> Result<()> {
         Some("run") => {
             let path = args
                 .get(1)
+                .filter(|a| !a.starts_with("--"))
                 .context(format!("run needs a scenario file\n{USAGE}"))?;
-            let (mut seed, mut rrd) = (None, None);
-            let mut rest = args[2..].iter();
-            while let Some(flag) = rest.next() {
-                match flag.as_str() {
-                    "--seed" => {
-                        seed = Some(
-                            rest.next()
-                                .context("--seed needs a value")?
-                                .parse::<u64>()
-                                .context("--seed needs an integer")?,
-                        )
-                    }
-                    "--rrd" => {
-                        rrd = Some(PathBuf::from(rest.next().context("--rrd needs a path")?))
-                    }
-                    other => bail!("unknown argument `{other}`\n{USAGE}"),
-                }
-            }
-            run(Path::new(path), seed, rrd.as_deref())
+            let options = RunOptions::parse(&args[2..])?;
+            run(Path::new(path), &options)
         }
+        Some("figures") => figures(&args[1..]),
         Some("check") => {
             if args.len() < 2 {
                 bail!("check needs scenario files\n{USAGE}");
@@ -107,59 +98,60 @@ fn check(paths: &[String]) -> Result<()> {
     Ok(())
 }
 
-fn run(path: &Path, seed: Option<u64>, rrd: Option<&Path>) -> Result<()> {
-    use std::io::Write as _;
+/// `run`'s flags.
+#[derive(Debug, Default)]
+struct RunOptions {
+    seed: Option<u64>,
+    outputs: OutputPaths,
+}
+
+impl RunOptions {
+    fn parse(args: &[String]) -> Result<Self> {
+        let mut options = Self::default();
+        let mut rest = args.iter();
+        while let Some(flag) = rest.next() {
+            let mut value = || {
+                rest.next()
+                    .map(String::as_str)
+                    .with_context(|| format!("{flag} needs a value\n{USAGE}"))
+            };
+            match flag.as_str() {
+                "--seed" => {
+                    options.seed = Some(value()?.parse::<u64>().context("--seed needs an integer")?)
+                }
+                "--rrd" => options.outputs.rrd = Some(PathBuf::from(value()?)),
+                "--csv" => options.outputs.csv = Some(PathBuf::from(value()?)),
+                "--figures" => options.outputs.figures = Some(PathBuf::from(value()?)),
+                other => bail!("unknown argument `{other}`\n{USAGE}"),
+            }
+        }
+        Ok(options)
+    }
+}
+
+fn run(path: &Path, options: &RunOptions) -> Result<()> {
     let mut scenario = Scenario::load(path)?;
-    if let Some(seed) = seed {
+    if let Some(seed) = options.seed {
         scenario.meta.seed = seed;
     }
-    let duration = scenario.meta.duration_s;
     let mut sim = ClosedLoop::new(&scenario)?;
-    let mut recorder = match rrd {
-        Some(p) => Some(Recorder::create(p, &sim, &scenario.recording)?),
-        None => None,
-    };
-    let mut last_shown = -1.0;
-    let mut record_error = None;
+    let mut outputs = RunOutputs::create(&options.outputs, &sim, &scenario, path)?;
+    let mut progress = RunProgress::new(scenario.meta.duration_s);
     let result = sim.run_with(|sim, r| {
-        if let (Some(rec), None) = (recorder.as_mut(), &record_error) {
-            if let Err(e) = rec.log_tick(sim, r) {
-                record_error = Some(e);
-            }
-        }
-        if r.time_s - last_shown >= 0.5 {
-            last_shown = r.time_s;
-            let done = (r.time_s / duration).clamp(0.0, 1.0);
-            let bar: String = (0..30)
-                .map(|i| if (i as f64) < done * 30.0 { '#' } else { '.' })
-                .collect();
-            eprint!(
-                "\r[{bar}] {:6.1} s  mode {}  {:?}          ",
-                r.time_s,
-                r.mode.letter(),
-                r.phase
-            );
-            let _ = std::io::stderr().flush();
-        }
+        outputs.tick(sim, r);
+        progress.tick(r);
     });
-    eprintln!();
-    let mut summary = match (result, recorder, record_error) {
-        (Err(e), rec, _) => {
-            if let Some(rec) = rec {
-                rec.abandon();
-            }
+    progress.finish();
+    let mut summary = match result {
+        Ok(summary) => summary,
+        Err(e) => {
+            outputs.abandon();
             return Err(e.into());
         }
-        (Ok(_), Some(rec), Some(e)) => {
-            rec.abandon();
-            return Err(e.into());
-        }
-        (Ok(summary), Some(rec), None) => {
-            eprintln!("recording written to {}", rec.finish()?.display());
-            summary
-        }
-        (Ok(summary), None, _) => summary,
     };
+    for written in outputs.finish()? {
+        eprintln!("written: {}", written.display());
+    }
     summary.name = scenario.meta.name.clone();
     print!("{}", summary.table());
     let failures = summary.failures(&scenario.expect, &scenario.judge);
@@ -173,6 +165,37 @@ fn run(path: &Path, seed: Option<u64>, rrd: Option<&Path>) -> Result<()> {
         }
         std::process::exit(1);
     }
+}
+
+/// `figures RUN.rrd... --out DIR`: the paper's figures of recorded runs.
+fn figures(args: &[String]) -> Result<()> {
+    let mut inputs = Vec::new();
+    let mut out = None;
+    let mut rest = args.iter();
+    while let Some(a) = rest.next() {
+        match a.as_str() {
+            "--out" => {
+                out = Some(PathBuf::from(
+                    rest.next().context("--out needs a directory")?,
+                ))
+            }
+            flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
+            file => inputs.push(PathBuf::from(file)),
+        }
+    }
+    let out = out.context(format!("figures needs --out DIR\n{USAGE}"))?;
+    if inputs.is_empty() {
+        bail!("figures needs recordings\n{USAGE}");
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    for input in &inputs {
+        let figure = vinebench::rrd_read::figure_data(input)?;
+        let stem = out.join(input.file_stem().unwrap_or_default());
+        for written in figure.write(&stem)? {
+            eprintln!("written: {}", written.display());
+        }
+    }
+    Ok(())
 }
 
 /// Quintic (minimum-jerk) blend s(τ), ṡ, s̈ for τ = t/T ∈ [0, 1].

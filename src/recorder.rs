@@ -9,7 +9,14 @@
 //! `world/leaf/<i>`, `world/container`, `world/pergola`, `world/wrist_camera` and
 //! `world/head_camera` (pinholes with `depth` and `segmentation` images at the cameras'
 //! rate), the scalar series under `plots/` (TCP linear speed, operator offset, wrench,
-//! mode, queries), and `events`, a text log of every transition and spoken message.
+//! mode, queries), `events`, a text log of every transition and spoken message, and
+//! `run_info`, the scenario's name, seed and contact threshold (TOML; what `vinebench
+//! figures` reads back besides the series).
+//!
+//! The recording carries a blueprint, so the viewer opens on the experiment: the 3-D
+//! scene over the wrist and head camera images on the left; on the right the paper's
+//! Fig. 5–6 panels (TCP speed, operator offset, F/T force) on one time axis, the mode,
+//! and the event log.
 //!
 //! The file is written to `<path>.partial` and renamed when complete: a recording is
 //! there whole or not at all.
@@ -34,6 +41,17 @@ mod rr {
     pub use re_sdk_types::components;
     pub use re_sdk_types::components::{Color, TextLogLevel};
     pub use re_sdk_types::datatypes::{ChannelDatatype, Quaternion};
+}
+
+/// What `vinebench figures` needs of a run besides its series (entity `run_info`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The scenario's name.
+    pub name: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// The supervisor's contact threshold, N (the figure marks contacts above it).
+    pub contact_force_n: f64,
 }
 
 /// `[recording]`: what the `.rrd` holds (cameras log at their own `rate_hz`).
@@ -145,8 +163,63 @@ impl Recorder {
         let truth = run.truth();
         recorder
             .log_static(&truth)
+            .and_then(|()| recorder.send_blueprint())
             .map_err(|e| BenchError::output(path, e))?;
         Ok(recorder)
+    }
+
+    /// Logs the run's name, seed and contact threshold (static).
+    pub fn log_run_info(&self, info: &RunInfo) -> Result<(), BenchError> {
+        let text = toml::to_string(info).map_err(|e| BenchError::output(&self.path, e))?;
+        self.rec
+            .log_static("run_info", &rr::TextDocument::new(text))
+            .map_err(|e| BenchError::output(&self.path, e))
+    }
+
+    /// The layout the viewer opens with (see the module documentation).
+    fn send_blueprint(&self) -> LogResult {
+        use re_sdk::blueprint::{
+            Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial2DView,
+            Spatial3DView, TextLogView, TimeSeriesView, Vertical,
+        };
+        let camera = |name: &str, label: &str| -> ContainerLike {
+            Spatial2DView::new(label)
+                .with_origin(format!("/world/{name}/image"))
+                .into()
+        };
+        let left = Vertical::new([
+            Spatial3DView::new("scene").with_origin("/world").into(),
+            Horizontal::new([
+                camera("wrist_camera", "wrist camera"),
+                camera("head_camera", "head camera"),
+            ])
+            .into(),
+        ])
+        .with_row_shares([0.62, 0.38]);
+        let plot = |label: &str, contents: &[&str]| -> ContainerLike {
+            TimeSeriesView::new(label)
+                .with_contents(contents.iter().copied())
+                .into()
+        };
+        let right = Vertical::new([
+            plot(
+                "TCP linear speed [m/s] (measured; commanded per mode)",
+                &["/plots/tcp_speed_measured", "/plots/tcp_speed/**"],
+            ),
+            plot("operator offset [m]", &["/plots/operator_offset/**"]),
+            plot("F/T force at the TCP [N]", &["/plots/wrench/**"]),
+            plot(
+                "mode (0 A, 1 T, 2 G) and queries",
+                &["/plots/mode", "/plots/queries"],
+            ),
+            TextLogView::new("events").with_origin("/events").into(),
+        ])
+        .with_row_shares([0.22, 0.2, 0.2, 0.13, 0.25]);
+        Blueprint::new(
+            Horizontal::new([left.into(), right.into()]).with_column_shares([0.55, 0.45]),
+        )
+        .with_auto_views(false)
+        .send(&self.rec, BlueprintActivation::default())
     }
 
     fn log_static(&self, truth: &Truth) -> LogResult {

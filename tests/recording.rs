@@ -93,5 +93,34 @@ fn the_recording_is_complete_and_rerun_reads_it() {
     ] {
         assert!(text.contains(needle), "`{needle}` not in the recording");
     }
+    // The blueprint: its views and containers are in the file, and -vvv shows their
+    // names.
+    for needle in [
+        "/viewport",
+        "ViewBlueprint:display_name",
+        "ContainerBlueprint",
+    ] {
+        assert!(
+            text.contains(needle),
+            "blueprint `{needle}` not in the recording"
+        );
+    }
+    let print = Command::new(&cli)
+        .args(["rrd", "print", "-vvv"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&print.stdout);
+    for view in [
+        "scene",
+        "wrist camera",
+        "head camera",
+        "TCP linear speed",
+        "operator offset",
+        "F/T force at the TCP",
+        "events",
+    ] {
+        assert!(text.contains(view), "view `{view}` not in the blueprint");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

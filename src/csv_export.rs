@@ -1,0 +1,124 @@
+//! `vinebench run … --csv PATH`: the run's per-tick series as CSV, for pandas or polars.
+//!
+//! One row per control tick, columns in this order (`<j>` is each chain joint's URDF
+//! name, in the chain's order; B is the robot base frame, W the world):
+//!
+//! | column | unit | what |
+//! |---|---|---|
+//! | `time_s` | s | tick time |
+//! | `mode` | | `A`, `T` or `G` |
+//! | `phase` | | the supervisor's phase (`ApproachView`, `Teleoperate`, …) |
+//! | `q_<j>` | rad or m | encoder position |
+//! | `qdot_cmd_<j>` | rad/s or m/s | joint velocity the controller commanded |
+//! | `qdot_meas_<j>` | rad/s or m/s | measured: encoder difference over the tick (0 in the first row) |
+//! | `tcp_x_m`, `tcp_y_m`, `tcp_z_m` | m | TCP position in W |
+//! | `tcp_qw`, `tcp_qx`, `tcp_qy`, `tcp_qz` | | TCP orientation in W (unit quaternion) |
+//! | `tcp_speed_meas_m_s` | m/s | TCP linear speed measured from its motion over the tick |
+//! | `tcp_vx_cmd_m_s`, `tcp_vy_cmd_m_s`, `tcp_vz_cmd_m_s` | m/s | commanded TCP linear velocity J q̇, in B |
+//! | `offset_x_m`, `offset_y_m`, `offset_z_m` | m | operator offset estimated on board, in B (empty before calibration) |
+//! | `offset_true_x_m`, `offset_true_y_m`, `offset_true_z_m` | m | ground truth: the hand's displacement as the person means it, in B |
+//! | `force_x_n`, `force_y_n`, `force_z_n` | N | compensated external force at the TCP, in B |
+//! | `torque_x_nm`, `torque_y_nm`, `torque_z_nm` | N·m | compensated external torque at the TCP, in B |
+//! | `hqp_ok` | | 1 if every HQP level solved, else 0 |
+//! | `events` | | the tick's supervisor events with their reasons, `; `-separated, quoted |
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use nalgebra::DVector;
+
+use crate::atomic::AtomicFile;
+use crate::closed_loop::TickRecord;
+use crate::error::BenchError;
+use crate::judge::event_text;
+
+/// Writes the per-tick CSV of a run (see the module documentation for the columns).
+pub struct TickCsv {
+    file: AtomicFile,
+    previous_q: Option<DVector<f64>>,
+    tick_s: f64,
+    line: String,
+}
+
+impl TickCsv {
+    /// Starts `path` with the header for the chain's `joints`; `tick_s` is the control
+    /// period (the measured joint velocity's divisor).
+    pub fn create(path: &Path, joints: &[String], tick_s: f64) -> Result<Self, BenchError> {
+        let mut file = AtomicFile::create(path)?;
+        file.write(header(joints).as_bytes())?;
+        Ok(Self {
+            file,
+            previous_q: None,
+            tick_s,
+            line: String::new(),
+        })
+    }
+
+    /// Appends the row of one tick.
+    pub fn row(&mut self, r: &TickRecord) -> Result<(), BenchError> {
+        let l = &mut self.line;
+        l.clear();
+        let _ = write!(l, "{},{},{:?}", r.time_s, r.mode.letter(), r.phase);
+        let measured = match &self.previous_q {
+            Some(p) => (&r.q - p) / self.tick_s,
+            None => DVector::zeros(r.q.len()),
+        };
+        for v in r.q.iter().chain(r.qdot.iter()).chain(measured.iter()) {
+            let _ = write!(l, ",{v}");
+        }
+        let p = r.tcp_w.translation.vector;
+        let o = r.tcp_w.rotation;
+        let _ = write!(
+            l,
+            ",{},{},{},{},{},{},{}",
+            p.x, p.y, p.z, o.w, o.i, o.j, o.k
+        );
+        let _ = write!(l, ",{}", r.tcp_speed_measured_m_s);
+        for v in r.tcp_twist.fixed_rows::<3>(0).iter() {
+            let _ = write!(l, ",{v}");
+        }
+        match r.operator_offset {
+            Some(o) => {
+                let _ = write!(l, ",{},{},{}", o.x, o.y, o.z);
+            }
+            None => l.push_str(",,,"),
+        }
+        let t = r.operator_offset_true;
+        let _ = write!(l, ",{},{},{}", t.x, t.y, t.z);
+        for v in r.wrench.iter() {
+            let _ = write!(l, ",{v}");
+        }
+        let _ = write!(l, ",{}", u8::from(r.hqp_ok));
+        let events: Vec<String> = r.events.iter().map(event_text).collect();
+        let _ = writeln!(l, ",{}", quoted(&events.join("; ")));
+        self.previous_q = Some(r.q.clone());
+        self.file.write(self.line.as_bytes())
+    }
+
+    /// Puts the file in place.
+    pub fn finish(self) -> Result<std::path::PathBuf, BenchError> {
+        self.file.commit()
+    }
+}
+
+/// The header line.
+pub fn header(joints: &[String]) -> String {
+    let mut h = String::from("time_s,mode,phase");
+    for prefix in ["q_", "qdot_cmd_", "qdot_meas_"] {
+        for j in joints {
+            let _ = write!(h, ",{prefix}{j}");
+        }
+    }
+    h.push_str(",tcp_x_m,tcp_y_m,tcp_z_m,tcp_qw,tcp_qx,tcp_qy,tcp_qz,tcp_speed_meas_m_s");
+    h.push_str(",tcp_vx_cmd_m_s,tcp_vy_cmd_m_s,tcp_vz_cmd_m_s");
+    h.push_str(",offset_x_m,offset_y_m,offset_z_m");
+    h.push_str(",offset_true_x_m,offset_true_y_m,offset_true_z_m");
+    h.push_str(",force_x_n,force_y_n,force_z_n,torque_x_nm,torque_y_nm,torque_z_nm");
+    h.push_str(",hqp_ok,events\n");
+    h
+}
+
+/// A CSV field in double quotes, inner quotes doubled.
+fn quoted(text: &str) -> String {
+    format!("\"{}\"", text.replace('"', "\"\""))
+}

@@ -1,0 +1,150 @@
+//! What a run writes besides its summary: the Rerun recording, the per-tick CSV and the
+//! paper's figures, each optional. A run that fails leaves none of them behind.
+
+use std::path::{Path, PathBuf};
+
+use crate::closed_loop::{ClosedLoop, TickRecord};
+use crate::csv_export::TickCsv;
+use crate::error::BenchError;
+use crate::figures::FigureData;
+use crate::recorder::{Recorder, RunInfo};
+use crate::scenario::Scenario;
+
+/// Where a run writes (each `None`: not written).
+#[derive(Debug, Clone, Default)]
+pub struct OutputPaths {
+    /// The Rerun recording.
+    pub rrd: Option<PathBuf>,
+    /// The per-tick CSV.
+    pub csv: Option<PathBuf>,
+    /// The directory of the figures (`<scenario file stem>.png` and `.svg`).
+    pub figures: Option<PathBuf>,
+}
+
+/// The outputs of one run, fed tick by tick.
+pub struct RunOutputs {
+    recorder: Option<Recorder>,
+    csv: Option<TickCsv>,
+    figure: Option<(FigureData, PathBuf)>,
+    /// The first error a sink met; later ticks are not written.
+    error: Option<BenchError>,
+}
+
+impl RunOutputs {
+    /// Opens every output `paths` asks for.
+    pub fn create(
+        paths: &OutputPaths,
+        sim: &ClosedLoop,
+        scenario: &Scenario,
+        scenario_path: &Path,
+    ) -> Result<Self, BenchError> {
+        let recorder = match &paths.rrd {
+            Some(p) => {
+                let rec = Recorder::create(p, sim, &scenario.recording)?;
+                rec.log_run_info(&RunInfo {
+                    name: scenario.meta.name.clone(),
+                    seed: scenario.meta.seed,
+                    contact_force_n: scenario.supervisor.contact_force_n,
+                })?;
+                Some(rec)
+            }
+            None => None,
+        };
+        let csv = match &paths.csv {
+            Some(p) => Some(TickCsv::create(
+                p,
+                sim.model().joint_names(),
+                sim.plant().scene().tick_s(),
+            )?),
+            None => None,
+        };
+        let figure = match &paths.figures {
+            Some(dir) => {
+                std::fs::create_dir_all(dir)
+                    .map_err(|e| BenchError::output(dir, format!("cannot create: {e}")))?;
+                let stem = scenario_path
+                    .file_stem()
+                    .map_or_else(|| "run".into(), |s| s.to_os_string());
+                Some((
+                    FigureData::new(
+                        scenario.meta.name.clone(),
+                        scenario.supervisor.contact_force_n,
+                    ),
+                    dir.join(stem),
+                ))
+            }
+            None => None,
+        };
+        Ok(Self {
+            recorder,
+            csv,
+            figure,
+            error: None,
+        })
+    }
+
+    /// Writes one tick to every output.
+    pub fn tick(&mut self, sim: &ClosedLoop, r: &TickRecord) {
+        if self.error.is_some() {
+            return;
+        }
+        let result = (|| {
+            if let Some(rec) = self.recorder.as_mut() {
+                rec.log_tick(sim, r)?;
+            }
+            if let Some(csv) = self.csv.as_mut() {
+                csv.row(r)?;
+            }
+            if let Some((figure, _)) = self.figure.as_mut() {
+                figure.push(r);
+            }
+            Ok(())
+        })();
+        if let Err(e) = result {
+            self.error = Some(e);
+        }
+    }
+
+    /// Puts every output in place; returns what was written. On an error nothing
+    /// more is put in place.
+    pub fn finish(self) -> Result<Vec<PathBuf>, BenchError> {
+        let Self {
+            recorder,
+            csv,
+            figure,
+            error,
+        } = self;
+        let mut written = Vec::new();
+        let result = (|| {
+            if let Some(e) = error {
+                return Err(e);
+            }
+            if let Some((figure, stem)) = &figure {
+                written.extend(figure.write(stem)?);
+            }
+            if let Some(csv) = csv {
+                written.push(csv.finish()?);
+            }
+            Ok(())
+        })();
+        match (result, recorder) {
+            (Err(e), Some(rec)) => {
+                rec.abandon();
+                Err(e)
+            }
+            (Err(e), None) => Err(e),
+            (Ok(()), Some(rec)) => {
+                written.push(rec.finish()?);
+                Ok(written)
+            }
+            (Ok(()), None) => Ok(written),
+        }
+    }
+
+    /// Drops every output unwritten (the run failed).
+    pub fn abandon(self) {
+        if let Some(rec) = self.recorder {
+            rec.abandon();
+        }
+    }
+}

@@ -1,0 +1,148 @@
+//! Reads a run's figure data back from its `.rrd` recording (`vinebench figures`), with
+//! Rerun's own decoder: the scalar series under `plots/`, the `events` log and the
+//! `run_info` document the recorder writes.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use re_log_encoding::DecoderApp;
+use re_sdk::log::{Chunk, LogMsg};
+use re_sdk::{StoreKind, TimelineName};
+use re_sdk_types::archetypes as rr;
+use vinebench_controller::supervisor::Mode;
+
+use crate::error::BenchError;
+use crate::figures::{FigureData, Marker, Sample};
+use crate::recorder::RunInfo;
+
+/// Every scalar series of the recording (entity path → time in ns → value), the event
+/// texts and the run information.
+#[derive(Default)]
+struct Recorded {
+    series: BTreeMap<String, BTreeMap<i64, f64>>,
+    events: Vec<(i64, String)>,
+    info: Option<String>,
+}
+
+/// The figure data of the run recorded in `path`.
+pub fn figure_data(path: &Path) -> Result<FigureData, BenchError> {
+    let recorded = read(path)?;
+    let bad = |what: String| BenchError::output(path, what);
+    let info: RunInfo = match &recorded.info {
+        Some(text) => toml::from_str(text).map_err(|e| bad(format!("run_info: {e}")))?,
+        None => return Err(bad("no run_info: not a vinebench recording".into())),
+    };
+    let series = |name: &str| recorded.series.get(name);
+    let Some(speed) = series("/plots/tcp_speed_measured") else {
+        return Err(bad("no /plots/tcp_speed_measured series".into()));
+    };
+    let mode = series("/plots/mode").ok_or_else(|| bad("no /plots/mode series".into()))?;
+    let at = |name: &str, t: i64| series(name).and_then(|s| s.get(&t)).copied();
+    let mut figure = FigureData::new(info.name, info.contact_force_n);
+    for (&t, &speed_measured_m_s) in speed {
+        let mode = match mode.get(&t).copied() {
+            Some(v) if v < 0.5 => Mode::Autonomous,
+            Some(v) if v < 1.5 => Mode::Teleoperation,
+            Some(_) => Mode::HandGuiding,
+            None => return Err(bad(format!("no mode at t = {} s", seconds(t)))),
+        };
+        let speed_commanded_m_s = ["A", "T", "G"]
+            .iter()
+            .find_map(|m| at(&format!("/plots/tcp_speed/{m}"), t))
+            .unwrap_or(f64::NAN);
+        let offset = ["x", "y", "z"].map(|a| at(&format!("/plots/operator_offset/{a}"), t));
+        let force = ["x", "y", "z"].map(|a| at(&format!("/plots/wrench/f{a}"), t).unwrap_or(0.0));
+        figure.push_sample(Sample {
+            time_s: seconds(t),
+            mode,
+            speed_measured_m_s,
+            speed_commanded_m_s,
+            offset_m: match offset {
+                [Some(x), Some(y), Some(z)] => Some([x, y, z]),
+                _ => None,
+            },
+            force_n: force,
+        });
+    }
+    for (t, text) in &recorded.events {
+        if let Some(label) = marker_label(text) {
+            figure.markers.push(Marker {
+                time_s: seconds(*t),
+                label,
+            });
+        }
+    }
+    Ok(figure)
+}
+
+/// The marker a recorded event text gets (the recorder's wording), if any.
+fn marker_label(text: &str) -> Option<String> {
+    if let Some(rest) = text.strip_prefix("wrist query ") {
+        let count = rest.split_whitespace().next()?;
+        let found = rest.split(": ").nth(1)?.starts_with("found");
+        return Some(format!("q{count} {}", if found { "✓" } else { "✗" }));
+    }
+    if text.starts_with("mode G → ") {
+        return Some("release".into());
+    }
+    if text.starts_with("bunch ") {
+        if text.contains(" harvested") {
+            return Some("harvested".into());
+        }
+        if text.contains(" given up") {
+            return Some("given up".into());
+        }
+    }
+    None
+}
+
+fn seconds(ns: i64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+fn read(path: &Path) -> Result<Recorded, BenchError> {
+    let file =
+        File::open(path).map_err(|e| BenchError::output(path, format!("cannot read: {e}")))?;
+    let sim_time = TimelineName::from_static_str("sim_time");
+    let scalars = rr::Scalars::descriptor_scalars().component;
+    let text_log = rr::TextLog::descriptor_text().component;
+    let document = rr::TextDocument::descriptor_text().component;
+    let mut recorded = Recorded::default();
+    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
+        let msg =
+            msg.map_err(|e| BenchError::output(path, format!("not a readable recording: {e}")))?;
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() != StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow)
+            .map_err(|e| BenchError::output(path, format!("bad chunk: {e}")))?;
+        let entity = chunk.entity_path().to_string();
+        if entity.starts_with("/plots/") {
+            let out = recorded.series.entry(entity).or_default();
+            let times = chunk.iter_indices(&sim_time).map(|(t, _)| t.as_i64());
+            for (t, values) in times.zip(chunk.iter_slices::<f64>(scalars)) {
+                if let Some(v) = values.first() {
+                    out.insert(t, *v);
+                }
+            }
+        } else if entity == "/events" {
+            let times = chunk.iter_indices(&sim_time).map(|(t, _)| t.as_i64());
+            for (t, texts) in times.zip(chunk.iter_slices::<String>(text_log)) {
+                for text in texts {
+                    recorded.events.push((t, text.as_str().to_string()));
+                }
+            }
+        } else if entity == "/run_info" {
+            if let Some(text) = chunk.iter_slices::<String>(document).flatten().next() {
+                recorded.info = Some(text.as_str().to_string());
+            }
+        }
+    }
+    recorded.events.sort_by_key(|(t, _)| *t);
+    Ok(recorded)
+}
