@@ -6,6 +6,8 @@ use std::io::IsTerminal;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
+use vinebench_controller::supervisor::{Mode, Phase};
+
 use crate::closed_loop::TickRecord;
 
 /// Ticks of simulated time per bar step (the bar counts centiseconds).
@@ -18,6 +20,8 @@ pub struct RunProgress {
     /// The next tenth of the run a plain line reports.
     next_tenth: u32,
     last_update_s: f64,
+    /// The last tick seen: time, mode, phase.
+    last: Option<(f64, Mode, Phase)>,
 }
 
 impl RunProgress {
@@ -44,11 +48,13 @@ impl RunProgress {
             duration_s,
             next_tenth: 1,
             last_update_s: f64::NEG_INFINITY,
+            last: None,
         }
     }
 
     /// Reports one tick.
     pub fn tick(&mut self, r: &TickRecord) {
+        self.last = Some((r.time_s, r.mode, r.phase));
         match &self.bar {
             Some(bar) => {
                 if r.time_s - self.last_update_s >= 0.1 {
@@ -63,31 +69,81 @@ impl RunProgress {
                 }
             }
             None => {
-                while self.next_tenth <= 10
-                    && r.time_s >= self.duration_s * f64::from(self.next_tenth) / 10.0
-                {
-                    eprintln!("{}", self.line(r));
-                    self.next_tenth += 1;
+                for line in self.due_lines(r.time_s, r.mode, r.phase) {
+                    eprintln!("{line}");
                 }
             }
         }
     }
 
-    /// The plain line reported at each tenth of the run.
-    pub fn line(&self, r: &TickRecord) -> String {
-        format!(
-            "{:3} %  t = {:6.1} s  mode {}  {:?}",
-            self.next_tenth * 10,
-            r.time_s,
-            r.mode.letter(),
-            r.phase
-        )
+    /// The plain lines due at `time_s`: one for each tenth of the run reached.
+    pub fn due_lines(&mut self, time_s: f64, mode: Mode, phase: Phase) -> Vec<String> {
+        let mut lines = Vec::new();
+        while self.next_tenth <= 10 && time_s >= self.duration_s * f64::from(self.next_tenth) / 10.0
+        {
+            lines.push(format!(
+                "{:3} %  t = {time_s:6.1} s  mode {}  {phase:?}",
+                self.next_tenth * 10,
+                mode.letter()
+            ));
+            self.next_tenth += 1;
+        }
+        lines
     }
 
-    /// Ends the display (the bar is cleared; plain lines need nothing).
+    /// The line that ends a plain display when the run stopped before its duration
+    /// (the supervisor was done).
+    pub fn final_line(&self) -> Option<String> {
+        let (time_s, mode, phase) = self.last?;
+        (self.next_tenth <= 10).then(|| {
+            format!(
+                "done   t = {time_s:6.1} s  mode {}  {phase:?} (before the scenario's {:.0} s)",
+                mode.letter(),
+                self.duration_s
+            )
+        })
+    }
+
+    /// Ends the display: the bar is cleared; plain lines end with the final one.
     pub fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
+        match &self.bar {
+            Some(bar) => bar.finish_and_clear(),
+            None => {
+                if let Some(line) = self.final_line() {
+                    eprintln!("{line}");
+                }
+            }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Off a terminal, a line at each tenth of the run and nothing else; a run that
+    /// ends early says so once.
+    #[test]
+    fn plain_progress_is_a_line_per_tenth() {
+        let mut p = RunProgress::with_terminal(50.0, false);
+        let mut lines = Vec::new();
+        for k in 0..=3000 {
+            let t = f64::from(k) * 0.01;
+            lines.extend(p.due_lines(t, Mode::Autonomous, Phase::Detect));
+            p.last = Some((t, Mode::Autonomous, Phase::Done));
+        }
+        assert_eq!(lines.len(), 6, "{lines:?}");
+        assert!(lines[0].starts_with(" 10 %  t =    5.0 s"), "{}", lines[0]);
+        assert!(lines[5].starts_with(" 60 %  t =   30.0 s"), "{}", lines[5]);
+        let last = p.final_line().expect("ended early");
+        assert!(last.contains("30.0 s") && last.contains("Done"), "{last}");
+        for k in 3001..=5000 {
+            lines.extend(p.due_lines(f64::from(k) * 0.01, Mode::Autonomous, Phase::Detect));
+        }
+        assert_eq!(lines.len(), 10);
+        assert!(
+            p.final_line().is_none(),
+            "a run to its end needs no final line"
+        );
     }
 }

@@ -8,7 +8,7 @@
 //! G, as in the paper's Fig. 5–6), `world/bunch/<i>` berries and peduncle,
 //! `world/leaf/<i>`, `world/container`, `world/pergola`, `world/wrist_camera` and
 //! `world/head_camera` (pinholes with `depth` and `segmentation` images at the cameras'
-//! rate), the scalar series under `plots/` (TCP linear speed, operator offset, wrench,
+//! rate, and a `colour` image at `colour_rate_hz`), the scalar series under `plots/` (TCP linear speed, operator offset, wrench,
 //! mode, queries), `events`, a text log of every transition and spoken message, and
 //! `run_info`, the scenario's name, seed and contact threshold (TOML; what `vinebench
 //! figures` reads back besides the series).
@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use vinebench_controller::params::{Checker, ParamError};
 use vinebench_controller::supervisor::{Event, EventKind, Mode};
 use vinebench_sim::scene::CameraSpec;
-use vinebench_sim::sensors::camera::PinholeCamera;
+use vinebench_sim::sensors::camera::{colour_image, PinholeCamera};
 use vinebench_sim::world::Truth;
 
 use crate::closed_loop::{ClosedLoop, TickRecord};
@@ -61,12 +61,16 @@ pub struct RecordingConfig {
     /// Rate of the 3-D geometry (robot links, tool, bunches, leaves, TCP path), Hz
     /// (default 20; rounded to a whole number of control ticks, at most one per tick).
     pub geometry_rate_hz: f64,
+    /// Rate of each camera's colour image (class colours, Lambert-shaded), Hz; at most
+    /// the camera's own rate, 0 for none (default 2).
+    pub colour_rate_hz: f64,
 }
 
 impl Default for RecordingConfig {
     fn default() -> Self {
         Self {
             geometry_rate_hz: 20.0,
+            colour_rate_hz: 2.0,
         }
     }
 }
@@ -76,6 +80,7 @@ impl RecordingConfig {
     pub fn validate(&self) -> Result<(), ParamError> {
         let mut c = Checker::new();
         c.positive("geometry_rate_hz", self.geometry_rate_hz);
+        c.non_negative("colour_rate_hz", self.colour_rate_hz);
         c.finish()
     }
 
@@ -122,6 +127,9 @@ pub struct Recorder {
     path: PathBuf,
     cameras: Vec<(String, PinholeCamera, f64)>,
     next_frame_s: Vec<f64>,
+    /// When each camera's next colour image is due, s.
+    next_colour_s: Vec<f64>,
+    colour_rate_hz: f64,
     geometry_stride: i64,
     path_points: Vec<[f32; 3]>,
     path_colors: Vec<rr::Color>,
@@ -153,6 +161,8 @@ impl Recorder {
             partial,
             path: path.into(),
             next_frame_s: vec![0.0; cameras.len()],
+            next_colour_s: vec![0.0; cameras.len()],
+            colour_rate_hz: config.colour_rate_hz,
             cameras,
             geometry_stride: config.geometry_stride(scene.tick_s()),
             path_points: Vec::new(),
@@ -478,7 +488,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// Camera frames at each camera's rate: pose, pinhole, depth and segmentation.
+    /// Camera frames at each camera's rate: pose, pinhole, depth and segmentation; the
+    /// colour image at its own rate, from the same render when both are due.
     fn log_cameras(&mut self, truth: &Truth, time_s: f64) -> LogResult {
         for k in 0..self.cameras.len() {
             let (name, camera, rate) = &self.cameras[k];
@@ -486,6 +497,10 @@ impl Recorder {
                 continue;
             }
             self.next_frame_s[k] = time_s + 1.0 / rate;
+            let colour = self.colour_rate_hz > 0.0 && time_s >= self.next_colour_s[k];
+            if colour {
+                self.next_colour_s[k] = time_s + 1.0 / self.colour_rate_hz;
+            }
             let Some(view) = truth.camera_view(&camera.spec.frame) else {
                 continue;
             };
@@ -500,8 +515,18 @@ impl Recorder {
                 )
                 .with_camera_xyz(rr::components::ViewCoordinates::RDF),
             )?;
-            let frame = camera.render(truth, &view);
+            let frame = if colour {
+                camera.render_shaded(truth, &view)
+            } else {
+                camera.render(truth, &view)
+            };
             let size = [frame.width as u32, frame.height as u32];
+            if colour {
+                self.rec.log(
+                    format!("{base}/image/colour"),
+                    &rr::Image::from_rgb24(colour_image(&frame), size),
+                )?;
+            }
             let depth: Vec<u8> = frame.depth_m.iter().flat_map(|d| d.to_le_bytes()).collect();
             self.rec.log(
                 format!("{base}/image/depth"),

@@ -85,6 +85,7 @@ fn the_recording_is_complete_and_rerun_reads_it() {
         "world/bunch/0/berries",
         "world/wrist_camera/image/depth",
         "world/wrist_camera/image/segmentation",
+        "world/wrist_camera/image/colour",
         "world/head_camera/image",
         "plots/tcp_speed/A",
         "plots/wrench/fx",

@@ -10,7 +10,7 @@ use nalgebra::Vector3;
 use vinebench_sim::perception::wrist::StemSource;
 use vinebench_sim::perception::{Perception, PerceptionSpec, WristEstimate};
 use vinebench_sim::scene::{Leaf, PoseSpec, Scene, Tendril};
-use vinebench_sim::sensors::camera::{PinholeCamera, Unseen};
+use vinebench_sim::sensors::camera::{class_colour, colour_image, PinholeCamera, Unseen};
 use vinebench_sim::world::{Class, VineyardWorld};
 
 /// The default bunch's cut point.
@@ -134,6 +134,51 @@ fn depth_and_segmentation_frames_show_the_scene() {
             );
         }
     }
+}
+
+/// A shaded render sees what a plain one sees (same depth, same segmentation) and adds
+/// a shading factor per hit pixel; the colour image paints each class its colour times
+/// that light, the sky where nothing is in range.
+#[test]
+fn the_colour_image_is_the_classes_shaded() {
+    let (w, cam) = looking_at_the_bunch(vec![screen([0.33, -0.2, 1.5], [0.1, 0.1])]);
+    let view = w.truth().camera_view(&cam.spec.frame).unwrap();
+    let plain = cam.render(&w.truth(), &view);
+    let shaded = cam.render_shaded(&w.truth(), &view);
+    assert_eq!(plain.depth_m, shaded.depth_m);
+    assert_eq!(plain.segmentation, shaded.segmentation);
+    assert!(plain.shading.is_empty());
+    assert_eq!(shaded.shading.len(), shaded.depth_m.len());
+    let rgb = colour_image(&shaded);
+    assert_eq!(rgb.len(), 3 * shaded.depth_m.len());
+    let (mut berry_light, mut sky) = (Vec::new(), 0);
+    for (i, &seg) in shaded.segmentation.iter().enumerate() {
+        let (class, _) = Class::decode(u128::from(seg));
+        let px = [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]];
+        let cos = shaded.shading[i];
+        if class == Class::None {
+            assert_eq!(cos, 0.0);
+            assert_eq!(px, class_colour(Class::None));
+            sky += 1;
+            continue;
+        }
+        assert!((0.0..=1.0).contains(&cos), "{cos}");
+        let light = 0.35 + 0.65 * cos;
+        for (c, base) in px.iter().zip(class_colour(class)) {
+            assert!((f32::from(*c) - f32::from(base) * light).abs() <= 0.5 + 1e-3);
+        }
+        if class == Class::Berries {
+            berry_light.push(cos);
+        }
+    }
+    assert!(sky > 100, "sky pixels {sky}");
+    // Round berries face the camera in the middle and turn away at their rims.
+    let (lo, hi) = berry_light
+        .iter()
+        .fold((f32::INFINITY, 0.0f32), |(lo, hi), &c| {
+            (lo.min(c), hi.max(c))
+        });
+    assert!(hi > 0.9 && lo < 0.5, "berry shading {lo}..{hi}");
 }
 
 /// The wrist estimate comes from the rendered depth and segmentation: seeded, close to

@@ -4,7 +4,10 @@
 //! f_y = (h/2) / tan(vfov/2), principal point at the image centre. Optical frame: z
 //! forward, x right, y down. Depth is the z coordinate in that frame (as an RGB-D
 //! sensor reports it), 0 where nothing lies within range. Segmentation stores the
-//! hit collider's class (low byte) and instance (high byte).
+//! hit collider's class (low byte) and instance (high byte). A shaded render also keeps
+//! each pixel's |cos| between the ray and the surface normal, from which
+//! [`colour_image`] paints a colour image: class colours with Lambert shading from a
+//! light at the camera (what the recording shows beside depth and segmentation).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
@@ -39,6 +42,43 @@ pub struct Frame {
     pub depth_m: Vec<f32>,
     /// Class (low byte) and instance (high byte) of what each pixel sees; 0 = nothing.
     pub segmentation: Vec<u16>,
+    /// |cos| of the angle between each pixel's ray and the surface it hit (0 where
+    /// nothing); empty unless the frame was rendered shaded.
+    pub shading: Vec<f32>,
+}
+
+/// The colour of a class in [`colour_image`], 8-bit RGB.
+pub fn class_colour(class: Class) -> [u8; 3] {
+    match class {
+        Class::None => [205, 222, 238],
+        Class::Robot => [178, 180, 186],
+        Class::Tool => [88, 90, 100],
+        Class::Leaf => [62, 142, 52],
+        Class::Berries => [112, 42, 92],
+        Class::Peduncle => [150, 120, 45],
+        Class::Pergola => [128, 128, 128],
+        Class::Container => [60, 92, 165],
+        Class::Ground => [126, 104, 80],
+        Class::Cane => [104, 72, 42],
+        Class::Tendril => [160, 180, 70],
+    }
+}
+
+/// A colour image of a shaded frame, 8-bit RGB row-major: each pixel its class colour
+/// times (0.35 + 0.65 |cos|), a pale sky where nothing is in range. An unshaded frame
+/// gets flat class colours.
+pub fn colour_image(frame: &Frame) -> Vec<u8> {
+    let mut rgb = Vec::with_capacity(frame.segmentation.len() * 3);
+    for (i, &seg) in frame.segmentation.iter().enumerate() {
+        let (class, _) = Class::decode(u128::from(seg));
+        let colour = class_colour(class);
+        let light = match (class, frame.shading.get(i)) {
+            (Class::None, _) | (_, None) => 1.0,
+            (_, Some(&cos)) => 0.35 + 0.65 * cos,
+        };
+        rgb.extend(colour.map(|c| (f32::from(c) * light).round().min(255.0) as u8));
+    }
+    rgb
 }
 
 /// A rectangle of pixels: columns `col_min..col_max`, rows `row_min..row_max`.
@@ -180,13 +220,21 @@ impl PinholeCamera {
 
     /// Renders depth and segmentation by one ray per pixel centre.
     pub fn render(&self, truth: &Truth, view: &CameraView) -> Frame {
-        let all = PixelRect {
+        self.render_pixels(truth, view, &self.all_pixels(), false)
+    }
+
+    /// A full frame with shading (for [`colour_image`]); costs a little more per ray.
+    pub fn render_shaded(&self, truth: &Truth, view: &CameraView) -> Frame {
+        self.render_pixels(truth, view, &self.all_pixels(), true)
+    }
+
+    fn all_pixels(&self) -> PixelRect {
+        PixelRect {
             col_min: 0,
             row_min: 0,
             col_max: self.spec.width_px,
             row_max: self.spec.height_px,
-        };
-        self.render_rect(truth, view, &all)
+        }
     }
 
     /// The pixels around the projections of `points_w`, enlarged by `margin_px`, or
@@ -223,11 +271,26 @@ impl PinholeCamera {
     /// Renders only the pixels of `rect` (the rest of the frame stays empty): what a
     /// query needs, at a fraction of a full frame's cost.
     pub fn render_rect(&self, truth: &Truth, view: &CameraView, rect: &PixelRect) -> Frame {
+        self.render_pixels(truth, view, rect, false)
+    }
+
+    fn render_pixels(
+        &self,
+        truth: &Truth,
+        view: &CameraView,
+        rect: &PixelRect,
+        shaded: bool,
+    ) -> Frame {
         let world = truth.physics();
         let x_wc = &view.x_wc;
         let (w, h) = (self.spec.width_px, self.spec.height_px);
         let mut depth_m = vec![0.0f32; w * h];
         let mut segmentation = vec![0u16; w * h];
+        let mut shading = if shaded {
+            vec![0.0f32; w * h]
+        } else {
+            Vec::new()
+        };
         let origin = to_vec(&x_wc.translation.vector);
         let max_toi = self.spec.max_range_m * 2.0;
         let query = world.query_pipeline_with_filter(view.filter());
@@ -241,7 +304,19 @@ impl PinholeCamera {
                 let d_w = x_wc.rotation * d_c;
                 let length = d_w.norm();
                 let ray = Ray::new(origin, to_vec(&(d_w / length)));
-                if let Some((handle, toi)) = query.cast_ray(&ray, max_toi as Real, true) {
+                let hit = if shaded {
+                    query
+                        .cast_ray_and_get_normal(&ray, max_toi as Real, true)
+                        .map(|(handle, hit)| {
+                            let cos = hit.normal.dot(ray.dir).abs() as f32;
+                            (handle, hit.time_of_impact, cos)
+                        })
+                } else {
+                    query
+                        .cast_ray(&ray, max_toi as Real, true)
+                        .map(|(handle, toi)| (handle, toi, 0.0))
+                };
+                if let Some((handle, toi, cos)) = hit {
                     // Along the optical axis the ray has gone toi / ‖d_c‖ (d_c has z = 1).
                     let z = toi as f64 / length;
                     if z >= self.spec.min_range_m && z <= self.spec.max_range_m {
@@ -249,6 +324,9 @@ impl PinholeCamera {
                         depth_m[i] = z as f32;
                         let (class, instance) = Class::decode(world.colliders[handle].user_data);
                         segmentation[i] = class as u16 | ((instance.min(255) as u16) << 8);
+                        if shaded {
+                            shading[i] = cos.min(1.0);
+                        }
                     }
                 }
             }
@@ -258,6 +336,7 @@ impl PinholeCamera {
             height: h,
             depth_m,
             segmentation,
+            shading,
         }
     }
 }
