@@ -1,26 +1,7 @@
 //! `vinebench run … --csv PATH`: the run's per-tick series as CSV, for pandas or polars.
 //!
-//! One row per control tick, columns in this order (`<j>` is each chain joint's URDF
-//! name, in the chain's order; B is the robot base frame, W the world):
-//!
-//! | column | unit | what |
-//! |---|---|---|
-//! | `time_s` | s | tick time |
-//! | `mode` | | `A`, `T` or `G` |
-//! | `phase` | | the supervisor's phase (`ApproachView`, `Teleoperate`, …) |
-//! | `q_<j>` | rad or m | encoder position |
-//! | `qdot_cmd_<j>` | rad/s or m/s | joint velocity the controller commanded |
-//! | `qdot_meas_<j>` | rad/s or m/s | measured: encoder difference over the tick (0 in the first row) |
-//! | `tcp_x_m`, `tcp_y_m`, `tcp_z_m` | m | TCP position in W |
-//! | `tcp_qw`, `tcp_qx`, `tcp_qy`, `tcp_qz` | | TCP orientation in W (unit quaternion) |
-//! | `tcp_speed_meas_m_s` | m/s | TCP linear speed measured from its motion over the tick |
-//! | `tcp_vx_cmd_m_s`, `tcp_vy_cmd_m_s`, `tcp_vz_cmd_m_s` | m/s | commanded TCP linear velocity J q̇, in B |
-//! | `offset_x_m`, `offset_y_m`, `offset_z_m` | m | operator offset estimated on board, in B (empty before calibration) |
-//! | `offset_true_x_m`, `offset_true_y_m`, `offset_true_z_m` | m | ground truth: the hand's displacement as the person means it, in B |
-//! | `force_x_n`, `force_y_n`, `force_z_n` | N | compensated external force at the TCP, in B |
-//! | `torque_x_nm`, `torque_y_nm`, `torque_z_nm` | N·m | compensated external torque at the TCP, in B |
-//! | `hqp_ok` | | 1 if every HQP level solved, else 0 |
-//! | `events` | | the tick's supervisor events with their reasons, `; `-separated, quoted |
+//! The columns, their units and frames are documented in `docs/OUTPUTS.md` (a test
+//! checks that every column is there).
 
 use std::fmt::Write as _;
 use std::path::Path;

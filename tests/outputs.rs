@@ -192,7 +192,7 @@ fn the_csv_has_the_documented_columns_and_agrees_with_the_summary() {
     let expected = csv_export::header(&joints);
     assert_eq!(header, expected.trim_end().split(',').collect::<Vec<_>>());
     // Every documented column is named in the module's table.
-    let doc = include_str!("../src/csv_export.rs");
+    let doc = include_str!("../docs/OUTPUTS.md");
     for name in &header {
         let generic = joints
             .iter()
