@@ -30,7 +30,7 @@ pub const COLOUR_G: RGBColor = RGBColor(229, 57, 53);
 pub const BAND_OPACITY: f64 = 0.22;
 
 /// The font every label uses, bundled so the PNG looks the same on every machine.
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 static FONT_TTF: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 /// Width kept right of each plot for its legend, pixels.
@@ -437,7 +437,7 @@ fn finite_runs(time_s: &[f64], values: &[f64]) -> Vec<Vec<(f64, f64)>> {
     runs
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The bundled font parses; a failure would leave labels out, not crash.
@@ -446,7 +446,7 @@ fn register_font() {
 }
 
 /// An 8-bit RGB image as PNG.
-fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+pub(crate) fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     {
         let mut encoder = png::Encoder::new(&mut out, w, h);

@@ -14,6 +14,8 @@
 //! * [`csv_export`] — the per-tick series as CSV.
 //! * [`outputs`] — what a run writes (recording, CSV, figures); [`atomic`] writes each
 //!   file whole or not at all.
+//! * [`campaign`] — Monte-Carlo campaigns: randomised trials in parallel, sharded,
+//!   merged, with statistics and figures.
 //! * [`progress`] — the run's progress on stderr (a bar on a terminal, lines in a log).
 //! * [`defaults`] — the annotated default scenario (`vinebench defaults`).
 //! * [`error`] — the bench's error type.
@@ -21,6 +23,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+pub mod campaign;
 pub mod closed_loop;
 pub mod csv_export;
 pub mod defaults;

@@ -21,6 +21,9 @@ use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
 const USAGE: &str =
     "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH] [--figures DIR] [--csv PATH]
        vinebench figures RUN.rrd... --out DIR
+       vinebench campaign CAMPAIGN.toml [--trials N] [--jobs J] [--shard K/N] [--out DIR]
+       vinebench campaign CAMPAIGN.toml --materialize K
+       vinebench campaign merge DIR... --out DIR
        vinebench check SCENARIO.toml...
        vinebench defaults
        vinebench demo [--urdf PATH]
@@ -31,6 +34,11 @@ const USAGE: &str =
             --figures DIR   the paper's Fig. 5/6 of the run: DIR/<scenario>.png and .svg
             --csv PATH      the per-tick series (columns: docs/OUTPUTS.md)
   figures   the same figures from recordings: DIR/<recording name>.png and .svg
+  campaign  randomised trials of a base scenario on every core (--jobs to limit),
+            --trials per grid cell; results in DIR (default campaign-out/<name>):
+            trials.csv, timings.csv, report.md, figures. --shard K/N (or Slurm's
+            SLURM_ARRAY_TASK_ID/COUNT) runs trials K, K+N, ...; merge joins shards.
+            --materialize K prints trial K as a scenario file
   check     validate scenario files: everything `run` does before the first tick
             (parameters, URDF and meshes, chain and frames, the world)
   defaults  print a scenario with every key at its default, each with a comment
@@ -61,6 +69,7 @@ fn main() -> Result<()> {
             run(Path::new(path), &options)
         }
         Some("figures") => figures(&args[1..]),
+        Some("campaign") => campaign(&args[1..]),
         Some("check") => {
             if args.len() < 2 {
                 bail!("check needs scenario files\n{USAGE}");
@@ -165,6 +174,106 @@ fn run(path: &Path, options: &RunOptions) -> Result<()> {
         }
         std::process::exit(1);
     }
+}
+
+/// `campaign …`: run, materialise or merge.
+fn campaign(args: &[String]) -> Result<()> {
+    use vinebench::campaign::run::{self as campaign_run, RunOptions as CampaignOptions, Shard};
+    use vinebench::campaign::Campaign;
+    if args.first().map(String::as_str) == Some("merge") {
+        let mut dirs = Vec::new();
+        let mut out = None;
+        let mut rest = args[1..].iter();
+        while let Some(a) = rest.next() {
+            match a.as_str() {
+                "--out" => {
+                    out = Some(PathBuf::from(
+                        rest.next().context("--out needs a directory")?,
+                    ))
+                }
+                flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
+                dir => dirs.push(PathBuf::from(dir)),
+            }
+        }
+        let out = out.context(format!("campaign merge needs --out DIR\n{USAGE}"))?;
+        let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
+        print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
+        eprintln!("merged {} trials into {}", rows.len(), out.display());
+        return Ok(());
+    }
+    let path = args
+        .first()
+        .filter(|a| !a.starts_with("--"))
+        .context(format!("campaign needs a campaign file\n{USAGE}"))?;
+    let mut campaign = Campaign::load(Path::new(path))?;
+    let (mut jobs, mut shard, mut out, mut materialize) = (None, None, None, None);
+    let mut rest = args[1..].iter();
+    while let Some(flag) = rest.next() {
+        let mut value = || {
+            rest.next()
+                .map(String::as_str)
+                .with_context(|| format!("{flag} needs a value\n{USAGE}"))
+        };
+        let whole = |v: &str, what: &str| {
+            v.parse::<usize>()
+                .with_context(|| format!("{what} needs a whole number"))
+        };
+        match flag.as_str() {
+            "--trials" => campaign = campaign.with_trials(whole(value()?, "--trials")?),
+            "--jobs" => jobs = Some(whole(value()?, "--jobs")?.max(1)),
+            "--shard" => shard = Some(Shard::parse(value()?).map_err(anyhow::Error::msg)?),
+            "--out" => out = Some(PathBuf::from(value()?)),
+            "--materialize" => materialize = Some(whole(value()?, "--materialize")?),
+            other => bail!("unknown argument `{other}`\n{USAGE}"),
+        }
+    }
+    if let Some(k) = materialize {
+        if k >= campaign.total() {
+            bail!(
+                "--materialize {k}: the campaign has {} trials",
+                campaign.total()
+            );
+        }
+        print!("{}", campaign.materialize(k)?);
+        return Ok(());
+    }
+    let shard = match shard {
+        Some(s) => s,
+        None => Shard::from_env()
+            .map_err(anyhow::Error::msg)?
+            .unwrap_or(Shard::ALL),
+    };
+    let out = out.unwrap_or_else(|| {
+        let name = Path::new(path).file_stem().unwrap_or_default();
+        let dir = PathBuf::from("campaign-out").join(name);
+        if shard == Shard::ALL {
+            dir
+        } else {
+            dir.join(format!("shard-{}", shard.index))
+        }
+    });
+    let options = CampaignOptions {
+        jobs,
+        shard,
+        out: out.clone(),
+        progress: true,
+    };
+    let trials = shard.trials(campaign.total()).count();
+    eprintln!(
+        "campaign {}: {trials} of {} trials (shard {}/{}) into {}",
+        campaign.file.campaign.name,
+        campaign.total(),
+        shard.index,
+        shard.count,
+        out.display()
+    );
+    let rows = campaign_run::run(&campaign, &options)?;
+    let (cells, all) = vinebench::campaign::report::stats(&campaign, &rows);
+    print!(
+        "{}",
+        vinebench::campaign::report::summary_text(&cells, &all)
+    );
+    Ok(())
 }
 
 /// `figures RUN.rrd... --out DIR`: the paper's figures of recorded runs.

@@ -11,7 +11,7 @@ use re_log_encoding::DecoderApp;
 use re_sdk::log::{Chunk, LogMsg};
 use re_sdk::{StoreKind, TimelineName};
 use re_sdk_types::archetypes as rr;
-use vinebench_controller::supervisor::Mode;
+use vinebench_controller::supervisor::{Mode, SupervisorConfig};
 
 use crate::error::BenchError;
 use crate::figures::{FigureData, Marker, Sample};
@@ -30,9 +30,17 @@ struct Recorded {
 pub fn figure_data(path: &Path) -> Result<FigureData, BenchError> {
     let recorded = read(path)?;
     let bad = |what: String| BenchError::output(path, what);
+    // A recording from before `run_info` existed: named after its file, with the
+    // default contact threshold.
     let info: RunInfo = match &recorded.info {
         Some(text) => toml::from_str(text).map_err(|e| bad(format!("run_info: {e}")))?,
-        None => return Err(bad("no run_info: not a vinebench recording".into())),
+        None => RunInfo {
+            name: path
+                .file_stem()
+                .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
+            seed: 0,
+            contact_force_n: SupervisorConfig::default().contact_force_n,
+        },
     };
     let series = |name: &str| recorded.series.get(name);
     let Some(speed) = series("/plots/tcp_speed_measured") else {

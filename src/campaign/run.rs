@@ -1,0 +1,389 @@
+//! Running a campaign: the trials of a shard in parallel on a rayon pool, in chunks so
+//! memory stays bounded whatever the trial count, rows written in trial order; a trial
+//! that errors, panics or breaks an invariant is a row with its reason. Then the report
+//! and the figures. `merge` joins shards' directories into what one run writes.
+
+use std::io::IsTerminal;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::report;
+use super::row::{split_csv, TrialRow};
+use super::sample::cell_text;
+use super::{plots, Campaign};
+use crate::atomic::AtomicFile;
+use crate::closed_loop::ClosedLoop;
+use crate::error::BenchError;
+
+/// Which trials a run takes: K, K + N, K + 2N, … of the campaign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// K, from 0.
+    pub index: usize,
+    /// N.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole campaign.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let (k, n) = text
+            .split_once('/')
+            .ok_or_else(|| format!("`{text}`: a shard is K/N"))?;
+        let parse = |s: &str| {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("`{text}`: `{s}` is not a whole number"))
+        };
+        Self::new(parse(k)?, parse(n)?)
+    }
+
+    /// Shard `index` of `count`.
+    pub fn new(index: usize, count: usize) -> Result<Self, String> {
+        if count == 0 || index >= count {
+            return Err(format!("shard {index}/{count}: K must be below N"));
+        }
+        Ok(Self { index, count })
+    }
+
+    /// The shard a scheduler assigns: Slurm's `SLURM_ARRAY_TASK_ID` /
+    /// `SLURM_ARRAY_TASK_COUNT` (with `SLURM_ARRAY_TASK_MIN` subtracted), or
+    /// Kubernetes' `JOB_COMPLETION_INDEX` with `VINEBENCH_SHARD_COUNT`.
+    pub fn from_env() -> Result<Option<Self>, String> {
+        let var = |name: &str| std::env::var(name).ok();
+        let number = |name: &str, v: String| {
+            v.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("{name} = `{v}` is not a whole number"))
+        };
+        if let (Some(id), Some(count)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT"))
+        {
+            let min = match var("SLURM_ARRAY_TASK_MIN") {
+                Some(m) => number("SLURM_ARRAY_TASK_MIN", m)?,
+                None => 0,
+            };
+            let id = number("SLURM_ARRAY_TASK_ID", id)?;
+            return Self::new(
+                id.saturating_sub(min),
+                number("SLURM_ARRAY_TASK_COUNT", count)?,
+            )
+            .map(Some);
+        }
+        if let (Some(id), Some(count)) = (var("JOB_COMPLETION_INDEX"), var("VINEBENCH_SHARD_COUNT"))
+        {
+            return Self::new(
+                number("JOB_COMPLETION_INDEX", id)?,
+                number("VINEBENCH_SHARD_COUNT", count)?,
+            )
+            .map(Some);
+        }
+        Ok(None)
+    }
+
+    /// The trials of this shard among `total`.
+    pub fn trials(self, total: usize) -> impl Iterator<Item = usize> {
+        (self.index..total).step_by(self.count)
+    }
+}
+
+/// How a campaign runs.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Worker threads (None: every core).
+    pub jobs: Option<usize>,
+    /// The trials to run.
+    pub shard: Shard,
+    /// Where the results go.
+    pub out: PathBuf,
+    /// Show progress (a bar on a terminal, a line per 10 % otherwise).
+    pub progress: bool,
+}
+
+/// What a results directory holds besides the rows: the campaign and the shard, so
+/// `merge` can check its inputs belong together and rebuild the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The campaign file (absolute).
+    pub campaign: PathBuf,
+    /// Trials per cell it ran with.
+    pub trials_per_cell: usize,
+    /// Trials in the whole campaign.
+    pub total: usize,
+    /// The shard this directory holds (0/1 for a whole or merged run).
+    pub shard: Shard,
+}
+
+/// One trial, start to end: its row and its wall time, s.
+pub fn run_trial(campaign: &Campaign, index: usize) -> (TrialRow, f64) {
+    let trial = campaign.trial(index);
+    let params: Vec<String> = trial.params.iter().map(|(_, v)| cell_text(v)).collect();
+    let start = Instant::now();
+    let failed =
+        |reason: String| TrialRow::failed(index, trial.cell, trial.seed, params.clone(), reason);
+    let outcome = catch_unwind(AssertUnwindSafe(|| -> Result<TrialRow, String> {
+        let scenario = campaign.scenario(&trial)?;
+        let mut sim = ClosedLoop::new(&scenario).map_err(|e| e.to_string())?;
+        let summary = sim.run(|_| {}).map_err(|e| e.to_string())?;
+        Ok(TrialRow::from_summary(
+            index,
+            trial.cell,
+            trial.seed,
+            params.clone(),
+            &summary,
+            &scenario.judge,
+        ))
+    }));
+    let row = match outcome {
+        Ok(Ok(row)) => row,
+        Ok(Err(e)) => failed(format!("error: {e}")),
+        Err(panic) => {
+            let text = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown".into());
+            failed(format!("panic: {text}"))
+        }
+    };
+    (row, start.elapsed().as_secs_f64())
+}
+
+/// Runs the shard's trials and writes `trials.csv`, `timings.csv`, `manifest.toml`,
+/// `report.md` and the figures into `options.out`; returns the rows.
+pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, BenchError> {
+    let out = &options.out;
+    std::fs::create_dir_all(out)
+        .map_err(|e| BenchError::output(out, format!("cannot create: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs.unwrap_or(0))
+        .build()
+        .map_err(|e| BenchError::output(out, e))?;
+    let indices: Vec<usize> = options.shard.trials(campaign.total()).collect();
+    let mut trials = AtomicFile::create(&out.join("trials.csv"))?;
+    let mut timings = AtomicFile::create(&out.join("timings.csv"))?;
+    trials.write(TrialRow::header(&campaign.param_names()).as_bytes())?;
+    timings.write(b"trial,wall_s,real_time_factor\n")?;
+    let mut progress = Progress::new(indices.len(), options.progress);
+    let mut rows = Vec::with_capacity(indices.len());
+    // Chunks of a few trials per thread: parallel, in order, bounded in memory.
+    let chunk = pool.current_num_threads().max(1) * 4;
+    for batch in indices.chunks(chunk) {
+        let results: Vec<(TrialRow, f64)> =
+            pool.install(|| batch.par_iter().map(|&k| run_trial(campaign, k)).collect());
+        for (row, wall_s) in results {
+            trials.write(row.line().as_bytes())?;
+            let sim_s: f64 = row.time_s.iter().sum();
+            let rtf = if wall_s > 0.0 { sim_s / wall_s } else { 0.0 };
+            timings.write(format!("{},{wall_s:.3},{rtf:.1}\n", row.trial).as_bytes())?;
+            progress.done_one();
+            rows.push(row);
+        }
+    }
+    progress.finish();
+    trials.commit()?;
+    timings.commit()?;
+    let manifest = Manifest {
+        campaign: std::fs::canonicalize(&campaign.path).unwrap_or_else(|_| campaign.path.clone()),
+        trials_per_cell: campaign.file.campaign.trials,
+        total: campaign.total(),
+        shard: options.shard,
+    };
+    write_manifest(out, &manifest)?;
+    write_report(campaign, out, &rows)?;
+    Ok(rows)
+}
+
+fn write_manifest(out: &Path, manifest: &Manifest) -> Result<(), BenchError> {
+    let text = toml::to_string(manifest).map_err(|e| BenchError::output(out, e))?;
+    AtomicFile::write_all(&out.join("manifest.toml"), text.as_bytes())?.commit()?;
+    Ok(())
+}
+
+/// `report.md` and the figures from `rows`; the report's text is also returned.
+pub fn write_report(
+    campaign: &Campaign,
+    out: &Path,
+    rows: &[TrialRow],
+) -> Result<String, BenchError> {
+    let (cells, all) = report::stats(campaign, rows);
+    let md = report::markdown(campaign, &cells, &all);
+    AtomicFile::write_all(&out.join("report.md"), md.as_bytes())?.commit()?;
+    let x_desc = campaign
+        .file
+        .grid
+        .first()
+        .map_or_else(|| "cell".to_string(), |g| g.key.clone());
+    plots::write(out, &campaign.file.campaign.name, &x_desc, &cells, rows)?;
+    Ok(report::summary_text(&cells, &all))
+}
+
+/// Joins the results of shards (`dirs`) into `out`: the same `trials.csv`,
+/// `timings.csv`, report and figures one run of the whole campaign writes. The shards
+/// must come from one campaign and cover every trial exactly once.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), BenchError> {
+    let first = dirs
+        .first()
+        .ok_or_else(|| BenchError::output(out, "merge needs shard directories"))?;
+    let manifest = read_manifest(first)?;
+    let campaign = Campaign::load(&manifest.campaign)?.with_trials(manifest.trials_per_cell);
+    let params = campaign.param_names().len();
+    let header = TrialRow::header(&campaign.param_names());
+    let mut rows: Vec<TrialRow> = Vec::new();
+    let mut timings: Vec<(usize, String)> = Vec::new();
+    for dir in dirs {
+        let m = read_manifest(dir)?;
+        if (m.campaign.as_path(), m.trials_per_cell, m.total)
+            != (
+                manifest.campaign.as_path(),
+                manifest.trials_per_cell,
+                manifest.total,
+            )
+        {
+            return Err(BenchError::output(
+                dir,
+                format!("from another campaign than {}", first.display()),
+            ));
+        }
+        let path = dir.join("trials.csv");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| BenchError::output(&path, format!("cannot read: {e}")))?;
+        let mut lines = text.lines();
+        if lines.next().map(|h| format!("{h}\n")) != Some(header.clone()) {
+            return Err(BenchError::output(
+                &path,
+                "its header is not the campaign's",
+            ));
+        }
+        for (i, line) in lines.enumerate() {
+            let row = TrialRow::parse(line, params)
+                .map_err(|e| BenchError::output(&path, format!("line {}: {e}", i + 2)))?;
+            rows.push(row);
+        }
+        let path = dir.join("timings.csv");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| BenchError::output(&path, format!("cannot read: {e}")))?;
+        for line in text.lines().skip(1) {
+            let trial = split_csv(line)[0].parse::<usize>().unwrap_or(usize::MAX);
+            timings.push((trial, line.to_string()));
+        }
+    }
+    rows.sort_by_key(|r| r.trial);
+    timings.sort_by_key(|t| t.0);
+    for (k, row) in rows.iter().enumerate() {
+        if row.trial != k {
+            let what = if row.trial < k { "twice" } else { "missing" };
+            let trial = if row.trial < k { row.trial } else { k };
+            return Err(BenchError::output(
+                out,
+                format!("trial {trial} is {what} in the shards"),
+            ));
+        }
+    }
+    if rows.len() != manifest.total {
+        return Err(BenchError::output(
+            out,
+            format!(
+                "the shards hold {} of {} trials",
+                rows.len(),
+                manifest.total
+            ),
+        ));
+    }
+    std::fs::create_dir_all(out)
+        .map_err(|e| BenchError::output(out, format!("cannot create: {e}")))?;
+    let mut trials = AtomicFile::create(&out.join("trials.csv"))?;
+    trials.write(header.as_bytes())?;
+    for row in &rows {
+        trials.write(row.line().as_bytes())?;
+    }
+    let mut times = AtomicFile::create(&out.join("timings.csv"))?;
+    times.write(b"trial,wall_s,real_time_factor\n")?;
+    for (_, line) in &timings {
+        times.write(format!("{line}\n").as_bytes())?;
+    }
+    trials.commit()?;
+    times.commit()?;
+    write_manifest(
+        out,
+        &Manifest {
+            shard: Shard::ALL,
+            ..manifest
+        },
+    )?;
+    Ok((campaign, rows))
+}
+
+fn read_manifest(dir: &Path) -> Result<Manifest, BenchError> {
+    let path = dir.join("manifest.toml");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| BenchError::output(&path, format!("cannot read: {e}")))?;
+    toml::from_str(&text).map_err(|e| BenchError::output(&path, e))
+}
+
+/// Campaign progress: an indicatif bar on a terminal, a line per 10 % otherwise.
+struct Progress {
+    bar: Option<ProgressBar>,
+    total: usize,
+    done: usize,
+    next_tenth: usize,
+    start: Instant,
+    enabled: bool,
+}
+
+impl Progress {
+    fn new(total: usize, enabled: bool) -> Self {
+        let bar = (enabled && std::io::stderr().is_terminal()).then(|| {
+            let bar = ProgressBar::new(total as u64);
+            if let Ok(style) = ProgressStyle::with_template(
+                "[{bar:30.green/white}] {pos}/{len} trials  elapsed {elapsed}, ETA {eta}",
+            ) {
+                bar.set_style(style.progress_chars("#>."));
+            }
+            bar
+        });
+        Self {
+            bar,
+            total,
+            done: 0,
+            next_tenth: 1,
+            start: Instant::now(),
+            enabled,
+        }
+    }
+
+    fn done_one(&mut self) {
+        self.done += 1;
+        if let Some(bar) = &self.bar {
+            bar.inc(1);
+            return;
+        }
+        while self.enabled
+            && self.next_tenth <= 10
+            && self.done * 10 >= self.next_tenth * self.total
+        {
+            let elapsed = self.start.elapsed().as_secs_f64();
+            let eta = elapsed / self.done as f64 * (self.total - self.done) as f64;
+            eprintln!(
+                "{:3} %  {}/{} trials  elapsed {elapsed:.0} s, ETA {eta:.0} s",
+                self.next_tenth * 10,
+                self.done,
+                self.total
+            );
+            self.next_tenth += 1;
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
