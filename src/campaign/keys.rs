@@ -88,12 +88,19 @@ impl KeyPath {
         let (last, init) = self.steps.split_last().ok_or_else(|| err("empty".into()))?;
         let mut here = root;
         for (k, step) in init.iter().enumerate() {
+            // An array the base lacks has no elements to set.
+            let next_is_index = matches!(self.steps[k + 1], Step::Index(_));
             here = match step {
-                Step::Field(f) => here
-                    .as_table_mut()
-                    .ok_or_else(|| err(format!("{} is not a table", self.prefix(k))))?
-                    .entry(f.clone())
-                    .or_insert_with(|| Value::Table(Table::new())),
+                Step::Field(f) => {
+                    let t = here
+                        .as_table_mut()
+                        .ok_or_else(|| err(format!("{} is not a table", self.prefix(k))))?;
+                    if next_is_index && !t.contains_key(f) {
+                        return Err(err(format!("{} has 0 element(s)", self.prefix(k + 1))));
+                    }
+                    t.entry(f.clone())
+                        .or_insert_with(|| Value::Table(Table::new()))
+                }
                 Step::Index(i) => {
                     let a = here
                         .as_array_mut()
