@@ -267,7 +267,15 @@ fn campaign(args: &[String]) -> Result<()> {
         shard.count,
         out.display()
     );
+    let start = Instant::now();
     let rows = campaign_run::run(&campaign, &options)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    eprintln!(
+        "{} trials in {wall_s:.1} s: {:.1} trials/min on {} thread(s)",
+        rows.len(),
+        rows.len() as f64 / wall_s * 60.0,
+        jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+    );
     let (cells, all) = vinebench::campaign::report::stats(&campaign, &rows);
     print!(
         "{}",

@@ -3,16 +3,19 @@
 #   examples/slurm/local-cluster.sh up     # install if needed, configure, start
 #   examples/slurm/local-cluster.sh down   # stop the daemons it started
 # Needs root (Debian's slurm-wlm and munge). Writes /etc/slurm/slurm.conf and a munge
-# key only if there are none; keeps its pids in /run/vinebench-slurm.
+# key only if there are none; marks the daemons it started in /run/vinebench-slurm, and
+# `down` stops only those.
 set -euo pipefail
 state=/run/vinebench-slurm
 cmd="${1:-up}"
 
 down() {
+  # Only the daemons this script started (a marker each), and wait until they are gone.
   for d in slurmd slurmctld munged; do
-    if [ -f "$state/$d.pid" ]; then
-      kill "$(cat "$state/$d.pid")" 2>/dev/null || true
-      rm -f "$state/$d.pid"
+    if [ -f "$state/$d.started" ]; then
+      pkill -x "$d" 2>/dev/null || true
+      for _ in $(seq 1 20); do pgrep -x "$d" >/dev/null || break; sleep 0.5; done
+      rm -f "$state/$d.started"
     fi
   done
 }
@@ -33,8 +36,8 @@ chmod 0700 /etc/munge /var/lib/munge /var/log/munge
 chmod 0755 /run/munge
 if ! pgrep -x munged >/dev/null; then
   su -s /bin/sh munge -c "/usr/sbin/munged --force" 2>/dev/null || /usr/sbin/munged --force
+  touch "$state/munged.started"
   sleep 1
-  pgrep -x munged | head -1 > "$state/munged.pid"
 fi
 
 mkdir -p /var/spool/slurmctld /var/spool/slurmd /var/log/slurm /etc/slurm
@@ -63,13 +66,13 @@ CONF
 fi
 if ! pgrep -x slurmctld >/dev/null; then
   /usr/sbin/slurmctld
+  touch "$state/slurmctld.started"
   sleep 1
-  pgrep -x slurmctld | head -1 > "$state/slurmctld.pid"
 fi
 if ! pgrep -x slurmd >/dev/null; then
   /usr/sbin/slurmd
+  touch "$state/slurmd.started"
   sleep 1
-  pgrep -x slurmd | head -1 > "$state/slurmd.pid"
 fi
 # Wait until the node takes jobs.
 for _ in $(seq 1 30); do
