@@ -176,30 +176,36 @@ fn run(path: &Path, options: &RunOptions) -> Result<()> {
     }
 }
 
-/// `campaign …`: run, materialise or merge.
+/// `campaign merge DIR... --out DIR`: shards joined into what one run writes.
+fn campaign_merge(args: &[String]) -> Result<()> {
+    use vinebench::campaign::run as campaign_run;
+    let mut dirs = Vec::new();
+    let mut out = None;
+    let mut rest = args.iter();
+    while let Some(a) = rest.next() {
+        match a.as_str() {
+            "--out" => {
+                out = Some(PathBuf::from(
+                    rest.next().context("--out needs a directory")?,
+                ))
+            }
+            flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
+            dir => dirs.push(PathBuf::from(dir)),
+        }
+    }
+    let out = out.context(format!("campaign merge needs --out DIR\n{USAGE}"))?;
+    let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
+    print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
+    eprintln!("merged {} trials into {}", rows.len(), out.display());
+    Ok(())
+}
+
+/// `campaign FILE …`: run (or materialise) a campaign; `campaign merge …` joins shards.
 fn campaign(args: &[String]) -> Result<()> {
     use vinebench::campaign::run::{self as campaign_run, RunOptions as CampaignOptions, Shard};
     use vinebench::campaign::Campaign;
     if args.first().map(String::as_str) == Some("merge") {
-        let mut dirs = Vec::new();
-        let mut out = None;
-        let mut rest = args[1..].iter();
-        while let Some(a) = rest.next() {
-            match a.as_str() {
-                "--out" => {
-                    out = Some(PathBuf::from(
-                        rest.next().context("--out needs a directory")?,
-                    ))
-                }
-                flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
-                dir => dirs.push(PathBuf::from(dir)),
-            }
-        }
-        let out = out.context(format!("campaign merge needs --out DIR\n{USAGE}"))?;
-        let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
-        print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
-        eprintln!("merged {} trials into {}", rows.len(), out.display());
-        return Ok(());
+        return campaign_merge(&args[1..]);
     }
     let path = args
         .first()

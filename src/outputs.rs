@@ -38,18 +38,6 @@ impl RunOutputs {
         scenario: &Scenario,
         scenario_path: &Path,
     ) -> Result<Self, BenchError> {
-        let recorder = match &paths.rrd {
-            Some(p) => {
-                let rec = Recorder::create(p, sim, &scenario.recording)?;
-                rec.log_run_info(&RunInfo {
-                    name: scenario.meta.name.clone(),
-                    seed: scenario.meta.seed,
-                    contact_force_n: scenario.supervisor.contact_force_n,
-                })?;
-                Some(rec)
-            }
-            None => None,
-        };
         let csv = match &paths.csv {
             Some(p) => Some(TickCsv::create(
                 p,
@@ -72,6 +60,23 @@ impl RunOutputs {
                     ),
                     dir.join(stem),
                 ))
+            }
+            None => None,
+        };
+        // The recording last: a failure above leaves no partial recording behind.
+        let recorder = match &paths.rrd {
+            Some(p) => {
+                let rec = Recorder::create(p, sim, &scenario.recording)?;
+                let info = RunInfo {
+                    name: scenario.meta.name.clone(),
+                    seed: scenario.meta.seed,
+                    contact_force_n: scenario.supervisor.contact_force_n,
+                };
+                if let Err(e) = rec.log_run_info(&info) {
+                    rec.abandon();
+                    return Err(e);
+                }
+                Some(rec)
             }
             None => None,
         };

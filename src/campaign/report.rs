@@ -247,10 +247,12 @@ pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> St
         "{}\n",
         row(all).replacen("| all trials", "| **all trials**", 1)
     );
+    // Without a grid the one cell is the whole campaign: listed once.
+    let per_cell = if cells.len() > 1 { cells } else { &[] };
     let _ = writeln!(out, "## Wrist queries per trial\n");
     let _ = writeln!(out, "| cell | queries: trials |");
     let _ = writeln!(out, "|---|---|");
-    for s in cells.iter().chain(std::iter::once(all)) {
+    for s in per_cell.iter().chain(std::iter::once(all)) {
         let hist = s
             .queries
             .iter()
@@ -260,7 +262,7 @@ pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> St
         let _ = writeln!(out, "| {} | {hist} |", s.label);
     }
     let _ = writeln!(out, "\n## Failure reasons, most frequent first\n");
-    for s in cells.iter().chain(std::iter::once(all)) {
+    for s in per_cell.iter().chain(std::iter::once(all)) {
         if s.reasons.is_empty() {
             continue;
         }
