@@ -317,6 +317,9 @@ fn phases_begin_at_their_waypoints_reached_at_capped_speed() {
     close(Phase::QueryWrist, cut - approach * config.view_distance_m);
     close(Phase::Grasp, cut - approach * config.pregrasp_distance_m);
     close(Phase::CloseGripper, cut);
+    // Placing begins at the lift pose: down and back from the cut by `lift_m` each.
+    let lift = cut - Vector3::new(0.0, 0.0, config.lift_m) - approach * config.lift_m;
+    close(Phase::Place, lift);
     close(Phase::Release, config.drop_pose.translation.vector);
     let home = trace
         .entered
@@ -623,6 +626,7 @@ fn a_tool_held_back_waits_then_goes_on() {
     // Re-planned first (each re-plan is a shortest segment), then waited for.
     let replanning = f64::from(config.max_replans) * config.min_segment_s;
     let timeout = config.arrival_timeout_s + replanning;
+    let config_min_segment_s = config.min_segment_s;
     let trace = run(&mut w, config, 120.0);
     let grasp = first(&trace.events, |k| {
         matches!(
@@ -642,9 +646,11 @@ fn a_tool_held_back_waits_then_goes_on() {
     // The grasp segment (10 cm at the speed cap) lasts well under 2 s; the wait is the
     // re-plans and the timeout after them, not less.
     let waited = said.time_s - grasp;
+    // At least the grasp segment (a shortest segment or longer) before the re-plans.
+    let at_least = timeout + config_min_segment_s;
     assert!(
-        waited > timeout && waited < timeout + 2.0,
-        "waited {waited} s"
+        waited > at_least && waited < timeout + 2.0,
+        "waited {waited} s, expected over {at_least} s"
     );
     let closed = first(&trace.events, |k| {
         matches!(
