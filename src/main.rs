@@ -176,10 +176,9 @@ fn run(path: &Path, options: &RunOptions) -> Result<()> {
     }
 }
 
-/// `campaign merge DIR... --out DIR`: shards joined into what one run writes.
-fn campaign_merge(args: &[String]) -> Result<()> {
-    use vinebench::campaign::run as campaign_run;
-    let mut dirs = Vec::new();
+/// The input paths and the `--out DIR` of `figures` and `campaign merge`.
+fn inputs_and_out(args: &[String], command: &str) -> Result<(Vec<PathBuf>, PathBuf)> {
+    let mut inputs = Vec::new();
     let mut out = None;
     let mut rest = args.iter();
     while let Some(a) = rest.next() {
@@ -190,10 +189,17 @@ fn campaign_merge(args: &[String]) -> Result<()> {
                 ))
             }
             flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
-            dir => dirs.push(PathBuf::from(dir)),
+            path => inputs.push(PathBuf::from(path)),
         }
     }
-    let out = out.context(format!("campaign merge needs --out DIR\n{USAGE}"))?;
+    let out = out.context(format!("{command} needs --out DIR\n{USAGE}"))?;
+    Ok((inputs, out))
+}
+
+/// `campaign merge DIR... --out DIR`: shards joined into what one run writes.
+fn campaign_merge(args: &[String]) -> Result<()> {
+    use vinebench::campaign::run as campaign_run;
+    let (dirs, out) = inputs_and_out(args, "campaign merge")?;
     let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
     print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
     eprintln!("merged {} trials into {}", rows.len(), out.display());
@@ -292,21 +298,7 @@ fn campaign(args: &[String]) -> Result<()> {
 
 /// `figures RUN.rrd... --out DIR`: the paper's figures of recorded runs.
 fn figures(args: &[String]) -> Result<()> {
-    let mut inputs = Vec::new();
-    let mut out = None;
-    let mut rest = args.iter();
-    while let Some(a) = rest.next() {
-        match a.as_str() {
-            "--out" => {
-                out = Some(PathBuf::from(
-                    rest.next().context("--out needs a directory")?,
-                ))
-            }
-            flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
-            file => inputs.push(PathBuf::from(file)),
-        }
-    }
-    let out = out.context(format!("figures needs --out DIR\n{USAGE}"))?;
+    let (inputs, out) = inputs_and_out(args, "figures")?;
     if inputs.is_empty() {
         bail!("figures needs recordings\n{USAGE}");
     }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::report::CellStats;
+use super::report::{percent, CellStats};
 use super::row::TrialRow;
 use crate::atomic::AtomicFile;
 use crate::error::BenchError;
@@ -120,7 +120,7 @@ fn draw_success<DB: DrawingBackend>(
                 let x = x - 2.0 * dodge;
                 (
                     x,
-                    share(c.successes, c.n),
+                    percent(c.successes, c.n),
                     100.0 * c.interval.0,
                     100.0 * c.interval.1,
                 )
@@ -137,7 +137,7 @@ fn draw_success<DB: DrawingBackend>(
                 .map(|(c, &x)| {
                     let (a, b) = c.mix_interval[k];
                     let x = x + (k as f64 - 1.0) * dodge;
-                    (x, share(c.mix[k], c.n), 100.0 * a, 100.0 * b)
+                    (x, percent(c.mix[k], c.n), 100.0 * a, 100.0 * b)
                 })
                 .collect(),
         ));
@@ -172,14 +172,6 @@ fn draw_success<DB: DrawingBackend>(
         ))?;
     }
     Ok(())
-}
-
-fn share(k: usize, n: usize) -> f64 {
-    if n == 0 {
-        0.0
-    } else {
-        100.0 * k as f64 / n as f64
-    }
 }
 
 /// A histogram of human intervention time over every trial.

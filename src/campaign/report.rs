@@ -103,6 +103,23 @@ impl CellStats {
     }
 }
 
+impl CellStats {
+    /// In percent: the success rate, its interval's ends, and each mix's share in
+    /// [`Mix::ALL`] order.
+    pub fn percentages(&self) -> [f64; 7] {
+        let [a, at, atg, failed] = self.mix.map(|k| percent(k, self.n));
+        [
+            percent(self.successes, self.n),
+            100.0 * self.interval.0,
+            100.0 * self.interval.1,
+            a,
+            at,
+            atg,
+            failed,
+        ]
+    }
+}
+
 /// A reason with its numbers replaced by `#`, so that like failures group.
 fn generalise(reason: &str) -> String {
     let mut out = String::new();
@@ -156,7 +173,8 @@ pub fn cell_label(campaign: &Campaign, cell: usize) -> (String, Option<f64>) {
     (label, x)
 }
 
-fn percent(k: usize, n: usize) -> f64 {
+/// `k` of `n` in percent (0 when n = 0).
+pub fn percent(k: usize, n: usize) -> f64 {
     if n == 0 {
         0.0
     } else {
@@ -168,19 +186,10 @@ fn percent(k: usize, n: usize) -> f64 {
 pub fn summary_text(cells: &[CellStats], all: &CellStats) -> String {
     let mut out = String::new();
     let line = |s: &CellStats| {
+        let [success, lo, hi, a, at, atg, failed] = s.percentages();
         format!(
-            "{:<40} n {:>5}  success {:5.1} % [{:5.1}, {:5.1}]  A {:5.1} %  A+T {:5.1} %  A+T+G {:5.1} %  failed {:5.1} %  human median {:5.1} s, p90 {:5.1} s",
-            s.label,
-            s.n,
-            percent(s.successes, s.n),
-            100.0 * s.interval.0,
-            100.0 * s.interval.1,
-            percent(s.mix[0], s.n),
-            percent(s.mix[1], s.n),
-            percent(s.mix[2], s.n),
-            percent(s.mix[3], s.n),
-            s.human_median_s,
-            s.human_p90_s
+            "{:<40} n {:>5}  success {success:5.1} % [{lo:5.1}, {hi:5.1}]  A {a:5.1} %  A+T {at:5.1} %  A+T+G {atg:5.1} %  failed {failed:5.1} %  human median {:5.1} s, p90 {:5.1} s",
+            s.label, s.n, s.human_median_s, s.human_p90_s
         )
     };
     if cells.len() > 1 {
@@ -222,19 +231,10 @@ pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> St
     );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     let row = |s: &CellStats| {
+        let [success, lo, hi, a, at, atg, failed] = s.percentages();
         format!(
-            "| {} | {} | {:.1} % | {:.1}–{:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} | {:.1} |",
-            s.label,
-            s.n,
-            percent(s.successes, s.n),
-            100.0 * s.interval.0,
-            100.0 * s.interval.1,
-            percent(s.mix[0], s.n),
-            percent(s.mix[1], s.n),
-            percent(s.mix[2], s.n),
-            percent(s.mix[3], s.n),
-            s.human_median_s,
-            s.human_p90_s
+            "| {} | {} | {success:.1} % | {lo:.1}–{hi:.1} % | {a:.1} % | {at:.1} % | {atg:.1} % | {failed:.1} % | {:.1} | {:.1} |",
+            s.label, s.n, s.human_median_s, s.human_p90_s
         )
     };
     if cells.len() > 1 {
