@@ -296,9 +296,13 @@ pub struct PhysicsSpec {
     /// Physics steps per control tick (default 10: Ts = 10 ms).
     pub steps_per_tick: usize,
     /// Rapier solver iterations (substeps) per step (default 1: at 1 ms steps more
-    /// buys no accuracy the tests can see, and each one recomputes the robot's
-    /// multibody mass matrix).
+    /// buys no accuracy the tests can see).
     pub solver_iterations: usize,
+    /// Control ticks the world runs, the robot still, before t = 0 (default 5): the
+    /// tool settles on its sensor joint (the first steps' joint impulses overshoot by
+    /// several newtons) and the bunches on their canes, so the first reading is the
+    /// tool's weight.
+    pub settle_ticks: usize,
 }
 
 impl Default for PhysicsSpec {
@@ -307,6 +311,7 @@ impl Default for PhysicsSpec {
             dt_s: 0.001,
             steps_per_tick: 10,
             solver_iterations: 1,
+            settle_ticks: 5,
         }
     }
 }
@@ -506,6 +511,7 @@ impl PhysicsSpec {
         c.positive("dt_s", self.dt_s);
         c.at_least("steps_per_tick", self.steps_per_tick as u64, 1);
         c.at_least("solver_iterations", self.solver_iterations as u64, 1);
+        c.at_least("settle_ticks", self.settle_ticks as u64, 1);
         c.finish()
     }
 }

@@ -29,7 +29,12 @@ fn setup(initial: &[(&str, f64)]) -> (PhysicsWorld, SimRobot) {
 
 /// Runs `ticks` control ticks of 10 substeps, applying `force_w` at the TCP, and
 /// returns the last noiseless reading.
-fn settle(w: &mut PhysicsWorld, robot: &SimRobot, force_w: Vector3<f64>, ticks: usize) -> Wrench {
+fn settle(
+    w: &mut PhysicsWorld,
+    robot: &mut SimRobot,
+    force_w: Vector3<f64>,
+    ticks: usize,
+) -> Wrench {
     let tool = robot.tool().unwrap().clone();
     let mut sensor = FtSensor::new(
         FtNoise {
@@ -74,7 +79,7 @@ fn at_rest_the_sensor_weighs_the_tool_and_compensation_removes_it() {
     ] {
         let (mut w, mut robot) = setup(&pose);
         robot.set_command(&DVector::zeros(9));
-        let reading = settle(&mut w, &robot, Vector3::zeros(), 50);
+        let reading = settle(&mut w, &mut robot, Vector3::zeros(), 50);
         let tool = robot.tool().unwrap();
         let x_ws = robot.sensor_pose(&w).unwrap();
         let g = Vector3::new(0.0, 0.0, -9.81);
@@ -107,7 +112,7 @@ fn a_ten_newton_push_at_the_tcp_reads_back_within_two_percent() {
         Vector3::new(0.0, -6.0, 8.0),
         Vector3::new(0.0, 0.0, -10.0),
     ] {
-        let reading = settle(&mut w, &robot, push, 60);
+        let reading = settle(&mut w, &mut robot, push, 60);
         let tool = robot.tool().unwrap();
         let (x_ws, x_we) = (
             robot.sensor_pose(&w).unwrap(),

@@ -31,7 +31,7 @@ fn commanded_velocities_are_tracked_and_poses_match_kinematics() {
     let mut robot = SimRobot::build(&mut w, &config, &Isometry3::identity()).unwrap();
     eprintln!("robot bodies after fusion: {}", robot.body_count());
     let model = RobotModel::from_urdf_file(urdf(), &ChainSpec::vinebench_right_arm()).unwrap();
-    let (q0, _) = robot.joint_state(&w);
+    let (q0, _) = robot.joint_state();
     assert!(
         (q0[0] - 0.1).abs() < 1e-6 && (q0[5] - 0.8).abs() < 1e-6,
         "initial q {q0}"
@@ -42,7 +42,7 @@ fn commanded_velocities_are_tracked_and_poses_match_kinematics() {
         robot.actuate(&mut w, 0.001);
         w.step();
     }
-    let (q, v) = robot.joint_state(&w);
+    let (q, v) = robot.joint_state();
     let expected = &q0 + &qdot * 0.5;
     assert!((&q - &expected).amax() < 1e-4, "q {q} vs {expected}");
     assert!((&v - &qdot).amax() < 1e-6, "encoder velocity {v}");
@@ -75,7 +75,7 @@ fn joints_stop_at_their_limits_even_when_commanded_past_them() {
     for _ in 0..6000 {
         robot.actuate(&mut w, 0.001);
         w.step();
-        let (q, v) = robot.joint_state(&w);
+        let (q, v) = robot.joint_state();
         for (i, l) in model.limits().iter().enumerate() {
             assert!(
                 q[i] >= l.position_min - 1e-5 && q[i] <= l.position_max + 1e-5,
@@ -89,7 +89,7 @@ fn joints_stop_at_their_limits_even_when_commanded_past_them() {
             );
         }
     }
-    let (q, _) = robot.joint_state(&w);
+    let (q, _) = robot.joint_state();
     // 6 s at the lift's 0.07 m/s covers its 0.35 m range: it sits at its upper limit;
     // the elbow (one-sided range [0, 2.36]) too.
     assert!((q[0] - 0.35).abs() < 1e-4, "lift at {}", q[0]);

@@ -74,7 +74,7 @@ fn tiago_dual_loads_with_its_meshes_and_moves() {
         world.step();
     }
     eprintln!("1 s simulated in {:.1} ms", t.elapsed().as_secs_f64() * 1e3);
-    let (q, _) = robot.joint_state(&world);
+    let (q, _) = robot.joint_state();
     assert!((q[2] - 0.5).abs() < 1e-3, "arm_right_2 moved to {}", q[2]);
 }
 

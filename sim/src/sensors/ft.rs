@@ -9,6 +9,7 @@
 //! wrist, at the sensor origin S, in S. Whatever touches the tool — gravity, a grasped
 //! bunch, a leaf, the operator's hand — reaches it through the physics.
 
+use nalgebra::Vector3;
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 use vinebench_controller::spatial::Wrench;
@@ -75,20 +76,20 @@ impl FtSensor {
         let i = joint.impulses;
         // The impulses are those of the solver's last substep, which lasts
         // dt / num_solver_iterations; Rapier reports the impulse applied to the
-        // wrist-side body (body 1) in the joint frame (S): the tool's action on the
-        // wrist, as the convention wants.
-        // The angular rows of Rapier's joint constraint act on half-angles (quaternion
-        // vector parts), so their impulses are twice the torque impulse — measured, and
-        // held by the test that weighs the tool at tilted poses.
+        // wrist-side body (body 1), in the joint frame (S): the tool's action on the
+        // wrist, as the convention wants. Rapier orthogonalises the joint's rows
+        // (linear against angular, in the tool's inverse-mass metric), which makes
+        // the linear rows a pure force through the tool's centre of mass: the impulses
+        // are the wrench at the tool's COM. The sensor measures it at S. The angular
+        // rows act on half-angles (quaternion vector parts), so their impulses are
+        // twice the torque impulse. Both held by the tests that weigh the tool at
+        // tilted poses and read back pushes at the TCP (`sim/tests/ft_sensor.rs`).
         let p = &world.integration_parameters;
         let substep = p.dt as f64 / p.num_solver_iterations.max(1) as f64;
-        Wrench::from_fn(|k| {
-            if k < 3 {
-                i[k] as f64 / substep
-            } else {
-                0.5 * i[k] as f64 / substep
-            }
-        })
+        let force = Vector3::new(i[0] as f64, i[1] as f64, i[2] as f64) / substep;
+        let torque_at_com = Vector3::new(i[3] as f64, i[4] as f64, i[5] as f64) * (0.5 / substep);
+        let torque = torque_at_com + tool.com_in_sensor.cross(&force);
+        Wrench::new(force.x, force.y, force.z, torque.x, torque.y, torque.z)
     }
 
     /// Call after every physics step.

@@ -1,7 +1,8 @@
 //! The Rapier world of the vineyard.
 //!
 //! * [`urdf_prep`] — URDF resolution, mesh checks and fixed-link fusion.
-//! * [`robot`] — the robot as a kinematic multibody driven by joint velocities, its
+//! * [`link_tree`] — forward kinematics of the prepared URDF's link tree.
+//! * [`robot`] — the robot as kinematic link bodies driven by joint velocities, its
 //!   encoders, and the tool as a dynamic body on the F/T sensor's fixed joint.
 //! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
 //!   scissors, stepped per control tick.
@@ -9,6 +10,7 @@
 //! * [`truth`] — the read-only ground-truth view for the operator and perception
 //!   models and the judge.
 
+mod link_tree;
 pub mod robot;
 pub mod truth;
 pub mod urdf_prep;

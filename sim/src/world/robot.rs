@@ -1,22 +1,22 @@
-//! The robot in Rapier: a kinematic multibody built by rapier3d-urdf from the prepared
-//! URDF, driven by joint-velocity commands, with the tool as a dynamic body held to the
-//! wrist by a fixed impulse joint (the F/T sensor).
+//! The robot in Rapier: one kinematic body per link of the prepared URDF, posed every
+//! physics step from joint positions this module integrates from the joint-velocity
+//! command ([`LinkTree`]), with the tool as a dynamic body held to the wrist by a fixed
+//! impulse joint (the F/T sensor).
 //!
-//! Rapier ignores URDF velocity and effort limits, and the multibody's own joint
-//! limits are cleared (a kinematic joint with limits panics on the first step,
-//! docs/ARCHITECTURE.md §9): the actuation enforces both position and velocity limits itself, per
-//! physics substep. The engine integrates the kinematic joints exactly; encoders read
-//! the multibody's joint coordinates.
+//! Rapier ignores URDF velocity and effort limits; the actuation enforces position and
+//! velocity limits itself, per physics step. Encoders read the integrated joint
+//! positions (f64) and the velocities applied in the last step.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DVector, Isometry3, Vector3};
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
-use vinebench_controller::model::{joint_limits, urdf_pose, ChainSpec, JointLimits};
+use vinebench_controller::model::{urdf_pose, ChainSpec};
 
+use super::link_tree::LinkTree;
 use super::urdf_prep::{self, LinkMap};
 use crate::adapter::{from_pose, to_pose, to_vec};
 use crate::error::SimError;
@@ -122,18 +122,6 @@ pub const GROUP_ROBOT: Group = Group::GROUP_1;
 /// Collision group of the tool.
 pub const GROUP_TOOL: Group = Group::GROUP_2;
 
-/// One movable joint of the multibody.
-#[derive(Debug, Clone)]
-struct SimJoint {
-    name: String,
-    /// The link in the multibody (stable; its assembly id is not: Rapier renumbers the
-    /// generalized coordinates when the root becomes fixed on the first step).
-    link_id: usize,
-    /// Index of the free coordinate in the joint's 6 coordinates (LinX = 0, AngX = 3).
-    coordinate: usize,
-    limits: JointLimits,
-}
-
 /// The dynamic tool and the joint that weighs it.
 #[derive(Debug, Clone)]
 pub struct ToolBody {
@@ -148,13 +136,22 @@ pub struct ToolBody {
     pub com_in_sensor: Vector3<f64>,
 }
 
-/// The robot inside a [`PhysicsWorld`].
+/// The robot inside a [`PhysicsWorld`]: one kinematic body per (fused) link, posed
+/// from the joint positions the actuation integrates, and the dynamic tool.
 #[derive(Debug, Clone)]
 pub struct SimRobot {
-    multibody_root: RigidBodyHandle,
-    joints: Vec<SimJoint>,
-    chain: Vec<usize>,
+    tree: LinkTree,
+    /// The body of each link of `tree`, in its order.
+    tree_bodies: Vec<RigidBodyHandle>,
     link_bodies: HashMap<String, RigidBodyHandle>,
+    /// The root link's pose in W.
+    x_w_root: Isometry3<f64>,
+    /// Joint positions and velocities, one per movable joint of `tree`.
+    q: Vec<f64>,
+    qdot: Vec<f64>,
+    /// Scratch: every link's pose in W.
+    poses: Vec<Isometry3<f64>>,
+    chain: Vec<usize>,
     link_map: LinkMap,
     tool: Option<ToolBody>,
     sensor_link: String,
@@ -186,11 +183,14 @@ impl SimRobot {
                 .unwrap_or(0.0)
         };
         let prepared = prepare_urdf(config, initial)?;
-        let loaded = load_multibody(world, &prepared.text, path, base_pose)?;
-        let (joints, multibody_root) = movable_joints(world, &loaded, &prepared.original);
-        let multibody_root = multibody_root
-            .ok_or_else(|| urdf_error(path, "the URDF has no movable joint".into()))?;
-        let chain = chain_indices(config, &joints)?;
+        let robot_text = urdf_rs::read_from_string(&prepared.text)
+            .map_err(|e| urdf_error(path, format!("cannot parse the prepared URDF: {e}")))?;
+        let tree = LinkTree::new(&robot_text).map_err(|e| urdf_error(path, e))?;
+        if tree.joints.is_empty() {
+            return Err(urdf_error(path, "the URDF has no movable joint".into()));
+        }
+        let link_bodies = insert_link_bodies(world, &prepared.text, path, &tree)?;
+        let chain = chain_indices(config, &tree)?;
         let (sensor_link, sensor_in_link) = prepared
             .link_map
             .get(&config.ft_sensor_frame)
@@ -204,20 +204,27 @@ impl SimRobot {
                     ),
                 )
             })?;
+        let q = tree
+            .joints
+            .iter()
+            .map(|j| initial(&j.name).clamp(j.limits.position_min, j.limits.position_max))
+            .collect();
         let mut robot = Self {
-            multibody_root,
+            tree_bodies: tree.links.iter().map(|l| link_bodies[l]).collect(),
+            qdot: vec![0.0; tree.joints.len()],
+            q,
+            tree,
+            x_w_root: *base_pose,
+            poses: Vec::new(),
             command: vec![0.0; chain.len()],
-            joints,
             chain,
-            link_bodies: loaded.link_bodies,
+            link_bodies,
             link_map: prepared.link_map.clone(),
             tool: None,
             sensor_link,
             sensor_in_link,
         };
-        robot.set_positions(world, |name, limits| {
-            initial(name).clamp(limits.position_min, limits.position_max)
-        });
+        robot.pose_links(world, Placement::Teleport);
         if let Some(detached) = prepared.detached.first() {
             robot.tool = Some(robot.attach_tool(world, detached, path)?);
         }
@@ -250,38 +257,24 @@ impl SimRobot {
         }
     }
 
-    /// Sets every joint position (kinematically, no motion) from `position(name, limits)`.
-    fn set_positions(
-        &mut self,
-        world: &mut PhysicsWorld,
-        position: impl Fn(&str, &JointLimits) -> f64,
-    ) {
-        let Some(multibody) = self.multibody_mut(&mut world.multibody_joints) else {
-            return;
-        };
-        let mut disp = vec![0.0; multibody.ndofs()];
-        for j in &self.joints {
-            let Some(link) = multibody.link(j.link_id) else {
+    /// Poses every link body from the joint positions: moved there during the next
+    /// physics step (the engine derives the links' velocities from the motion, so
+    /// contacts see them move), or placed there at once.
+    fn pose_links(&mut self, world: &mut PhysicsWorld, placement: Placement) {
+        self.tree
+            .poses_into(&self.x_w_root, &self.q, &mut self.poses);
+        for (&body, pose) in self.tree_bodies.iter().zip(&self.poses) {
+            let Some(rb) = world.bodies.get_mut(body) else {
                 continue;
             };
-            let current = link.joint().coords()[j.coordinate] as f64;
-            disp[link.assembly_id()] = (position(&j.name, &j.limits) - current) as Real;
+            match placement {
+                Placement::NextStep if rb.is_kinematic() => {
+                    rb.set_next_kinematic_position(to_pose(pose))
+                }
+                Placement::NextStep => {}
+                Placement::Teleport => rb.set_position(to_pose(pose), true),
+            }
         }
-        multibody.apply_displacements(&disp);
-        multibody.forward_kinematics(&world.bodies, false);
-        multibody.update_rigid_bodies(&mut world.bodies, false);
-    }
-
-    fn multibody_mut<'a>(&self, joints: &'a mut MultibodyJointSet) -> Option<&'a mut Multibody> {
-        let link = *joints.rigid_body_link(self.multibody_root)?;
-        joints.get_multibody_mut(link.multibody)
-    }
-
-    fn multibody<'a>(&self, world: &'a PhysicsWorld) -> Option<&'a Multibody> {
-        let link = *world
-            .multibody_joints
-            .rigid_body_link(self.multibody_root)?;
-        world.multibody_joints.get_multibody(link.multibody)
     }
 
     fn attach_tool(
@@ -369,70 +362,38 @@ impl SimRobot {
         }
     }
 
-    /// Writes this substep's joint velocities into the multibody: the command clamped
-    /// by the velocity limits and by what keeps each joint inside its range after `dt`.
-    pub fn actuate(&self, world: &mut PhysicsWorld, dt: f64) {
-        let q = self.all_positions(world);
-        let Some(multibody) = self.multibody_mut(&mut world.multibody_joints) else {
-            return;
-        };
-        let assembly: Vec<Option<usize>> = self
-            .joints
-            .iter()
-            .map(|j| multibody.link(j.link_id).map(|l| l.assembly_id()))
-            .collect();
-        let mut v = multibody.generalized_velocity_mut();
-        for (k, j) in self.joints.iter().enumerate() {
-            let Some(index) = assembly[k] else { continue };
+    /// Integrates this physics step's joint motion and poses the links for it: the
+    /// command clamped by the velocity limits and by what keeps each joint inside its
+    /// range after `dt`.
+    pub fn actuate(&mut self, world: &mut PhysicsWorld, dt: f64) {
+        for (k, joint) in self.tree.joints.iter().enumerate() {
             let wanted = self
                 .chain
                 .iter()
                 .position(|&c| c == k)
-                .map(|i| self.command[i])
-                .unwrap_or(0.0);
-            let l = &j.limits;
+                .map_or(0.0, |i| self.command[i]);
+            let l = &joint.limits;
+            let q = self.q[k];
             let allowed = wanted
                 .clamp(-l.velocity_max, l.velocity_max)
-                .clamp((l.position_min - q[k]) / dt, (l.position_max - q[k]) / dt);
-            v[index] = allowed as Real;
+                .clamp((l.position_min - q) / dt, (l.position_max - q) / dt);
+            self.qdot[k] = allowed;
+            self.q[k] = (q + allowed * dt).clamp(l.position_min, l.position_max);
         }
-    }
-
-    fn all_positions(&self, world: &PhysicsWorld) -> Vec<f64> {
-        let Some(multibody) = self.multibody(world) else {
-            return vec![0.0; self.joints.len()];
-        };
-        self.joints
-            .iter()
-            .map(|j| {
-                multibody
-                    .link(j.link_id)
-                    .map(|l| l.joint().coords()[j.coordinate] as f64)
-                    .unwrap_or(0.0)
-            })
-            .collect()
+        self.pose_links(world, Placement::NextStep);
     }
 
     /// Encoders: positions and velocities of the chain joints.
-    pub fn joint_state(&self, world: &PhysicsWorld) -> (DVector<f64>, DVector<f64>) {
-        let all = self.all_positions(world);
-        let q = DVector::from_iterator(self.chain.len(), self.chain.iter().map(|&k| all[k]));
-        let multibody = self.multibody(world);
-        let qdot = DVector::from_iterator(
-            self.chain.len(),
-            self.chain.iter().map(|&k| {
-                multibody
-                    .and_then(|m| Some(m.joint_velocity(m.link(self.joints[k].link_id)?)[0] as f64))
-                    .unwrap_or(0.0)
-            }),
-        );
-        (q, qdot)
+    pub fn joint_state(&self) -> (DVector<f64>, DVector<f64>) {
+        let pick =
+            |v: &[f64]| DVector::from_iterator(self.chain.len(), self.chain.iter().map(|&k| v[k]));
+        (pick(&self.q), pick(&self.qdot))
     }
 
     /// Position of any movable joint by name.
-    pub fn joint_position(&self, world: &PhysicsWorld, name: &str) -> Option<f64> {
-        let k = self.joints.iter().position(|j| j.name == name)?;
-        Some(self.all_positions(world)[k])
+    pub fn joint_position(&self, name: &str) -> Option<f64> {
+        let k = self.tree.joints.iter().position(|j| j.name == name)?;
+        Some(self.q[k])
     }
 
     /// Pose in W of any original URDF link or frame (fused links included).
@@ -480,9 +441,9 @@ impl SimRobot {
         self.link_bodies.values().copied()
     }
 
-    /// Names of all movable joints, in the multibody's order.
+    /// Names of all movable joints, in the link tree's order.
     pub fn joint_names(&self) -> impl Iterator<Item = &str> {
-        self.joints.iter().map(|j| j.name.as_str())
+        self.tree.joints.iter().map(|j| j.name.as_str())
     }
 }
 
@@ -542,120 +503,77 @@ fn prepare_urdf(
     Ok(prepared)
 }
 
-/// The robot as rapier3d-urdf inserted it: link bodies by name, joint names and handles.
-struct LoadedMultibody {
-    link_bodies: HashMap<String, RigidBodyHandle>,
-    joint_names: Vec<String>,
-    joint_handles: Vec<Option<MultibodyJointHandle>>,
+/// How [`SimRobot::pose_links`] moves the link bodies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Placement {
+    /// Through the next physics step (kinematic motion).
+    NextStep,
+    /// At once (building the robot).
+    Teleport,
 }
 
-/// Loads the prepared URDF as a kinematic multibody (limits cleared: the actuation
-/// enforces them), its base at `base_pose`.
-fn load_multibody(
+/// Inserts one body per link of the prepared URDF with its colliders (rapier3d-urdf
+/// builds them: meshes become convex hulls): the root fixed, every other link a
+/// position-driven kinematic body. No joints: [`LinkTree`] poses the links.
+fn insert_link_bodies(
     world: &mut PhysicsWorld,
     text: &str,
     path: &Path,
-    base_pose: &Isometry3<f64>,
-) -> Result<LoadedMultibody, SimError> {
+    tree: &LinkTree,
+) -> Result<HashMap<String, RigidBodyHandle>, SimError> {
     let options = UrdfLoaderOptions {
-        make_roots_fixed: true,
         // A compound collider cannot hold triangle meshes: links become convex hulls.
         mesh_converter: Some(MeshConverter::ConvexHull),
-        shift: to_pose(base_pose),
         collider_blueprint: ColliderBuilder::default().density(0.0).friction(0.6),
-        // A slow robot must not fall asleep: its joints would stop integrating.
-        rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        // Every link keeps its body, so that bodies and tree links match one to one.
+        squeeze_empty_fixed_links: false,
         ..UrdfLoaderOptions::default()
     };
-    let (mut urdf_robot, parsed) = UrdfRobot::from_str(text, options, Path::new("/"))
+    let (urdf_robot, parsed) = UrdfRobot::from_str(text, options, Path::new("/"))
         .map_err(|e| urdf_error(path, format!("rapier3d-urdf: {e}")))?;
-    for joint in &mut urdf_robot.joints {
-        joint.joint.limit_axes = JointAxesMask::empty();
-    }
-    let link_names: Vec<String> = urdf_robot
-        .links
-        .iter()
-        .map(|l| parsed.links[l.urdf_link_index].name.clone())
-        .collect();
-    let joint_names: Vec<String> = urdf_robot
-        .joints
-        .iter()
-        .map(|j| parsed.joints[j.urdf_joint_index].name.clone())
-        .collect();
-    let handles = urdf_robot.insert_using_multibody_joints(
-        &mut world.bodies,
-        &mut world.colliders,
-        &mut world.multibody_joints,
-        UrdfMultibodyOptions::JOINTS_ARE_KINEMATIC | UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-    );
-    Ok(LoadedMultibody {
-        link_bodies: link_names
-            .into_iter()
-            .zip(handles.links.iter().map(|l| l.body))
-            .collect(),
-        joint_names,
-        joint_handles: handles.joints.iter().map(|j| j.joint).collect(),
-    })
-}
-
-/// Movable joints, by name, with their place in the generalized coordinates, and the
-/// multibody's root body.
-fn movable_joints(
-    world: &PhysicsWorld,
-    loaded: &LoadedMultibody,
-    original: &urdf_rs::Robot,
-) -> (Vec<SimJoint>, Option<RigidBodyHandle>) {
-    let mut joints = Vec::new();
-    let mut root = None;
-    for (name, handle) in loaded.joint_names.iter().zip(&loaded.joint_handles) {
-        let Some(handle) = *handle else { continue };
-        let Some((multibody, link_id)) = world.multibody_joints.get(handle) else {
-            continue;
-        };
-        root = Some(multibody.root().rigid_body_handle());
-        let Some(link) = multibody.link(link_id) else {
-            continue;
-        };
-        let free = !link.joint().data.locked_axes.bits();
-        let coordinate = if free & JointAxesMask::LIN_X.bits() != 0 {
-            0
-        } else if free & JointAxesMask::ANG_X.bits() != 0 {
-            3
+    let root = &tree.links[0];
+    let mut bodies = HashMap::new();
+    for link in urdf_robot.links {
+        let name = parsed.links[link.urdf_link_index].name.clone();
+        let kind = if &name == root {
+            RigidBodyType::Fixed
         } else {
-            continue; // fixed
+            RigidBodyType::KinematicPositionBased
         };
-        let urdf_joint = original.joints.iter().find(|j| &j.name == name);
-        let limits = urdf_joint
-            .and_then(|j| joint_limits(j).ok())
-            .unwrap_or(JointLimits {
-                position_min: f64::NEG_INFINITY,
-                position_max: f64::INFINITY,
-                velocity_max: f64::INFINITY,
-                effort_max: f64::INFINITY,
-            });
-        joints.push(SimJoint {
-            name: name.clone(),
-            link_id,
-            coordinate,
-            limits,
-        });
+        let mut body = link.body;
+        body.set_body_type(kind, false);
+        let handle = world.bodies.insert(body);
+        for collider in link.colliders {
+            world
+                .colliders
+                .insert_with_parent(collider.collider, handle, &mut world.bodies);
+        }
+        bodies.insert(name, handle);
     }
-    (joints, root)
+    if let Some(missing) = tree.links.iter().find(|l| !bodies.contains_key(*l)) {
+        return Err(urdf_error(path, format!("link `{missing}` got no body")));
+    }
+    Ok(bodies)
 }
 
-/// Index in `joints` of each chain joint, in the chain's order.
-fn chain_indices(config: &RobotConfig, joints: &[SimJoint]) -> Result<Vec<usize>, SimError> {
+/// Index in the tree's joints of each chain joint, in the chain's order.
+fn chain_indices(config: &RobotConfig, tree: &LinkTree) -> Result<Vec<usize>, SimError> {
     config
         .chain
         .joints
         .iter()
         .map(|name| {
-            joints.iter().position(|j| &j.name == name).ok_or_else(|| {
-                urdf_error(
-                    &config.urdf,
-                    format!("chain joint `{name}` is not a movable joint of the simulated robot"),
-                )
-            })
+            tree.joints
+                .iter()
+                .position(|j| &j.name == name)
+                .ok_or_else(|| {
+                    urdf_error(
+                        &config.urdf,
+                        format!(
+                            "chain joint `{name}` is not a movable joint of the simulated robot"
+                        ),
+                    )
+                })
         })
         .collect()
 }

@@ -243,9 +243,11 @@ impl VineyardWorld {
             held: None,
             time_s: 0.0,
         };
-        // One settling tick, so that the sensors have a reading at t = 0 (an empty F/T
-        // reading would look like the tool's weight lifted off).
-        world.step_tick();
+        // Settling ticks, so that the sensors have a steady reading at t = 0 (an empty
+        // F/T reading would look like the tool's weight lifted off).
+        for _ in 0..scene.physics.settle_ticks {
+            world.step_tick();
+        }
         world.time_s = 0.0;
         Ok(world)
     }
@@ -344,7 +346,7 @@ impl VineyardWorld {
 
     /// Encoders of the chain: (q, q̇).
     pub fn joint_state(&self) -> (DVector<f64>, DVector<f64>) {
-        self.robot.joint_state(&self.physics)
+        self.robot.joint_state()
     }
 
     /// The F/T reading of the last tick (the wrench the tool side exerts on the wrist,
