@@ -15,6 +15,8 @@
 //! This crate does not depend on the plant, so the compiler keeps the boundary: ground
 //! truth cannot reach the robot except through a [`Sensors`] field.
 
+use std::time::Instant;
+
 use nalgebra::{DVector, Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -182,6 +184,19 @@ pub struct OnBoard {
     payload_window_ticks: usize,
     /// Whether t0 was set for the current teleoperation episode.
     episode_anchored: bool,
+    times: StageTimes,
+}
+
+/// Wall time of the last [`OnBoard::step`]'s stages, s: a profile of the stack, not
+/// something the robot acts on.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Kinematics, F/T compensation, payload identification, the IMU arm estimator.
+    pub estimation_s: f64,
+    /// The supervisor (its workspace checks included).
+    pub supervisor_s: f64,
+    /// The arm controller: task assembly and the HQP.
+    pub controller_s: f64,
 }
 
 impl OnBoard {
@@ -211,7 +226,13 @@ impl OnBoard {
             episode_anchored: false,
             payload_window_ticks: (estimator.payload.window_s / ts_s).round().max(1.0) as usize,
             model,
+            times: StageTimes::default(),
         })
+    }
+
+    /// Wall time of the last step's stages.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
     }
 
     /// The chain model.
@@ -226,6 +247,7 @@ impl OnBoard {
 
     /// One tick: sensors in, command out.
     pub fn step(&mut self, sensors: &Sensors) -> Result<OnBoardOutput> {
+        let started = Instant::now();
         let kinematics = Kinematics::new(&self.model, &sensors.q)?;
         let x_be = *kinematics.x_be();
         let wrench = self.identify_and_compensate(&kinematics, sensors);
@@ -245,12 +267,19 @@ impl OnBoard {
             q: &sensors.q,
             tolerance: self.reach_tolerance,
         };
+        let estimated = Instant::now();
         let decision = self.supervisor.step_in(&observation, &workspace);
         if decision.tool == Some(crate::supervisor::ToolCommand::OpenGripper) {
             self.payload_id.release();
         }
+        let decided = Instant::now();
         let out = self.control(&sensors.q, kinematics, &decision.command, &wrench)?;
         self.ticks += 1;
+        self.times = StageTimes {
+            estimation_s: (estimated - started).as_secs_f64(),
+            supervisor_s: (decided - estimated).as_secs_f64(),
+            controller_s: decided.elapsed().as_secs_f64(),
+        };
         Ok(OnBoardOutput {
             hqp_ok: out.solution.ok(),
             tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),

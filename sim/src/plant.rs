@@ -7,6 +7,8 @@
 //! answers the request (delivered with the next `sense`), gripper and scissors act on
 //! the true peduncle, the joints move, and physics runs one tick.
 
+use std::time::Instant;
+
 use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
 use vinebench_controller::onboard::Sensors;
 use vinebench_controller::supervisor::{
@@ -54,6 +56,20 @@ pub struct Plant {
     x_wb: Isometry3<f64>,
     answer: Option<PerceptionAnswer>,
     feedback: Option<ToolFeedback>,
+    times: StageTimes,
+}
+
+/// Wall time of the plant's stages in the last tick, s: a profile of the simulator.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// [`Plant::sense`]: encoders, the operator's IMU samples.
+    pub sensors_s: f64,
+    /// The operator's reaction (their policy, hand and body).
+    pub operator_s: f64,
+    /// Answering a perception request (rendering and detection), when there is one.
+    pub perception_s: f64,
+    /// Gripper and scissors, actuation and the physics steps with F/T sampling.
+    pub physics_s: f64,
 }
 
 impl Plant {
@@ -81,6 +97,7 @@ impl Plant {
             x_wb: scene.robot_pose.isometry(),
             answer: None,
             feedback: None,
+            times: StageTimes::default(),
             person,
             world,
         })
@@ -108,10 +125,12 @@ impl Plant {
 
     /// What the robot's sensors report now.
     pub fn sense(&mut self) -> Sensors {
+        let started = Instant::now();
         let t = self.world.time_s();
         let (q, qdot) = self.world.joint_state();
         let imu = self.person.sample(t, self.world.scene().tick_s());
         self.hand_offset_true = imu.hand_offset_true;
+        self.times.sensors_s = started.elapsed().as_secs_f64();
         Sensors {
             time_s: t,
             q,
@@ -135,6 +154,7 @@ impl Plant {
 
     /// Applies what the robot does and runs physics for one tick.
     pub fn act(&mut self, actuation: &Actuation) {
+        let started = Instant::now();
         let t = self.world.time_s();
         let said = Announcement {
             mode: actuation.mode,
@@ -157,15 +177,25 @@ impl Plant {
         };
         self.behaviour
             .react(&said, t, &mut self.person, &mut self.world, look);
+        let reacted = Instant::now();
         self.answer = actuation
             .perception
             .as_ref()
             .map(|request| self.perceive(request));
+        let perceived = Instant::now();
         if let Some(command) = actuation.tool {
             self.feedback = self.use_tool(command);
         }
         self.world.set_command(actuation.qdot);
         self.world.step_tick();
+        self.times.operator_s = (reacted - started).as_secs_f64();
+        self.times.perception_s = (perceived - reacted).as_secs_f64();
+        self.times.physics_s = perceived.elapsed().as_secs_f64();
+    }
+
+    /// Wall time of the last tick's stages.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
     }
 
     fn use_tool(&mut self, command: ToolCommand) -> Option<ToolFeedback> {
