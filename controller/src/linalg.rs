@@ -167,6 +167,76 @@ impl JacobiSvd {
     }
 }
 
+/// A basic least-squares solution of M y ≈ r by Householder QR with column pivoting
+/// (M = Q R Πᵀ): the columns are taken largest-remaining-norm first, and the
+/// factorisation stops at the first pivot of norm ≤ `cut` (absolute: the caller knows
+/// the scale of M, which may be all round-off), which sets the numerical rank k; y has the k pivot components and zeros elsewhere.
+/// Cheaper than an SVD and exact on full-rank problems; on rank-deficient ones it is
+/// a minimiser (not the minimum-norm one), which is what an active-set step needs.
+/// Ties between equal column norms go to the lower index, so the result is a fixed
+/// function of the input.
+pub fn basic_least_squares(m: &DMatrix<f64>, r: &DVector<f64>, cut: f64) -> LeastSquares {
+    let (rows, cols) = m.shape();
+    let mut a = m.clone();
+    let mut b = r.clone();
+    let mut perm: Vec<usize> = (0..cols).collect();
+    let mut rank = 0;
+    for k in 0..rows.min(cols) {
+        let (mut best, mut best_norm2) = (k, -1.0);
+        for j in k..cols {
+            let norm2: f64 = (k..rows).map(|i| a[(i, j)] * a[(i, j)]).sum();
+            if norm2 > best_norm2 {
+                (best, best_norm2) = (j, norm2);
+            }
+        }
+        let norm = best_norm2.sqrt();
+        if norm.is_nan() || norm <= cut || norm <= 0.0 {
+            break;
+        }
+        a.swap_columns(k, best);
+        perm.swap(k, best);
+        // Householder reflector taking a[k.., k] to alpha·e_k.
+        let alpha = if a[(k, k)] > 0.0 { -norm } else { norm };
+        let mut v: Vec<f64> = (k..rows).map(|i| a[(i, k)]).collect();
+        v[0] -= alpha;
+        let v_norm2: f64 = v.iter().map(|x| x * x).sum();
+        if v_norm2 > 0.0 {
+            for j in k + 1..cols {
+                let dot: f64 = (k..rows).map(|i| v[i - k] * a[(i, j)]).sum::<f64>() * 2.0 / v_norm2;
+                for i in k..rows {
+                    a[(i, j)] -= dot * v[i - k];
+                }
+            }
+            let dot: f64 = (k..rows).map(|i| v[i - k] * b[i]).sum::<f64>() * 2.0 / v_norm2;
+            for i in k..rows {
+                b[i] -= dot * v[i - k];
+            }
+        }
+        a[(k, k)] = alpha;
+        rank = k + 1;
+    }
+    // Back substitution on the leading rank×rank block of R.
+    let mut y_pivoted = vec![0.0; rank];
+    for k in (0..rank).rev() {
+        let tail: f64 = (k + 1..rank).map(|j| a[(k, j)] * y_pivoted[j]).sum();
+        y_pivoted[k] = (b[k] - tail) / a[(k, k)];
+    }
+    let mut y = DVector::zeros(cols);
+    for (k, value) in y_pivoted.into_iter().enumerate() {
+        y[perm[k]] = value;
+    }
+    LeastSquares { y, rank }
+}
+
+/// What [`basic_least_squares`] returns.
+#[derive(Debug, Clone)]
+pub struct LeastSquares {
+    /// The solution.
+    pub y: DVector<f64>,
+    /// The numerical rank of M found.
+    pub rank: usize,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -256,6 +326,37 @@ mod tests {
             let basis = svd.row_space(1e-12);
             let projected = basis.transpose() * (&basis * &x);
             assert!((projected - &x).amax() < 1e-12, "x has a null-space part");
+        }
+    }
+
+    /// The pivoted-QR least squares minimises the residual on every shape and rank, and
+    /// finds the rank.
+    #[test]
+    fn basic_least_squares_minimises_on_every_shape_and_rank() {
+        let mut seed = 7u64;
+        let mut rand = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for m in 1..=8 {
+            for n in 1..=8 {
+                for rank in 0..=m.min(n) {
+                    let left = DMatrix::from_fn(m, rank, |_, _| rand());
+                    let right = DMatrix::from_fn(rank, n, |_, _| rand());
+                    let a = left * right;
+                    let c = DVector::from_fn(m, |_, _| rand());
+                    let scale = (0..n).map(|j| a.column(j).norm()).fold(0.0, f64::max);
+                    let ls = basic_least_squares(&a, &c, 1e-10 * scale);
+                    assert_eq!(ls.rank, rank, "{m}x{n} rank {rank}");
+                    assert!(
+                        (a.transpose() * (&a * &ls.y - &c)).amax() < 1e-10,
+                        "{m}x{n} rank {rank}: gradient"
+                    );
+                    assert!(ls.y.iter().filter(|v| **v != 0.0).count() <= rank);
+                }
+            }
         }
     }
 }

@@ -1,164 +1,366 @@
-//! Exact primal active-set solver for the common level: equality rows, the joint box,
-//! and higher levels that fixed only equalities.
+//! Exact primal active-set method for the small dense problems of one HQP level:
 //!
 //! ```text
-//! min ½‖A x − c‖²   s.t.   E x = t,   l ≤ x ≤ u        (min ‖x‖ among the minimisers of each subproblem)
+//! min ½‖A z − c‖²   s.t.   E z = t   (fixed equalities, possibly redundant)
+//!                          lower ≤ G z ≤ upper   (bound rows; ±∞ allowed, lower = upper an equality)
 //! ```
 //!
-//! A level of the paper's stack has this form with A = W^½ J, c = W^½ b (no slack
-//! variables needed: w = b − J x); so does the final minimum-norm selection, with A = I,
-//! c = 0. Each iteration pins a working set of joints at their bounds and solves the
-//! remaining equality-constrained least squares in closed form (minimum-norm, via
-//! [`JacobiSvd`]); a step that would leave the box stops at the first bound and pins
-//! it; a pinned joint whose multiplier has the wrong sign is released. It answers only
-//! when it can certify the KKT conditions; degenerate cases (dependent constraints once
-//! joints are pinned, cycling) return `None` and the level goes to Clarabel.
+//! The objective is only positive semidefinite (a level has fewer task rows than
+//! joints): on each working set the step is any minimiser, found by a pivoted QR of
+//! A projected on the free directions ([`crate::linalg::basic_least_squares`]); the
+//! final minimum-norm level of the cascade picks the command among a level's optima.
+//!
+//! Each iteration goes to the optimum of the working set (the constraints held with
+//! equality, [`WorkingSet`]); a step that would cross a bound row stops there and holds
+//! it (it is independent of the held rows by construction, since the step is not
+//! parallel to it); at the optimum of the working set, a held bound whose multiplier
+//! has the wrong sign is released. Multipliers within a tolerance of zero count as
+//! zero (degenerate optima are accepted). Against cycling on zero-length steps the
+//! rule switches from "most wrong multiplier" (Dantzig) to "lowest index" (Bland)
+//! after a run of zero steps, and a run that still hits the iteration cap is repeated
+//! from the cold start with Bland's rule throughout. Each working-set optimum is
+//! computed from the working set alone (not from the iterate), so the answer is a
+//! fixed function of the data and the final working set.
 
 use nalgebra::{DMatrix, DVector};
 
-use super::JointBox;
-use crate::linalg::JacobiSvd;
+use super::working_set::{Member, Side, WorkingSet};
+use crate::linalg::basic_least_squares;
 
-const RANK_TOL: f64 = 1e-9;
+/// Relative rank cut of the projected objective matrix (of its largest column norm).
+const RANK_TOL: f64 = 1e-10;
+/// A step enters a bound row's half-space only if it moves into it by more than this
+/// fraction of ‖row‖·‖step‖ (smaller motions are round-off along the row).
+const BLOCKING_TOL: f64 = 1e-11;
+/// Multipliers of the wrong sign smaller than this (relative to the gradient's scale)
+/// count as zero.
+const MULTIPLIER_TOL: f64 = 1e-9;
+/// A warm-start point may violate a bound by this much (relative) and still be used.
+const FEASIBILITY_TOL: f64 = 1e-9;
 
-/// The problem data; `e` has orthonormal rows and `e x = t` is consistent.
-pub(crate) struct BoxedLeastSquares<'a> {
-    pub a: &'a DMatrix<f64>,
-    pub c: &'a DVector<f64>,
-    pub e: &'a DMatrix<f64>,
-    pub t: &'a DVector<f64>,
-    pub joint_box: &'a JointBox,
+/// A constraint of a [`DenseProblem`]: a fixed equality row or a bound row, by index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub(crate) enum Constraint {
+    /// Row of `equality`.
+    Equality(usize),
+    /// Row of `bounds`.
+    Bound(usize),
 }
 
-/// A certified optimum and how many joints it holds at a bound (single-valued box
-/// entries not counted).
-pub(crate) struct ActiveSetSolution {
-    pub x: DVector<f64>,
-    pub pinned_joints: usize,
+/// The problem data (see the module's documentation). `E z = t` must be consistent.
+#[derive(Debug, Clone)]
+pub(crate) struct DenseProblem {
+    /// Objective matrix A (rows × dim).
+    pub a: DMatrix<f64>,
+    /// Objective target c.
+    pub c: DVector<f64>,
+    /// Fixed equality rows E.
+    pub equality: DMatrix<f64>,
+    /// Their targets t.
+    pub equality_target: DVector<f64>,
+    /// Bound rows G.
+    pub bounds: DMatrix<f64>,
+    /// Lower bounds (may be −∞).
+    pub lower: DVector<f64>,
+    /// Upper bounds (may be +∞).
+    pub upper: DVector<f64>,
 }
 
-impl BoxedLeastSquares<'_> {
-    /// Solves from a feasible `start` (E start = t, inside the box).
-    pub fn solve(&self, start: &DVector<f64>) -> Option<ActiveSetSolution> {
-        let n = start.len();
-        let (l, u) = (&self.joint_box.lower, &self.joint_box.upper);
-        let mut x = self.joint_box.clamp(start);
-        // Working set: pinned at the lower (false) or upper (true) bound. Joints whose
-        // box is a single value are always pinned.
-        let mut pinned: Vec<Option<bool>> =
-            (0..n).map(|j| (l[j] == u[j]).then_some(true)).collect();
-        for _ in 0..4 * n + 4 {
-            let candidate = self.subproblem(&x, &pinned)?;
-            let d = &candidate - &x;
-            // Longest step toward the candidate that stays in the box.
-            let mut step = 1.0;
-            let mut blocking = None;
-            for j in 0..n {
-                if pinned[j].is_some() {
-                    continue;
-                }
-                let room = if d[j] > 0.0 {
-                    (u[j] - x[j]) / d[j]
-                } else if d[j] < 0.0 {
-                    (l[j] - x[j]) / d[j]
-                } else {
-                    f64::INFINITY
-                };
-                if room < step {
-                    step = room.max(0.0);
-                    blocking = Some((j, d[j] > 0.0));
+/// A certified optimum.
+#[derive(Debug, Clone)]
+pub(crate) struct Optimum {
+    /// The minimiser.
+    pub z: DVector<f64>,
+    /// The bound rows held at a bound (their side is Lower or Upper), sorted.
+    pub active: Vec<(usize, Side)>,
+    /// Iterations used (subproblems solved).
+    pub iterations: u32,
+    /// Whether the warm start was taken.
+    pub warm: bool,
+}
+
+/// Why the method gave up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActiveSetFailure {
+    /// The iteration cap was hit even with Bland's rule from the cold start.
+    IterationLimit,
+    /// A non-finite number appeared.
+    NonFinite,
+}
+
+impl std::fmt::Display for ActiveSetFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ActiveSetFailure::IterationLimit => {
+                write!(f, "active set hit its iteration cap (with Bland's rule)")
+            }
+            ActiveSetFailure::NonFinite => write!(f, "active set met a non-finite number"),
+        }
+    }
+}
+
+/// How a held bound is chosen for release.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rule {
+    /// The most wrong multiplier (fast).
+    Dantzig,
+    /// The lowest constraint index with a wrong multiplier (cannot cycle).
+    Bland,
+}
+
+impl DenseProblem {
+    fn dim(&self) -> usize {
+        self.a.ncols()
+    }
+
+    fn row(&self, id: Constraint) -> DVector<f64> {
+        match id {
+            Constraint::Equality(r) => self.equality.row(r).transpose(),
+            Constraint::Bound(r) => self.bounds.row(r).transpose(),
+        }
+    }
+
+    fn gradient(&self, z: &DVector<f64>) -> DVector<f64> {
+        self.a.tr_mul(&(&self.a * z - &self.c))
+    }
+
+    /// Solves from `start` (which must satisfy E z = t and the bounds up to round-off),
+    /// first from `guess` (the bound rows held at the last optimum of a problem of the
+    /// same shape) if they give a feasible point.
+    pub fn solve(
+        &self,
+        start: &DVector<f64>,
+        guess: Option<&[(usize, Side)]>,
+    ) -> Result<Optimum, ActiveSetFailure> {
+        let cap = 10 * (self.dim() + self.bounds.nrows()) as u32 + 20;
+        let mut used = 0;
+        if let Some(guess) = guess {
+            if let Some((working, z)) = self.warm_start(guess) {
+                match self.iterate(working, z, Rule::Dantzig, cap) {
+                    Ok(mut opt) => {
+                        opt.warm = true;
+                        return Ok(opt);
+                    }
+                    Err((_, its)) => used += its,
                 }
             }
-            if let Some((j, upper)) = blocking {
-                x.axpy(step, &d, 1.0);
-                x[j] = if upper { u[j] } else { l[j] };
-                pinned[j] = Some(upper);
+        }
+        let working = self.initial_working_set();
+        let z = start.clone();
+        match self.iterate(working.clone(), z.clone(), Rule::Dantzig, cap) {
+            Ok(mut opt) => {
+                opt.iterations += used;
+                Ok(opt)
+            }
+            Err((ActiveSetFailure::IterationLimit, its)) => {
+                used += its;
+                let mut opt = self
+                    .iterate(working, z, Rule::Bland, cap)
+                    .map_err(|(why, _)| why)?;
+                opt.iterations += used;
+                Ok(opt)
+            }
+            Err((why, _)) => Err(why),
+        }
+    }
+
+    /// The fixed equalities and the single-valued bound rows (redundant ones dropped).
+    fn initial_working_set(&self) -> WorkingSet {
+        let mut working = WorkingSet::new(self.dim());
+        for r in 0..self.equality.nrows() {
+            let member = Member {
+                id: Constraint::Equality(r),
+                side: Side::Fixed,
+                value: self.equality_target[r],
+            };
+            working.add(member, &self.row(member.id));
+        }
+        for r in 0..self.bounds.nrows() {
+            if self.lower[r] == self.upper[r] {
+                let member = Member {
+                    id: Constraint::Bound(r),
+                    side: Side::Fixed,
+                    value: self.lower[r],
+                };
+                working.add(member, &self.row(member.id));
+            }
+        }
+        working
+    }
+
+    /// The initial working set plus the guessed bounds, and its optimum, if that point
+    /// satisfies every bound row.
+    fn warm_start(&self, guess: &[(usize, Side)]) -> Option<(WorkingSet, DVector<f64>)> {
+        let mut working = self.initial_working_set();
+        for &(r, side) in guess {
+            let value = match side {
+                Side::Lower => self.lower[r],
+                Side::Upper => self.upper[r],
+                Side::Fixed => continue,
+            };
+            if r >= self.bounds.nrows() || !value.is_finite() || self.lower[r] == self.upper[r] {
                 continue;
             }
-            x = candidate;
-            // Optimal on this working set: check the pinned joints' multipliers.
-            match self.worst_multiplier(&x, &pinned)? {
+            let member = Member {
+                id: Constraint::Bound(r),
+                side,
+                value,
+            };
+            working.add(member, &self.row(member.id));
+        }
+        let z = self.working_optimum(&working);
+        let y = &self.bounds * &z;
+        let feasible = (0..y.len()).all(|r| {
+            let (lo, up) = (self.lower[r], self.upper[r]);
+            y[r] >= lo - FEASIBILITY_TOL * (1.0 + lo.abs())
+                && y[r] <= up + FEASIBILITY_TOL * (1.0 + up.abs())
+        });
+        feasible.then_some((working, z))
+    }
+
+    /// The minimiser of ½‖A z − c‖² on the working set, from the working set alone:
+    /// its least-norm point plus a basic minimiser along the free directions.
+    fn working_optimum(&self, working: &WorkingSet) -> DVector<f64> {
+        let z_p = working.least_norm_point();
+        let free = working.free_projector();
+        let projected = &self.a * &free;
+        let scale = (0..self.dim())
+            .map(|j| self.a.column(j).norm())
+            .fold(0.0, f64::max);
+        let rhs = &self.c - &self.a * &z_p;
+        let u = basic_least_squares(&projected, &rhs, RANK_TOL * scale).y;
+        z_p + free * u
+    }
+
+    /// The first bound row a step from z along `step` would cross (lowest index among
+    /// ties): its step fraction in [0, 1) and the member to hold.
+    fn ratio_test(
+        &self,
+        working: &WorkingSet,
+        z: &DVector<f64>,
+        step: &DVector<f64>,
+        skip: &[usize],
+    ) -> Option<(f64, Member)> {
+        let step_norm = step.norm();
+        let mut best: Option<(f64, Member)> = None;
+        for r in 0..self.bounds.nrows() {
+            if skip.contains(&r) || working.holds(Constraint::Bound(r)) {
+                continue;
+            }
+            let row = self.bounds.row(r);
+            let along = row.dot(&step.transpose());
+            let threshold = BLOCKING_TOL * row.norm() * step_norm;
+            let (bound, side) = if along > threshold {
+                (self.upper[r], Side::Upper)
+            } else if along < -threshold {
+                (self.lower[r], Side::Lower)
+            } else {
+                continue;
+            };
+            if !bound.is_finite() {
+                continue;
+            }
+            let fraction = ((bound - row.dot(&z.transpose())) / along).max(0.0);
+            if fraction < 1.0 && best.is_none_or(|(f, _)| fraction < f) {
+                let member = Member {
+                    id: Constraint::Bound(r),
+                    side,
+                    value: bound,
+                };
+                best = Some((fraction, member));
+            }
+        }
+        best
+    }
+
+    /// The held bound to release at a working-set optimum z, if any multiplier has the
+    /// wrong sign: its index in the working set.
+    fn to_release(&self, working: &WorkingSet, z: &DVector<f64>, rule: Rule) -> Option<usize> {
+        let g = self.gradient(z);
+        let lambda = working.multipliers(&g);
+        let tol = MULTIPLIER_TOL * (1.0 + g.amax());
+        let mut pick: Option<(usize, f64, Constraint)> = None;
+        for (i, (member, l)) in working.members().iter().zip(lambda).enumerate() {
+            let wrong = match member.side {
+                Side::Fixed => continue,
+                Side::Upper => -l,
+                Side::Lower => l,
+            };
+            if wrong.is_nan() || wrong <= tol {
+                continue;
+            }
+            let better = match (rule, pick) {
+                (_, None) => true,
+                (Rule::Dantzig, Some((_, w, _))) => wrong > w,
+                (Rule::Bland, Some((_, _, id))) => member.id < id,
+            };
+            if better {
+                pick = Some((i, wrong, member.id));
+            }
+        }
+        pick.map(|(i, _, _)| i)
+    }
+
+    /// The active-set loop from a working set and a point satisfying it. On failure,
+    /// also returns the iterations spent.
+    fn iterate(
+        &self,
+        mut working: WorkingSet,
+        mut z: DVector<f64>,
+        rule: Rule,
+        cap: u32,
+    ) -> Result<Optimum, (ActiveSetFailure, u32)> {
+        // After this many zero-length steps in a row the loop may be cycling.
+        let degenerate_run = self.dim() + 2;
+        let mut zero_steps = 0;
+        let mut skip: Vec<usize> = Vec::new();
+        for iteration in 1..=cap {
+            let target = self.working_optimum(&working);
+            if target.iter().any(|v| !v.is_finite()) {
+                return Err((ActiveSetFailure::NonFinite, iteration));
+            }
+            let step = &target - &z;
+            if let Some((fraction, member)) = self.ratio_test(&working, &z, &step, &skip) {
+                let row = self.row(member.id);
+                if working.add(member, &row) {
+                    z.axpy(fraction, &step, 1.0);
+                    zero_steps = if fraction == 0.0 { zero_steps + 1 } else { 0 };
+                    skip.clear();
+                } else if let Constraint::Bound(r) = member.id {
+                    // Dependent on the held rows (round-off in the step): the step
+                    // cannot really cross it; look again without it.
+                    skip.push(r);
+                }
+                continue;
+            }
+            z = target;
+            skip.clear();
+            let rule = if zero_steps > degenerate_run {
+                Rule::Bland
+            } else {
+                rule
+            };
+            match self.to_release(&working, &z, rule) {
+                Some(index) => working.remove(index, |m| self.row(m.id)),
                 None => {
-                    let pinned_joints = (0..n)
-                        .filter(|&j| pinned[j].is_some() && l[j] != u[j])
-                        .count();
-                    return Some(ActiveSetSolution {
-                        x: self.joint_box.clamp(&x),
-                        pinned_joints,
+                    let mut active: Vec<(usize, Side)> = working
+                        .members()
+                        .iter()
+                        .filter_map(|m| match (m.id, m.side) {
+                            (_, Side::Fixed) | (Constraint::Equality(_), _) => None,
+                            (Constraint::Bound(r), side) => Some((r, side)),
+                        })
+                        .collect();
+                    active.sort();
+                    return Ok(Optimum {
+                        z,
+                        active,
+                        iterations: iteration,
+                        warm: false,
                     });
                 }
-                Some(j) => pinned[j] = None,
             }
         }
-        None
-    }
-
-    /// Minimiser of ½‖Ax − c‖² with the pinned joints held at their current values and
-    /// E x = t; minimum ‖x_free‖ among minimisers. None if the constraints became
-    /// inconsistent.
-    fn subproblem(&self, x: &DVector<f64>, pinned: &[Option<bool>]) -> Option<DVector<f64>> {
-        let n = x.len();
-        let free: Vec<usize> = (0..n).filter(|&j| pinned[j].is_none()).collect();
-        let fixed_part = DVector::from_fn(n, |j, _| if pinned[j].is_some() { x[j] } else { 0.0 });
-        let e_f = DMatrix::from_fn(self.e.nrows(), free.len(), |r, k| self.e[(r, free[k])]);
-        let t_f = self.t - self.e * &fixed_part;
-        // E has orthonormal rows, so E_F's singular values are ≤ 1 and a dependent
-        // direction shows as round-off: cut absolutely.
-        let svd_e = JacobiSvd::new(&e_f);
-        let x_p = svd_e.solve_above(&t_f, RANK_TOL);
-        if (&e_f * &x_p - &t_f).amax() > 1e-9 * (1.0 + t_f.amax()) {
-            return None;
-        }
-        let basis = svd_e.row_space_above(RANK_TOL);
-        let projector = DMatrix::identity(free.len(), free.len()) - basis.transpose() * &basis;
-        let a_f = DMatrix::from_fn(self.a.nrows(), free.len(), |r, k| self.a[(r, free[k])]);
-        let rhs = self.c - self.a * &fixed_part - &a_f * &x_p;
-        // Scale of A_F P is that of A_F (P is a projection): cut relative to ‖A_F‖.
-        let cut = RANK_TOL * a_f.norm().max(f64::MIN_POSITIVE);
-        let z = JacobiSvd::new(&(&a_f * &projector)).solve_above(&rhs, cut);
-        let x_f = x_p + z;
-        let mut out = fixed_part;
-        for (k, &j) in free.iter().enumerate() {
-            out[j] = x_f[k];
-        }
-        out.iter().all(|v| v.is_finite()).then_some(out)
-    }
-
-    /// `Some(None)`: the KKT conditions hold; `Some(Some(j))`: release pinned joint j,
-    /// whose multiplier most violates its sign; `None`: cannot tell (degenerate).
-    fn worst_multiplier(&self, x: &DVector<f64>, pinned: &[Option<bool>]) -> Option<Option<usize>> {
-        let n = x.len();
-        let g = self.a.transpose() * (self.a * x - self.c);
-        let free: Vec<usize> = (0..n).filter(|&j| pinned[j].is_none()).collect();
-        // λ from the free rows: E_Fᵀ λ = −g_F. It is unique only if E_F has full row
-        // rank; otherwise the minimum-norm λ is one candidate, which certifies the
-        // optimum if its multipliers have the right signs, and proves nothing if not.
-        let e_ft = DMatrix::from_fn(free.len(), self.e.nrows(), |k, r| self.e[(r, free[k])]);
-        let g_f = DVector::from_fn(free.len(), |k, _| -g[free[k]]);
-        let svd = JacobiSvd::new(&e_ft);
-        let degenerate = svd.rank_above(RANK_TOL) < self.e.nrows();
-        let lambda = svd.solve_above(&g_f, RANK_TOL);
-        if (&e_ft * &lambda - &g_f).amax() > 1e-8 * (1.0 + g.amax()) {
-            return None; // not optimal on the working set: numerical trouble
-        }
-        let nu = -(g + self.e.transpose() * lambda);
-        let tol = 1e-10 * (1.0 + nu.amax());
-        let mut worst: Option<(usize, f64)> = None;
-        for j in 0..n {
-            let (l, u) = (self.joint_box.lower[j], self.joint_box.upper[j]);
-            let wrong = match pinned[j] {
-                _ if l == u => 0.0,   // a single allowed value: any multiplier
-                Some(true) => -nu[j], // at the upper bound ν must be ≥ 0
-                Some(false) => nu[j], // at the lower bound ν must be ≤ 0
-                None => 0.0,
-            };
-            if wrong > tol && worst.is_none_or(|(_, w)| wrong > w) {
-                worst = Some((j, wrong));
-            }
-        }
-        match worst {
-            Some(_) if degenerate => None,
-            _ => Some(worst.map(|(j, _)| j)),
-        }
+        Err((ActiveSetFailure::IterationLimit, cap))
     }
 }

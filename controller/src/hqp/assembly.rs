@@ -29,24 +29,17 @@ use crate::linalg::JacobiSvd;
 /// * a satisfied inequality row keeps its bounds, widened to contain `J_r q̇*` against
 ///   round-off.
 ///
-/// The equalities of all higher levels, and the joint-box rows pinned by lower = upper,
-/// are kept as one orthonormal basis `E q̇ = E q̇*` of their row space: stacked levels
-/// easily repeat a direction (two 6-D levels on a 9-joint arm share at least three),
-/// and redundant equalities would make the interior-point problem degenerate.
+/// The equalities are kept as they come (stacked levels easily repeat a direction: two
+/// 6-D levels on a 9-joint arm share at least three). The active-set solver drops the
+/// redundant ones as it factorises its working set; for Clarabel, whose interior-point
+/// problem redundant equalities would make degenerate, [`assemble`] replaces them by
+/// an orthonormal basis of their row space (an SVD, on the reference path only).
 #[derive(Debug, Clone, PartialEq)]
 pub struct HigherLevels {
     n: usize,
-    /// Raw equality rows and their targets, as fixed so far (pinned box joints first).
-    raw_rows: Vec<DVector<f64>>,
-    raw_targets: Vec<f64>,
-    /// Orthonormal basis of the raw equality rows (r×n) and its targets.
+    /// Equality rows of the task levels fixed so far (r×n), possibly redundant.
     pub equality: DMatrix<f64>,
-    /// The same for the task levels' equalities alone (without pinned box joints): what
-    /// the active-set solver needs, since it pins joints itself.
-    pub task_equality: DMatrix<f64>,
-    /// Targets of `task_equality`.
-    pub task_equality_target: DVector<f64>,
-    /// Targets of `equality`.
+    /// Their targets J_r q̇* (consistent: q̇* satisfies all of them).
     pub equality_target: DVector<f64>,
     /// Satisfied inequality rows of higher levels.
     pub inequality: DMatrix<f64>,
@@ -54,10 +47,10 @@ pub struct HigherLevels {
     pub inequality_lower: DVector<f64>,
     /// Their (widened) upper bounds.
     pub inequality_upper: DVector<f64>,
-    /// Joints whose box is pinned (lower = upper); their unit rows live in `equality`.
-    /// (Raw targets are kept for documentation of what was fixed; the orthonormal
-    /// targets are recomputed from q̇* each time.)
+    /// Joints whose box is pinned (lower = upper).
     pub pinned_joints: Vec<usize>,
+    /// The last command fixed (satisfies every row above), or the box's safest one.
+    anchor: DVector<f64>,
 }
 
 /// Violation above which an inequality row counts as not satisfied by its level.
@@ -72,77 +65,84 @@ impl HigherLevels {
         let pinned_joints: Vec<usize> = (0..n)
             .filter(|&j| joint_box.lower[j] == joint_box.upper[j])
             .collect();
-        let raw_rows: Vec<DVector<f64>> = pinned_joints
-            .iter()
-            .map(|&j| {
-                let mut unit = DVector::zeros(n);
-                unit[j] = 1.0;
-                unit
-            })
-            .collect();
-        let raw_targets: Vec<f64> = pinned_joints.iter().map(|&j| joint_box.lower[j]).collect();
         Self {
             n,
-            equality: DMatrix::from_fn(raw_rows.len(), n, |r, c| raw_rows[r][c]),
-            equality_target: DVector::from_column_slice(&raw_targets),
-            raw_rows,
-            raw_targets,
-            task_equality: DMatrix::zeros(0, n),
-            task_equality_target: DVector::zeros(0),
+            equality: DMatrix::zeros(0, n),
+            equality_target: DVector::zeros(0),
             inequality: DMatrix::zeros(0, n),
             inequality_lower: DVector::zeros(0),
             inequality_upper: DVector::zeros(0),
             pinned_joints,
+            anchor: joint_box.safest(),
         }
     }
 
     /// Fixes `rows`, solved at `qdot_star`, for every later level.
     pub fn fix(&mut self, rows: &Rows, qdot_star: &DVector<f64>) {
         let y = &rows.jacobian * qdot_star;
-        let mut ineq: Vec<(usize, f64, f64)> = Vec::new();
+        let mut equalities: Vec<usize> = Vec::new();
+        let mut inequalities: Vec<(usize, f64, f64)> = Vec::new();
         for r in 0..rows.dim() {
             let (lo, up) = (rows.lower[r], rows.upper[r]);
             let violation = (lo - y[r]).max(y[r] - up);
             if lo == up || violation > VIOLATED {
-                self.raw_rows.push(rows.jacobian.row(r).transpose());
-                self.raw_targets.push(y[r]);
-            } else {
-                ineq.push((r, lo.min(y[r]), up.max(y[r])));
+                equalities.push(r);
+            } else if lo.is_finite() || up.is_finite() {
+                inequalities.push((r, lo.min(y[r]), up.max(y[r])));
             }
         }
-        let m0 = self.inequality.nrows();
-        let m = m0 + ineq.len();
+        let (k0, m0) = (self.equality.nrows(), self.inequality.nrows());
+        let mut equality = DMatrix::zeros(k0 + equalities.len(), self.n);
+        equality.rows_mut(0, k0).copy_from(&self.equality);
+        let mut target = DVector::zeros(k0 + equalities.len());
+        target.rows_mut(0, k0).copy_from(&self.equality_target);
+        for (i, &r) in equalities.iter().enumerate() {
+            equality.row_mut(k0 + i).copy_from(&rows.jacobian.row(r));
+            target[k0 + i] = y[r];
+        }
+        let m = m0 + inequalities.len();
         let mut jac = DMatrix::zeros(m, self.n);
         jac.rows_mut(0, m0).copy_from(&self.inequality);
         let mut lower = DVector::zeros(m);
         let mut upper = DVector::zeros(m);
         lower.rows_mut(0, m0).copy_from(&self.inequality_lower);
         upper.rows_mut(0, m0).copy_from(&self.inequality_upper);
-        for (i, &(r, lo, up)) in ineq.iter().enumerate() {
+        for (i, &(r, lo, up)) in inequalities.iter().enumerate() {
             jac.row_mut(m0 + i).copy_from(&rows.jacobian.row(r));
             lower[m0 + i] = lo;
             upper[m0 + i] = up;
         }
+        self.equality = equality;
+        self.equality_target = target;
         self.inequality = jac;
         self.inequality_lower = lower;
         self.inequality_upper = upper;
-        self.orthonormalise(qdot_star);
+        self.anchor = qdot_star.clone();
     }
 
-    /// Replaces the raw equality rows by an orthonormal basis of their row space (SVD),
-    /// with targets taken at q̇* (which satisfies all of them).
-    fn orthonormalise(&mut self, qdot_star: &DVector<f64>) {
-        let k = self.raw_rows.len();
-        if k == 0 {
-            return;
-        }
-        let stacked = DMatrix::from_fn(k, self.n, |r, c| self.raw_rows[r][c]);
-        self.equality = JacobiSvd::new(&stacked).row_space(RANK_TOL);
-        self.equality_target = &self.equality * qdot_star;
+    /// The last command fixed (or the box's safest command before level 2).
+    pub fn anchor(&self) -> &DVector<f64> {
+        &self.anchor
+    }
+
+    /// An orthonormal basis of the fixed equalities' row space, the pinned joints'
+    /// unit rows included, with its targets (SVD; for the Clarabel reference path).
+    pub fn orthonormal_equality(&self) -> (DMatrix<f64>, DVector<f64>) {
         let pinned = self.pinned_joints.len();
-        let tasks = stacked.rows(pinned, k - pinned).into_owned();
-        self.task_equality = JacobiSvd::new(&tasks).row_space(RANK_TOL);
-        self.task_equality_target = &self.task_equality * qdot_star;
+        let k = pinned + self.equality.nrows();
+        if k == 0 {
+            return (DMatrix::zeros(0, self.n), DVector::zeros(0));
+        }
+        let mut stacked = DMatrix::zeros(k, self.n);
+        for (i, &j) in self.pinned_joints.iter().enumerate() {
+            stacked[(i, j)] = 1.0;
+        }
+        stacked
+            .rows_mut(pinned, k - pinned)
+            .copy_from(&self.equality);
+        let basis = JacobiSvd::new(&stacked).row_space(RANK_TOL);
+        let target = &basis * &self.anchor;
+        (basis, target)
     }
 }
 
@@ -220,12 +220,13 @@ pub fn assemble(
     let m = level.dim();
     let mut zero: Vec<Constraint> = Vec::new();
     let mut nonneg: Vec<Constraint> = Vec::new();
-    for r in 0..higher.equality.nrows() {
-        let t = higher.equality_target[r];
+    let (equality, equality_target) = higher.orthonormal_equality();
+    for r in 0..equality.nrows() {
+        let t = equality_target[r];
         push_bounds(
             &mut zero,
             &mut nonneg,
-            Coeffs::Jacobian(&higher.equality, r),
+            Coeffs::Jacobian(&equality, r),
             None,
             t,
             t,
@@ -255,7 +256,7 @@ pub fn assemble(
     }
     for j in 0..n {
         if higher.pinned_joints.contains(&j) {
-            continue; // already in `higher.equality`
+            continue; // already in the orthonormal equalities
         }
         push_bounds(
             &mut zero,

@@ -24,7 +24,9 @@
 
 mod active_set;
 pub mod assembly;
+mod level_problem;
 pub mod solver;
+mod working_set;
 
 use nalgebra::{DMatrix, DVector};
 

@@ -1,20 +1,30 @@
-//! The HQP cascade, solved level by level with Clarabel (interior point).
+//! The HQP cascade, solved level by level.
 //!
-//! One Clarabel solver is kept per level. When the next tick's level has the same
-//! structure (same rows, same finite bounds), its numbers are written into the existing
-//! solver instead of building a new one: no allocation, no new symbolic factorisation.
+//! By default every level is solved by the exact active-set method of
+//! [`super::active_set`] (the 100 Hz path calls no general QP solver), warm-started
+//! from the bounds the same level held at the previous tick. With
+//! [`HqpSettings::active_set`] off, every level goes to Clarabel (interior point)
+//! instead: the reference the property tests compare against. One Clarabel solver is
+//! kept per level; when the next tick's level has the same structure its numbers are
+//! written into the existing solver.
+//!
 //! After the last level, a minimum-norm level picks the smallest command among its
-//! optima (closed form in the usual case). A status other than solved never panics: the level is reported as failed and the
-//! command falls back to the solution of the last level that did solve — for level 2
-//! that is [`JointBox::safest`], the smallest command the joint box allows.
+//! optima (closed form in the usual case). A status other than solved never panics: the
+//! level is reported as failed and the command falls back to the solution of the last
+//! level that did solve — for level 2 that is [`JointBox::safest`], the smallest command
+//! the joint box allows.
 
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::{DMatrix, DVector};
 
-use super::active_set::BoxedLeastSquares;
+use super::active_set::{DenseProblem, Optimum};
 use super::assembly::{assemble, HigherLevels, LevelQp};
+use super::level_problem::{LevelProblem, Shape};
+use super::working_set::{Member, Side, WorkingSet};
 use super::{JointBox, Rows, Stack};
 use crate::error::Result;
+
+pub use super::active_set::ActiveSetFailure;
 
 /// Tuning of the cascade (the scenario file's `[controller.hqp]`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -30,9 +40,10 @@ pub struct HqpSettings {
     pub tolerance: f64,
     /// Accept Clarabel's `AlmostSolved` (reduced accuracy) as a usable solution.
     pub accept_almost_solved: bool,
-    /// Solve all-equality levels under equality-only higher levels with the exact
-    /// active-set method (see [`super::active_set`]); Clarabel takes the rest, and any
-    /// case the active set cannot certify. Off: every level goes to Clarabel.
+    /// Solve every level with the exact active-set method (see
+    /// [`super::active_set`]; default). Off: every level goes to Clarabel, the
+    /// reference solver the tests compare against (the Clarabel keys above apply only
+    /// then).
     pub active_set: bool,
 }
 
@@ -64,9 +75,8 @@ impl Default for HqpSettings {
 pub enum LevelStatus {
     /// Solved to full accuracy by the QP.
     Solved,
-    /// An all-equality level under equality-only higher levels, solved exactly by the
-    /// active-set method of [`super::active_set`] (no QP); `pinned_joints` of them
-    /// ended at a bound of the joint box.
+    /// Solved exactly by the active-set method of [`super::active_set`] (no QP);
+    /// `pinned_joints` joints ended at a bound of the joint box.
     ActiveSet {
         /// Joints at a bound of the box in the solution.
         pinned_joints: usize,
@@ -89,6 +99,8 @@ pub enum LevelFailure {
     NonFinite,
     /// Clarabel refused the problem at setup (the text is its message).
     Setup(String),
+    /// The active-set method gave up (it should not: this is a bug to report).
+    ActiveSet(ActiveSetFailure),
 }
 
 impl std::fmt::Display for LevelFailure {
@@ -97,6 +109,7 @@ impl std::fmt::Display for LevelFailure {
             LevelFailure::Solver(status) => write!(f, "Clarabel ended with {status:?}"),
             LevelFailure::NonFinite => write!(f, "Clarabel's solution is not finite"),
             LevelFailure::Setup(why) => write!(f, "solver setup: {why}"),
+            LevelFailure::ActiveSet(why) => write!(f, "{why}"),
         }
     }
 }
@@ -112,8 +125,10 @@ pub struct LevelReport {
     pub slack: DVector<f64>,
     /// The slack cost ½ w*ᵀ Q_w w* this level could not avoid.
     pub slack_cost: f64,
-    /// Interior-point iterations.
+    /// Interior-point iterations (Clarabel) or working sets solved (active set).
     pub iterations: u32,
+    /// Whether the active set started from the bounds this level held last tick.
+    pub warm_started: bool,
 }
 
 /// The command of one tick and how it was obtained.
@@ -133,9 +148,8 @@ pub struct HqpSolution {
 /// How the command was picked among the optima of the last level.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MinimumNorm {
-    /// Closed form: the last level's active-set solution pinned no joint (it is then the
-    /// projection onto its optimal set), or the projection of 0 onto the fixed
-    /// equalities satisfied every other constraint.
+    /// Closed form: the projection of 0 onto the fixed equalities satisfied every
+    /// other constraint.
     ClosedForm,
     /// A QP was needed (box or inequalities active).
     Qp,
@@ -152,6 +166,20 @@ impl HqpSolution {
     pub fn ok(&self) -> bool {
         self.failed_level.is_none()
     }
+
+    /// Whether every level and the minimum-norm selection were solved by the exact
+    /// method (active set or closed form), with no QP: what the 100 Hz path requires.
+    pub fn solved_exactly(&self) -> bool {
+        self.ok()
+            && self
+                .levels
+                .iter()
+                .all(|l| matches!(l.status, LevelStatus::ActiveSet { .. }))
+            && matches!(
+                self.min_norm,
+                MinimumNorm::ClosedForm | MinimumNorm::ActiveSet
+            )
+    }
 }
 
 struct CachedLevel {
@@ -159,10 +187,19 @@ struct CachedLevel {
     solver: DefaultSolver<f64>,
 }
 
-/// Solves [`Stack`]s. Keep one per control loop: it caches a solver per level.
+/// The bounds a level held at its last optimum, for the next tick's warm start.
+#[derive(Debug, Clone)]
+struct WarmStart {
+    shape: Shape,
+    active: Vec<(usize, Side)>,
+}
+
+/// Solves [`Stack`]s. Keep one per control loop: it keeps each level's last active
+/// set (and, on the reference path, a Clarabel solver per level).
 pub struct HqpSolver {
     settings: HqpSettings,
     cache: Vec<Option<CachedLevel>>,
+    warm: Vec<Option<WarmStart>>,
 }
 
 impl HqpSolver {
@@ -171,6 +208,7 @@ impl HqpSolver {
         Self {
             settings,
             cache: Vec::new(),
+            warm: Vec::new(),
         }
     }
 
@@ -184,15 +222,18 @@ impl HqpSolver {
     pub fn solve(&mut self, stack: &Stack) -> Result<HqpSolution> {
         stack.validate()?;
         let box1: &JointBox = &stack.joint_box;
+        let n = box1.dim();
         let mut qdot = box1.safest();
         let mut higher = HigherLevels::new(box1);
-        // Whether the last level's command is already the smallest among its optima.
-        let mut min_norm_done = false;
         let mut reports = Vec::with_capacity(stack.levels.len());
         let mut failed_level = None;
-        // One cached solver per level, plus one for the minimum-norm level.
-        if self.cache.len() < stack.levels.len() + 1 {
-            self.cache.resize_with(stack.levels.len() + 1, || None);
+        // One slot per level, plus one for the minimum-norm level.
+        let slots = stack.levels.len() + 1;
+        if self.cache.len() < slots {
+            self.cache.resize_with(slots, || None);
+        }
+        if self.warm.len() < slots {
+            self.warm.resize_with(slots, || None);
         }
         for (i, level) in stack.levels.iter().enumerate() {
             let skipped = || LevelReport {
@@ -201,66 +242,59 @@ impl HqpSolver {
                 slack: DVector::zeros(0),
                 slack_cost: 0.0,
                 iterations: 0,
+                warm_started: false,
             };
             if failed_level.is_some() {
                 reports.push(skipped());
                 continue;
             }
-            let exact = if self.settings.active_set {
-                equality_level(box1, &higher, &level.rows, &qdot)
+            let solved = if self.settings.active_set {
+                self.exact_level(i, box1, &higher, &level.rows, &qdot)
             } else {
-                None
-            };
-            let (status, x, iterations) = match exact {
-                Some((solution, pinned_joints)) => {
-                    // With no joint at a bound the active set's answer is the projection
-                    // onto the level's optimal set: already the smallest command.
-                    min_norm_done = pinned_joints == 0;
-                    let mut x: Vec<f64> = solution.iter().copied().collect();
-                    x.extend((&level.rows.upper - &level.rows.jacobian * &solution).iter());
-                    (LevelStatus::ActiveSet { pinned_joints }, x, 0)
-                }
-                None => {
-                    min_norm_done = false;
-                    let qp = assemble(box1, &higher, &level.rows, self.settings.regularization);
-                    self.solve_level(i, qp)
+                let qp = assemble(box1, &higher, &level.rows, self.settings.regularization);
+                let (status, x, iterations) = self.solve_level(i, qp);
+                match status {
+                    LevelStatus::Failed(why) => Err((why, iterations)),
+                    status => Ok((
+                        status,
+                        DVector::from_column_slice(&x[..n]),
+                        iterations,
+                        false,
+                    )),
                 }
             };
-            match status {
-                LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. } => {
-                    let n = box1.dim();
-                    qdot = box1.clamp(&DVector::from_column_slice(&x[..n]));
-                    let slack = DVector::from_column_slice(&x[n..]);
+            match solved {
+                Ok((status, x, iterations, warm_started)) => {
+                    qdot = box1.clamp(&x);
+                    let slack = row_slack(&level.rows, &qdot);
                     let slack_cost = 0.5
                         * slack
                             .iter()
                             .zip(level.rows.weight.iter())
                             .map(|(w, q)| q * w * w)
                             .sum::<f64>();
-                    if i + 1 < stack.levels.len() || !min_norm_done {
-                        higher.fix(&level.rows, &qdot);
-                    }
+                    higher.fix(&level.rows, &qdot);
                     reports.push(LevelReport {
                         name: level.name.clone(),
                         status,
                         slack,
                         slack_cost,
                         iterations,
+                        warm_started,
                     });
                 }
-                failed => {
+                Err((why, iterations)) => {
                     failed_level = Some(i);
                     reports.push(LevelReport {
-                        status: failed,
+                        status: LevelStatus::Failed(why),
                         iterations,
                         ..skipped()
                     });
                 }
             }
         }
-        let min_norm = match (failed_level, min_norm_done) {
-            (None, true) => MinimumNorm::ClosedForm,
-            (None, false) if !stack.levels.is_empty() => {
+        let min_norm = match failed_level {
+            None if !stack.levels.is_empty() => {
                 let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
                 qdot = q;
                 how
@@ -275,12 +309,60 @@ impl HqpSolver {
         })
     }
 
+    /// Level `slot` by the active set, warm-started from its last active bounds:
+    /// (status, q̇, iterations, warm-started) or why it failed.
+    #[allow(clippy::type_complexity)]
+    fn exact_level(
+        &mut self,
+        slot: usize,
+        joint_box: &JointBox,
+        higher: &HigherLevels,
+        rows: &Rows,
+        qdot: &DVector<f64>,
+    ) -> std::result::Result<(LevelStatus, DVector<f64>, u32, bool), (LevelFailure, u32)> {
+        let problem = LevelProblem::task(joint_box, higher, rows);
+        let start = problem.start(Some(rows), qdot);
+        match self.run_active_set(slot, &problem.dense, &start) {
+            Ok(opt) => {
+                let n = joint_box.dim();
+                let pinned_joints = opt.active.iter().filter(|&&(r, _)| r < n).count();
+                Ok((
+                    LevelStatus::ActiveSet { pinned_joints },
+                    opt.z.rows(0, n).into_owned(),
+                    opt.iterations,
+                    opt.warm,
+                ))
+            }
+            Err(why) => Err((LevelFailure::ActiveSet(why), 0)),
+        }
+    }
+
+    /// Solves `problem` with the warm start of `slot` and stores the new one.
+    fn run_active_set(
+        &mut self,
+        slot: usize,
+        problem: &DenseProblem,
+        start: &DVector<f64>,
+    ) -> std::result::Result<Optimum, ActiveSetFailure> {
+        let shape = Shape::of(problem);
+        let guess = self.warm[slot]
+            .as_ref()
+            .filter(|w| w.shape == shape)
+            .map(|w| w.active.as_slice());
+        let result = problem.solve(start, guess);
+        self.warm[slot] = result.as_ref().ok().map(|opt| WarmStart {
+            shape,
+            active: opt.active.clone(),
+        });
+        result
+    }
+
     /// The last, implicit level: the smallest ‖q̇‖ that keeps every level's optimum.
-    /// The tiny ε of the task levels makes them strictly convex but cannot pick the
-    /// command inside a level's optimal set accurately (its cost is below the solver's
-    /// tolerance); without this level the self-motion of a redundant arm would be
-    /// arbitrary. Closed form when the projection onto the fixed equalities already
-    /// satisfies the box and the inequalities (the usual case), a QP otherwise.
+    /// The levels' optima are not unique on a redundant arm (and the active set returns
+    /// any one of them); without this level the self-motion would be arbitrary. Closed
+    /// form when the projection of 0 onto the fixed equalities already satisfies the
+    /// box and the inequalities (the usual case), the active set (or, on the reference
+    /// path, a QP) otherwise.
     fn minimum_norm(
         &mut self,
         slot: usize,
@@ -289,25 +371,26 @@ impl HqpSolver {
         qdot: DVector<f64>,
     ) -> (DVector<f64>, MinimumNorm) {
         let n = joint_box.dim();
-        if self.settings.active_set && higher.inequality.nrows() == 0 {
-            let problem = BoxedLeastSquares {
-                a: &DMatrix::identity(n, n),
-                c: &DVector::zeros(n),
-                e: &higher.task_equality,
-                t: &higher.task_equality_target,
-                joint_box,
-            };
-            if let Some(solution) = problem.solve(&qdot) {
-                return (solution.x, MinimumNorm::ActiveSet);
-            }
-        }
-        let candidate = higher.equality.transpose() * &higher.equality_target;
+        let candidate = if self.settings.active_set {
+            least_norm_point(higher)
+        } else {
+            let (basis, target) = higher.orthonormal_equality();
+            basis.transpose() * target
+        };
         let y = &higher.inequality * &candidate;
         let inequalities_hold = (0..y.len()).all(|r| {
             y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9
         });
         if inequalities_hold && joint_box.contains(&candidate, 1e-12) {
             return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
+        }
+        if self.settings.active_set {
+            let problem = LevelProblem::minimum_norm(joint_box, higher);
+            let start = problem.start(None, &qdot);
+            return match self.run_active_set(slot, &problem.dense, &start) {
+                Ok(opt) => (joint_box.clamp(&opt.z), MinimumNorm::ActiveSet),
+                Err(why) => (qdot, MinimumNorm::Failed(LevelFailure::ActiveSet(why))),
+            };
         }
         // No task rows and Q_u = I: the QP is min ½‖q̇‖² over everything fixed so far.
         let no_rows = Rows::equality(DMatrix::zeros(0, n), DVector::zeros(0), DVector::zeros(0));
@@ -399,33 +482,36 @@ impl HqpSolver {
     }
 }
 
-/// The exact active-set solution of an all-equality level, when its structure allows
-/// (higher levels fixed only equalities): returns the command and the number of joints
-/// pinned at a bound, or None for Clarabel to decide.
-fn equality_level(
-    joint_box: &JointBox,
-    higher: &HigherLevels,
-    rows: &Rows,
-    start: &DVector<f64>,
-) -> Option<(DVector<f64>, usize)> {
-    let all_equalities = (0..rows.dim()).all(|r| rows.lower[r] == rows.upper[r]);
-    if !all_equalities || higher.inequality.nrows() > 0 {
-        return None;
+/// Each row's slack at q̇: how far J_r q̇ must move to reach [lower_r, upper_r].
+fn row_slack(rows: &Rows, qdot: &DVector<f64>) -> DVector<f64> {
+    let y = &rows.jacobian * qdot;
+    DVector::from_fn(rows.dim(), |r, _| {
+        y[r].clamp(rows.lower[r], rows.upper[r]) - y[r]
+    })
+}
+
+/// The smallest q̇ satisfying the fixed equalities and pinned joints (which are
+/// consistent: the last command satisfies them), by Gram–Schmidt, without an SVD.
+fn least_norm_point(higher: &HigherLevels) -> DVector<f64> {
+    let n = higher.equality.ncols();
+    let mut working = WorkingSet::new(n);
+    for &j in &higher.pinned_joints {
+        let mut unit = DVector::zeros(n);
+        unit[j] = 1.0;
+        let member = Member {
+            id: super::active_set::Constraint::Bound(j),
+            side: Side::Fixed,
+            value: higher.anchor()[j],
+        };
+        working.add(member, &unit);
     }
-    // ½‖W^½ (J x − b)‖² is the level's slack cost with the slack eliminated.
-    let sqrt_w = rows.weight.map(f64::sqrt);
-    let mut a = rows.jacobian.clone();
-    for r in 0..rows.dim() {
-        a.row_mut(r).scale_mut(sqrt_w[r]);
+    for r in 0..higher.equality.nrows() {
+        let member = Member {
+            id: super::active_set::Constraint::Equality(r),
+            side: Side::Fixed,
+            value: higher.equality_target[r],
+        };
+        working.add(member, &higher.equality.row(r).transpose());
     }
-    let c = rows.upper.component_mul(&sqrt_w);
-    let problem = BoxedLeastSquares {
-        a: &a,
-        c: &c,
-        e: &higher.task_equality,
-        t: &higher.task_equality_target,
-        joint_box,
-    };
-    let solution = problem.solve(start)?;
-    Some((solution.x, solution.pinned_joints))
+    working.least_norm_point()
 }

@@ -1,0 +1,159 @@
+//! The working set of the active-set method: the constraints held with equality, as an
+//! orthonormal basis of their rows (Gram–Schmidt, twice) and the triangular factor that
+//! maps it back to them. No SVD: a row is added only when it is independent of the
+//! rows already in, so the factor stays invertible.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::active_set::Constraint;
+
+/// A row whose part outside the working set's span is below this fraction of its norm
+/// counts as dependent (and is not added).
+pub(crate) const DEPENDENT: f64 = 1e-10;
+
+/// Which side of a constraint is held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub(crate) enum Side {
+    /// An equality (fixed equality row, or a bound row whose two sides coincide): its
+    /// multiplier may take either sign and it is never released.
+    Fixed,
+    /// Held at its lower bound: its multiplier must be ≤ 0.
+    Lower,
+    /// Held at its upper bound: its multiplier must be ≥ 0.
+    Upper,
+}
+
+/// One held constraint and the value it is held at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Member {
+    /// The constraint.
+    pub id: Constraint,
+    /// The side held.
+    pub side: Side,
+    /// Its right-hand side (the bound's value).
+    pub value: f64,
+}
+
+/// Held constraints C_W z = d_W as C_W = L B with B's rows orthonormal and L lower
+/// triangular with a positive diagonal.
+#[derive(Debug, Clone)]
+pub(crate) struct WorkingSet {
+    dim: usize,
+    members: Vec<Member>,
+    /// Orthonormal rows b_i (k of them, each of length `dim`).
+    basis: Vec<DVector<f64>>,
+    /// Row i of L: coefficients of constraint i on b_0..b_i.
+    factor: Vec<Vec<f64>>,
+}
+
+impl WorkingSet {
+    /// An empty working set over `dim` variables.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            dim,
+            members: Vec::new(),
+            basis: Vec::new(),
+            factor: Vec::new(),
+        }
+    }
+
+    /// The held constraints, in the order they were added.
+    pub fn members(&self) -> &[Member] {
+        &self.members
+    }
+
+    /// Whether `id` is held.
+    pub fn holds(&self, id: Constraint) -> bool {
+        self.members.iter().any(|m| m.id == id)
+    }
+
+    /// Adds `member` with row `row` if the row is independent of those held; returns
+    /// whether it was added.
+    pub fn add(&mut self, member: Member, row: &DVector<f64>) -> bool {
+        let row_norm = row.norm();
+        if row_norm.is_nan() || row_norm <= 0.0 {
+            return false;
+        }
+        let mut residual = row.clone();
+        let mut coeffs = vec![0.0; self.basis.len() + 1];
+        // Classical Gram–Schmidt, repeated once: "twice is enough" for orthogonality to
+        // round-off even when the row is nearly dependent.
+        for _ in 0..2 {
+            for (i, b) in self.basis.iter().enumerate() {
+                let c = b.dot(&residual);
+                coeffs[i] += c;
+                residual.axpy(-c, b, 1.0);
+            }
+        }
+        let rest = residual.norm();
+        if rest.is_nan() || rest <= DEPENDENT * row_norm {
+            return false;
+        }
+        *coeffs.last_mut().expect("one coefficient at least") = rest;
+        self.basis.push(residual / rest);
+        self.factor.push(coeffs);
+        self.members.push(member);
+        true
+    }
+
+    /// Releases the member at `index`, rebuilding the factorisation of the others in
+    /// their order (rows are re-read through `row_of`).
+    pub fn remove(&mut self, index: usize, row_of: impl Fn(&Member) -> DVector<f64>) {
+        let kept: Vec<Member> = self
+            .members
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| i != index)
+            .map(|(_, m)| *m)
+            .collect();
+        *self = Self::new(self.dim);
+        for m in kept {
+            let row = row_of(&m);
+            // They were independent together with one more row, so they still are.
+            self.add(m, &row);
+        }
+    }
+
+    /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
+    pub fn least_norm_point(&self) -> DVector<f64> {
+        let v = self.forward_solve(&self.members.iter().map(|m| m.value).collect::<Vec<_>>());
+        let mut z = DVector::zeros(self.dim);
+        for (b, vi) in self.basis.iter().zip(v) {
+            z.axpy(vi, b, 1.0);
+        }
+        z
+    }
+
+    /// The projector I − BᵀB onto the directions every held constraint leaves free.
+    pub fn free_projector(&self) -> DMatrix<f64> {
+        let mut p = DMatrix::identity(self.dim, self.dim);
+        for b in &self.basis {
+            p.ger(-1.0, b, b, 1.0);
+        }
+        p
+    }
+
+    /// Multipliers λ of the held constraints for gradient `g` at a point optimal on the
+    /// working set: g + C_Wᵀ λ = 0, i.e. Lᵀ λ = −B g.
+    pub fn multipliers(&self, g: &DVector<f64>) -> Vec<f64> {
+        let k = self.members.len();
+        let rhs: Vec<f64> = self.basis.iter().map(|b| -b.dot(g)).collect();
+        let mut lambda = vec![0.0; k];
+        for i in (0..k).rev() {
+            let tail: f64 = (i + 1..k).map(|j| self.factor[j][i] * lambda[j]).sum();
+            lambda[i] = (rhs[i] - tail) / self.factor[i][i];
+        }
+        lambda
+    }
+
+    /// L⁻¹ d by forward substitution.
+    fn forward_solve(&self, d: &[f64]) -> Vec<f64> {
+        let k = self.members.len();
+        let mut v = vec![0.0; k];
+        for i in 0..k {
+            let head: f64 = (0..i).map(|j| self.factor[i][j] * v[j]).sum();
+            v[i] = (d[i] - head) / self.factor[i][i];
+        }
+        v
+    }
+}
