@@ -3,57 +3,23 @@
 //!
 //! `cargo bench -p vinebench-controller --bench tick`
 //!
-//! Criterion measures the tick on a moving reference in the two regimes (box free, and
-//! joints at bounds), then a latency run times every tick of a harvesting reach
-//! (min-jerk, 32 cm in 2.5 s, which drives the 0.07 m/s torso lift and other joints
-//! into their bounds on two thirds of the ticks) and prints median, p90, p99 and max.
+//! Criterion measures the tick on a moving reference in the two autonomous regimes (box
+//! free, and joints at bounds), then a latency run times every tick of 30 closed loops
+//! of each regime of [`regimes`] — box free, the fast harvesting reach (32 cm in 2.5 s,
+//! which drives the 0.07 m/s torso lift and other joints into their bounds on two thirds
+//! of the ticks), hand-guiding, teleoperation with camera centring — and prints median,
+//! p90, p99 and max, and how many ticks the exact path did not solve (it must be 0).
+
+mod regimes;
 
 use criterion::Criterion;
-use nalgebra::{DVector, Isometry3, Translation3, Vector3};
+use nalgebra::Vector3;
+use regimes::{model, reach_reference, run, start_pose, Regime, TS};
 use std::hint::black_box;
-use std::time::Instant;
-use vinebench_controller::hqp::solver::{LevelStatus, MinimumNorm};
+use vinebench_controller::hqp::solver::LevelStatus;
 use vinebench_controller::kinematics::Kinematics;
-use vinebench_controller::model::{ChainSpec, RobotModel};
-use vinebench_controller::spatial::{Twist, Wrench};
-use vinebench_controller::tasks::admittance::Reference;
-use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
-
-const TS: f64 = 0.01;
-
-fn model() -> RobotModel {
-    let urdf = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../assets/robot/vinebench_dual_arm.urdf"
-    );
-    RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm()).expect("URDF")
-}
-
-fn start_pose() -> DVector<f64> {
-    DVector::from_vec(vec![0.05, 0.0, 1.2, 0.3, 0.2, 1.0, 0.1, -0.6, 0.2])
-}
-
-/// The reference of a min-jerk reach by `reach` over `duration`, at tick k.
-fn reach_reference(
-    start: &Isometry3<f64>,
-    reach: Vector3<f64>,
-    duration: f64,
-    k: usize,
-) -> Reference {
-    let tau = (k as f64 * TS / duration).clamp(0.0, 1.0);
-    let s = tau.powi(3) * (10.0 - 15.0 * tau + 6.0 * tau * tau);
-    let ds = 30.0 * tau * tau * (1.0 - tau).powi(2) / duration;
-    let dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration);
-    let mut twist = Twist::zeros();
-    let mut accel = Twist::zeros();
-    twist.fixed_rows_mut::<3>(0).copy_from(&(reach * ds));
-    accel.fixed_rows_mut::<3>(0).copy_from(&(reach * dds));
-    let pose = Isometry3::from_parts(
-        Translation3::from(start.translation.vector + reach * s),
-        start.rotation,
-    );
-    Reference { pose, twist, accel }
-}
+use vinebench_controller::spatial::Wrench;
+use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand, TickOutput};
 
 /// Criterion: a slow reach (box free) and a fast one (joints at bounds), looping.
 fn criterion_ticks(c: &mut Criterion) {
@@ -101,45 +67,64 @@ fn criterion_ticks(c: &mut Criterion) {
     }
 }
 
-/// Times every tick of 30 repetitions of the fast reach and prints the distribution.
+/// What a latency run saw in one regime.
+#[derive(Default)]
+struct Tally {
+    samples_us: Vec<f64>,
+    /// Ticks whose levels all kept every joint inside its box.
+    free: usize,
+    /// Ticks with a joint at a bound of the box.
+    pinned: usize,
+    /// Ticks some part of which was not solved by the exact path (a QP or a failure).
+    not_exact: usize,
+    /// Levels solved from the last tick's active set.
+    warm_levels: usize,
+    levels: usize,
+}
+
+impl Tally {
+    fn add(&mut self, out: &TickOutput, took: std::time::Duration) {
+        self.samples_us.push(took.as_secs_f64() * 1e6);
+        let s = &out.solution;
+        if !s.solved_exactly() {
+            self.not_exact += 1;
+        } else if s.levels.iter().all(|l| {
+            matches!(l.status, LevelStatus::ActiveSet { pinned_joints: 0 })
+        }) {
+            self.free += 1;
+        } else {
+            self.pinned += 1;
+        }
+        self.levels += s.levels.len();
+        self.warm_levels += s.levels.iter().filter(|l| l.warm_started).count();
+    }
+
+    fn print(&mut self, name: &str) {
+        self.samples_us.sort_by(f64::total_cmp);
+        let s = &self.samples_us;
+        let at = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
+        println!(
+            "  {name:40} median {:5.1}, p90 {:5.1}, p99 {:5.1}, max {:6.1}  ({} ticks: {} box free, {} at bounds, {} not exact; {}/{} levels warm-started)",
+            at(0.5), at(0.9), at(0.99), at(1.0), s.len(), self.free, self.pinned, self.not_exact,
+            self.warm_levels, self.levels
+        );
+    }
+}
+
+/// Times every tick of 30 closed-loop runs of each regime (the fast reach is the one
+/// the target is stated on) and prints the distributions.
 fn latency_run() {
     let model = model();
-    let q0 = start_pose();
-    let x0 = *Kinematics::new(&model, &q0).unwrap().x_be();
-    let (reach, duration) = (Vector3::new(0.25, -0.05, 0.20), 2.5);
-    let zero = Wrench::zeros();
-    let mut samples = Vec::new();
-    let (mut free, mut pinned, mut qp) = (0, 0, 0);
-    for _ in 0..30 {
-        let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
-        let mut q = q0.clone();
-        for k in 0..=((duration + 0.5) / TS) as usize {
-            let reference = reach_reference(&x0, reach, duration, k);
-            let t0 = Instant::now();
-            let out = ctl
-                .tick(
-                    &q,
-                    ModeCommand::Autonomous {
-                        reference: &reference,
-                        wrench: &zero,
-                    },
-                )
-                .unwrap();
-            samples.push(t0.elapsed().as_secs_f64() * 1e6);
-            match (&out.solution.levels[0].status, &out.solution.min_norm) {
-                (_, MinimumNorm::Qp) => qp += 1,
-                (LevelStatus::ActiveSet { pinned_joints: 0 }, _) => free += 1,
-                (LevelStatus::ActiveSet { .. }, _) => pinned += 1,
-                _ => qp += 1,
-            }
-            q += &out.solution.qdot * TS;
+    println!("\nlatency per tick (µs), 30 runs of each regime:");
+    // TICK_REGIME=<part of a name> times only the matching regimes (for profiling).
+    let only = std::env::var("TICK_REGIME").unwrap_or_default();
+    for regime in Regime::ALL.into_iter().filter(|r| r.name().contains(&only)) {
+        let mut tally = Tally::default();
+        for _ in 0..30 {
+            run(&model, regime, |_, out, took| tally.add(out, took));
         }
+        tally.print(regime.name());
     }
-    samples.sort_by(f64::total_cmp);
-    let at = |p: f64| samples[((samples.len() - 1) as f64 * p).round() as usize];
-    println!("\nlatency of {} ticks of the fast reach (µs): median {:.1}, p90 {:.1}, p99 {:.1}, max {:.1}",
-        samples.len(), at(0.5), at(0.9), at(0.99), at(1.0));
-    println!("  {free} ticks with the box free, {pinned} with joints at bounds (active set), {qp} needing a Clarabel QP");
 }
 
 fn main() {

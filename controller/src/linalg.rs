@@ -179,12 +179,16 @@ pub fn basic_least_squares(m: &DMatrix<f64>, r: &DVector<f64>, cut: f64) -> Leas
     let (rows, cols) = m.shape();
     let mut a = m.clone();
     let mut b = r.clone();
+    let rhs = b.as_mut_slice();
+    // Column-major: column j is data[j·rows .. (j+1)·rows].
+    let data = a.as_mut_slice();
     let mut perm: Vec<usize> = (0..cols).collect();
     let mut rank = 0;
     for k in 0..rows.min(cols) {
+        let tail_norm2 = |col: &[f64]| col[k..].iter().map(|x| x * x).sum::<f64>();
         let (mut best, mut best_norm2) = (k, -1.0);
         for j in k..cols {
-            let norm2: f64 = (k..rows).map(|i| a[(i, j)] * a[(i, j)]).sum();
+            let norm2 = tail_norm2(&data[j * rows..(j + 1) * rows]);
             if norm2 > best_norm2 {
                 (best, best_norm2) = (j, norm2);
             }
@@ -193,35 +197,43 @@ pub fn basic_least_squares(m: &DMatrix<f64>, r: &DVector<f64>, cut: f64) -> Leas
         if norm.is_nan() || norm <= cut || norm <= 0.0 {
             break;
         }
-        a.swap_columns(k, best);
-        perm.swap(k, best);
-        // Householder reflector taking a[k.., k] to alpha·e_k.
-        let alpha = if a[(k, k)] > 0.0 { -norm } else { norm };
-        let mut v: Vec<f64> = (k..rows).map(|i| a[(i, k)]).collect();
+        if best != k {
+            for i in 0..rows {
+                data.swap(k * rows + i, best * rows + i);
+            }
+            perm.swap(k, best);
+        }
+        let (head, rest) = data.split_at_mut((k + 1) * rows);
+        let v = &mut head[k * rows + k..(k + 1) * rows];
+        // Householder reflector taking column k's tail to alpha·e_k; v overwrites it.
+        let alpha = if v[0] > 0.0 { -norm } else { norm };
         v[0] -= alpha;
         let v_norm2: f64 = v.iter().map(|x| x * x).sum();
         if v_norm2 > 0.0 {
-            for j in k + 1..cols {
-                let dot: f64 = (k..rows).map(|i| v[i - k] * a[(i, j)]).sum::<f64>() * 2.0 / v_norm2;
-                for i in k..rows {
-                    a[(i, j)] -= dot * v[i - k];
+            let reflect = |col: &mut [f64]| {
+                let dot: f64 = v.iter().zip(col.iter()).map(|(x, y)| x * y).sum();
+                let f = 2.0 * dot / v_norm2;
+                for (c, x) in col.iter_mut().zip(v.iter()) {
+                    *c -= f * x;
                 }
+            };
+            for j in k + 1..cols {
+                reflect(&mut rest[(j - k - 1) * rows + k..(j - k) * rows]);
             }
-            let dot: f64 = (k..rows).map(|i| v[i - k] * b[i]).sum::<f64>() * 2.0 / v_norm2;
-            for i in k..rows {
-                b[i] -= dot * v[i - k];
-            }
+            reflect(&mut rhs[k..]);
         }
-        a[(k, k)] = alpha;
+        v[0] = alpha; // R's diagonal (the rest of v is not read again)
         rank = k + 1;
     }
     // Back substitution on the leading rank×rank block of R.
+    let mut y = DVector::zeros(cols);
     let mut y_pivoted = vec![0.0; rank];
     for k in (0..rank).rev() {
-        let tail: f64 = (k + 1..rank).map(|j| a[(k, j)] * y_pivoted[j]).sum();
-        y_pivoted[k] = (b[k] - tail) / a[(k, k)];
+        let tail: f64 = (k + 1..rank)
+            .map(|j| data[j * rows + k] * y_pivoted[j])
+            .sum();
+        y_pivoted[k] = (rhs[k] - tail) / data[k * rows + k];
     }
-    let mut y = DVector::zeros(cols);
     for (k, value) in y_pivoted.into_iter().enumerate() {
         y[perm[k]] = value;
     }

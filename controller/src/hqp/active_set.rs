@@ -64,6 +64,9 @@ pub(crate) struct DenseProblem {
     pub lower: DVector<f64>,
     /// Upper bounds (may be +∞).
     pub upper: DVector<f64>,
+    /// Whether the objective is ½‖z‖² (A = I, c = 0): then the least-norm point of a
+    /// working set is its optimum, with no factorisation.
+    pub least_norm: bool,
 }
 
 /// A certified optimum.
@@ -121,6 +124,9 @@ impl DenseProblem {
     }
 
     fn gradient(&self, z: &DVector<f64>) -> DVector<f64> {
+        if self.least_norm {
+            return z.clone();
+        }
         self.a.tr_mul(&(&self.a * z - &self.c))
     }
 
@@ -136,7 +142,7 @@ impl DenseProblem {
         let mut used = 0;
         if let Some(guess) = guess {
             if let Some((working, z)) = self.warm_start(guess) {
-                match self.iterate(working, z, Rule::Dantzig, cap) {
+                match self.iterate(working, z.clone(), Some(z), Rule::Dantzig, cap) {
                     Ok(mut opt) => {
                         opt.warm = true;
                         return Ok(opt);
@@ -147,7 +153,7 @@ impl DenseProblem {
         }
         let working = self.initial_working_set();
         let z = start.clone();
-        match self.iterate(working.clone(), z.clone(), Rule::Dantzig, cap) {
+        match self.iterate(working.clone(), z.clone(), None, Rule::Dantzig, cap) {
             Ok(mut opt) => {
                 opt.iterations += used;
                 Ok(opt)
@@ -155,7 +161,7 @@ impl DenseProblem {
             Err((ActiveSetFailure::IterationLimit, its)) => {
                 used += its;
                 let mut opt = self
-                    .iterate(working, z, Rule::Bland, cap)
+                    .iterate(working, z, None, Rule::Bland, cap)
                     .map_err(|(why, _)| why)?;
                 opt.iterations += used;
                 Ok(opt)
@@ -222,14 +228,17 @@ impl DenseProblem {
     /// its least-norm point plus a basic minimiser along the free directions.
     fn working_optimum(&self, working: &WorkingSet) -> DVector<f64> {
         let z_p = working.least_norm_point();
-        let free = working.free_projector();
-        let projected = &self.a * &free;
+        if self.least_norm {
+            // min ½‖z‖²: the least-norm point of the working set is its optimum.
+            return z_p;
+        }
+        let projected = working.project_rows(&self.a);
         let scale = (0..self.dim())
             .map(|j| self.a.column(j).norm())
             .fold(0.0, f64::max);
         let rhs = &self.c - &self.a * &z_p;
         let u = basic_least_squares(&projected, &rhs, RANK_TOL * scale).y;
-        z_p + free * u
+        z_p + working.project(&u)
     }
 
     /// The first bound row a step from z along `step` would cross (lowest index among
@@ -301,12 +310,14 @@ impl DenseProblem {
         pick.map(|(i, _, _)| i)
     }
 
-    /// The active-set loop from a working set and a point satisfying it. On failure,
-    /// also returns the iterations spent.
+    /// The active-set loop from a working set and a point satisfying it (`known`: the
+    /// working set's optimum, if already computed). On failure, also returns the
+    /// iterations spent.
     fn iterate(
         &self,
         mut working: WorkingSet,
         mut z: DVector<f64>,
+        mut known: Option<DVector<f64>>,
         rule: Rule,
         cap: u32,
     ) -> Result<Optimum, (ActiveSetFailure, u32)> {
@@ -315,7 +326,7 @@ impl DenseProblem {
         let mut zero_steps = 0;
         let mut skip: Vec<usize> = Vec::new();
         for iteration in 1..=cap {
-            let target = self.working_optimum(&working);
+            let target = known.take().unwrap_or_else(|| self.working_optimum(&working));
             if target.iter().any(|v| !v.is_finite()) {
                 return Err((ActiveSetFailure::NonFinite, iteration));
             }

@@ -126,6 +126,7 @@ impl LevelProblem {
                 bounds,
                 lower,
                 upper,
+                least_norm: false,
             },
             slack_rows,
         }
@@ -144,6 +145,7 @@ impl LevelProblem {
                 bounds,
                 lower,
                 upper,
+                least_norm: true,
             },
             slack_rows: Vec::new(),
         }

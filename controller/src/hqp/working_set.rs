@@ -35,15 +35,15 @@ pub(crate) struct Member {
 }
 
 /// Held constraints C_W z = d_W as C_W = L B with B's rows orthonormal and L lower
-/// triangular with a positive diagonal.
+/// triangular with a positive diagonal. Storage is allocated once, for `dim` rows.
 #[derive(Debug, Clone)]
 pub(crate) struct WorkingSet {
     dim: usize,
     members: Vec<Member>,
-    /// Orthonormal rows b_i (k of them, each of length `dim`).
-    basis: Vec<DVector<f64>>,
-    /// Row i of L: coefficients of constraint i on b_0..b_i.
-    factor: Vec<Vec<f64>>,
+    /// Column i is the orthonormal row b_i (the first k columns are in use).
+    basis: DMatrix<f64>,
+    /// L (k×k in use): row i holds the coefficients of constraint i on b_0..b_i.
+    factor: DMatrix<f64>,
 }
 
 impl WorkingSet {
@@ -51,9 +51,9 @@ impl WorkingSet {
     pub fn new(dim: usize) -> Self {
         Self {
             dim,
-            members: Vec::new(),
-            basis: Vec::new(),
-            factor: Vec::new(),
+            members: Vec::with_capacity(dim),
+            basis: DMatrix::zeros(dim, dim),
+            factor: DMatrix::zeros(dim, dim),
         }
     }
 
@@ -67,31 +67,41 @@ impl WorkingSet {
         self.members.iter().any(|m| m.id == id)
     }
 
+    fn k(&self) -> usize {
+        self.members.len()
+    }
+
     /// Adds `member` with row `row` if the row is independent of those held; returns
     /// whether it was added.
     pub fn add(&mut self, member: Member, row: &DVector<f64>) -> bool {
+        let k = self.k();
+        if k == self.dim {
+            return false;
+        }
         let row_norm = row.norm();
         if row_norm.is_nan() || row_norm <= 0.0 {
             return false;
         }
         let mut residual = row.clone();
-        let mut coeffs = vec![0.0; self.basis.len() + 1];
+        for i in 0..k {
+            self.factor[(k, i)] = 0.0;
+        }
         // Classical Gram–Schmidt, repeated once: "twice is enough" for orthogonality to
         // round-off even when the row is nearly dependent.
         for _ in 0..2 {
-            for (i, b) in self.basis.iter().enumerate() {
+            for i in 0..k {
+                let b = self.basis.column(i);
                 let c = b.dot(&residual);
-                coeffs[i] += c;
-                residual.axpy(-c, b, 1.0);
+                self.factor[(k, i)] += c;
+                residual.axpy(-c, &b, 1.0);
             }
         }
         let rest = residual.norm();
         if rest.is_nan() || rest <= DEPENDENT * row_norm {
             return false;
         }
-        *coeffs.last_mut().expect("one coefficient at least") = rest;
-        self.basis.push(residual / rest);
-        self.factor.push(coeffs);
+        self.factor[(k, k)] = rest;
+        self.basis.column_mut(k).copy_from(&(residual / rest));
         self.members.push(member);
         true
     }
@@ -99,14 +109,8 @@ impl WorkingSet {
     /// Releases the member at `index`, rebuilding the factorisation of the others in
     /// their order (rows are re-read through `row_of`).
     pub fn remove(&mut self, index: usize, row_of: impl Fn(&Member) -> DVector<f64>) {
-        let kept: Vec<Member> = self
-            .members
-            .iter()
-            .enumerate()
-            .filter(|&(i, _)| i != index)
-            .map(|(_, m)| *m)
-            .collect();
-        *self = Self::new(self.dim);
+        let mut kept = std::mem::take(&mut self.members);
+        kept.remove(index);
         for m in kept {
             let row = row_of(&m);
             // They were independent together with one more row, so they still are.
@@ -116,44 +120,48 @@ impl WorkingSet {
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
     pub fn least_norm_point(&self) -> DVector<f64> {
-        let v = self.forward_solve(&self.members.iter().map(|m| m.value).collect::<Vec<_>>());
+        let k = self.k();
         let mut z = DVector::zeros(self.dim);
-        for (b, vi) in self.basis.iter().zip(v) {
-            z.axpy(vi, b, 1.0);
+        let mut v = vec![0.0; k];
+        for i in 0..k {
+            let head: f64 = (0..i).map(|j| self.factor[(i, j)] * v[j]).sum();
+            v[i] = (self.members[i].value - head) / self.factor[(i, i)];
+            z.axpy(v[i], &self.basis.column(i), 1.0);
         }
         z
     }
 
-    /// The projector I − BᵀB onto the directions every held constraint leaves free.
-    pub fn free_projector(&self) -> DMatrix<f64> {
-        let mut p = DMatrix::identity(self.dim, self.dim);
-        for b in &self.basis {
-            p.ger(-1.0, b, b, 1.0);
+    /// M (I − BᵀB): the rows of `m` restricted to the directions every held constraint
+    /// leaves free.
+    pub fn project_rows(&self, m: &DMatrix<f64>) -> DMatrix<f64> {
+        let k = self.k();
+        if k == 0 {
+            return m.clone();
         }
-        p
+        let b = self.basis.columns(0, k);
+        m - (m * b) * b.transpose()
+    }
+
+    /// (I − BᵀB) u.
+    pub fn project(&self, u: &DVector<f64>) -> DVector<f64> {
+        let k = self.k();
+        if k == 0 {
+            return u.clone();
+        }
+        let b = self.basis.columns(0, k);
+        u - b * (b.tr_mul(u))
     }
 
     /// Multipliers λ of the held constraints for gradient `g` at a point optimal on the
     /// working set: g + C_Wᵀ λ = 0, i.e. Lᵀ λ = −B g.
     pub fn multipliers(&self, g: &DVector<f64>) -> Vec<f64> {
-        let k = self.members.len();
-        let rhs: Vec<f64> = self.basis.iter().map(|b| -b.dot(g)).collect();
+        let k = self.k();
         let mut lambda = vec![0.0; k];
         for i in (0..k).rev() {
-            let tail: f64 = (i + 1..k).map(|j| self.factor[j][i] * lambda[j]).sum();
-            lambda[i] = (rhs[i] - tail) / self.factor[i][i];
+            let rhs = -self.basis.column(i).dot(g);
+            let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
+            lambda[i] = (rhs - tail) / self.factor[(i, i)];
         }
         lambda
-    }
-
-    /// L⁻¹ d by forward substitution.
-    fn forward_solve(&self, d: &[f64]) -> Vec<f64> {
-        let k = self.members.len();
-        let mut v = vec![0.0; k];
-        for i in 0..k {
-            let head: f64 = (0..i).map(|j| self.factor[i][j] * v[j]).sum();
-            v[i] = (d[i] - head) / self.factor[i][i];
-        }
-        v
     }
 }
