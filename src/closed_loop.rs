@@ -124,6 +124,11 @@ impl ClosedLoop {
         &self.plant
     }
 
+    /// Wall time of the on-board stack's stages in the last tick.
+    pub fn onboard_stage_times(&self) -> vinebench_controller::onboard::StageTimes {
+        self.onboard.stage_times()
+    }
+
     /// The robot model the on-board controller uses.
     pub fn model(&self) -> &RobotModel {
         self.onboard.model()

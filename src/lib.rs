@@ -16,6 +16,7 @@
 //!   file whole or not at all.
 //! * [`campaign`] — Monte-Carlo campaigns: randomised trials in parallel, sharded,
 //!   merged, with statistics and figures.
+//! * [`profile`] — where a tick's wall time goes, stage by stage.
 //! * [`progress`] — the run's progress on stderr (a bar on a terminal, lines in a log).
 //! * [`defaults`] — the annotated default scenario (`vinebench defaults`).
 //! * [`error`] — the bench's error type.
@@ -31,6 +32,7 @@ pub mod error;
 pub mod figures;
 pub mod judge;
 pub mod outputs;
+pub mod profile;
 pub mod progress;
 pub mod recorder;
 pub mod rrd_read;

@@ -291,12 +291,15 @@ impl Default for Cameras {
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsSpec {
-    /// Physics step, s (default 0.001).
+    /// Physics step, s (default 0.005). The robot is kinematic, so the step only has
+    /// to resolve the tool's contacts, the bunches' swing and the leaves' springs: the
+    /// F/T, leaf, grasp and swing tests hold at 5 ms as they did at 1 ms, and a whole
+    /// run costs a fifth. At 10 ms a brushed leaf is no longer felt.
     pub dt_s: f64,
-    /// Physics steps per control tick (default 10: Ts = 10 ms).
+    /// Physics steps per control tick (default 2: Ts = 10 ms).
     pub steps_per_tick: usize,
-    /// Rapier solver iterations (substeps) per step (default 1: at 1 ms steps more
-    /// buys no accuracy the tests can see).
+    /// Rapier solver iterations (substeps) per step (default 1: more buys no accuracy
+    /// the tests can see).
     pub solver_iterations: usize,
     /// Control ticks the world runs, the robot still, before t = 0 (default 5): the
     /// tool settles on its sensor joint (the first steps' joint impulses overshoot by
@@ -308,8 +311,8 @@ pub struct PhysicsSpec {
 impl Default for PhysicsSpec {
     fn default() -> Self {
         Self {
-            dt_s: 0.001,
-            steps_per_tick: 10,
+            dt_s: 0.005,
+            steps_per_tick: 2,
             solver_iterations: 1,
             settle_ticks: 5,
         }

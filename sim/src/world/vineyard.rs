@@ -661,8 +661,7 @@ fn add_bunch(
                 Vector::splat(inertia as Real),
             ))
             .angular_damping(spec.angular_damping as Real)
-            .linear_damping(spec.linear_damping as Real)
-            .can_sleep(false),
+            .linear_damping(spec.linear_damping as Real),
     );
     let interacts = BUNCH_INTERACTS;
     let peduncle = ColliderBuilder::capsule_z((0.5 * l) as Real, spec.peduncle_radius_m as Real)
@@ -750,8 +749,7 @@ fn add_leaf(
         RigidBodyBuilder::dynamic()
             .pose(to_pose(&pose))
             .gravity_scale(0.0)
-            .angular_damping(spec.angular_damping as Real)
-            .can_sleep(false),
+            .angular_damping(spec.angular_damping as Real),
     );
     physics.colliders.insert_with_parent(
         shape.density((spec.mass_kg / volume) as Real),

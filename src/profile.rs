@@ -1,0 +1,118 @@
+//! Where a tick's wall time goes: the plant's and the on-board stack's own stage times
+//! plus the recording's, collected per tick, summarised as mean, median and p99 per
+//! stage (`cargo bench --bench scenarios`).
+
+use std::fmt::Write as _;
+
+use crate::closed_loop::ClosedLoop;
+
+/// The stages of one tick, in the order they run.
+pub const STAGES: [&str; 8] = [
+    "sensors",
+    "estimation",
+    "supervisor",
+    "controller",
+    "operator",
+    "perception",
+    "physics",
+    "recording",
+];
+
+/// Per-tick stage times of one run, s.
+#[derive(Debug, Clone, Default)]
+pub struct Profile {
+    ticks: Vec<[f64; STAGES.len()]>,
+}
+
+/// One stage's statistics over a run's ticks, µs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageStats {
+    /// Mean per tick.
+    pub mean_us: f64,
+    /// Median per tick.
+    pub median_us: f64,
+    /// 99th percentile per tick.
+    pub p99_us: f64,
+}
+
+impl Profile {
+    /// Adds the tick `sim` has just run; `recording_s` is what writing it took.
+    pub fn add(&mut self, sim: &ClosedLoop, recording_s: f64) {
+        let plant = sim.plant().stage_times();
+        let onboard = sim.onboard_stage_times();
+        self.ticks.push([
+            plant.sensors_s,
+            onboard.estimation_s,
+            onboard.supervisor_s,
+            onboard.controller_s,
+            plant.operator_s,
+            plant.perception_s,
+            plant.physics_s,
+            recording_s,
+        ]);
+    }
+
+    /// Appends another run's ticks.
+    pub fn extend(&mut self, other: &Profile) {
+        self.ticks.extend_from_slice(&other.ticks);
+    }
+
+    /// Statistics of the stage named `stage` (one of [`STAGES`]).
+    pub fn stage(&self, stage: &str) -> Option<StageStats> {
+        STAGES.iter().position(|s| *s == stage).map(|k| self.stats(k))
+    }
+
+    /// Number of ticks.
+    pub fn len(&self) -> usize {
+        self.ticks.len()
+    }
+
+    /// Whether no tick was added.
+    pub fn is_empty(&self) -> bool {
+        self.ticks.is_empty()
+    }
+
+    /// Statistics of stage `k` (an index into [`STAGES`]), or of the whole tick for
+    /// `k == STAGES.len()`.
+    pub fn stats(&self, k: usize) -> StageStats {
+        let mut us: Vec<f64> = self
+            .ticks
+            .iter()
+            .map(|t| 1e6 * if k < STAGES.len() { t[k] } else { t.iter().sum() })
+            .collect();
+        us.sort_by(f64::total_cmp);
+        let at = |p: f64| {
+            us.get(((us.len() as f64 - 1.0) * p).round() as usize)
+                .copied()
+                .unwrap_or(0.0)
+        };
+        StageStats {
+            mean_us: us.iter().sum::<f64>() / us.len().max(1) as f64,
+            median_us: at(0.5),
+            p99_us: at(0.99),
+        }
+    }
+
+    /// The table: one row per stage and the whole tick, mean / median / p99 µs and the
+    /// stage's share of the mean tick.
+    pub fn table(&self) -> String {
+        let total = self.stats(STAGES.len());
+        let mut out = format!(
+            "  {:<11} {:>9} {:>9} {:>9} {:>7}\n",
+            "stage", "mean µs", "median µs", "p99 µs", "share"
+        );
+        let names = STAGES.iter().copied().chain(["tick"]);
+        for (k, name) in names.enumerate() {
+            let s = self.stats(k);
+            let _ = writeln!(
+                out,
+                "  {name:<11} {:>9.1} {:>9.1} {:>9.1} {:>6.1}%",
+                s.mean_us,
+                s.median_us,
+                s.p99_us,
+                100.0 * s.mean_us / total.mean_us.max(1e-12)
+            );
+        }
+        out
+    }
+}
