@@ -88,9 +88,11 @@ impl Tally {
         let s = &out.solution;
         if !s.solved_exactly() {
             self.not_exact += 1;
-        } else if s.levels.iter().all(|l| {
-            matches!(l.status, LevelStatus::ActiveSet { pinned_joints: 0 })
-        }) {
+        } else if s
+            .levels
+            .iter()
+            .all(|l| matches!(l.status, LevelStatus::ActiveSet { pinned_joints: 0 }))
+        {
             self.free += 1;
         } else {
             self.pinned += 1;

@@ -110,11 +110,7 @@ pub fn controller(model: &RobotModel, regime: Regime) -> ArmController {
 
 /// Runs one closed loop of `regime` on a fresh controller (q integrates the command),
 /// calling `each(tick, output, time the tick took)`.
-pub fn run(
-    model: &RobotModel,
-    regime: Regime,
-    mut each: impl FnMut(usize, &TickOutput, Duration),
-) {
+pub fn run(model: &RobotModel, regime: Regime, mut each: impl FnMut(usize, &TickOutput, Duration)) {
     let mut ctl = controller(model, regime);
     let q0 = start_pose();
     let k0 = Kinematics::new(model, &q0).expect("kinematics");
@@ -144,14 +140,7 @@ pub fn run(
             }
             Regime::HandGuiding => {
                 let angle = 2.0 * t;
-                wrench = Wrench::new(
-                    40.0 * angle.cos(),
-                    40.0 * angle.sin(),
-                    15.0,
-                    0.0,
-                    0.0,
-                    2.0,
-                );
+                wrench = Wrench::new(40.0 * angle.cos(), 40.0 * angle.sin(), 15.0, 0.0, 0.0, 2.0);
                 ModeCommand::HandGuiding { wrench: &wrench }
             }
             Regime::TeleopCentring => {

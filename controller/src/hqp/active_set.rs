@@ -116,10 +116,13 @@ impl DenseProblem {
         self.a.ncols()
     }
 
-    fn row(&self, id: Constraint) -> DVector<f64> {
-        match id {
-            Constraint::Equality(r) => self.equality.row(r).transpose(),
-            Constraint::Bound(r) => self.bounds.row(r).transpose(),
+    /// Holds `member` if its row is independent of the held ones.
+    fn hold(&self, working: &mut WorkingSet, member: Member) -> bool {
+        match member.id {
+            Constraint::Equality(r) => {
+                working.add_from(member, self.equality.row(r).iter().copied())
+            }
+            Constraint::Bound(r) => working.add_from(member, self.bounds.row(r).iter().copied()),
         }
     }
 
@@ -179,7 +182,7 @@ impl DenseProblem {
                 side: Side::Fixed,
                 value: self.equality_target[r],
             };
-            working.add(member, &self.row(member.id));
+            self.hold(&mut working, member);
         }
         for r in 0..self.bounds.nrows() {
             if self.lower[r] == self.upper[r] {
@@ -188,7 +191,7 @@ impl DenseProblem {
                     side: Side::Fixed,
                     value: self.lower[r],
                 };
-                working.add(member, &self.row(member.id));
+                self.hold(&mut working, member);
             }
         }
         working
@@ -212,7 +215,7 @@ impl DenseProblem {
                 side,
                 value,
             };
-            working.add(member, &self.row(member.id));
+            self.hold(&mut working, member);
         }
         let z = self.working_optimum(&working);
         let y = &self.bounds * &z;
@@ -326,14 +329,15 @@ impl DenseProblem {
         let mut zero_steps = 0;
         let mut skip: Vec<usize> = Vec::new();
         for iteration in 1..=cap {
-            let target = known.take().unwrap_or_else(|| self.working_optimum(&working));
+            let target = known
+                .take()
+                .unwrap_or_else(|| self.working_optimum(&working));
             if target.iter().any(|v| !v.is_finite()) {
                 return Err((ActiveSetFailure::NonFinite, iteration));
             }
             let step = &target - &z;
             if let Some((fraction, member)) = self.ratio_test(&working, &z, &step, &skip) {
-                let row = self.row(member.id);
-                if working.add(member, &row) {
+                if self.hold(&mut working, member) {
                     z.axpy(fraction, &step, 1.0);
                     zero_steps = if fraction == 0.0 { zero_steps + 1 } else { 0 };
                     skip.clear();
@@ -352,7 +356,11 @@ impl DenseProblem {
                 rule
             };
             match self.to_release(&working, &z, rule) {
-                Some(index) => working.remove(index, |m| self.row(m.id)),
+                Some(index) => {
+                    for member in working.release(index) {
+                        self.hold(&mut working, member);
+                    }
+                }
                 None => {
                     let mut active: Vec<(usize, Side)> = working
                         .members()

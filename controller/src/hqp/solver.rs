@@ -496,14 +496,12 @@ fn least_norm_point(higher: &HigherLevels) -> DVector<f64> {
     let n = higher.equality.ncols();
     let mut working = WorkingSet::new(n);
     for &j in &higher.pinned_joints {
-        let mut unit = DVector::zeros(n);
-        unit[j] = 1.0;
         let member = Member {
             id: super::active_set::Constraint::Bound(j),
             side: Side::Fixed,
             value: higher.anchor()[j],
         };
-        working.add(member, &unit);
+        working.add_from(member, (0..n).map(|i| if i == j { 1.0 } else { 0.0 }));
     }
     for r in 0..higher.equality.nrows() {
         let member = Member {
@@ -511,7 +509,7 @@ fn least_norm_point(higher: &HigherLevels) -> DVector<f64> {
             side: Side::Fixed,
             value: higher.equality_target[r],
         };
-        working.add(member, &higher.equality.row(r).transpose());
+        working.add_from(member, higher.equality.row(r).iter().copied());
     }
     working.least_norm_point()
 }

@@ -71,18 +71,23 @@ impl WorkingSet {
         self.members.len()
     }
 
-    /// Adds `member` with row `row` if the row is independent of those held; returns
-    /// whether it was added.
-    pub fn add(&mut self, member: Member, row: &DVector<f64>) -> bool {
-        let k = self.k();
-        if k == self.dim {
+    /// Adds `member`, whose row's `dim` entries `row` yields, if the row is independent
+    /// of those held; returns whether it was added.
+    pub fn add_from(&mut self, member: Member, row: impl Iterator<Item = f64>) -> bool {
+        let (k, dim) = (self.k(), self.dim);
+        if k == dim {
             return false;
         }
-        let row_norm = row.norm();
+        // The new basis column is built in place in column k (unused until pushed).
+        let (done, rest) = self.basis.as_mut_slice().split_at_mut(k * dim);
+        let residual = &mut rest[..dim];
+        for (r, v) in residual.iter_mut().zip(row) {
+            *r = v;
+        }
+        let row_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
         if row_norm.is_nan() || row_norm <= 0.0 {
             return false;
         }
-        let mut residual = row.clone();
         for i in 0..k {
             self.factor[(k, i)] = 0.0;
         }
@@ -90,32 +95,32 @@ impl WorkingSet {
         // round-off even when the row is nearly dependent.
         for _ in 0..2 {
             for i in 0..k {
-                let b = self.basis.column(i);
-                let c = b.dot(&residual);
+                let b = &done[i * dim..(i + 1) * dim];
+                let c: f64 = b.iter().zip(residual.iter()).map(|(x, y)| x * y).sum();
                 self.factor[(k, i)] += c;
-                residual.axpy(-c, &b, 1.0);
+                for (r, x) in residual.iter_mut().zip(b) {
+                    *r -= c * x;
+                }
             }
         }
-        let rest = residual.norm();
-        if rest.is_nan() || rest <= DEPENDENT * row_norm {
+        let rest_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if rest_norm.is_nan() || rest_norm <= DEPENDENT * row_norm {
             return false;
         }
-        self.factor[(k, k)] = rest;
-        self.basis.column_mut(k).copy_from(&(residual / rest));
+        self.factor[(k, k)] = rest_norm;
+        for r in residual.iter_mut() {
+            *r /= rest_norm;
+        }
         self.members.push(member);
         true
     }
 
-    /// Releases the member at `index`, rebuilding the factorisation of the others in
-    /// their order (rows are re-read through `row_of`).
-    pub fn remove(&mut self, index: usize, row_of: impl Fn(&Member) -> DVector<f64>) {
+    /// Releases the member at `index` and empties the set: returns the other members,
+    /// in order, for the caller to hold again (they stay independent).
+    pub fn release(&mut self, index: usize) -> Vec<Member> {
         let mut kept = std::mem::take(&mut self.members);
         kept.remove(index);
-        for m in kept {
-            let row = row_of(&m);
-            // They were independent together with one more row, so they still are.
-            self.add(m, &row);
-        }
+        kept
     }
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
