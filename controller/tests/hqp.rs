@@ -8,7 +8,9 @@ use clarabel::solver::SolverStatus;
 use common::Rng;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
-use vinebench_controller::hqp::solver::{HqpSettings, HqpSolver, LevelFailure, LevelStatus};
+use vinebench_controller::hqp::solver::{
+    HqpSettings, HqpSolution, HqpSolver, LevelFailure, LevelStatus, MinimumNorm,
+};
 use vinebench_controller::hqp::{JointBox, Level, Rows, Stack};
 
 /// A random stack: 3–9 joints, 1–4 levels of 1–7 rows mixing equalities, two-sided,
@@ -69,10 +71,56 @@ fn config(cases: u32) -> ProptestConfig {
     }
 }
 
-fn solve(stack: &Stack) -> vinebench_controller::hqp::solver::HqpSolution {
+fn solve(stack: &Stack) -> HqpSolution {
     HqpSolver::new(HqpSettings::default())
         .solve(stack)
         .expect("valid stack")
+}
+
+/// The same cascade with Clarabel on every level: the reference.
+fn reference(stack: &Stack) -> HqpSolution {
+    HqpSolver::new(HqpSettings {
+        active_set: false,
+        ..HqpSettings::default()
+    })
+    .solve(stack)
+    .expect("valid stack")
+}
+
+/// The active set's answer agrees with Clarabel's within the tolerances of
+/// `closed_form_and_qp_agree`: the same slack cost on every level, the same command norm
+/// and nearly the same command.
+fn assert_agrees_with_clarabel(stack: &Stack) -> std::result::Result<(), TestCaseError> {
+    let exact = solve(stack);
+    let qp = reference(stack);
+    prop_assert!(qp.ok(), "Clarabel: {:?}", qp.levels);
+    prop_assert!(
+        exact.solved_exactly(),
+        "not by the active set: {:?} {:?}",
+        exact.levels,
+        exact.min_norm
+    );
+    prop_assert!(stack.joint_box.contains(&exact.qdot, 1e-12));
+    for level in &stack.levels {
+        let (a, b) = (
+            level.rows.violation_cost(&exact.qdot),
+            level.rows.violation_cost(&qp.qdot),
+        );
+        prop_assert!(
+            (a - b).abs() <= 1e-8 + 1e-3 * a.max(b),
+            "{}: {a} (active set) vs {b} (Clarabel)",
+            level.name
+        );
+    }
+    let (na, nb) = (exact.qdot.norm(), qp.qdot.norm());
+    prop_assert!((na - nb).abs() <= 1e-3 * (1.0 + nb), "norms {na} vs {nb}");
+    prop_assert!(
+        (&exact.qdot - &qp.qdot).amax() < 1e-2,
+        "{} vs {}",
+        exact.qdot,
+        qp.qdot
+    );
+    Ok(())
 }
 
 proptest! {
@@ -86,10 +134,12 @@ proptest! {
         let stack = random_stack(seed);
         let full = solve(&stack);
         prop_assert!(full.ok(), "full stack: {:?}", full.levels);
+        prop_assert!(full.solved_exactly(), "not by the active set: {:?} {:?}", full.levels, full.min_norm);
         prop_assert!(stack.joint_box.contains(&full.qdot, 1e-12));
         for k in 1..=stack.levels.len() {
             let truncated = solve(&stack.truncated(k));
             prop_assert!(truncated.ok(), "stack of {k}: {:?}", truncated.levels);
+            prop_assert!(truncated.solved_exactly(), "stack of {k}: {:?}", truncated.levels);
             prop_assert!(stack.joint_box.contains(&truncated.qdot, 1e-12));
             let rows = &stack.levels[k - 1].rows;
             let alone = rows.violation_cost(&truncated.qdot);
@@ -112,8 +162,9 @@ proptest! {
     fn closed_form_and_qp_agree(seed in any::<u64>()) {
         let stack = equality_stack(seed);
         let with = solve(&stack);
-        let without = HqpSolver::new(HqpSettings { active_set: false, ..HqpSettings::default() }).solve(&stack).unwrap();
+        let without = reference(&stack);
         prop_assert!(with.ok() && without.ok());
+        prop_assert!(with.solved_exactly(), "{:?} {:?}", with.levels, with.min_norm);
         // The same optimum on every level and the same (minimal) command norm, within
         // what Clarabel's tolerance allows. Loosely: where a level's optimum is nearly
         // degenerate (a many-row level pinning joints at bounds, costs below Clarabel's
@@ -130,6 +181,147 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(config(300))]
+
+    /// On general random stacks (equalities, two- and one-sided inequalities, levels in
+    /// conflict with each other and with the box) the active set and Clarabel agree.
+    #[test]
+    fn active_set_and_clarabel_agree_on_random_stacks(seed in any::<u64>()) {
+        assert_agrees_with_clarabel(&random_stack(seed))?;
+    }
+
+    /// And on degenerate ones: redundant rows, rows at the box bounds with zero
+    /// multipliers, rank-deficient tasks, pinned joints, infeasible levels.
+    #[test]
+    fn active_set_and_clarabel_agree_on_degenerate_stacks(seed in any::<u64>()) {
+        assert_agrees_with_clarabel(&degenerate_stack(seed))?;
+    }
+
+    /// Degenerate stacks keep strict priority too.
+    #[test]
+    fn degenerate_stacks_keep_strict_priority(seed in any::<u64>()) {
+        let stack = degenerate_stack(seed);
+        let full = solve(&stack);
+        prop_assert!(full.solved_exactly(), "{:?} {:?}", full.levels, full.min_norm);
+        for k in 1..=stack.levels.len() {
+            let truncated = solve(&stack.truncated(k));
+            prop_assert!(truncated.solved_exactly(), "stack of {k}: {:?}", truncated.levels);
+            let rows = &stack.levels[k - 1].rows;
+            let (alone, under) = (rows.violation_cost(&truncated.qdot), rows.violation_cost(&full.qdot));
+            prop_assert!(
+                (alone - under).abs() <= 1e-6 * (1.0 + alone),
+                "level {k}: residual {alone} alone, {under} with the levels below"
+            );
+        }
+    }
+}
+
+/// A random stack made degenerate in every way the cascade meets (each with some
+/// probability): a row repeated in its level, a higher level's row repeated below with
+/// another target, unit rows whose target is exactly a box bound (optimum on the bound,
+/// multiplier zero) as equalities and as inequalities touching the bound, a
+/// rank-deficient Jacobian, a pinned joint (lower = upper), and far targets.
+fn degenerate_stack(seed: u64) -> Stack {
+    let mut rng = Rng(seed ^ 0x5eed_0f_de6e);
+    let mut stack = random_stack(seed);
+    let n = stack.joint_box.dim();
+    let pick = |rng: &mut Rng, k: usize| ((rng.next_f64() * k as f64) as usize).min(k - 1);
+    if rng.next_f64() < 0.3 {
+        let j = pick(&mut rng, n);
+        let v = stack.joint_box.lower[j].max(0.0).min(stack.joint_box.upper[j]);
+        stack.joint_box.lower[j] = v;
+        stack.joint_box.upper[j] = v;
+    }
+    let levels = stack.levels.len();
+    for l in 0..levels {
+        let mut rows = stack.levels[l].rows.clone();
+        if rng.next_f64() < 0.4 {
+            // Rank-deficient: J = L R with rank < min(m, n).
+            let (m, n) = rows.jacobian.shape();
+            let rank = pick(&mut rng, m.min(n)).max(1);
+            let left = DMatrix::from_fn(m, rank, |_, _| rng.uniform(-1.0, 1.0));
+            let right = DMatrix::from_fn(rank, n, |_, _| rng.uniform(-1.0, 1.0));
+            rows.jacobian = left * right;
+        }
+        if rng.next_f64() < 0.5 {
+            // A repeated row (same bounds): redundant within the level.
+            let r = pick(&mut rng, rows.dim());
+            let dup = sub_rows(&rows, r);
+            rows = rows.stacked(&dup);
+        }
+        if l > 0 && rng.next_f64() < 0.5 {
+            // A higher level's row again, with another target: redundant across levels.
+            let above = &stack.levels[pick(&mut rng, l)].rows;
+            let mut dup = sub_rows(above, pick(&mut rng, above.dim()));
+            let t = rng.uniform(-1.0, 1.0);
+            dup.lower[0] = t;
+            dup.upper[0] = t;
+            rows = rows.stacked(&dup);
+        }
+        if rng.next_f64() < 0.6 {
+            // Unit rows with targets on the box bounds.
+            let j = pick(&mut rng, n);
+            let (lo, up) = (stack.joint_box.lower[j], stack.joint_box.upper[j]);
+            let mut unit = DMatrix::zeros(1, n);
+            unit[(0, j)] = 1.0;
+            let w = DVector::from_element(1, rng.uniform(0.1, 10.0));
+            let row = match pick(&mut rng, 3) {
+                0 => Rows::equality(unit, DVector::from_element(1, up), w),
+                1 => Rows::inequality(
+                    unit,
+                    DVector::from_element(1, up),
+                    DVector::from_element(1, f64::INFINITY),
+                    w,
+                ),
+                _ => Rows::inequality(
+                    unit,
+                    DVector::from_element(1, f64::NEG_INFINITY),
+                    DVector::from_element(1, lo),
+                    w,
+                ),
+            };
+            rows = rows.stacked(&row);
+        }
+        stack.levels[l].rows = rows;
+    }
+    stack
+}
+
+/// Row `r` of `rows` alone.
+fn sub_rows(rows: &Rows, r: usize) -> Rows {
+    Rows::inequality(
+        rows.jacobian.rows(r, 1).into_owned(),
+        DVector::from_element(1, rows.lower[r]),
+        DVector::from_element(1, rows.upper[r]),
+        DVector::from_element(1, rows.weight[r]),
+    )
+}
+
+/// The same stack solved twice by fresh solvers gives bit-identical commands, and a
+/// warm-started solver (which solved other stacks before) agrees with a fresh one.
+#[test]
+fn solving_is_deterministic_and_warm_starts_do_not_change_the_answer() {
+    let mut warm = HqpSolver::new(HqpSettings::default());
+    for seed in 0..200u64 {
+        let stack = if seed % 2 == 0 {
+            random_stack(seed / 2)
+        } else {
+            degenerate_stack(seed / 2)
+        };
+        let (a, b) = (solve(&stack), solve(&stack));
+        assert_eq!(a.qdot.as_slice(), b.qdot.as_slice(), "seed {seed}");
+        let w = warm.solve(&stack).unwrap();
+        assert!(w.solved_exactly());
+        assert!(
+            (&w.qdot - &a.qdot).amax() < 1e-6,
+            "seed {seed}: warm {} vs fresh {}",
+            w.qdot,
+            a.qdot
+        );
+    }
+}
+
 /// An all-equality random stack with small targets, so that the box binds only sometimes.
 fn equality_stack(seed: u64) -> Stack {
     let mut stack = random_stack(seed);
@@ -143,27 +335,45 @@ fn equality_stack(seed: u64) -> Stack {
     stack
 }
 
-/// The agreement test above covers the active set's cases: on these stacks levels are
-/// solved with no joint at a bound, with joints pinned at bounds, and (rarely,
-/// degenerate) by the QP.
+/// The agreement tests above cover the active set's cases: on these stacks levels are
+/// solved with no joint at a bound and with joints pinned at bounds, the minimum-norm
+/// level in closed form and by the active set — and never by a QP.
 #[test]
 fn active_set_cases_are_exercised() {
     let (mut free, mut pinned, mut qp) = (0, 0, 0);
-    for seed in 0..200 {
-        for level in solve(&equality_stack(seed)).levels {
+    let (mut closed_form, mut min_norm_active_set, mut warm) = (0, 0, 0);
+    let mut solver = HqpSolver::new(HqpSettings::default());
+    for seed in 0..600 {
+        let stack = match seed % 3 {
+            0 => equality_stack(seed),
+            1 => random_stack(seed),
+            _ => degenerate_stack(seed),
+        };
+        // Each stack twice in a row: the second solve starts from the first's active set.
+        solver.solve(&stack).unwrap();
+        let solution = solver.solve(&stack).unwrap();
+        for level in &solution.levels {
             match level.status {
                 LevelStatus::ActiveSet { pinned_joints: 0 } => free += 1,
                 LevelStatus::ActiveSet { .. } => pinned += 1,
-                LevelStatus::Solved | LevelStatus::AlmostSolved => qp += 1,
-                _ => {}
+                _ => qp += 1,
             }
+            warm += usize::from(level.warm_started);
+        }
+        match solution.min_norm {
+            MinimumNorm::ClosedForm => closed_form += 1,
+            MinimumNorm::ActiveSet => min_norm_active_set += 1,
+            _ => qp += 1,
         }
     }
-    eprintln!("levels: {free} active set without pinned joints, {pinned} with, {qp} by QP");
-    assert!(
-        free > 50 && pinned > 50,
-        "free {free}, pinned {pinned}, QP {qp}"
+    eprintln!(
+        "levels: {free} without pinned joints, {pinned} with, {warm} warm-started, {qp} not by \
+         the active set; minimum norm: {closed_form} closed form, {min_norm_active_set} active set"
     );
+    assert_eq!(qp, 0);
+    assert!(free > 100 && pinned > 100, "free {free}, pinned {pinned}");
+    assert!(closed_form > 50 && min_norm_active_set > 50);
+    assert!(warm > (free + pinned) / 2, "{warm} warm starts");
 }
 
 /// Re-solving with the cached (updated-in-place) solvers gives the fresh solvers' answer,
