@@ -36,13 +36,25 @@ fn every_tick_of_every_regime_is_solved_by_the_exact_path() {
             "{}: {levels} levels, {pinned} with joints at bounds, {warm} warm-started, {min_norm_qp} min-norm by active set",
             regime.name()
         );
-        let expect_levels = if regime == Regime::TeleopCentring { 2 } else { 1 };
+        let expect_levels = if regime == Regime::TeleopCentring {
+            2
+        } else {
+            1
+        };
         assert_eq!(levels, expect_levels * regime.ticks());
         match regime {
             Regime::BoxFree => assert_eq!(pinned, 0, "the slow reach keeps the box free"),
-            _ => assert!(pinned > 20, "{}: only {pinned} levels at bounds", regime.name()),
+            _ => assert!(
+                pinned > 20,
+                "{}: only {pinned} levels at bounds",
+                regime.name()
+            ),
         }
-        assert!(warm * 2 > levels, "{}: {warm} of {levels} warm", regime.name());
+        assert!(
+            warm * 2 > levels,
+            "{}: {warm} of {levels} warm",
+            regime.name()
+        );
     }
 }
 
@@ -51,7 +63,9 @@ fn the_same_inputs_give_bit_identical_commands() {
     let model = model();
     for regime in Regime::ALL {
         let mut first = Vec::new();
-        run(&model, regime, |_, out, _| first.push(out.solution.qdot.clone()));
+        run(&model, regime, |_, out, _| {
+            first.push(out.solution.qdot.clone())
+        });
         let mut k = 0;
         run(&model, regime, |_, out, _| {
             assert_eq!(
