@@ -240,7 +240,7 @@ proptest! {
 /// multiplier zero) as equalities and as inequalities touching the bound, a
 /// rank-deficient Jacobian, a pinned joint (lower = upper), and far targets.
 fn degenerate_stack(seed: u64) -> Stack {
-    let mut rng = Rng(seed ^ 0x5eed_0f_de6e);
+    let mut rng = Rng(seed ^ 0x005e_ed0f_de6e);
     let mut stack = random_stack(seed);
     let n = stack.joint_box.dim();
     let pick = |rng: &mut Rng, k: usize| ((rng.next_f64() * k as f64) as usize).min(k - 1);
