@@ -2,7 +2,8 @@
 //! the robot moving among 3 bunches and 10 leaves), one peduncle visibility query, and
 //! one 160×120 depth + segmentation frame — with the wrist camera looking at a bunch.
 //!
-//! `cargo bench -p vinebench-sim --no-default-features --bench physics` (no rerun)
+//! `cargo bench --profile dev -p vinebench-sim --bench physics` (the build the bench
+//! runs with: `cargo run`'s dev profile, so nothing is compiled twice)
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{DVector, Isometry3, Translation3};
@@ -85,20 +86,41 @@ fn bench(c: &mut Criterion) {
     c.bench_function("depth + segmentation frame 160x120", |b| {
         b.iter(|| black_box(wrist.render(&world.truth(), &view)))
     });
-    let mut k = 0usize;
-    c.bench_function("physics tick (10 ms: robot, 3 bunches, 10 leaves)", |b| {
-        b.iter(|| {
-            // Sweep the arm sideways and back so that it keeps brushing leaves.
-            let phase = if (k / 100) % 2 == 0 { 1.0 } else { -1.0 };
-            let mut qdot = DVector::zeros(9);
-            qdot[1] = 0.3 * phase;
-            qdot[2] = -0.2 * phase;
-            world.set_command(&qdot);
-            world.step_tick();
-            k += 1;
-            black_box(world.ft_reading()[0])
-        })
+    c.bench_function("depth + segmentation frame 160x120, shaded", |b| {
+        b.iter(|| black_box(wrist.render_shaded(&world.truth(), &view)))
     });
+    // The reference renderer (one ray per pixel through the scene), the old way.
+    c.bench_function("depth + segmentation frame 160x120, traced", |b| {
+        b.iter(|| black_box(wrist.render_traced(&world.truth(), &view, false)))
+    });
+    let head = PinholeCamera::new(&scene.cameras.head);
+    let head_view = world
+        .truth()
+        .camera_view(&scene.cameras.head.frame)
+        .unwrap();
+    c.bench_function("head frame 160x120", |b| {
+        b.iter(|| black_box(head.render(&world.truth(), &head_view)))
+    });
+    c.bench_function("head frame 160x120, traced", |b| {
+        b.iter(|| black_box(head.render_traced(&world.truth(), &head_view, false)))
+    });
+    let mut k = 0usize;
+    c.bench_function(
+        "physics tick (10 ms: robot sweeping, 3 bunches, 10 leaves)",
+        |b| {
+            b.iter(|| {
+                // Sweep the arm sideways and back so that it keeps brushing leaves.
+                let phase = if (k / 100) % 2 == 0 { 1.0 } else { -1.0 };
+                let mut qdot = DVector::zeros(9);
+                qdot[1] = 0.3 * phase;
+                qdot[2] = -0.2 * phase;
+                world.set_command(&qdot);
+                world.step_tick();
+                k += 1;
+                black_box(world.ft_reading()[0])
+            })
+        },
+    );
 }
 
 criterion_group!(benches, bench);

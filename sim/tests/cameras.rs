@@ -368,3 +368,93 @@ fn the_head_camera_finds_the_bunch_roughly() {
     let (hidden, _) = run(vec![screen([0.25, -0.3, 1.5], [0.5, 0.5])]);
     assert!(hidden.iter().all(|d| d.is_empty()), "seen through a leaf");
 }
+
+/// The fraction of pixels where two frames differ: another class, depth by more than
+/// 1 mm, or shading by more than 0.01 (where both are shaded).
+fn frame_difference(
+    a: &vinebench_sim::sensors::camera::Frame,
+    b: &vinebench_sim::sensors::camera::Frame,
+) -> f64 {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    let shading = |f: &vinebench_sim::sensors::camera::Frame, i: usize| f.shading.get(i).copied();
+    let differing = (0..a.depth_m.len())
+        .filter(|&i| {
+            let shade = match (shading(a, i), shading(b, i)) {
+                (Some(x), Some(y)) => (x - y).abs() > 0.01,
+                _ => false,
+            };
+            a.segmentation[i] != b.segmentation[i]
+                || (a.depth_m[i] - b.depth_m[i]).abs() > 1e-3
+                || shade
+        })
+        .count();
+    differing as f64 / a.depth_m.len() as f64
+}
+
+#[test]
+fn rendering_by_primitives_gives_the_traced_frame() {
+    let tendril = Tendril {
+        from_m: [0.41, -0.25, 1.63],
+        to_m: [0.39, -0.27, 1.50],
+        radius_m: 0.002,
+    };
+    let leaves = vec![
+        screen([0.30, -0.34, 1.55], [0.10, 0.12]),
+        Leaf {
+            pose: PoseSpec {
+                xyz: [0.33, -0.22, 1.60],
+                rpy: [0.3, 0.2, 1.2],
+            },
+            ..Leaf::default()
+        },
+    ];
+    let mut scene = Scene {
+        leaf: leaves,
+        tendril: vec![tendril],
+        ..Scene::default()
+    };
+    let mut cases = 0;
+    for (offset, yaw) in [
+        ([0.25, 0.0, 0.0], 0.0),
+        ([0.32, 0.1, -0.05], 0.3),
+        ([0.2, -0.08, 0.06], -0.4),
+    ] {
+        let tcp = Vector3::from(CUT) - Vector3::from(offset);
+        let mut w = world_with_tcp_at(&mut scene, &approach_yaw(tcp, yaw), 11);
+        settle(&mut w, 5);
+        let truth = w.truth();
+        for spec in [&scene.cameras.wrist, &scene.cameras.head] {
+            let camera = PinholeCamera::new(spec);
+            let view = truth.camera_view(&spec.frame).unwrap();
+            for shaded in [false, true] {
+                let traced = camera.render_traced(&truth, &view, shaded);
+                let fast = if shaded {
+                    camera.render_shaded(&truth, &view)
+                } else {
+                    camera.render(&truth, &view)
+                };
+                let seen = traced.segmentation.iter().filter(|&&s| s != 0).count();
+                let differing = frame_difference(&traced, &fast);
+                eprintln!(
+                    "{} yaw {yaw}, shaded {shaded}: {seen} px hit, {:.3} % differ",
+                    spec.frame,
+                    100.0 * differing
+                );
+                assert!(
+                    seen > 1000,
+                    "{}: the view should show the scene",
+                    spec.frame
+                );
+                // Only pixels whose centre grazes an edge may differ (f32 round-off).
+                assert!(
+                    differing < 0.002,
+                    "{}: {:.3} % of pixels differ",
+                    spec.frame,
+                    100.0 * differing
+                );
+                cases += 1;
+            }
+        }
+    }
+    assert_eq!(cases, 12);
+}

@@ -1,4 +1,4 @@
-//! Pinhole RGB-D cameras by ray casting.
+//! Pinhole RGB-D cameras: visibility rays and rendered frames.
 //!
 //! Intrinsics follow from the field of view and resolution: f_x = (w/2) / tan(hfov/2),
 //! f_y = (h/2) / tan(vfov/2), principal point at the image centre. Optical frame: z
@@ -94,6 +94,13 @@ pub struct PixelRect {
     pub row_max: usize,
 }
 
+impl PixelRect {
+    /// Number of pixels.
+    pub fn area(&self) -> usize {
+        self.col_max.saturating_sub(self.col_min) * self.row_max.saturating_sub(self.row_min)
+    }
+}
+
 /// Where a camera is this tick: its optical frame in W and the robot body it is
 /// mounted on (its own housing never blocks its view).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -106,7 +113,7 @@ pub struct CameraView {
 
 impl CameraView {
     /// Rays see every collider but the mount and the contact-only proxies.
-    fn filter(&self) -> QueryFilter<'static> {
+    pub(crate) fn filter(&self) -> QueryFilter<'static> {
         let rays = InteractionGroups::new(
             Group::ALL,
             Group::ALL - crate::world::vineyard::G_PROXY,
@@ -218,7 +225,18 @@ impl PinholeCamera {
         (fraction, reason)
     }
 
-    /// Renders depth and segmentation by one ray per pixel centre.
+    /// The ray through the centre of pixel (`col`, `row`) in the optical frame, scaled
+    /// to z = 1.
+    pub fn pixel_direction(&self, col: usize, row: usize) -> Vector3<f64> {
+        Vector3::new(
+            (col as f64 + 0.5 - self.cx) / self.fx,
+            (row as f64 + 0.5 - self.cy) / self.fy,
+            1.0,
+        )
+    }
+
+    /// Renders depth and segmentation: for every pixel, what the ray through its centre
+    /// meets first (by primitives, see [`super::raster`]).
     pub fn render(&self, truth: &Truth, view: &CameraView) -> Frame {
         self.render_pixels(truth, view, &self.all_pixels(), false)
     }
@@ -226,6 +244,13 @@ impl PinholeCamera {
     /// A full frame with shading (for [`colour_image`]); costs a little more per ray.
     pub fn render_shaded(&self, truth: &Truth, view: &CameraView) -> Frame {
         self.render_pixels(truth, view, &self.all_pixels(), true)
+    }
+
+    /// The reference renderer: one ray per pixel through the whole scene's query
+    /// pipeline. [`Self::render`] must give the same frame (the camera tests compare
+    /// them); this one is kept to check it and to measure it against.
+    pub fn render_traced(&self, truth: &Truth, view: &CameraView, shaded: bool) -> Frame {
+        self.trace_pixels(truth, view, &self.all_pixels(), shaded)
     }
 
     fn all_pixels(&self) -> PixelRect {
@@ -281,6 +306,16 @@ impl PinholeCamera {
         rect: &PixelRect,
         shaded: bool,
     ) -> Frame {
+        super::raster::render(truth.physics(), self, view, rect, shaded)
+    }
+
+    fn trace_pixels(
+        &self,
+        truth: &Truth,
+        view: &CameraView,
+        rect: &PixelRect,
+        shaded: bool,
+    ) -> Frame {
         let world = truth.physics();
         let x_wc = &view.x_wc;
         let (w, h) = (self.spec.width_px, self.spec.height_px);
@@ -296,11 +331,7 @@ impl PinholeCamera {
         let query = world.query_pipeline_with_filter(view.filter());
         for row in rect.row_min..rect.row_max.min(h) {
             for col in rect.col_min..rect.col_max.min(w) {
-                let d_c = Vector3::new(
-                    (col as f64 + 0.5 - self.cx) / self.fx,
-                    (row as f64 + 0.5 - self.cy) / self.fy,
-                    1.0,
-                );
+                let d_c = self.pixel_direction(col, row);
                 let d_w = x_wc.rotation * d_c;
                 let length = d_w.norm();
                 let ray = Ray::new(origin, to_vec(&(d_w / length)));

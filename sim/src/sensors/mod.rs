@@ -2,6 +2,8 @@
 //!
 //! * [`ft`] — the wrist force/torque sensor.
 //! * [`camera`] — pinhole RGB-D cameras: visibility queries, depth and segmentation.
+//! * [`raster`] — how a camera frame is rendered: by primitives, with a depth test.
 
 pub mod camera;
 pub mod ft;
+pub mod raster;

@@ -1,0 +1,359 @@
+//! Rendering by primitives: each shape the camera may see is intersected only with the
+//! pixels its projected bounding box covers, and a depth test keeps the nearest hit.
+//!
+//! This makes the same frame as one ray per pixel through the whole scene (the
+//! reference, [`super::camera::PinholeCamera::render_traced`]): every pixel still gets
+//! the exact ray–shape intersection, but a ray meets only the few shapes whose screen
+//! box holds its pixel instead of walking the scene's tree, and a compound (a bunch's
+//! forty berries) is split into its parts, each with its own small box.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use rapier3d::prelude::*;
+
+use super::camera::{CameraView, Frame, PinholeCamera, PixelRect};
+use crate::adapter::{from_vec, to_vec};
+use crate::world::Class;
+
+/// Nearest hit of every pixel so far.
+struct DepthBuffer {
+    /// Ray parameter of the nearest hit (world units along the unit ray), ∞ if none.
+    toi: Vec<Real>,
+    /// Its collider.
+    hit: Vec<Option<ColliderHandle>>,
+    /// |cos| between the ray and the surface normal (shaded frames only).
+    cos: Vec<f32>,
+}
+
+/// The rays of one frame's pixels, and how to project into it.
+struct PixelRays<'a> {
+    camera: &'a PinholeCamera,
+    x_wc: Isometry3<f64>,
+    origin: Vector,
+    rect: PixelRect,
+    /// Unit ray direction per pixel of `rect`, row-major within it.
+    dirs: Vec<Vector>,
+    /// Depth along the optical axis per unit of ray, per pixel (1 / ‖d_c‖).
+    axial: Vec<Real>,
+}
+
+impl<'a> PixelRays<'a> {
+    fn new(camera: &'a PinholeCamera, x_wc: &Isometry3<f64>, rect: &PixelRect) -> Self {
+        let (w, h) = (camera.spec.width_px, camera.spec.height_px);
+        let rect = PixelRect {
+            col_min: rect.col_min.min(w),
+            row_min: rect.row_min.min(h),
+            col_max: rect.col_max.min(w),
+            row_max: rect.row_max.min(h),
+        };
+        let n = rect.area();
+        let (mut dirs, mut axial) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        // In f32 (what the ray casts take): a frame's 19 200 rays cost a few µs.
+        let to_world = Matrix::from_quat(crate::adapter::to_rot(&x_wc.rotation));
+        for row in rect.row_min..rect.row_max {
+            for col in rect.col_min..rect.col_max {
+                let d_c = to_vec(&camera.pixel_direction(col, row));
+                let length = d_c.length();
+                dirs.push(to_world * (d_c / length));
+                axial.push(1.0 / length);
+            }
+        }
+        Self {
+            camera,
+            x_wc: *x_wc,
+            origin: to_vec(&x_wc.translation.vector),
+            rect,
+            dirs,
+            axial,
+        }
+    }
+
+    fn rect_width(&self) -> usize {
+        self.rect.col_max - self.rect.col_min
+    }
+
+    /// The pixels of `rect` whose centres may see something inside `aabb` within the
+    /// camera's depth range: the projection of the part of the box between the near
+    /// plane and the far one (z = `max_range_m`: nothing beyond it is seen, and it
+    /// can only hide what lies farther still), one pixel wider each side.
+    fn covered(&self, aabb: &Aabb) -> Option<PixelRect> {
+        const NEAR_M: f64 = 1e-4;
+        let far_m = self.camera.spec.max_range_m;
+        let corners: Vec<Vector3<f64>> = aabb
+            .vertices()
+            .iter()
+            .map(|v| {
+                self.x_wc
+                    .inverse_transform_point(&Point3::from(from_vec(*v)))
+                    .coords
+            })
+            .collect();
+        let mut bounds: Option<(f64, f64, f64, f64)> = None;
+        let mut add = |p: &Vector3<f64>| {
+            let c = self.camera;
+            let (u, v) = (c.cx + c.fx * p.x / p.z, c.cy + c.fy * p.y / p.z);
+            bounds = Some(match bounds {
+                None => (u, v, u, v),
+                Some((a, b, cc, d)) => (a.min(u), b.min(v), cc.max(u), d.max(v)),
+            });
+        };
+        // The box ∩ slab is the convex hull of the corners inside the slab and of
+        // the points where the box's edges cross its two planes.
+        for p in corners.iter().filter(|p| p.z >= NEAR_M && p.z <= far_m) {
+            add(p);
+        }
+        for (a, b) in BOX_EDGES {
+            let (p, q) = (&corners[a], &corners[b]);
+            for plane in [NEAR_M, far_m] {
+                if (p.z - plane) * (q.z - plane) < 0.0 {
+                    let s = (plane - p.z) / (q.z - p.z);
+                    add(&(p + (q - p) * s));
+                }
+            }
+        }
+        let (u0, v0, u1, v1) = bounds?;
+        // Pixel k's centre is at k + 0.5.
+        let first = |x: f64, lo: usize| ((x - 1.5).ceil().max(lo as f64)) as usize;
+        let last = |x: f64, hi: usize| ((x + 0.5).floor() + 1.0).clamp(0.0, hi as f64) as usize;
+        let r = &self.rect;
+        let covered = PixelRect {
+            col_min: first(u0, r.col_min).min(r.col_max),
+            row_min: first(v0, r.row_min).min(r.row_max),
+            col_max: last(u1, r.col_max),
+            row_max: last(v1, r.row_max),
+        };
+        (covered.col_max > covered.col_min && covered.row_max > covered.row_min).then_some(covered)
+    }
+}
+
+/// The twelve edges of an AABB, by the vertex order of `Aabb::vertices`.
+const BOX_EDGES: [(usize, usize); 12] = [
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 0),
+    (4, 5),
+    (5, 6),
+    (6, 7),
+    (7, 4),
+    (0, 4),
+    (1, 5),
+    (2, 6),
+    (3, 7),
+];
+
+/// Renders the pixels of `rect` (the rest of the frame stays empty).
+pub(crate) fn render(
+    world: &PhysicsWorld,
+    camera: &PinholeCamera,
+    view: &CameraView,
+    rect: &PixelRect,
+    shaded: bool,
+) -> Frame {
+    let rays = PixelRays::new(camera, &view.x_wc, rect);
+    let n = rays.dirs.len();
+    let mut buffer = DepthBuffer {
+        toi: vec![Real::INFINITY; n],
+        hit: vec![None; n],
+        cos: if shaded { vec![0.0; n] } else { Vec::new() },
+    };
+    let max_toi = (camera.spec.max_range_m * 2.0) as Real;
+    let filter = view.filter();
+    let mut targets = Vec::new();
+    for (handle, collider) in world.colliders.iter() {
+        if filter.test(&world.bodies, handle, collider) {
+            collect(
+                collider.shape(),
+                collider.position(),
+                handle,
+                &rays,
+                &mut targets,
+            );
+        }
+    }
+    // Near to far: a pixel already hit nearer than a shape's box skips that shape.
+    targets.sort_by(|a, b| a.min_toi.total_cmp(&b.min_toi));
+    for target in &targets {
+        splat_box(
+            target,
+            &target.aabb,
+            target.covered,
+            0,
+            &rays,
+            max_toi,
+            &mut buffer,
+        );
+    }
+    resolve(world, camera, &rays, &buffer, shaded)
+}
+
+/// One primitive to draw, in the frame of the rays.
+struct Target<'a> {
+    shape: &'a dyn Shape,
+    handle: ColliderHandle,
+    aabb: Aabb,
+    covered: PixelRect,
+    /// No ray can meet the shape before this (distance from the camera to its box).
+    min_toi: Real,
+    /// The camera's optical centre in the shape's frame.
+    origin_local: Vector,
+    /// World → shape-frame rotation, for the rays' directions.
+    to_local: Matrix,
+}
+
+/// The primitives of `shape` at `pose` the camera may see (a compound's parts each on
+/// their own, with their own small boxes).
+fn collect<'a>(
+    shape: &'a dyn Shape,
+    pose: &Pose,
+    handle: ColliderHandle,
+    rays: &PixelRays,
+    targets: &mut Vec<Target<'a>>,
+) {
+    let aabb = shape.compute_aabb(pose);
+    let Some(covered) = rays.covered(&aabb) else {
+        return;
+    };
+    if let Some(compound) = shape.as_compound() {
+        for (part_pose, part) in compound.shapes() {
+            collect(part.as_ref(), &(*pose * *part_pose), handle, rays, targets);
+        }
+        return;
+    }
+    let nearest = rays.origin.clamp(aabb.mins, aabb.maxs);
+    targets.push(Target {
+        shape,
+        handle,
+        aabb,
+        covered,
+        min_toi: (nearest - rays.origin).length(),
+        origin_local: pose.inverse_transform_point(rays.origin),
+        to_local: Matrix::from_quat(pose.rotation.inverse()),
+    });
+}
+
+/// Boxes whose screen rectangle is smaller than this are drawn as they are, px.
+const SPLIT_MIN_PX: usize = 192;
+/// How often a box may be halved (a long wire seen end-on, the ground).
+const MAX_SPLIT_DEPTH: u32 = 8;
+
+/// Draws `target` over the pixels `covered` of the part of it inside `aabb`; a box
+/// whose halves cover clearly fewer pixels than it (a long thin shape seen slanting:
+/// its rectangle is mostly empty) is halved along its longest side first.
+fn splat_box(
+    target: &Target,
+    aabb: &Aabb,
+    covered: PixelRect,
+    depth: u32,
+    rays: &PixelRays,
+    max_toi: Real,
+    buffer: &mut DepthBuffer,
+) {
+    if covered.area() > SPLIT_MIN_PX && depth < MAX_SPLIT_DEPTH {
+        let (a, b) = halves(aabb);
+        let (ca, cb) = (rays.covered(&a), rays.covered(&b));
+        let area = |c: &Option<PixelRect>| c.map_or(0, |c| c.area());
+        if 5 * (area(&ca) + area(&cb)) < 4 * covered.area() {
+            for (half, c) in [(a, ca), (b, cb)] {
+                if let Some(c) = c {
+                    splat_box(target, &half, c, depth + 1, rays, max_toi, buffer);
+                }
+            }
+            return;
+        }
+    }
+    fill(target, covered, rays, max_toi, buffer);
+}
+
+/// The two halves of `aabb` across its longest side.
+fn halves(aabb: &Aabb) -> (Aabb, Aabb) {
+    let extents = aabb.maxs - aabb.mins;
+    let axis = if extents.x >= extents.y && extents.x >= extents.z {
+        0
+    } else if extents.y >= extents.z {
+        1
+    } else {
+        2
+    };
+    let middle = 0.5 * (aabb.mins[axis] + aabb.maxs[axis]);
+    let (mut low, mut high) = (*aabb, *aabb);
+    low.maxs[axis] = middle;
+    high.mins[axis] = middle;
+    (low, high)
+}
+
+/// Intersects the target with every pixel of `covered` not already hit nearer than
+/// its box, keeping nearer hits.
+fn fill(
+    target: &Target,
+    covered: PixelRect,
+    rays: &PixelRays,
+    max_toi: Real,
+    buffer: &mut DepthBuffer,
+) {
+    let width = rays.rect_width();
+    let shaded = !buffer.cos.is_empty();
+    for row in covered.row_min..covered.row_max {
+        let row_start = (row - rays.rect.row_min) * width;
+        for col in covered.col_min..covered.col_max {
+            let i = row_start + col - rays.rect.col_min;
+            if buffer.toi[i] <= target.min_toi {
+                continue;
+            }
+            let ray = Ray::new(target.origin_local, target.to_local * rays.dirs[i]);
+            let limit = buffer.toi[i].min(max_toi);
+            if shaded {
+                if let Some(hit) = target
+                    .shape
+                    .cast_local_ray_and_get_normal(&ray, limit, true)
+                {
+                    if hit.time_of_impact < buffer.toi[i] {
+                        buffer.toi[i] = hit.time_of_impact;
+                        buffer.hit[i] = Some(target.handle);
+                        buffer.cos[i] = hit.normal.dot(ray.dir).abs();
+                    }
+                }
+            } else if let Some(toi) = target.shape.cast_local_ray(&ray, limit, true) {
+                if toi < buffer.toi[i] {
+                    buffer.toi[i] = toi;
+                    buffer.hit[i] = Some(target.handle);
+                }
+            }
+        }
+    }
+}
+
+/// Depth along the optical axis (within range) and class of every pixel's nearest hit.
+fn resolve(
+    world: &PhysicsWorld,
+    camera: &PinholeCamera,
+    rays: &PixelRays,
+    buffer: &DepthBuffer,
+    shaded: bool,
+) -> Frame {
+    let (w, h) = (camera.spec.width_px, camera.spec.height_px);
+    let mut frame = Frame {
+        width: w,
+        height: h,
+        depth_m: vec![0.0; w * h],
+        segmentation: vec![0; w * h],
+        shading: if shaded { vec![0.0; w * h] } else { Vec::new() },
+    };
+    let width = rays.rect_width();
+    for (k, (&toi, hit)) in buffer.toi.iter().zip(&buffer.hit).enumerate() {
+        let Some(handle) = hit else { continue };
+        let (row, col) = (rays.rect.row_min + k / width, rays.rect.col_min + k % width);
+        // Along the optical axis the unit ray has gone toi / ‖d_c‖ (d_c has z = 1).
+        let z = (toi * rays.axial[k]) as f64;
+        if z < camera.spec.min_range_m || z > camera.spec.max_range_m {
+            continue;
+        }
+        let i = row * w + col;
+        frame.depth_m[i] = z as f32;
+        let (class, instance) = Class::decode(world.colliders[*handle].user_data);
+        frame.segmentation[i] = class as u16 | ((instance.min(255) as u16) << 8);
+        if shaded {
+            frame.shading[i] = buffer.cos[k].min(1.0);
+        }
+    }
+    frame
+}
