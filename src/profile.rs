@@ -59,7 +59,10 @@ impl Profile {
 
     /// Statistics of the stage named `stage` (one of [`STAGES`]).
     pub fn stage(&self, stage: &str) -> Option<StageStats> {
-        STAGES.iter().position(|s| *s == stage).map(|k| self.stats(k))
+        STAGES
+            .iter()
+            .position(|s| *s == stage)
+            .map(|k| self.stats(k))
     }
 
     /// Number of ticks.
@@ -78,7 +81,13 @@ impl Profile {
         let mut us: Vec<f64> = self
             .ticks
             .iter()
-            .map(|t| 1e6 * if k < STAGES.len() { t[k] } else { t.iter().sum() })
+            .map(|t| {
+                1e6 * if k < STAGES.len() {
+                    t[k]
+                } else {
+                    t.iter().sum()
+                }
+            })
             .collect();
         us.sort_by(f64::total_cmp);
         let at = |p: f64| {

@@ -120,6 +120,15 @@ fn transform(x: &Isometry3<f64>) -> rr::Transform3D {
 
 type LogResult = Result<(), rr::RecordingStreamError>;
 
+/// An image's pixels as the little-endian bytes Rerun takes.
+fn le_bytes<T: Copy, const N: usize>(pixels: &[T], bytes: impl Fn(T) -> [u8; N]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(pixels.len() * N);
+    for &p in pixels {
+        out.extend_from_slice(&bytes(p));
+    }
+    out
+}
+
 /// Writes one run's recording.
 pub struct Recorder {
     rec: rr::RecordingStream,
@@ -131,10 +140,58 @@ pub struct Recorder {
     next_colour_s: Vec<f64>,
     colour_rate_hz: f64,
     geometry_stride: i64,
+    /// The TCP path's current chunk (earlier chunks are their own entities).
     path_points: Vec<[f32; 3]>,
     path_colors: Vec<rr::Color>,
+    path_chunk: usize,
+    scalars: ScalarColumns,
     queries: u32,
     ticks: i64,
+}
+
+/// Points of the TCP path per entity `world/tcp_path/<k>`: each geometry frame re-logs
+/// only the current chunk, so a long run's path costs O(n), not O(n²). Latest-at
+/// keeps every earlier chunk on screen.
+const PATH_CHUNK_POINTS: usize = 100;
+
+/// Ticks of scalar series buffered before they are sent as columns.
+const SCALAR_FLUSH_TICKS: usize = 500;
+
+/// The per-tick scalar series, buffered and sent with `send_columns` (one chunk per
+/// series and flush instead of one log call per value and tick).
+#[derive(Default)]
+struct ScalarColumns {
+    /// Entity path → (tick, sim time s, value) rows, in order.
+    series: std::collections::BTreeMap<String, Vec<(i64, f64, f64)>>,
+    buffered_ticks: usize,
+}
+
+impl ScalarColumns {
+    fn push(&mut self, entity: impl Into<String>, tick: i64, time_s: f64, value: f64) {
+        self.series
+            .entry(entity.into())
+            .or_default()
+            .push((tick, time_s, value));
+    }
+
+    /// Sends every buffered row and empties the buffer.
+    fn flush(&mut self, rec: &rr::RecordingStream) -> LogResult {
+        for (entity, rows) in &mut self.series {
+            if rows.is_empty() {
+                continue;
+            }
+            let ticks = re_sdk::log::TimeColumn::new_sequence("tick", rows.iter().map(|r| r.0));
+            let times =
+                re_sdk::log::TimeColumn::new_duration_secs("sim_time", rows.iter().map(|r| r.1));
+            let values = rr::Scalars::update_fields()
+                .with_scalars(rows.iter().map(|r| r.2))
+                .columns_of_unit_batches()?;
+            rec.send_columns(entity.as_str(), [ticks, times], values)?;
+            rows.clear();
+        }
+        self.buffered_ticks = 0;
+        Ok(())
+    }
 }
 
 impl Recorder {
@@ -167,6 +224,8 @@ impl Recorder {
             geometry_stride: config.geometry_stride(scene.tick_s()),
             path_points: Vec::new(),
             path_colors: Vec::new(),
+            path_chunk: 0,
+            scalars: ScalarColumns::default(),
             queries: 0,
             ticks: 0,
         };
@@ -343,12 +402,13 @@ impl Recorder {
         self.rec.set_time_sequence("tick", self.ticks);
         self.rec.set_duration_secs("sim_time", r.time_s);
         self.ticks += 1;
-        self.log_scalars(r)?;
         for e in &r.events {
             self.log_event(e)?;
         }
-        self.rec
-            .log("plots/queries", &rr::Scalars::single(self.queries as f64))?;
+        self.buffer_scalars(r);
+        if self.scalars.buffered_ticks >= SCALAR_FLUSH_TICKS {
+            self.scalars.flush(&self.rec)?;
+        }
         if (self.ticks - 1) % self.geometry_stride != 0 {
             return Ok(());
         }
@@ -358,31 +418,33 @@ impl Recorder {
         self.log_cameras(truth, r.time_s)
     }
 
-    fn log_scalars(&self, r: &TickRecord) -> LogResult {
-        let rec = &self.rec;
+    /// This tick's values of every plotted series (sent in columns, see
+    /// [`ScalarColumns`]).
+    fn buffer_scalars(&mut self, r: &TickRecord) {
+        let (tick, t) = (self.ticks - 1, r.time_s);
+        let columns = &mut self.scalars;
         let speed = r.tcp_twist.fixed_rows::<3>(0).norm();
-        rec.log(
+        columns.push(
             format!("plots/tcp_speed/{}", r.mode.letter()),
-            &rr::Scalars::single(speed),
-        )?;
-        rec.log(
+            tick,
+            t,
+            speed,
+        );
+        columns.push(
             "plots/tcp_speed_measured",
-            &rr::Scalars::single(r.tcp_speed_measured_m_s),
-        )?;
-        rec.log("plots/mode", &rr::Scalars::single(mode_value(r.mode)))?;
+            tick,
+            t,
+            r.tcp_speed_measured_m_s,
+        );
+        columns.push("plots/mode", tick, t, mode_value(r.mode));
         for (axis, k) in [("x", 0), ("y", 1), ("z", 2)] {
-            rec.log(
-                format!("plots/wrench/f{axis}"),
-                &rr::Scalars::single(r.wrench[k]),
-            )?;
+            columns.push(format!("plots/wrench/f{axis}"), tick, t, r.wrench[k]);
             if let Some(o) = r.operator_offset {
-                rec.log(
-                    format!("plots/operator_offset/{axis}"),
-                    &rr::Scalars::single(o[k]),
-                )?;
+                columns.push(format!("plots/operator_offset/{axis}"), tick, t, o[k]);
             }
         }
-        Ok(())
+        columns.push("plots/queries", tick, t, self.queries as f64);
+        columns.buffered_ticks += 1;
     }
 
     fn log_event(&mut self, e: &Event) -> LogResult {
@@ -432,12 +494,18 @@ impl Recorder {
                     .with_colors([rr::Color::from_rgb(250, 200, 0)]),
             )?;
         }
+        if self.path_points.len() == PATH_CHUNK_POINTS {
+            // The next chunk starts where this one ended, so the path has no gap.
+            self.path_chunk += 1;
+            self.path_points.drain(..PATH_CHUNK_POINTS - 1);
+            self.path_colors.drain(..PATH_CHUNK_POINTS - 1);
+        }
         self.path_points.push(v3(&r.tcp_w.translation.vector));
         self.path_colors.push(mode_color(r.mode));
         self.rec.log(
-            "world/tcp_path",
-            &rr::Points3D::new(self.path_points.clone())
-                .with_colors(self.path_colors.clone())
+            format!("world/tcp_path/{}", self.path_chunk),
+            &rr::Points3D::new(self.path_points.iter().copied())
+                .with_colors(self.path_colors.iter().copied())
                 .with_radii([0.003]),
         )
     }
@@ -527,17 +595,13 @@ impl Recorder {
                     &rr::Image::from_rgb24(colour_image(&frame), size),
                 )?;
             }
-            let depth: Vec<u8> = frame.depth_m.iter().flat_map(|d| d.to_le_bytes()).collect();
+            let depth = le_bytes(&frame.depth_m, |d| d.to_le_bytes());
             self.rec.log(
                 format!("{base}/image/depth"),
                 &rr::DepthImage::from_data_type_and_bytes(depth, size, rr::ChannelDatatype::F32)
                     .with_meter(1.0),
             )?;
-            let seg: Vec<u8> = frame
-                .segmentation
-                .iter()
-                .flat_map(|s| (s & 0xff).to_le_bytes())
-                .collect();
+            let seg = le_bytes(&frame.segmentation, |s| (s & 0xff).to_le_bytes());
             self.rec.log(
                 format!("{base}/image/segmentation"),
                 &rr::SegmentationImage::new(
@@ -550,7 +614,10 @@ impl Recorder {
     }
 
     /// Flushes and moves the finished recording into place.
-    pub fn finish(self) -> Result<PathBuf, BenchError> {
+    pub fn finish(mut self) -> Result<PathBuf, BenchError> {
+        self.scalars
+            .flush(&self.rec)
+            .map_err(|e| BenchError::output(&self.path, e))?;
         self.rec
             .flush_blocking()
             .map_err(|e| BenchError::output(&self.path, e))?;

@@ -79,7 +79,7 @@ fn the_recording_is_complete_and_rerun_reads_it() {
         "sim_time",
         "tick",
         "world/tcp",
-        "world/tcp_path",
+        "world/tcp_path/0",
         "world/tcp_target",
         "world/robot/",
         "world/bunch/0/berries",
