@@ -8,7 +8,8 @@
 //!   parameter struct; validation naming the file and the key.
 //! * [`closed_loop`] — one tick: `plant.sense()` → on-board step → `plant.act()`.
 //! * [`judge`] — the summary of a run, its invariants and its `[expect]`.
-//! * [`recorder`] — the Rerun `.rrd` recording of a run, with its blueprint.
+//! * [`recorder`] — the Rerun `.rrd` recording of a run, with its blueprint (camera
+//!   images rendered and logged on their own thread, `camera_frames`).
 //! * [`figures`] — the paper's Fig. 5 / 6 of a run (PNG and SVG); [`rrd_read`] reads
 //!   their data back from a recording.
 //! * [`csv_export`] — the per-tick series as CSV.
@@ -24,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+mod camera_frames;
 pub mod campaign;
 pub mod closed_loop;
 pub mod csv_export;

@@ -28,14 +28,15 @@ use serde::{Deserialize, Serialize};
 use vinebench_controller::params::{Checker, ParamError};
 use vinebench_controller::supervisor::{Event, EventKind, Mode};
 use vinebench_sim::scene::CameraSpec;
-use vinebench_sim::sensors::camera::{colour_image, PinholeCamera};
+use vinebench_sim::sensors::camera::PinholeCamera;
 use vinebench_sim::world::Truth;
 
+use crate::camera_frames::{CameraFrames, FrameJob};
 use crate::closed_loop::{ClosedLoop, TickRecord};
 use crate::error::BenchError;
 
 /// The Rerun names the recorder uses, as `rerun::…` would give them.
-mod rr {
+pub(crate) mod rr {
     pub use re_sdk::{RecordingStream, RecordingStreamBuilder, RecordingStreamError};
     pub use re_sdk_types::archetypes::*;
     pub use re_sdk_types::components;
@@ -120,15 +121,6 @@ fn transform(x: &Isometry3<f64>) -> rr::Transform3D {
 
 type LogResult = Result<(), rr::RecordingStreamError>;
 
-/// An image's pixels as the little-endian bytes Rerun takes.
-fn le_bytes<T: Copy, const N: usize>(pixels: &[T], bytes: impl Fn(T) -> [u8; N]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(pixels.len() * N);
-    for &p in pixels {
-        out.extend_from_slice(&bytes(p));
-    }
-    out
-}
-
 /// Writes one run's recording.
 pub struct Recorder {
     rec: rr::RecordingStream,
@@ -145,6 +137,10 @@ pub struct Recorder {
     path_colors: Vec<rr::Color>,
     path_chunk: usize,
     scalars: ScalarColumns,
+    /// Camera images, rendered and logged on their own thread.
+    frames: CameraFrames,
+    /// The first error the camera thread met.
+    frames_error: Option<String>,
     queries: u32,
     ticks: i64,
 }
@@ -213,6 +209,7 @@ impl Recorder {
             camera("wrist_camera", &scene.cameras.wrist),
             camera("head_camera", &scene.cameras.head),
         ];
+        let frames = CameraFrames::start(rec.clone()).map_err(|e| BenchError::output(path, e))?;
         let recorder = Self {
             rec,
             partial,
@@ -226,6 +223,8 @@ impl Recorder {
             path_colors: Vec::new(),
             path_chunk: 0,
             scalars: ScalarColumns::default(),
+            frames,
+            frames_error: None,
             queries: 0,
             ticks: 0,
         };
@@ -583,32 +582,17 @@ impl Recorder {
                 )
                 .with_camera_xyz(rr::components::ViewCoordinates::RDF),
             )?;
-            let frame = if colour {
-                camera.render_shaded(truth, &view)
-            } else {
-                camera.render(truth, &view)
+            let job = FrameJob {
+                tick: self.ticks - 1,
+                time_s,
+                image_entity: format!("{base}/image"),
+                camera: camera.clone(),
+                snapshot: camera.snapshot(truth, &view),
+                colour,
             };
-            let size = [frame.width as u32, frame.height as u32];
-            if colour {
-                self.rec.log(
-                    format!("{base}/image/colour"),
-                    &rr::Image::from_rgb24(colour_image(&frame), size),
-                )?;
+            if let Err(e) = self.frames.submit(job) {
+                self.frames_error.get_or_insert(e);
             }
-            let depth = le_bytes(&frame.depth_m, |d| d.to_le_bytes());
-            self.rec.log(
-                format!("{base}/image/depth"),
-                &rr::DepthImage::from_data_type_and_bytes(depth, size, rr::ChannelDatatype::F32)
-                    .with_meter(1.0),
-            )?;
-            let seg = le_bytes(&frame.segmentation, |s| (s & 0xff).to_le_bytes());
-            self.rec.log(
-                format!("{base}/image/segmentation"),
-                &rr::SegmentationImage::new(
-                    seg,
-                    rr::components::ImageFormat::segmentation(size, rr::ChannelDatatype::U16),
-                ),
-            )?;
         }
         Ok(())
     }
@@ -618,6 +602,10 @@ impl Recorder {
         self.scalars
             .flush(&self.rec)
             .map_err(|e| BenchError::output(&self.path, e))?;
+        let frames = self.frames.finish();
+        if let Some(e) = self.frames_error.take().or(frames.err()) {
+            return Err(BenchError::output(&self.path, e));
+        }
         self.rec
             .flush_blocking()
             .map_err(|e| BenchError::output(&self.path, e))?;

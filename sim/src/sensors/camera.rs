@@ -12,6 +12,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
+pub use super::raster::Snapshot;
 use crate::adapter::to_vec;
 use crate::scene::CameraSpec;
 use crate::world::{Class, Truth};
@@ -308,7 +309,17 @@ impl PinholeCamera {
         rect: &PixelRect,
         shaded: bool,
     ) -> Frame {
-        super::raster::render(truth.physics(), self, view, rect, shaded)
+        super::raster::render(&self.snapshot(truth, view), self, rect, shaded)
+    }
+
+    /// What this camera sees from `view` now, to render later (on any thread).
+    pub fn snapshot(&self, truth: &Truth, view: &CameraView) -> Snapshot {
+        Snapshot::new(truth.physics(), view)
+    }
+
+    /// A full frame of a snapshot (shaded: see [`Self::render_shaded`]).
+    pub fn render_snapshot(&self, snapshot: &Snapshot, shaded: bool) -> Frame {
+        super::raster::render(snapshot, self, &self.all_pixels(), shaded)
     }
 
     fn trace_pixels(

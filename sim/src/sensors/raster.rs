@@ -18,8 +18,8 @@ use crate::world::Class;
 struct DepthBuffer {
     /// Ray parameter of the nearest hit (world units along the unit ray), ∞ if none.
     toi: Vec<Real>,
-    /// Its collider.
-    hit: Vec<Option<ColliderHandle>>,
+    /// The segmentation value of what it hit (0: nothing yet).
+    hit: Vec<u16>,
     /// |cos| between the ray and the surface normal (shaded frames only).
     cos: Vec<f32>,
 }
@@ -141,34 +141,60 @@ const BOX_EDGES: [(usize, usize); 12] = [
     (3, 7),
 ];
 
-/// Renders the pixels of `rect` (the rest of the frame stays empty).
+/// What a camera can see at one instant: every shape its rays do not skip, placed in
+/// W, with the segmentation value a pixel that sees it gets. Taking one costs a few
+/// microseconds (shapes are shared, not copied); rendering it needs no world, so a
+/// recording can render on another thread.
+#[derive(Clone)]
+pub struct Snapshot {
+    /// The camera's optical frame in W.
+    pub x_wc: Isometry3<f64>,
+    shapes: Vec<(SharedShape, Pose, u16)>,
+}
+
+impl Snapshot {
+    /// The shapes of `world` that `view`'s rays see.
+    pub(crate) fn new(world: &PhysicsWorld, view: &CameraView) -> Self {
+        let filter = view.filter();
+        let shapes = world
+            .colliders
+            .iter()
+            .filter(|(handle, collider)| filter.test(&world.bodies, *handle, collider))
+            .map(|(_, collider)| {
+                let (class, instance) = Class::decode(collider.user_data);
+                let segmentation = class as u16 | ((instance.min(255) as u16) << 8);
+                (
+                    collider.shared_shape().clone(),
+                    *collider.position(),
+                    segmentation,
+                )
+            })
+            .collect();
+        Self {
+            x_wc: view.x_wc,
+            shapes,
+        }
+    }
+}
+
+/// Renders the pixels of `rect` of `snapshot` (the rest of the frame stays empty).
 pub(crate) fn render(
-    world: &PhysicsWorld,
+    snapshot: &Snapshot,
     camera: &PinholeCamera,
-    view: &CameraView,
     rect: &PixelRect,
     shaded: bool,
 ) -> Frame {
-    let rays = PixelRays::new(camera, &view.x_wc, rect);
+    let rays = PixelRays::new(camera, &snapshot.x_wc, rect);
     let n = rays.dirs.len();
     let mut buffer = DepthBuffer {
         toi: vec![Real::INFINITY; n],
-        hit: vec![None; n],
+        hit: vec![0; n],
         cos: if shaded { vec![0.0; n] } else { Vec::new() },
     };
     let max_toi = (camera.spec.max_range_m * 2.0) as Real;
-    let filter = view.filter();
     let mut targets = Vec::new();
-    for (handle, collider) in world.colliders.iter() {
-        if filter.test(&world.bodies, handle, collider) {
-            collect(
-                collider.shape(),
-                collider.position(),
-                handle,
-                &rays,
-                &mut targets,
-            );
-        }
+    for (shape, pose, segmentation) in &snapshot.shapes {
+        collect(shape.as_ref(), pose, *segmentation, &rays, &mut targets);
     }
     // Near to far: a pixel already hit nearer than a shape's box skips that shape.
     targets.sort_by(|a, b| a.min_toi.total_cmp(&b.min_toi));
@@ -183,13 +209,14 @@ pub(crate) fn render(
             &mut buffer,
         );
     }
-    resolve(world, camera, &rays, &buffer, shaded)
+    resolve(camera, &rays, &buffer, shaded)
 }
 
 /// One primitive to draw, in the frame of the rays.
 struct Target<'a> {
     shape: &'a dyn Shape,
-    handle: ColliderHandle,
+    /// The segmentation value of its pixels (never 0: a shape's class is not None).
+    segmentation: u16,
     aabb: Aabb,
     covered: PixelRect,
     /// No ray can meet the shape before this (distance from the camera to its box).
@@ -205,7 +232,7 @@ struct Target<'a> {
 fn collect<'a>(
     shape: &'a dyn Shape,
     pose: &Pose,
-    handle: ColliderHandle,
+    segmentation: u16,
     rays: &PixelRays,
     targets: &mut Vec<Target<'a>>,
 ) {
@@ -215,14 +242,20 @@ fn collect<'a>(
     };
     if let Some(compound) = shape.as_compound() {
         for (part_pose, part) in compound.shapes() {
-            collect(part.as_ref(), &(*pose * *part_pose), handle, rays, targets);
+            collect(
+                part.as_ref(),
+                &(*pose * *part_pose),
+                segmentation,
+                rays,
+                targets,
+            );
         }
         return;
     }
     let nearest = rays.origin.clamp(aabb.mins, aabb.maxs);
     targets.push(Target {
         shape,
-        handle,
+        segmentation,
         aabb,
         covered,
         min_toi: (nearest - rays.origin).length(),
@@ -308,14 +341,14 @@ fn fill(
                 {
                     if hit.time_of_impact < buffer.toi[i] {
                         buffer.toi[i] = hit.time_of_impact;
-                        buffer.hit[i] = Some(target.handle);
+                        buffer.hit[i] = target.segmentation;
                         buffer.cos[i] = hit.normal.dot(ray.dir).abs();
                     }
                 }
             } else if let Some(toi) = target.shape.cast_local_ray(&ray, limit, true) {
                 if toi < buffer.toi[i] {
                     buffer.toi[i] = toi;
-                    buffer.hit[i] = Some(target.handle);
+                    buffer.hit[i] = target.segmentation;
                 }
             }
         }
@@ -323,13 +356,7 @@ fn fill(
 }
 
 /// Depth along the optical axis (within range) and class of every pixel's nearest hit.
-fn resolve(
-    world: &PhysicsWorld,
-    camera: &PinholeCamera,
-    rays: &PixelRays,
-    buffer: &DepthBuffer,
-    shaded: bool,
-) -> Frame {
+fn resolve(camera: &PinholeCamera, rays: &PixelRays, buffer: &DepthBuffer, shaded: bool) -> Frame {
     let (w, h) = (camera.spec.width_px, camera.spec.height_px);
     let mut frame = Frame {
         width: w,
@@ -339,8 +366,10 @@ fn resolve(
         shading: if shaded { vec![0.0; w * h] } else { Vec::new() },
     };
     let width = rays.rect_width();
-    for (k, (&toi, hit)) in buffer.toi.iter().zip(&buffer.hit).enumerate() {
-        let Some(handle) = hit else { continue };
+    for (k, (&toi, &segmentation)) in buffer.toi.iter().zip(&buffer.hit).enumerate() {
+        if !toi.is_finite() {
+            continue;
+        }
         let (row, col) = (rays.rect.row_min + k / width, rays.rect.col_min + k % width);
         // Along the optical axis the unit ray has gone toi / ‖d_c‖ (d_c has z = 1).
         let z = (toi * rays.axial[k]) as f64;
@@ -349,8 +378,7 @@ fn resolve(
         }
         let i = row * w + col;
         frame.depth_m[i] = z as f32;
-        let (class, instance) = Class::decode(world.colliders[*handle].user_data);
-        frame.segmentation[i] = class as u16 | ((instance.min(255) as u16) << 8);
+        frame.segmentation[i] = segmentation;
         if shaded {
             frame.shading[i] = buffer.cos[k].min(1.0);
         }
