@@ -133,20 +133,34 @@ impl DenseProblem {
         self.a.tr_mul(&(&self.a * z - &self.c))
     }
 
+    /// The iteration cap of one run of the loop: generous (a run adds or releases one
+    /// constraint per iteration), so that only cycling reaches it.
+    fn iteration_cap(&self) -> u32 {
+        10 * (self.dim() + self.bounds.nrows()) as u32 + 20
+    }
+
     /// Solves from `start` (which must satisfy E z = t and the bounds up to round-off),
-    /// first from `guess` (the bound rows held at the last optimum of a problem of the
-    /// same shape) if they give a feasible point.
+    /// using `guess` (the bound rows held at the last optimum of a problem of the same
+    /// shape), in this order:
+    ///
+    /// 1. warm: the guessed working set, from its own optimum, repaired to feasibility
+    ///    (see [`Self::warm_start`]);
+    /// 2. partial warm: from `start`, holding the guessed bounds `start` lies on (a
+    ///    valid primal start; the usual case when the active set grew since the guess);
+    /// 3. cold, Bland's rule throughout, if run 2 hit the iteration cap.
     pub fn solve(
         &self,
         start: &DVector<f64>,
         guess: Option<&[(usize, Side)]>,
     ) -> Result<Optimum, ActiveSetFailure> {
-        let cap = 10 * (self.dim() + self.bounds.nrows()) as u32 + 20;
+        let cap = self.iteration_cap();
         let mut used = 0;
         if let Some(guess) = guess {
-            if let Some((working, z)) = self.warm_start(guess) {
+            if let Some((working, z, repairs)) = self.warm_start(guess) {
+                used += repairs - 1; // the last one is the loop's first iteration
                 match self.iterate(working, z.clone(), Some(z), Rule::Dantzig, cap) {
                     Ok(mut opt) => {
+                        opt.iterations += used;
                         opt.warm = true;
                         return Ok(opt);
                     }
@@ -154,17 +168,17 @@ impl DenseProblem {
                 }
             }
         }
-        let working = self.initial_working_set();
-        let z = start.clone();
-        match self.iterate(working.clone(), z.clone(), None, Rule::Dantzig, cap) {
+        let working = self.working_set_at(start, guess.unwrap_or(&[]));
+        match self.iterate(working, start.clone(), None, Rule::Dantzig, cap) {
             Ok(mut opt) => {
                 opt.iterations += used;
                 Ok(opt)
             }
             Err((ActiveSetFailure::IterationLimit, its)) => {
                 used += its;
+                let cold = self.initial_working_set();
                 let mut opt = self
-                    .iterate(working, z, None, Rule::Bland, cap)
+                    .iterate(cold, start.clone(), None, Rule::Bland, cap)
                     .map_err(|(why, _)| why)?;
                 opt.iterations += used;
                 Ok(opt)
@@ -197,34 +211,105 @@ impl DenseProblem {
         working
     }
 
-    /// The initial working set plus the guessed bounds, and its optimum, if that point
-    /// satisfies every bound row.
-    fn warm_start(&self, guess: &[(usize, Side)]) -> Option<(WorkingSet, DVector<f64>)> {
+    /// The guessed bound `(r, side)` as a member to hold, unless it does not apply to
+    /// this problem (out of range, an infinite or a two-sided-equal bound).
+    fn guessed_member(&self, (r, side): (usize, Side)) -> Option<Member> {
+        if r >= self.bounds.nrows() || self.lower[r] == self.upper[r] {
+            return None;
+        }
+        let value = match side {
+            Side::Lower => self.lower[r],
+            Side::Upper => self.upper[r],
+            Side::Fixed => return None,
+        };
+        value.is_finite().then_some(Member {
+            id: Constraint::Bound(r),
+            side,
+            value,
+        })
+    }
+
+    /// Whether `y` (a bound row's value) is within the feasibility tolerance of `bound`
+    /// on the allowed side or beyond it: `below` asks y ≥ bound − tol, else y ≤ bound + tol.
+    fn within(y: f64, bound: f64, below: bool) -> bool {
+        let tol = FEASIBILITY_TOL * (1.0 + bound.abs());
+        if below {
+            y >= bound - tol
+        } else {
+            y <= bound + tol
+        }
+    }
+
+    /// The initial working set plus the guessed bounds that `start` lies on (within
+    /// the feasibility tolerance): a working set `start` satisfies.
+    fn working_set_at(&self, start: &DVector<f64>, guess: &[(usize, Side)]) -> WorkingSet {
         let mut working = self.initial_working_set();
-        for &(r, side) in guess {
-            let value = match side {
-                Side::Lower => self.lower[r],
-                Side::Upper => self.upper[r],
-                Side::Fixed => continue,
-            };
-            if r >= self.bounds.nrows() || !value.is_finite() || self.lower[r] == self.upper[r] {
+        for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
+            let Constraint::Bound(r) = member.id else {
                 continue;
-            }
-            let member = Member {
-                id: Constraint::Bound(r),
-                side,
-                value,
             };
+            let y = self.bounds.row(r).tr_dot(start);
+            if Self::within(y, member.value, true) && Self::within(y, member.value, false) {
+                self.hold(&mut working, member);
+            }
+        }
+        working
+    }
+
+    /// The initial working set plus the guessed bounds, repaired until its optimum is
+    /// feasible: while the optimum crosses a bound row, the most violated one is held
+    /// too (at most `dim` times; the active set usually grew by one or two rows since
+    /// the guess). Returns the working set, its optimum and the subproblems solved, or
+    /// `None` if no repair made it feasible.
+    fn warm_start(&self, guess: &[(usize, Side)]) -> Option<(WorkingSet, DVector<f64>, u32)> {
+        let mut working = self.initial_working_set();
+        for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
             self.hold(&mut working, member);
         }
-        let z = self.working_optimum(&working);
-        let y = &self.bounds * &z;
-        let feasible = (0..y.len()).all(|r| {
-            let (lo, up) = (self.lower[r], self.upper[r]);
-            y[r] >= lo - FEASIBILITY_TOL * (1.0 + lo.abs())
-                && y[r] <= up + FEASIBILITY_TOL * (1.0 + up.abs())
-        });
-        feasible.then_some((working, z))
+        for solved in 1..=self.dim() as u32 + 1 {
+            let z = self.working_optimum(&working);
+            match self.most_violated(&working, &z) {
+                None => return Some((working, z, solved)),
+                Some(member) if self.hold(&mut working, member) => {}
+                Some(_) => return None,
+            }
+        }
+        None
+    }
+
+    /// The bound row that z violates most beyond the feasibility tolerance (relative to
+    /// the bound's size; lowest index among ties), as the member that would hold it, or
+    /// `None` if z is feasible. Held rows are not checked.
+    fn most_violated(&self, working: &WorkingSet, z: &DVector<f64>) -> Option<Member> {
+        let mut worst: Option<(f64, Member)> = None;
+        for r in 0..self.bounds.nrows() {
+            let y = self.bounds.row(r).tr_dot(z);
+            let (bound, side) = if !Self::within(y, self.lower[r], true) {
+                (self.lower[r], Side::Lower)
+            } else if !Self::within(y, self.upper[r], false) {
+                (self.upper[r], Side::Upper)
+            } else {
+                continue;
+            };
+            if working.holds(Constraint::Bound(r)) {
+                continue;
+            }
+            let excess = (y - bound).abs() / (1.0 + bound.abs());
+            if worst.is_none_or(|(e, _)| excess > e) {
+                let side = if self.lower[r] == self.upper[r] {
+                    Side::Fixed
+                } else {
+                    side
+                };
+                let member = Member {
+                    id: Constraint::Bound(r),
+                    side,
+                    value: bound,
+                };
+                worst = Some((excess, member));
+            }
+        }
+        worst.map(|(_, m)| m)
     }
 
     /// The minimiser of ½‖A z − c‖² on the working set, from the working set alone:
@@ -260,7 +345,7 @@ impl DenseProblem {
                 continue;
             }
             let row = self.bounds.row(r);
-            let along = row.dot(&step.transpose());
+            let along = row.tr_dot(step);
             let threshold = BLOCKING_TOL * row.norm() * step_norm;
             let (bound, side) = if along > threshold {
                 (self.upper[r], Side::Upper)
@@ -272,7 +357,7 @@ impl DenseProblem {
             if !bound.is_finite() {
                 continue;
             }
-            let fraction = ((bound - row.dot(&z.transpose())) / along).max(0.0);
+            let fraction = ((bound - row.tr_dot(z)) / along).max(0.0);
             if fraction < 1.0 && best.is_none_or(|(f, _)| fraction < f) {
                 let member = Member {
                     id: Constraint::Bound(r),
@@ -328,6 +413,7 @@ impl DenseProblem {
         let degenerate_run = self.dim() + 2;
         let mut zero_steps = 0;
         let mut skip: Vec<usize> = Vec::new();
+        let mut tail: Vec<Member> = Vec::new();
         for iteration in 1..=cap {
             let target = known
                 .take()
@@ -357,7 +443,8 @@ impl DenseProblem {
             };
             match self.to_release(&working, &z, rule) {
                 Some(index) => {
-                    for member in working.release(index) {
+                    working.release(index, &mut tail);
+                    for &member in &tail {
                         self.hold(&mut working, member);
                     }
                 }

@@ -159,7 +159,7 @@ impl LevelProblem {
         z.rows_mut(0, n).copy_from(qdot);
         if let Some(rows) = rows {
             for (s, &r) in self.slack_rows.iter().enumerate() {
-                let y = rows.jacobian.row(r).dot(&qdot.transpose());
+                let y = rows.jacobian.row(r).tr_dot(qdot);
                 z[n + s] = y.clamp(rows.lower[r], rows.upper[r]) - y;
             }
         }

@@ -115,12 +115,15 @@ impl WorkingSet {
         true
     }
 
-    /// Releases the member at `index` and empties the set: returns the other members,
-    /// in order, for the caller to hold again (they stay independent).
-    pub fn release(&mut self, index: usize) -> Vec<Member> {
-        let mut kept = std::mem::take(&mut self.members);
-        kept.remove(index);
-        kept
+    /// Releases the member at `index`: the members before it keep their basis rows
+    /// (Gram–Schmidt is sequential, so theirs do not depend on it); those after it are
+    /// removed too and moved, in order, into `tail` for the caller to hold again (they
+    /// stay independent). The result is the same set, bit for bit, as rebuilding it
+    /// from the kept members in order, at the cost of the tail only.
+    pub fn release(&mut self, index: usize, tail: &mut Vec<Member>) {
+        tail.clear();
+        tail.extend(self.members.drain(index + 1..));
+        self.members.truncate(index);
     }
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
