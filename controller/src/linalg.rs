@@ -176,13 +176,28 @@ impl JacobiSvd {
 /// Ties between equal column norms go to the lower index, so the result is a fixed
 /// function of the input.
 pub fn basic_least_squares(m: &DMatrix<f64>, r: &DVector<f64>, cut: f64) -> LeastSquares {
+    let mut y = DVector::zeros(m.ncols());
+    let rank =
+        basic_least_squares_in_place(&mut m.clone(), &mut r.clone(), cut, &mut y, &mut Vec::new());
+    LeastSquares { y, rank }
+}
+
+/// [`basic_least_squares`] without allocation (for the active set's inner loop): `m`
+/// and `r` are overwritten by the factorisation, the solution goes to `y` (length
+/// `m.ncols()`), `perm` is scratch. Returns the rank found.
+pub fn basic_least_squares_in_place(
+    m: &mut DMatrix<f64>,
+    r: &mut DVector<f64>,
+    cut: f64,
+    y: &mut DVector<f64>,
+    perm: &mut Vec<usize>,
+) -> usize {
     let (rows, cols) = m.shape();
-    let mut a = m.clone();
-    let mut b = r.clone();
-    let rhs = b.as_mut_slice();
+    let rhs = r.as_mut_slice();
     // Column-major: column j is data[j·rows .. (j+1)·rows].
-    let data = a.as_mut_slice();
-    let mut perm: Vec<usize> = (0..cols).collect();
+    let data = m.as_mut_slice();
+    perm.clear();
+    perm.extend(0..cols);
     let mut rank = 0;
     for k in 0..rows.min(cols) {
         let tail_norm2 = |col: &[f64]| col[k..].iter().map(|x| x * x).sum::<f64>();
@@ -225,19 +240,17 @@ pub fn basic_least_squares(m: &DMatrix<f64>, r: &DVector<f64>, cut: f64) -> Leas
         v[0] = alpha; // R's diagonal (the rest of v is not read again)
         rank = k + 1;
     }
-    // Back substitution on the leading rank×rank block of R.
-    let mut y = DVector::zeros(cols);
-    let mut y_pivoted = vec![0.0; rank];
+    // Back substitution on the leading rank×rank block of R, in place in rhs (row k
+    // only reads the rows after it, already solved).
     for k in (0..rank).rev() {
-        let tail: f64 = (k + 1..rank)
-            .map(|j| data[j * rows + k] * y_pivoted[j])
-            .sum();
-        y_pivoted[k] = (rhs[k] - tail) / data[k * rows + k];
+        let tail: f64 = (k + 1..rank).map(|j| data[j * rows + k] * rhs[j]).sum();
+        rhs[k] = (rhs[k] - tail) / data[k * rows + k];
     }
-    for (k, value) in y_pivoted.into_iter().enumerate() {
-        y[perm[k]] = value;
+    y.fill(0.0);
+    for k in 0..rank {
+        y[perm[k]] = rhs[k];
     }
-    LeastSquares { y, rank }
+    rank
 }
 
 /// What [`basic_least_squares`] returns.

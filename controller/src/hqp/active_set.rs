@@ -25,7 +25,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::working_set::{Member, Side, WorkingSet};
-use crate::linalg::basic_least_squares;
+use crate::linalg::basic_least_squares_in_place;
 
 /// Relative rank cut of the projected objective matrix (of its largest column norm).
 const RANK_TOL: f64 = 1e-10;
@@ -111,6 +111,53 @@ enum Rule {
     Bland,
 }
 
+/// The vectors and matrices of one solve, sized once for the problem: the loop
+/// allocates nothing per iteration (at n = 9 an allocation costs as much as a small
+/// factorisation step).
+struct Buffers {
+    /// The working set's optimum.
+    target: DVector<f64>,
+    /// target − z.
+    step: DVector<f64>,
+    /// Gradient of the objective at z.
+    gradient: DVector<f64>,
+    /// A z − c.
+    residual: DVector<f64>,
+    /// A projected on the free directions (overwritten by its factorisation).
+    projected: DMatrix<f64>,
+    /// c − A z_p (overwritten by the factorisation).
+    rhs: DVector<f64>,
+    /// A minimiser along the free directions.
+    u: DVector<f64>,
+    /// Least-norm coefficients, then multipliers.
+    coefficients: Vec<f64>,
+    /// Column permutation of the pivoted QR.
+    permutation: Vec<usize>,
+    /// Bound rows a step must not be stopped by again (dependent on the held ones).
+    skip: Vec<usize>,
+    /// Members to hold again after a release.
+    tail: Vec<Member>,
+}
+
+impl Buffers {
+    fn new(problem: &DenseProblem) -> Self {
+        let (rows, dim) = problem.a.shape();
+        Self {
+            target: DVector::zeros(dim),
+            step: DVector::zeros(dim),
+            gradient: DVector::zeros(dim),
+            residual: DVector::zeros(rows),
+            projected: DMatrix::zeros(rows, dim),
+            rhs: DVector::zeros(rows),
+            u: DVector::zeros(dim),
+            coefficients: Vec::with_capacity(dim),
+            permutation: Vec::with_capacity(dim),
+            skip: Vec::new(),
+            tail: Vec::with_capacity(dim),
+        }
+    }
+}
+
 impl DenseProblem {
     fn dim(&self) -> usize {
         self.a.ncols()
@@ -126,11 +173,15 @@ impl DenseProblem {
         }
     }
 
-    fn gradient(&self, z: &DVector<f64>) -> DVector<f64> {
+    /// The objective's gradient Aᵀ(A z − c) at z, into `buf.gradient`.
+    fn gradient(&self, z: &DVector<f64>, buf: &mut Buffers) {
         if self.least_norm {
-            return z.clone();
+            buf.gradient.copy_from(z);
+            return;
         }
-        self.a.tr_mul(&(&self.a * z - &self.c))
+        buf.residual.copy_from(&self.c);
+        buf.residual.gemv(1.0, &self.a, z, -1.0);
+        buf.gradient.gemv_tr(1.0, &self.a, &buf.residual, 0.0);
     }
 
     /// The iteration cap of one run of the loop: generous (a run adds or releases one
@@ -154,11 +205,13 @@ impl DenseProblem {
         guess: Option<&[(usize, Side)]>,
     ) -> Result<Optimum, ActiveSetFailure> {
         let cap = self.iteration_cap();
+        let mut buf = Buffers::new(self);
         let mut used = 0;
         if let Some(guess) = guess {
-            if let Some((working, z, repairs)) = self.warm_start(guess) {
+            if let Some((working, repairs)) = self.warm_start(guess, &mut buf) {
                 used += repairs - 1; // the last one is the loop's first iteration
-                match self.iterate(working, z.clone(), Some(z), Rule::Dantzig, cap) {
+                let z = buf.target.clone();
+                match self.iterate(working, z, true, Rule::Dantzig, cap, &mut buf) {
                     Ok(mut opt) => {
                         opt.iterations += used;
                         opt.warm = true;
@@ -169,7 +222,7 @@ impl DenseProblem {
             }
         }
         let working = self.working_set_at(start, guess.unwrap_or(&[]));
-        match self.iterate(working, start.clone(), None, Rule::Dantzig, cap) {
+        match self.iterate(working, start.clone(), false, Rule::Dantzig, cap, &mut buf) {
             Ok(mut opt) => {
                 opt.iterations += used;
                 Ok(opt)
@@ -178,7 +231,7 @@ impl DenseProblem {
                 used += its;
                 let cold = self.initial_working_set();
                 let mut opt = self
-                    .iterate(cold, start.clone(), None, Rule::Bland, cap)
+                    .iterate(cold, start.clone(), false, Rule::Bland, cap, &mut buf)
                     .map_err(|(why, _)| why)?;
                 opt.iterations += used;
                 Ok(opt)
@@ -259,17 +312,17 @@ impl DenseProblem {
     /// The initial working set plus the guessed bounds, repaired until its optimum is
     /// feasible: while the optimum crosses a bound row, the most violated one is held
     /// too (at most `dim` times; the active set usually grew by one or two rows since
-    /// the guess). Returns the working set, its optimum and the subproblems solved, or
-    /// `None` if no repair made it feasible.
-    fn warm_start(&self, guess: &[(usize, Side)]) -> Option<(WorkingSet, DVector<f64>, u32)> {
+    /// the guess). Returns the working set (its optimum in `buf.target`) and the
+    /// subproblems solved, or `None` if no repair made it feasible.
+    fn warm_start(&self, guess: &[(usize, Side)], buf: &mut Buffers) -> Option<(WorkingSet, u32)> {
         let mut working = self.initial_working_set();
         for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
             self.hold(&mut working, member);
         }
         for solved in 1..=self.dim() as u32 + 1 {
-            let z = self.working_optimum(&working);
-            match self.most_violated(&working, &z) {
-                None => return Some((working, z, solved)),
+            self.working_optimum(&working, buf);
+            match self.most_violated(&working, &buf.target) {
+                None => return Some((working, solved)),
                 Some(member) if self.hold(&mut working, member) => {}
                 Some(_) => return None,
             }
@@ -313,20 +366,29 @@ impl DenseProblem {
     }
 
     /// The minimiser of ½‖A z − c‖² on the working set, from the working set alone:
-    /// its least-norm point plus a basic minimiser along the free directions.
-    fn working_optimum(&self, working: &WorkingSet) -> DVector<f64> {
-        let z_p = working.least_norm_point();
+    /// its least-norm point plus a basic minimiser along the free directions. Into
+    /// `buf.target`.
+    fn working_optimum(&self, working: &WorkingSet, buf: &mut Buffers) {
+        working.least_norm_point_into(&mut buf.target, &mut buf.coefficients);
         if self.least_norm {
             // min ½‖z‖²: the least-norm point of the working set is its optimum.
-            return z_p;
+            return;
         }
-        let projected = working.project_rows(&self.a);
+        working.project_rows_into(&self.a, &mut buf.projected);
         let scale = (0..self.dim())
             .map(|j| self.a.column(j).norm())
             .fold(0.0, f64::max);
-        let rhs = &self.c - &self.a * &z_p;
-        let u = basic_least_squares(&projected, &rhs, RANK_TOL * scale).y;
-        z_p + working.project(&u)
+        buf.rhs.copy_from(&self.c);
+        buf.rhs.gemv(-1.0, &self.a, &buf.target, 1.0);
+        basic_least_squares_in_place(
+            &mut buf.projected,
+            &mut buf.rhs,
+            RANK_TOL * scale,
+            &mut buf.u,
+            &mut buf.permutation,
+        );
+        working.project_in_place(&mut buf.u);
+        buf.target += &buf.u;
     }
 
     /// The first bound row a step from z along `step` would cross (lowest index among
@@ -372,12 +434,18 @@ impl DenseProblem {
 
     /// The held bound to release at a working-set optimum z, if any multiplier has the
     /// wrong sign: its index in the working set.
-    fn to_release(&self, working: &WorkingSet, z: &DVector<f64>, rule: Rule) -> Option<usize> {
-        let g = self.gradient(z);
-        let lambda = working.multipliers(&g);
-        let tol = MULTIPLIER_TOL * (1.0 + g.amax());
+    fn to_release(
+        &self,
+        working: &WorkingSet,
+        z: &DVector<f64>,
+        rule: Rule,
+        buf: &mut Buffers,
+    ) -> Option<usize> {
+        self.gradient(z, buf);
+        working.multipliers_into(&buf.gradient, &mut buf.coefficients);
+        let tol = MULTIPLIER_TOL * (1.0 + buf.gradient.amax());
         let mut pick: Option<(usize, f64, Constraint)> = None;
-        for (i, (member, l)) in working.members().iter().zip(lambda).enumerate() {
+        for (i, (member, &l)) in working.members().iter().zip(&buf.coefficients).enumerate() {
             let wrong = match member.side {
                 Side::Fixed => continue,
                 Side::Upper => -l,
@@ -398,54 +466,55 @@ impl DenseProblem {
         pick.map(|(i, _, _)| i)
     }
 
-    /// The active-set loop from a working set and a point satisfying it (`known`: the
-    /// working set's optimum, if already computed). On failure, also returns the
-    /// iterations spent.
+    /// The active-set loop from a working set and a point z satisfying it (`known`:
+    /// whether `buf.target` already holds the working set's optimum). On failure, also
+    /// returns the iterations spent.
     fn iterate(
         &self,
         mut working: WorkingSet,
         mut z: DVector<f64>,
-        mut known: Option<DVector<f64>>,
+        mut known: bool,
         rule: Rule,
         cap: u32,
+        buf: &mut Buffers,
     ) -> Result<Optimum, (ActiveSetFailure, u32)> {
         // After this many zero-length steps in a row the loop may be cycling.
         let degenerate_run = self.dim() + 2;
         let mut zero_steps = 0;
-        let mut skip: Vec<usize> = Vec::new();
-        let mut tail: Vec<Member> = Vec::new();
+        buf.skip.clear();
         for iteration in 1..=cap {
-            let target = known
-                .take()
-                .unwrap_or_else(|| self.working_optimum(&working));
-            if target.iter().any(|v| !v.is_finite()) {
+            if !std::mem::take(&mut known) {
+                self.working_optimum(&working, buf);
+            }
+            if buf.target.iter().any(|v| !v.is_finite()) {
                 return Err((ActiveSetFailure::NonFinite, iteration));
             }
-            let step = &target - &z;
-            if let Some((fraction, member)) = self.ratio_test(&working, &z, &step, &skip) {
+            buf.step.copy_from(&buf.target);
+            buf.step -= &z;
+            if let Some((fraction, member)) = self.ratio_test(&working, &z, &buf.step, &buf.skip) {
                 if self.hold(&mut working, member) {
-                    z.axpy(fraction, &step, 1.0);
+                    z.axpy(fraction, &buf.step, 1.0);
                     zero_steps = if fraction == 0.0 { zero_steps + 1 } else { 0 };
-                    skip.clear();
+                    buf.skip.clear();
                 } else if let Constraint::Bound(r) = member.id {
                     // Dependent on the held rows (round-off in the step): the step
                     // cannot really cross it; look again without it.
-                    skip.push(r);
+                    buf.skip.push(r);
                 }
                 continue;
             }
-            z = target;
-            skip.clear();
+            z.copy_from(&buf.target);
+            buf.skip.clear();
             let rule = if zero_steps > degenerate_run {
                 Rule::Bland
             } else {
                 rule
             };
-            match self.to_release(&working, &z, rule) {
+            match self.to_release(&working, &z, rule, buf) {
                 Some(index) => {
-                    working.release(index, &mut tail);
-                    for &member in &tail {
-                        self.hold(&mut working, member);
+                    working.release(index, &mut buf.tail);
+                    for i in 0..buf.tail.len() {
+                        self.hold(&mut working, buf.tail[i]);
                     }
                 }
                 None => {

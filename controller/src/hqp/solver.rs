@@ -371,6 +371,12 @@ impl HqpSolver {
         qdot: DVector<f64>,
     ) -> (DVector<f64>, MinimumNorm) {
         let n = joint_box.dim();
+        if self.settings.active_set && self.min_norm_held_bounds(slot) {
+            // Last tick's minimum norm held bounds: the closed form would most likely
+            // fail again, and the warm-started active set's first subproblem costs what
+            // the closed form does.
+            return self.minimum_norm_by_active_set(slot, joint_box, higher, qdot);
+        }
         let candidate = if self.settings.active_set {
             least_norm_point(higher)
         } else {
@@ -385,12 +391,7 @@ impl HqpSolver {
             return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
         }
         if self.settings.active_set {
-            let problem = LevelProblem::minimum_norm(joint_box, higher);
-            let start = problem.start(None, &qdot);
-            return match self.run_active_set(slot, &problem.dense, &start) {
-                Ok(opt) => (joint_box.clamp(&opt.z), MinimumNorm::ActiveSet),
-                Err(why) => (qdot, MinimumNorm::Failed(LevelFailure::ActiveSet(why))),
-            };
+            return self.minimum_norm_by_active_set(slot, joint_box, higher, qdot);
         }
         // No task rows and Q_u = I: the QP is min ½‖q̇‖² over everything fixed so far.
         let no_rows = Rows::equality(DMatrix::zeros(0, n), DVector::zeros(0), DVector::zeros(0));
@@ -406,6 +407,29 @@ impl HqpSolver {
             ),
             (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
             (LevelStatus::Skipped, _, _) => (qdot, MinimumNorm::NotRun),
+        }
+    }
+
+    /// Whether the minimum-norm level of `slot` held a bound at its last optimum.
+    fn min_norm_held_bounds(&self, slot: usize) -> bool {
+        self.warm[slot]
+            .as_ref()
+            .is_some_and(|w| !w.active.is_empty())
+    }
+
+    /// The minimum-norm level by the active set, warm-started from its last bounds.
+    fn minimum_norm_by_active_set(
+        &mut self,
+        slot: usize,
+        joint_box: &JointBox,
+        higher: &HigherLevels,
+        qdot: DVector<f64>,
+    ) -> (DVector<f64>, MinimumNorm) {
+        let problem = LevelProblem::minimum_norm(joint_box, higher);
+        let start = problem.start(None, &qdot);
+        match self.run_active_set(slot, &problem.dense, &start) {
+            Ok(opt) => (joint_box.clamp(&opt.z), MinimumNorm::ActiveSet),
+            Err(why) => (qdot, MinimumNorm::Failed(LevelFailure::ActiveSet(why))),
         }
     }
 

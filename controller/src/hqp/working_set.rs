@@ -128,48 +128,63 @@ impl WorkingSet {
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
     pub fn least_norm_point(&self) -> DVector<f64> {
-        let k = self.k();
         let mut z = DVector::zeros(self.dim);
-        let mut v = vec![0.0; k];
-        for i in 0..k {
-            let head: f64 = (0..i).map(|j| self.factor[(i, j)] * v[j]).sum();
-            v[i] = (self.members[i].value - head) / self.factor[(i, i)];
-            z.axpy(v[i], &self.basis.column(i), 1.0);
-        }
+        self.least_norm_point_into(&mut z, &mut Vec::with_capacity(self.k()));
         z
     }
 
-    /// M (I − BᵀB): the rows of `m` restricted to the directions every held constraint
-    /// leaves free.
-    pub fn project_rows(&self, m: &DMatrix<f64>) -> DMatrix<f64> {
+    /// [`Self::least_norm_point`] into `z` (length `dim`); `v` is scratch.
+    pub fn least_norm_point_into(&self, z: &mut DVector<f64>, v: &mut Vec<f64>) {
         let k = self.k();
-        if k == 0 {
-            return m.clone();
+        z.fill(0.0);
+        v.clear();
+        for i in 0..k {
+            let head: f64 = (0..i).map(|j| self.factor[(i, j)] * v[j]).sum();
+            v.push((self.members[i].value - head) / self.factor[(i, i)]);
+            z.axpy(v[i], &self.basis.column(i), 1.0);
         }
-        let b = self.basis.columns(0, k);
-        m - (m * b) * b.transpose()
     }
 
-    /// (I − BᵀB) u.
-    pub fn project(&self, u: &DVector<f64>) -> DVector<f64> {
-        let k = self.k();
-        if k == 0 {
-            return u.clone();
+    /// M (I − BᵀB) into `out` (the shape of `m`): the rows of `m` restricted to the
+    /// directions every held constraint leaves free.
+    pub fn project_rows_into(&self, m: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+        out.copy_from(m);
+        let (k, dim) = (self.k(), self.dim);
+        let rows = m.nrows();
+        let basis = &self.basis.as_slice()[..k * dim];
+        let data = out.as_mut_slice();
+        for r in 0..rows {
+            for b in basis.chunks_exact(dim) {
+                // Coefficient of row r of M on b (from M itself: classical projection).
+                let c: f64 = (0..dim).map(|j| m[(r, j)] * b[j]).sum();
+                for (j, x) in b.iter().enumerate() {
+                    data[j * rows + r] -= c * x;
+                }
+            }
         }
-        let b = self.basis.columns(0, k);
-        u - b * (b.tr_mul(u))
+    }
+
+    /// u ← (I − BᵀB) u.
+    pub fn project_in_place(&self, u: &mut DVector<f64>) {
+        let dim = self.dim;
+        for b in self.basis.as_slice()[..self.k() * dim].chunks_exact(dim) {
+            let c: f64 = b.iter().zip(u.iter()).map(|(x, y)| x * y).sum();
+            for (y, x) in u.iter_mut().zip(b) {
+                *y -= c * x;
+            }
+        }
     }
 
     /// Multipliers λ of the held constraints for gradient `g` at a point optimal on the
-    /// working set: g + C_Wᵀ λ = 0, i.e. Lᵀ λ = −B g.
-    pub fn multipliers(&self, g: &DVector<f64>) -> Vec<f64> {
+    /// working set, into `lambda`: g + C_Wᵀ λ = 0, i.e. Lᵀ λ = −B g.
+    pub fn multipliers_into(&self, g: &DVector<f64>, lambda: &mut Vec<f64>) {
         let k = self.k();
-        let mut lambda = vec![0.0; k];
+        lambda.clear();
+        lambda.resize(k, 0.0);
         for i in (0..k).rev() {
             let rhs = -self.basis.column(i).dot(g);
             let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
             lambda[i] = (rhs - tail) / self.factor[(i, i)];
         }
-        lambda
     }
 }
