@@ -539,3 +539,249 @@ impl DenseProblem {
         Err((ActiveSetFailure::IterationLimit, cap))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The method's rules one by one, on problems small enough to follow by hand.
+    use super::*;
+
+    /// min ½‖A z − c‖² over `lower ≤ G z ≤ upper`, no fixed equalities.
+    fn problem(
+        a: DMatrix<f64>,
+        c: &[f64],
+        g: DMatrix<f64>,
+        lower: &[f64],
+        upper: &[f64],
+    ) -> DenseProblem {
+        let dim = a.ncols();
+        DenseProblem {
+            a,
+            c: DVector::from_column_slice(c),
+            equality: DMatrix::zeros(0, dim),
+            equality_target: DVector::zeros(0),
+            bounds: g,
+            lower: DVector::from_column_slice(lower),
+            upper: DVector::from_column_slice(upper),
+            least_norm: false,
+        }
+    }
+
+    /// z ≈ (2, 2) in the box [−1, 1]²: the optimum is the corner (1, 1).
+    fn corner() -> DenseProblem {
+        let i = DMatrix::identity(2, 2);
+        problem(i.clone(), &[2.0, 2.0], i, &[-1.0, -1.0], &[1.0, 1.0])
+    }
+
+    fn v(x: &[f64]) -> DVector<f64> {
+        DVector::from_column_slice(x)
+    }
+
+    fn upper(r: usize, value: f64) -> Member {
+        Member {
+            id: Constraint::Bound(r),
+            side: Side::Upper,
+            value,
+        }
+    }
+
+    #[test]
+    fn failures_say_what_happened() {
+        assert_eq!(
+            ActiveSetFailure::IterationLimit.to_string(),
+            "active set hit its iteration cap (with Bland's rule)"
+        );
+        assert_eq!(
+            ActiveSetFailure::NonFinite.to_string(),
+            "active set met a non-finite number"
+        );
+    }
+
+    #[test]
+    fn the_iteration_cap_grows_with_the_problem() {
+        assert_eq!(corner().iteration_cap(), 10 * (2 + 2) + 20);
+        let wide = problem(
+            DMatrix::identity(3, 3),
+            &[0.0; 3],
+            DMatrix::from_fn(6, 3, |r, c| f64::from(u8::from(r % 3 == c))),
+            &[-1.0; 6],
+            &[1.0; 6],
+        );
+        assert_eq!(wide.iteration_cap(), 10 * (3 + 6) + 20);
+    }
+
+    /// The cold path: one blocking bound per step, the lower row first on a tie, and the
+    /// iterations counted (2 steps, then the optimum).
+    #[test]
+    fn a_cold_solve_walks_to_the_corner() {
+        let p = corner();
+        let opt = p.solve(&v(&[0.0, 0.0]), None).unwrap();
+        assert_eq!(opt.z.as_slice(), &[1.0, 1.0]);
+        assert_eq!(opt.active, vec![(0, Side::Upper), (1, Side::Upper)]);
+        assert_eq!(opt.iterations, 3);
+        assert!(!opt.warm);
+    }
+
+    /// A guess short of one bound is repaired (one more subproblem) and counted.
+    #[test]
+    fn a_repaired_warm_start_counts_its_repairs() {
+        let p = corner();
+        let opt = p.solve(&v(&[0.0, 0.0]), Some(&[(0, Side::Upper)])).unwrap();
+        assert_eq!(opt.z.as_slice(), &[1.0, 1.0]);
+        assert!(opt.warm);
+        assert_eq!(opt.iterations, 2, "one repair, then the optimum");
+        let exact = p
+            .solve(&v(&[0.0, 0.0]), Some(&[(0, Side::Upper), (1, Side::Upper)]))
+            .unwrap();
+        assert!(exact.warm);
+        assert_eq!(exact.iterations, 1);
+    }
+
+    /// One variable, two upper bounds (1 and 0.5): a guess holding the looser one fills
+    /// the working set and still violates the other, so the warm start is refused and
+    /// the solve runs from the start point.
+    #[test]
+    fn an_unrepairable_guess_falls_back_to_the_start_point() {
+        let g = DMatrix::from_column_slice(2, 1, &[1.0, 1.0]);
+        let p = problem(
+            DMatrix::identity(1, 1),
+            &[5.0],
+            g,
+            &[-1.0, -2.0],
+            &[1.0, 0.5],
+        );
+        assert!(p
+            .warm_start(&[(0, Side::Upper)], &mut Buffers::new(&p))
+            .is_none());
+        let opt = p.solve(&v(&[0.0]), Some(&[(0, Side::Upper)])).unwrap();
+        assert_eq!(opt.z.as_slice(), &[0.5]);
+        assert_eq!(opt.active, vec![(1, Side::Upper)]);
+        assert!(!opt.warm);
+        assert_eq!(opt.iterations, 2);
+    }
+
+    /// A guess the start point lies on is held from the start.
+    #[test]
+    fn the_fallback_holds_the_guessed_bounds_the_start_is_on() {
+        let g = DMatrix::from_column_slice(2, 1, &[1.0, 1.0]);
+        let p = problem(
+            DMatrix::identity(1, 1),
+            &[5.0],
+            g,
+            &[-1.0, -2.0],
+            &[1.0, 0.5],
+        );
+        let on = p.working_set_at(&v(&[0.5]), &[(0, Side::Upper), (1, Side::Upper)]);
+        assert!(on.holds(Constraint::Bound(1)) && !on.holds(Constraint::Bound(0)));
+        let off = p.working_set_at(&v(&[0.5 - 1e-6]), &[(1, Side::Upper)]);
+        assert!(!off.holds(Constraint::Bound(1)));
+    }
+
+    /// Bound tolerance: 1e-9 of (1 + |bound|) on the allowed side's far end.
+    #[test]
+    fn the_feasibility_tolerance_is_relative_to_the_bound() {
+        for (y, bound, below, ok) in [
+            (1.0 - 1.5e-9, 1.0, true, true),
+            (1.0 - 2.5e-9, 1.0, true, false),
+            (1.0 + 1.5e-9, 1.0, false, true),
+            (1.0 + 2.5e-9, 1.0, false, false),
+            (-0.5e-9, 0.0, true, true),
+            (-1.5e-9, 0.0, true, false),
+            (f64::NAN, 0.0, true, false),
+            (-1e300, f64::NEG_INFINITY, true, true),
+        ] {
+            assert_eq!(DenseProblem::within(y, bound, below), ok, "{y} vs {bound}");
+        }
+    }
+
+    /// The ratio test: the first row crossed, the lower index on a tie, a row reached
+    /// exactly at the step's end not held, no row for a zero step, and motions along a
+    /// row below BLOCKING_TOL·‖row‖·‖step‖ ignored.
+    #[test]
+    fn the_ratio_test_takes_the_first_row_crossed() {
+        let p = corner();
+        let w = WorkingSet::new(2);
+        let first = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 4.0]), &[]);
+        assert_eq!(first, Some((0.25, upper(1, 1.0))));
+        let tie = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[]);
+        assert_eq!(tie, Some((0.5, upper(0, 1.0))));
+        let skipped = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[0]);
+        assert_eq!(skipped, Some((0.5, upper(1, 1.0))));
+        assert_eq!(
+            p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[1.0, 0.5]), &[]),
+            None
+        );
+        assert_eq!(
+            p.ratio_test(&w, &v(&[1.0, 0.0]), &v(&[0.0, 0.0]), &[]),
+            None
+        );
+        // Row (2, 0) with upper 0.5, a hair from it; the step moves along the row by
+        // 4e-11, under the threshold 1e-11·2·4: round-off, not a crossing.
+        let g = DMatrix::from_row_slice(1, 2, &[2.0, 0.0]);
+        let slanted = problem(DMatrix::identity(2, 2), &[0.0, 0.0], g, &[-1.0], &[0.5]);
+        let z = v(&[0.25 - 1e-12, 0.0]);
+        assert_eq!(slanted.ratio_test(&w, &z, &v(&[2e-11, 4.0]), &[]), None);
+    }
+
+    /// Dantzig releases the most wrong multiplier (the first on a tie), Bland the lowest
+    /// constraint, whatever the order the working set holds them in.
+    #[test]
+    fn the_release_rules() {
+        // Both held at their upper bound 1 and 2 while the objective pulls toward 0: both
+        // multipliers are wrong, by 1 and 2.
+        let p = problem(
+            DMatrix::identity(2, 2),
+            &[0.0, 0.0],
+            DMatrix::identity(2, 2),
+            &[-5.0, -5.0],
+            &[1.0, 2.0],
+        );
+        let mut buf = Buffers::new(&p);
+        let mut w = WorkingSet::new(2);
+        assert!(p.hold(&mut w, upper(1, 2.0)) && p.hold(&mut w, upper(0, 1.0)));
+        let z = v(&[1.0, 2.0]);
+        assert_eq!(p.to_release(&w, &z, Rule::Dantzig, &mut buf), Some(0));
+        assert_eq!(p.to_release(&w, &z, Rule::Bland, &mut buf), Some(1));
+        // Equal wrongs: Dantzig keeps the first.
+        let tied = problem(
+            DMatrix::identity(2, 2),
+            &[0.0, 0.0],
+            DMatrix::identity(2, 2),
+            &[-5.0, -5.0],
+            &[1.0, 1.0],
+        );
+        let mut w = WorkingSet::new(2);
+        assert!(tied.hold(&mut w, upper(1, 1.0)) && tied.hold(&mut w, upper(0, 1.0)));
+        let z = v(&[1.0, 1.0]);
+        assert_eq!(tied.to_release(&w, &z, Rule::Dantzig, &mut buf), Some(0));
+        assert_eq!(tied.to_release(&w, &z, Rule::Bland, &mut buf), Some(1));
+    }
+
+    /// A wrong multiplier within MULTIPLIER_TOL·(1 + ‖g‖∞) counts as zero.
+    #[test]
+    fn tiny_wrong_multipliers_count_as_zero() {
+        let g = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+        let p = problem(DMatrix::identity(2, 2), &[0.0, 0.0], g, &[-1.0], &[1e-9]);
+        let mut buf = Buffers::new(&p);
+        let mut w = WorkingSet::new(2);
+        assert!(p.hold(&mut w, upper(0, 1e-9)));
+        // g = (1e-9, 1): the multiplier is wrong by 1e-9 < 1e-9·(1 + 1).
+        assert_eq!(
+            p.to_release(&w, &v(&[1e-9, 1.0]), Rule::Dantzig, &mut buf),
+            None
+        );
+        // g = (3e-9, 0.5): wrong by 3e-9 > 1e-9·1.5.
+        let p = problem(
+            DMatrix::identity(2, 2),
+            &[0.0, 0.0],
+            DMatrix::from_row_slice(1, 2, &[1.0, 0.0]),
+            &[-1.0],
+            &[3e-9],
+        );
+        let mut w = WorkingSet::new(2);
+        assert!(p.hold(&mut w, upper(0, 3e-9)));
+        assert_eq!(
+            p.to_release(&w, &v(&[3e-9, 0.5]), Rule::Dantzig, &mut buf),
+            Some(0)
+        );
+    }
+}
