@@ -6,8 +6,9 @@
 //! * [`model`] — an immutable serial-chain model cut from any URDF.
 //! * [`kinematics`] — forward kinematics and the 6×n geometric Jacobian `j_be`
 //!   (twist of the TCP E in the base B, rows `[v; ω]`), the paper's eq. (2).
-//! * [`hqp`] — the strict-priority cascade of eq. (3), assembled as data and solved
-//!   with Clarabel.
+//! * [`hqp`] — the strict-priority cascade of eq. (3), every level solved by an exact
+//!   active-set method (no general QP solver in the tick; Clarabel only as the
+//!   reference the tests compare against).
 //! * [`tasks`] — level 1 (joint-limit CBFs ∩ velocity limits), admittance (eq. 12 with
 //!   corrected signs), hand-guiding (eq. 14–15), teleoperation position, wrist-camera
 //!   centring and posture.

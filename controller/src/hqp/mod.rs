@@ -19,8 +19,14 @@
 //! [`assembly::HigherLevels`]). A lower level therefore never changes the residual of a
 //! higher one.
 //!
-//! [`assembly`] builds each level's QP as plain data (a pure function); [`solver`] runs
-//! the cascade with Clarabel and reports every level's status as a value.
+//! [`solver`] runs the cascade and reports every level's status as a value. Each level
+//! is a small dense problem (`level_problem`, a pure function of the box, the higher
+//! levels and the level's rows) solved exactly by a primal active-set method
+//! (`active_set`, on a Gram–Schmidt `working_set`), warm-started from the bounds the
+//! level held at the previous tick; a minimum-norm level then picks the command among
+//! the last level's optima. [`assembly`] builds the same levels as Clarabel QPs: the
+//! reference path (`hqp.active_set = false`) the tests compare against, never taken
+//! in the 100 Hz tick.
 
 mod active_set;
 pub mod assembly;
