@@ -128,10 +128,16 @@ pub fn inverse_kinematics(
     target: &Isometry3<f64>,
     starts: &[DVector<f64>],
 ) -> Result<(DVector<f64>, f64)> {
+    // Newton converges in a handful of steps; an unreachable pose stalls at the joint
+    // limits. Both end the iteration long before the cap (the supervisor asks this for
+    // three poses before every bunch).
+    const MAX_STEPS: usize = 300;
+    const CONVERGED_ERROR: f64 = 1e-12;
+    const STALLED_STEP: f64 = 1e-13;
     let mut best: Option<(DVector<f64>, f64)> = None;
     for start in starts {
         let mut q = start.clone();
-        for _ in 0..300 {
+        for _ in 0..MAX_STEPS {
             let k = Kinematics::new(model, &q)?;
             let x = k.x_be();
             let mut e = nalgebra::DVector::zeros(6);
@@ -139,7 +145,11 @@ pub fn inverse_kinematics(
                 .copy_from(&(target.translation.vector - x.translation.vector));
             let rot = crate::spatial::orientation_error(&x.rotation, &target.rotation);
             e.rows_mut(3, 3).copy_from(&(-2.0 * rot));
+            if e.norm() < CONVERGED_ERROR {
+                break;
+            }
             let j = nalgebra::DMatrix::from_column_slice(6, model.dof(), k.j_be().as_slice());
+            let before = q.clone();
             q += crate::linalg::JacobiSvd::new(&j).solve(&(e * 0.5), 1e-6);
             for (i, l) in model.limits().iter().enumerate() {
                 let margin = if l.position_max - l.position_min > 2e-3 {
@@ -148,6 +158,9 @@ pub fn inverse_kinematics(
                     0.0
                 };
                 q[i] = q[i].clamp(l.position_min + margin, l.position_max - margin);
+            }
+            if (&q - &before).amax() < STALLED_STEP {
+                break;
             }
         }
         let x = *Kinematics::new(model, &q)?.x_be();
