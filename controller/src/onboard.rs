@@ -162,9 +162,12 @@ impl Workspace for ArmWorkspace<'_> {
                 .iter()
                 .map(|l| 0.5 * (l.position_min + l.position_max)),
         );
-        let starts = [self.q.clone(), middle];
-        crate::kinematics::inverse_kinematics(self.model, pose, &starts)
-            .is_ok_and(|(_, residual)| residual <= self.tolerance)
+        // The second start only when the first falls short (the answer is the same:
+        // reachable when any start gets there).
+        [self.q.clone(), middle].into_iter().any(|start| {
+            crate::kinematics::inverse_kinematics(self.model, pose, &[start])
+                .is_ok_and(|(_, residual)| residual <= self.tolerance)
+        })
     }
 }
 
