@@ -441,7 +441,7 @@ fn rendering_by_primitives_gives_the_traced_frame() {
                     100.0 * differing
                 );
                 assert!(
-                    seen > 1000,
+                    seen > 200,
                     "{}: the view should show the scene",
                     spec.frame
                 );

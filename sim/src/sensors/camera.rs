@@ -30,6 +30,9 @@ pub struct PinholeCamera {
     pub cx: f64,
     /// See `fx`.
     pub cy: f64,
+    /// Every pixel's unit ray in the optical frame and its depth per unit of ray
+    /// (1 / ‖d_c‖), row-major: a frame only rotates them.
+    unit_rays: Vec<(Vector, Real)>,
 }
 
 /// One rendered depth + segmentation frame.
@@ -145,13 +148,29 @@ impl PinholeCamera {
     /// The camera of `spec`.
     pub fn new(spec: &CameraSpec) -> Self {
         let (w, h) = (spec.width_px as f64, spec.height_px as f64);
-        Self {
+        let mut camera = Self {
             spec: spec.clone(),
             fx: 0.5 * w / (0.5 * spec.hfov_deg.to_radians()).tan(),
             fy: 0.5 * h / (0.5 * spec.vfov_deg.to_radians()).tan(),
             cx: 0.5 * w,
             cy: 0.5 * h,
-        }
+            unit_rays: Vec::new(),
+        };
+        camera.unit_rays = (0..spec.height_px)
+            .flat_map(|row| (0..spec.width_px).map(move |col| (col, row)))
+            .map(|(col, row)| {
+                let d_c = camera.pixel_direction(col, row);
+                let length = d_c.norm();
+                (to_vec(&(d_c / length)), (1.0 / length) as Real)
+            })
+            .collect();
+        camera
+    }
+
+    /// Pixel (`col`, `row`)'s unit ray in the optical frame and its depth per unit of
+    /// ray.
+    pub(crate) fn unit_ray(&self, col: usize, row: usize) -> (Vector, Real) {
+        self.unit_rays[row * self.spec.width_px + col]
     }
 
     /// Pixel coordinates and depth of a point, if it is in the field of view and range.

@@ -47,14 +47,13 @@ impl<'a> PixelRays<'a> {
         };
         let n = rect.area();
         let (mut dirs, mut axial) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        // In f32 (what the ray casts take): a frame's 19 200 rays cost a few µs.
+        // The camera's own unit rays, turned into W (in f32, what the ray casts take).
         let to_world = Matrix::from_quat(crate::adapter::to_rot(&x_wc.rotation));
         for row in rect.row_min..rect.row_max {
             for col in rect.col_min..rect.col_max {
-                let d_c = to_vec(&camera.pixel_direction(col, row));
-                let length = d_c.length();
-                dirs.push(to_world * (d_c / length));
-                axial.push(1.0 / length);
+                let (d_c, depth_per_ray) = camera.unit_ray(col, row);
+                dirs.push(to_world * d_c);
+                axial.push(depth_per_ray);
             }
         }
         Self {
