@@ -440,11 +440,7 @@ fn rendering_by_primitives_gives_the_traced_frame() {
                     spec.frame,
                     100.0 * differing
                 );
-                assert!(
-                    seen > 200,
-                    "{}: the view should show the scene",
-                    spec.frame
-                );
+                assert!(seen > 200, "{}: the view should show the scene", spec.frame);
                 // Only pixels whose centre grazes an edge may differ (f32 round-off).
                 assert!(
                     differing < 0.002,

@@ -18,11 +18,12 @@ use crate::world::Class;
 struct DepthBuffer {
     /// Ray parameter of the nearest hit (world units along the unit ray), ∞ if none.
     toi: Vec<Real>,
-    /// The segmentation value of what it hit (0: nothing yet).
-    hit: Vec<u16>,
-    /// |cos| between the ray and the surface normal (shaded frames only).
-    cos: Vec<f32>,
+    /// Index of the target it hit ([`NO_HIT`]: nothing yet).
+    hit: Vec<u32>,
 }
+
+/// [`DepthBuffer::hit`] of a pixel that has hit nothing.
+const NO_HIT: u32 = u32::MAX;
 
 /// The rays of one frame's pixels, and how to project into it.
 struct PixelRays<'a> {
@@ -187,8 +188,7 @@ pub(crate) fn render(
     let n = rays.dirs.len();
     let mut buffer = DepthBuffer {
         toi: vec![Real::INFINITY; n],
-        hit: vec![0; n],
-        cos: if shaded { vec![0.0; n] } else { Vec::new() },
+        hit: vec![NO_HIT; n],
     };
     let max_toi = (camera.spec.max_range_m * 2.0) as Real;
     let mut targets = Vec::new();
@@ -197,18 +197,50 @@ pub(crate) fn render(
     }
     // Near to far: a pixel already hit nearer than a shape's box skips that shape.
     targets.sort_by(|a, b| a.min_toi.total_cmp(&b.min_toi));
-    for target in &targets {
-        splat_box(
+    for (index, target) in targets.iter().enumerate() {
+        let target = Indexed {
             target,
-            &target.aabb,
-            target.covered,
+            index: index as u32,
+        };
+        splat_box(
+            &target,
+            &target.target.aabb,
+            target.target.covered,
             0,
             &rays,
             max_toi,
             &mut buffer,
         );
     }
-    resolve(camera, &rays, &buffer, shaded)
+    let shading = shaded.then(|| shading(&targets, &rays, &buffer));
+    resolve(camera, &rays, &buffer, &targets, shading)
+}
+
+/// A target and its place in the sorted list (what a pixel's hit records).
+struct Indexed<'t, 'a> {
+    target: &'t Target<'a>,
+    index: u32,
+}
+
+/// |cos| between each hit pixel's ray and the surface normal there: one normal per
+/// pixel, of its nearest hit only.
+fn shading(targets: &[Target], rays: &PixelRays, buffer: &DepthBuffer) -> Vec<f32> {
+    buffer
+        .hit
+        .iter()
+        .zip(&buffer.toi)
+        .zip(&rays.dirs)
+        .map(|((&hit, &toi), &dir)| {
+            let Some(target) = targets.get(hit as usize) else {
+                return 0.0;
+            };
+            let ray = Ray::new(target.origin_local, target.to_local * dir);
+            target
+                .shape
+                .cast_local_ray_and_get_normal(&ray, toi * 1.001 + 1e-6, true)
+                .map_or(0.0, |h| h.normal.dot(ray.dir).abs().min(1.0))
+        })
+        .collect()
 }
 
 /// One primitive to draw, in the frame of the rays.
@@ -272,7 +304,7 @@ const MAX_SPLIT_DEPTH: u32 = 8;
 /// whose halves cover clearly fewer pixels than it (a long thin shape seen slanting:
 /// its rectangle is mostly empty) is halved along its longest side first.
 fn splat_box(
-    target: &Target,
+    target: &Indexed,
     aabb: &Aabb,
     covered: PixelRect,
     depth: u32,
@@ -316,14 +348,14 @@ fn halves(aabb: &Aabb) -> (Aabb, Aabb) {
 /// Intersects the target with every pixel of `covered` not already hit nearer than
 /// its box, keeping nearer hits.
 fn fill(
-    target: &Target,
+    indexed: &Indexed,
     covered: PixelRect,
     rays: &PixelRays,
     max_toi: Real,
     buffer: &mut DepthBuffer,
 ) {
+    let target = indexed.target;
     let width = rays.rect_width();
-    let shaded = !buffer.cos.is_empty();
     for row in covered.row_min..covered.row_max {
         let row_start = (row - rays.rect.row_min) * width;
         for col in covered.col_min..covered.col_max {
@@ -333,42 +365,42 @@ fn fill(
             }
             let ray = Ray::new(target.origin_local, target.to_local * rays.dirs[i]);
             let limit = buffer.toi[i].min(max_toi);
-            if shaded {
-                if let Some(hit) = target
-                    .shape
-                    .cast_local_ray_and_get_normal(&ray, limit, true)
-                {
-                    if hit.time_of_impact < buffer.toi[i] {
-                        buffer.toi[i] = hit.time_of_impact;
-                        buffer.hit[i] = target.segmentation;
-                        buffer.cos[i] = hit.normal.dot(ray.dir).abs();
-                    }
-                }
-            } else if let Some(toi) = target.shape.cast_local_ray(&ray, limit, true) {
+            if let Some(toi) = target.shape.cast_local_ray(&ray, limit, true) {
                 if toi < buffer.toi[i] {
                     buffer.toi[i] = toi;
-                    buffer.hit[i] = target.segmentation;
+                    buffer.hit[i] = indexed.index;
                 }
             }
         }
     }
 }
 
-/// Depth along the optical axis (within range) and class of every pixel's nearest hit.
-fn resolve(camera: &PinholeCamera, rays: &PixelRays, buffer: &DepthBuffer, shaded: bool) -> Frame {
+/// Depth along the optical axis (within range), class and shading of every pixel's
+/// nearest hit.
+fn resolve(
+    camera: &PinholeCamera,
+    rays: &PixelRays,
+    buffer: &DepthBuffer,
+    targets: &[Target],
+    shading: Option<Vec<f32>>,
+) -> Frame {
     let (w, h) = (camera.spec.width_px, camera.spec.height_px);
     let mut frame = Frame {
         width: w,
         height: h,
         depth_m: vec![0.0; w * h],
         segmentation: vec![0; w * h],
-        shading: if shaded { vec![0.0; w * h] } else { Vec::new() },
+        shading: if shading.is_some() {
+            vec![0.0; w * h]
+        } else {
+            Vec::new()
+        },
     };
     let width = rays.rect_width();
-    for (k, (&toi, &segmentation)) in buffer.toi.iter().zip(&buffer.hit).enumerate() {
-        if !toi.is_finite() {
+    for (k, (&toi, &hit)) in buffer.toi.iter().zip(&buffer.hit).enumerate() {
+        let Some(target) = targets.get(hit as usize) else {
             continue;
-        }
+        };
         let (row, col) = (rays.rect.row_min + k / width, rays.rect.col_min + k % width);
         // Along the optical axis the unit ray has gone toi / ‖d_c‖ (d_c has z = 1).
         let z = (toi * rays.axial[k]) as f64;
@@ -377,9 +409,9 @@ fn resolve(camera: &PinholeCamera, rays: &PixelRays, buffer: &DepthBuffer, shade
         }
         let i = row * w + col;
         frame.depth_m[i] = z as f32;
-        frame.segmentation[i] = segmentation;
-        if shaded {
-            frame.shading[i] = buffer.cos[k].min(1.0);
+        frame.segmentation[i] = target.segmentation;
+        if let Some(cos) = &shading {
+            frame.shading[i] = cos[k];
         }
     }
     frame
