@@ -129,7 +129,7 @@ struct Buffers {
     rhs: DVector<f64>,
     /// A minimiser along the free directions.
     u: DVector<f64>,
-    /// Least-norm coefficients, then multipliers.
+    /// Scratch: least-norm coefficients, projection coefficients, multipliers.
     coefficients: Vec<f64>,
     /// Column permutation of the pivoted QR.
     permutation: Vec<usize>,
@@ -374,7 +374,7 @@ impl DenseProblem {
             // min ½‖z‖²: the least-norm point of the working set is its optimum.
             return;
         }
-        working.project_rows_into(&self.a, &mut buf.projected);
+        working.project_rows_into(&self.a, &mut buf.projected, &mut buf.coefficients);
         let scale = (0..self.dim())
             .map(|j| self.a.column(j).norm())
             .fold(0.0, f64::max);

@@ -11,6 +11,10 @@ use super::active_set::Constraint;
 /// counts as dependent (and is not added).
 pub(crate) const DEPENDENT: f64 = 1e-10;
 
+/// A Gram–Schmidt pass that leaves more than this fraction of the residual's norm
+/// needs no second pass (1/√2, the DGKS criterion).
+const REORTHOGONALISE: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
 /// Which side of a constraint is held.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub(crate) enum Side {
@@ -91,9 +95,13 @@ impl WorkingSet {
         for i in 0..k {
             self.factor[(k, i)] = 0.0;
         }
-        // Classical Gram–Schmidt, repeated once: "twice is enough" for orthogonality to
-        // round-off even when the row is nearly dependent.
-        for _ in 0..2 {
+        // Classical Gram–Schmidt, repeated once when the first pass cancelled much of
+        // the row (the Kahan–Parlett / DGKS criterion): "twice is enough" for
+        // orthogonality to round-off even when the row is nearly dependent, and a row
+        // that kept most of its norm is already orthogonal to round-off after one pass.
+        let mut rest_norm = row_norm;
+        for _pass in 0..2 {
+            let before = rest_norm;
             for i in 0..k {
                 let b = &done[i * dim..(i + 1) * dim];
                 let c: f64 = b.iter().zip(residual.iter()).map(|(x, y)| x * y).sum();
@@ -102,8 +110,11 @@ impl WorkingSet {
                     *r -= c * x;
                 }
             }
+            rest_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if k == 0 || rest_norm >= REORTHOGONALISE * before {
+                break;
+            }
         }
-        let rest_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
         if rest_norm.is_nan() || rest_norm <= DEPENDENT * row_norm {
             return false;
         }
@@ -146,19 +157,31 @@ impl WorkingSet {
     }
 
     /// M (I − BᵀB) into `out` (the shape of `m`): the rows of `m` restricted to the
-    /// directions every held constraint leaves free.
-    pub fn project_rows_into(&self, m: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    /// directions every held constraint leaves free. `coefficients` is scratch (the
+    /// rows' coefficients on one basis row, from M itself: a classical projection).
+    pub fn project_rows_into(
+        &self,
+        m: &DMatrix<f64>,
+        out: &mut DMatrix<f64>,
+        coefficients: &mut Vec<f64>,
+    ) {
         out.copy_from(m);
         let (k, dim) = (self.k(), self.dim);
         let rows = m.nrows();
-        let basis = &self.basis.as_slice()[..k * dim];
+        let source = m.as_slice();
         let data = out.as_mut_slice();
-        for r in 0..rows {
-            for b in basis.chunks_exact(dim) {
-                // Coefficient of row r of M on b (from M itself: classical projection).
-                let c: f64 = (0..dim).map(|j| m[(r, j)] * b[j]).sum();
-                for (j, x) in b.iter().enumerate() {
-                    data[j * rows + r] -= c * x;
+        for b in self.basis.as_slice()[..k * dim].chunks_exact(dim) {
+            // Column-major: column j of M is source[j·rows .. (j+1)·rows].
+            coefficients.clear();
+            coefficients.resize(rows, 0.0);
+            for (column, &bj) in source.chunks_exact(rows).zip(b) {
+                for (c, &x) in coefficients.iter_mut().zip(column) {
+                    *c += x * bj;
+                }
+            }
+            for (column, &bj) in data.chunks_exact_mut(rows).zip(b) {
+                for (x, &c) in column.iter_mut().zip(coefficients.iter()) {
+                    *x -= c * bj;
                 }
             }
         }
@@ -167,6 +190,7 @@ impl WorkingSet {
     /// u ← (I − BᵀB) u.
     pub fn project_in_place(&self, u: &mut DVector<f64>) {
         let dim = self.dim;
+        let u = u.as_mut_slice();
         for b in self.basis.as_slice()[..self.k() * dim].chunks_exact(dim) {
             let c: f64 = b.iter().zip(u.iter()).map(|(x, y)| x * y).sum();
             for (y, x) in u.iter_mut().zip(b) {
@@ -186,5 +210,100 @@ impl WorkingSet {
             let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
             lambda[i] = (rhs - tail) / self.factor[(i, i)];
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bound(r: usize, value: f64) -> Member {
+        Member {
+            id: Constraint::Bound(r),
+            side: Side::Upper,
+            value,
+        }
+    }
+
+    /// A row is dependent when its part outside the held rows is at most DEPENDENT of
+    /// its own norm, whatever that norm.
+    #[test]
+    fn dependence_is_relative_to_the_rows_norm() {
+        let mut w = WorkingSet::new(2);
+        assert!(w.add_from(bound(0, 0.0), [1.0, 0.0].into_iter()));
+        assert!(!w.add_from(bound(1, 0.0), [100.0, 0.5e-8].into_iter()));
+        assert!(w.add_from(bound(1, 0.0), [1.0, 2e-10].into_iter()));
+        assert!(!w.add_from(bound(2, 0.0), [0.3, 0.7].into_iter()), "full");
+        let mut w = WorkingSet::new(2);
+        assert!(
+            !w.add_from(bound(0, 0.0), [0.0, 0.0].into_iter()),
+            "zero row"
+        );
+        assert!(
+            !w.add_from(bound(0, 0.0), [f64::NAN, 1.0].into_iter()),
+            "NaN row"
+        );
+        assert!(w.members().is_empty());
+    }
+
+    /// Releasing keeps the members before the released one and hands back those
+    /// after it; holding them again gives the set rebuilt from scratch, bit for bit.
+    #[test]
+    fn release_keeps_the_head_and_returns_the_tail() {
+        let rows = [[1.0, 2.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 3.0]];
+        let mut w = WorkingSet::new(3);
+        for (r, row) in rows.iter().enumerate() {
+            assert!(w.add_from(bound(r, r as f64 + 1.0), row.iter().copied()));
+        }
+        let mut tail = Vec::new();
+        w.release(1, &mut tail);
+        assert_eq!(w.members(), &[bound(0, 1.0)]);
+        assert_eq!(tail, vec![bound(2, 3.0)]);
+        for &m in &tail {
+            let Constraint::Bound(r) = m.id else {
+                unreachable!()
+            };
+            assert!(w.add_from(m, rows[r].iter().copied()));
+        }
+        let mut fresh = WorkingSet::new(3);
+        for r in [0, 2] {
+            assert!(fresh.add_from(bound(r, r as f64 + 1.0), rows[r].iter().copied()));
+        }
+        assert_eq!(
+            w.least_norm_point().as_slice(),
+            fresh.least_norm_point().as_slice()
+        );
+    }
+
+    /// The least-norm point satisfies the held rows and is orthogonal to the free
+    /// directions; projections remove the held directions; multipliers solve
+    /// g + C_Wᵀ λ = 0.
+    #[test]
+    fn least_norm_point_projections_and_multipliers() {
+        let mut w = WorkingSet::new(3);
+        assert!(w.add_from(bound(0, 2.0), [1.0, 1.0, 0.0].into_iter()));
+        assert!(w.add_from(bound(1, 1.0), [0.0, 1.0, 1.0].into_iter()));
+        let z = w.least_norm_point();
+        assert!((z[0] + z[1] - 2.0).abs() < 1e-15 && (z[1] + z[2] - 1.0).abs() < 1e-15);
+        // The free direction is (1, −1, 1): z has no part along it.
+        assert!((z[0] - z[1] + z[2]).abs() < 1e-15);
+        let mut u = DVector::from_column_slice(&[1.0, 0.0, 0.0]);
+        w.project_in_place(&mut u);
+        for (x, e) in u.iter().zip([1.0, -1.0, 1.0]) {
+            assert!((x - e / 3.0).abs() < 1e-15, "{u}");
+        }
+        let m = DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.0, 2.0, 0.0]);
+        let mut out = DMatrix::zeros(2, 3);
+        w.project_rows_into(&m, &mut out, &mut Vec::new());
+        for (r, scale) in [(0, 1.0 / 3.0), (1, -2.0 / 3.0)] {
+            for (j, e) in [1.0, -1.0, 1.0].into_iter().enumerate() {
+                assert!((out[(r, j)] - scale * e).abs() < 1e-15, "{out}");
+            }
+        }
+        // g = −(λ₀ (1,1,0) + λ₁ (0,1,1)) with λ = (3, −2).
+        let g = DVector::from_column_slice(&[-3.0, -1.0, 2.0]);
+        let mut lambda = Vec::new();
+        w.multipliers_into(&g, &mut lambda);
+        assert!((lambda[0] - 3.0).abs() < 1e-14 && (lambda[1] + 2.0).abs() < 1e-14);
     }
 }
