@@ -306,6 +306,13 @@ pub struct PhysicsSpec {
     /// several newtons) and the bunches on their canes, so the first reading is the
     /// tool's weight.
     pub settle_ticks: usize,
+    /// A bunch or leaf sleeps (costs nothing until touched, cut or grasped) once every
+    /// point of it has moved slower than this for `sleep_after_s`, m/s (default 1e-4;
+    /// negative: never). Rapier's own default, 0.05 m/s for 0.5 s, froze a bunch
+    /// swinging a few degrees in mid-swing.
+    pub sleep_below_m_s: f64,
+    /// See `sleep_below_m_s`, s (default 1).
+    pub sleep_after_s: f64,
 }
 
 impl Default for PhysicsSpec {
@@ -315,6 +322,8 @@ impl Default for PhysicsSpec {
             steps_per_tick: 2,
             solver_iterations: 1,
             settle_ticks: 5,
+            sleep_below_m_s: 1e-4,
+            sleep_after_s: 1.0,
         }
     }
 }
@@ -515,6 +524,8 @@ impl PhysicsSpec {
         c.at_least("steps_per_tick", self.steps_per_tick as u64, 1);
         c.at_least("solver_iterations", self.solver_iterations as u64, 1);
         c.at_least("settle_ticks", self.settle_ticks as u64, 1);
+        c.finite("sleep_below_m_s", &[self.sleep_below_m_s]);
+        c.positive("sleep_after_s", self.sleep_after_s);
         c.finish()
     }
 }

@@ -17,7 +17,7 @@ use crate::adapter::{from_pose, from_vec, to_pose, to_vec};
 use crate::error::SimError;
 use crate::operator::hand::Hand;
 use crate::rng::{Rng, Stream};
-use crate::scene::{Bunch, Leaf, Scene};
+use crate::scene::{Bunch, Leaf, PhysicsSpec, Scene};
 use crate::sensors::ft::FtSensor;
 
 /// What a collider is, for segmentation and visibility.
@@ -223,6 +223,10 @@ impl VineyardWorld {
         let mut leaves = Vec::new();
         for (i, spec) in scene.leaf.iter().enumerate() {
             leaves.push(add_leaf(&mut physics, ground, spec, i));
+        }
+        let sleepers = bunches.iter().map(|b| b.body).chain(leaves.iter().copied());
+        for body in sleepers.collect::<Vec<_>>() {
+            set_sleep_threshold(&mut physics, body, &scene.physics);
         }
         // Fill the broad phase so that ray casts work before the first tick: one
         // microsecond step (`detect_collisions` alone trips an island-manager assertion
@@ -778,6 +782,15 @@ fn add_leaf(
     body
 }
 
+/// When a bunch or leaf may sleep (see [`crate::scene::PhysicsSpec::sleep_below_m_s`]).
+fn set_sleep_threshold(physics: &mut PhysicsWorld, body: RigidBodyHandle, spec: &PhysicsSpec) {
+    if let Some(rb) = physics.bodies.get_mut(body) {
+        let activation = rb.activation_mut();
+        activation.normalized_linear_threshold = spec.sleep_below_m_s as Real;
+        activation.time_until_sleep = spec.sleep_after_s as Real;
+    }
+}
+
 fn check_clear_of_robot(
     physics: &PhysicsWorld,
     robot: &SimRobot,
@@ -806,4 +819,65 @@ fn check_clear_of_robot(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bunch's centre, tick by tick, after a small push (a swing of a few
+    /// degrees), with the scene's sleep settings.
+    fn swing(physics: PhysicsSpec) -> Vec<Vector3<f64>> {
+        let scene = Scene {
+            physics,
+            ..Scene::default()
+        };
+        let mut world = VineyardWorld::new(&scene, 1).unwrap();
+        let body = world.bunches[0].body;
+        world.physics.bodies[body].set_angvel(Vector::new(0.15, 0.0, 0.0), true);
+        (0..400)
+            .map(|_| {
+                world.step_tick();
+                world.bunches[0].cluster_center_w(&world.physics)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_swinging_bunch_swings_on_as_if_it_could_not_sleep() {
+        let never = swing(PhysicsSpec {
+            sleep_below_m_s: -1.0,
+            ..PhysicsSpec::default()
+        });
+        let default = swing(PhysicsSpec::default());
+        let gap = |a: &[Vector3<f64>], b: &[Vector3<f64>]| {
+            a.iter()
+                .zip(b)
+                .map(|(p, q)| (p - q).norm())
+                .fold(0.0, f64::max)
+        };
+        let amplitude = never
+            .iter()
+            .map(|p| (p - never[0]).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            amplitude > 0.005,
+            "the push should swing the bunch ({amplitude} m)"
+        );
+        assert!(
+            gap(&never, &default) < 1e-9,
+            "sleeping changed the swing by {} m",
+            gap(&never, &default)
+        );
+        // Rapier's own thresholds (0.05 m/s for 0.5 s) freeze it mid-swing.
+        let rapier = swing(PhysicsSpec {
+            sleep_below_m_s: 0.05,
+            sleep_after_s: 0.5,
+            ..PhysicsSpec::default()
+        });
+        assert!(
+            gap(&never, &rapier) > 1e-3,
+            "the test should see a frozen swing"
+        );
+    }
 }
