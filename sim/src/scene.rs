@@ -291,15 +291,18 @@ impl Default for Cameras {
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsSpec {
-    /// Physics step, s (default 0.005). The robot is kinematic, so the step only has
-    /// to resolve the tool's contacts, the bunches' swing and the leaves' springs: the
-    /// F/T, leaf, grasp and swing tests hold at 5 ms as they did at 1 ms, and a whole
-    /// run costs a fifth. At 10 ms a brushed leaf is no longer felt.
+    /// Physics step, s (default 0.005). The robot is kinematic, so a step only has to
+    /// resolve the tool's contacts, the bunches' swing and the leaves' springs.
     pub dt_s: f64,
     /// Physics steps per control tick (default 2: Ts = 10 ms).
     pub steps_per_tick: usize,
-    /// Rapier solver iterations (substeps) per step (default 1: more buys no accuracy
-    /// the tests can see).
+    /// While the robot or the tool is near something it can touch (a contact pair in
+    /// Rapier's narrow phase), each step is split into this many (default 2: 2.5 ms).
+    /// A brushed leaf then swings back as it does at 1 ms steps; at 5 ms it was kicked
+    /// farther and hid the stem on more seeds. At 10 ms it is no longer felt.
+    pub contact_substeps: usize,
+    /// Rapier solver iterations (substeps) per step (default 1: the F/T sensor reads
+    /// the last substep's joint impulse only, so more would hide contacts from it).
     pub solver_iterations: usize,
     /// Control ticks the world runs, the robot still, before t = 0 (default 5): the
     /// tool settles on its sensor joint (the first steps' joint impulses overshoot by
@@ -320,6 +323,7 @@ impl Default for PhysicsSpec {
         Self {
             dt_s: 0.005,
             steps_per_tick: 2,
+            contact_substeps: 2,
             solver_iterations: 1,
             settle_ticks: 5,
             sleep_below_m_s: 1e-4,
@@ -522,6 +526,7 @@ impl PhysicsSpec {
         let mut c = Checker::new();
         c.positive("dt_s", self.dt_s);
         c.at_least("steps_per_tick", self.steps_per_tick as u64, 1);
+        c.at_least("contact_substeps", self.contact_substeps as u64, 1);
         c.at_least("solver_iterations", self.solver_iterations as u64, 1);
         c.at_least("settle_ticks", self.settle_ticks as u64, 1);
         c.finite("sleep_below_m_s", &[self.sleep_below_m_s]);

@@ -319,8 +319,15 @@ impl VineyardWorld {
     /// One control tick: `steps_per_tick` physics steps with actuation, the hand's push
     /// and F/T sampling, then the F/T reading of the tick.
     pub fn step_tick(&mut self) {
-        let dt = self.scene.physics.dt_s;
-        for _ in 0..self.scene.physics.steps_per_tick {
+        let spec = &self.scene.physics;
+        let steps = if self.robot_near_contact() {
+            spec.steps_per_tick * spec.contact_substeps
+        } else {
+            spec.steps_per_tick
+        };
+        let dt = self.scene.tick_s() / steps as f64;
+        self.physics.integration_parameters.dt = dt as Real;
+        for _ in 0..steps {
             self.robot.actuate(&mut self.physics, dt);
             if let Some(tool) = self.robot.tool() {
                 let body = tool.body;
@@ -346,6 +353,21 @@ impl VineyardWorld {
         }
         self.last_ft = self.ft.read(self.scene.tick_s());
         self.time_s += self.scene.tick_s();
+    }
+
+    /// Whether a robot link or the tool has a contact pair with anything (their boxes,
+    /// widened by the prediction distance, overlap): the next tick is stepped finer.
+    fn robot_near_contact(&self) -> bool {
+        let robot = |c: ColliderHandle| {
+            self.physics
+                .colliders
+                .get(c)
+                .is_some_and(|c| matches!(Class::decode(c.user_data).0, Class::Robot | Class::Tool))
+        };
+        self.physics
+            .narrow_phase
+            .contact_pairs()
+            .any(|pair| robot(pair.collider1) != robot(pair.collider2))
     }
 
     /// Encoders of the chain: (q, q̇).
