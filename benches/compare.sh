@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Old vs new binary in one run: every bundled scenario, without and with a recording,
 # the two binaries alternating so that both see the same machine load. Prints each
-# run's real-time factor (from the summary) and the median speed-up.
+# run's real-time factor (simulated time over the process's wall time) and the median
+# speed-up.
 #
 #   benches/compare.sh OLD_VINEBENCH NEW_VINEBENCH [SEED...]
 #
@@ -16,11 +17,15 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
-rtf() { # BIN SCENARIO SEED [extra args]: the run's real-time factor
+rtf() { # BIN SCENARIO SEED [extra args]: simulated time over the process's wall time
+  # (start-up and writing the recording included, for both binaries alike)
   local bin=$1 scenario=$2 seed=$3
   shift 3
-  "$bin" run "$scenario" --seed "$seed" "$@" 2>/dev/null |
-    awk '/real-time factor/ { sub("×", "", $3); print $3 }'
+  local start end
+  start=$(date +%s.%N)
+  "$bin" run "$scenario" --seed "$seed" "$@" 2>/dev/null > "$tmp/summary.txt" || true
+  end=$(date +%s.%N)
+  awk -v wall="$(echo "$end - $start" | bc -l)" '/simulated time/ { printf "%.1f", $3 / wall }' "$tmp/summary.txt"
 }
 
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
