@@ -128,7 +128,7 @@ fn sized_scene(bunches: usize, leaves: usize, duration_s: f64) -> Scenario {
             name: format!("leaf{i}"),
             pose: PoseSpec {
                 xyz: [
-                    0.33 + 0.04 * (i % 2) as f64,
+                    0.22 + 0.04 * (i % 2) as f64,
                     -0.70 - 0.08 * along as f64,
                     1.50 + 0.05 * (i % 2) as f64,
                 ],
