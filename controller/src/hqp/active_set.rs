@@ -659,6 +659,69 @@ mod tests {
         assert_eq!(opt.iterations, 2);
     }
 
+    /// Guesses that do not apply (out of range, a fixed row, an infinite bound, the
+    /// Fixed side) are ignored.
+    #[test]
+    fn guesses_that_do_not_apply_are_ignored() {
+        let i = DMatrix::identity(2, 2);
+        let p = problem(
+            i.clone(),
+            &[0.0, 0.0],
+            i,
+            &[0.5, f64::NEG_INFINITY],
+            &[0.5, 1.0],
+        );
+        assert_eq!(p.guessed_member((2, Side::Upper)), None);
+        assert_eq!(p.guessed_member((0, Side::Upper)), None, "fixed row");
+        assert_eq!(p.guessed_member((1, Side::Lower)), None, "infinite bound");
+        assert_eq!(p.guessed_member((1, Side::Fixed)), None);
+        assert_eq!(p.guessed_member((1, Side::Upper)), Some(upper(1, 1.0)));
+    }
+
+    /// The repair holds the row violated most relative to its bound's size (the lower
+    /// index on a tie), on the violated side; unheld rows only.
+    #[test]
+    fn the_repair_takes_the_most_violated_row() {
+        let i = DMatrix::identity(3, 3);
+        let p = problem(
+            i.clone(),
+            &[0.0; 3],
+            i,
+            &[-1.0, -3.0, -1.0],
+            &[1.0, 3.0, 1.0],
+        );
+        let w = WorkingSet::new(3);
+        // Excess 0.5/2 = 0.25 (row 0) vs 1.5/4 = 0.375 (row 1, below): row 1.
+        let pick = p.most_violated(&w, &v(&[1.5, -4.5, 0.0]));
+        assert_eq!(
+            pick,
+            Some(Member {
+                id: Constraint::Bound(1),
+                side: Side::Lower,
+                value: -3.0
+            })
+        );
+        // Excess 0.5/2 = 0.25 (row 0) vs 0.9/4 = 0.225 (row 1): row 0, though row 1 is
+        // further out in absolute terms.
+        assert_eq!(
+            p.most_violated(&w, &v(&[1.5, -3.9, 0.0])),
+            Some(upper(0, 1.0))
+        );
+        // A tie between rows 0 and 2: row 0.
+        assert_eq!(
+            p.most_violated(&w, &v(&[1.5, 0.0, 1.5])),
+            Some(upper(0, 1.0))
+        );
+        // Row 0 already held: row 2.
+        let mut held = WorkingSet::new(3);
+        assert!(p.hold(&mut held, upper(0, 1.0)));
+        assert_eq!(
+            p.most_violated(&held, &v(&[1.5, 0.0, 1.2])),
+            Some(upper(2, 1.0))
+        );
+        assert_eq!(p.most_violated(&w, &v(&[1.0, -3.0, 0.0])), None);
+    }
+
     /// A guess the start point lies on is held from the start.
     #[test]
     fn the_fallback_holds_the_guessed_bounds_the_start_is_on() {
