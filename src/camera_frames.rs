@@ -59,11 +59,12 @@ impl CameraFrames {
     /// Queues a frame (waits while the queue is full). Returns the worker's error once
     /// it has stopped on one.
     pub fn submit(&mut self, job: FrameJob) -> Result<(), String> {
-        let sent = self.queue.as_ref().map(|q| q.send(job));
-        match sent {
-            Some(Ok(())) => Ok(()),
+        let sent = self.queue.as_ref().is_some_and(|q| q.send(job).is_ok());
+        if sent {
+            Ok(())
+        } else {
             // The worker has gone: it stopped on an error, which `finish` reports.
-            _ => self.finish(),
+            self.finish()
         }
     }
 

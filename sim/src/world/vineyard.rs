@@ -316,8 +316,9 @@ impl VineyardWorld {
         &self.bunches
     }
 
-    /// One control tick: `steps_per_tick` physics steps with actuation, the hand's push
-    /// and F/T sampling, then the F/T reading of the tick.
+    /// One control tick: `steps_per_tick` physics steps (`contact_substeps` times as
+    /// many while the robot or the tool has a contact pair) with actuation, the hand's
+    /// push and F/T sampling, then the F/T reading of the tick.
     pub fn step_tick(&mut self) {
         let spec = &self.scene.physics;
         let steps = if self.robot_near_contact() {
