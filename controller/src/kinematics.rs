@@ -6,7 +6,7 @@
 //! for a prismatic joint it is `[z_i; 0]`. A mimic joint adds its column, times its
 //! multiplier, to the column of the joint it follows.
 
-use nalgebra::{DVector, Isometry3, Matrix6xX, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Isometry3, Matrix6xX, Point3, Vector3};
 
 use crate::error::{ControllerError, Result};
 use crate::model::{FrameId, JointKind, RobotModel};
@@ -51,16 +51,7 @@ impl Kinematics {
             axes_b.push(pose.rotation * s.axis.into_inner());
             origins_b.push(Point3::from(pose.translation.vector));
             let value = s.multiplier * q[s.coordinate] + s.offset;
-            pose *= match s.kind {
-                JointKind::Revolute => Isometry3::from_parts(
-                    Translation3::identity(),
-                    UnitQuaternion::from_axis_angle(&s.axis, value),
-                ),
-                JointKind::Prismatic => Isometry3::from_parts(
-                    Translation3::from(s.axis.into_inner() * value),
-                    UnitQuaternion::identity(),
-                ),
-            };
+            pose *= s.kind.displacement(&s.axis, value);
             link_poses.push(pose);
         }
         let mut k = Self {

@@ -266,6 +266,17 @@ pub struct LeastSquares {
 mod tests {
     use super::*;
 
+    /// A seeded generator of numbers in [−1, 1) (a linear congruential one: the tests
+    /// need the same matrices on every run, not good randomness).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+    }
+
     fn reconstruction_error(a: &DMatrix<f64>) -> f64 {
         (JacobiSvd::new(a).recompose() - a).amax()
     }
@@ -293,13 +304,7 @@ mod tests {
     /// minimum-norm least-squares solution.
     #[test]
     fn random_shapes_and_ranks() {
-        let mut seed = 1u64;
-        let mut rand = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rand = uniform(1);
         for m in 1..=8 {
             for n in 1..=8 {
                 for rank in 1..=m.min(n) {
@@ -358,13 +363,7 @@ mod tests {
     /// finds the rank.
     #[test]
     fn basic_least_squares_minimises_on_every_shape_and_rank() {
-        let mut seed = 7u64;
-        let mut rand = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rand = uniform(7);
         for m in 1..=8 {
             for n in 1..=8 {
                 for rank in 0..=m.min(n) {

@@ -66,6 +66,23 @@ pub enum JointKind {
     Prismatic,
 }
 
+impl JointKind {
+    /// The child's displacement in the joint frame at joint value `value` (rad or m)
+    /// about or along the unit `axis`.
+    pub fn displacement(self, axis: &Unit<Vector3<f64>>, value: f64) -> Isometry3<f64> {
+        match self {
+            JointKind::Revolute => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(axis, value),
+            ),
+            JointKind::Prismatic => Isometry3::from_parts(
+                Translation3::from(axis.into_inner() * value),
+                UnitQuaternion::identity(),
+            ),
+        }
+    }
+}
+
 /// One moving joint of the path with everything rigid before it folded into `origin`.
 #[derive(Debug, Clone)]
 pub(crate) struct Segment {

@@ -6,17 +6,8 @@
 //! step. A Rapier multibody did the same work with a mass-matrix update per step, which
 //! was a third of a whole closed-loop run.
 
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
-use vinebench_controller::model::{joint_limits, urdf_pose, JointLimits};
-
-/// How a joint moves its child.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Motion {
-    /// Rotation about the axis (revolute, continuous).
-    Rotation,
-    /// Translation along the axis.
-    Translation,
-}
+use nalgebra::{Isometry3, Unit, Vector3};
+use vinebench_controller::model::{joint_limits, urdf_pose, JointKind, JointLimits};
 
 /// One movable joint of the tree.
 #[derive(Debug, Clone)]
@@ -26,23 +17,7 @@ pub(crate) struct TreeJoint {
     /// Position, velocity and effort limits (infinite where the URDF gives none).
     pub limits: JointLimits,
     axis: Unit<Vector3<f64>>,
-    motion: Motion,
-}
-
-impl TreeJoint {
-    /// The child's displacement in the joint frame at position `q`.
-    fn displacement(&self, q: f64) -> Isometry3<f64> {
-        match self.motion {
-            Motion::Rotation => Isometry3::from_parts(
-                Translation3::identity(),
-                UnitQuaternion::from_axis_angle(&self.axis, q),
-            ),
-            Motion::Translation => Isometry3::from_parts(
-                Translation3::from(self.axis.into_inner() * q),
-                UnitQuaternion::identity(),
-            ),
-        }
-    }
+    kind: JointKind,
 }
 
 /// One link: where it hangs in its parent, and by which joint.
@@ -104,9 +79,9 @@ impl LinkTree {
 
     fn add_child(&mut self, parent: usize, joint: &urdf_rs::Joint) -> Result<(), String> {
         use urdf_rs::JointType;
-        let motion = match joint.joint_type {
-            JointType::Revolute | JointType::Continuous => Some(Motion::Rotation),
-            JointType::Prismatic => Some(Motion::Translation),
+        let kind = match joint.joint_type {
+            JointType::Revolute | JointType::Continuous => Some(JointKind::Revolute),
+            JointType::Prismatic => Some(JointKind::Prismatic),
             JointType::Fixed => None,
             ref other => {
                 return Err(format!(
@@ -115,8 +90,8 @@ impl LinkTree {
                 ))
             }
         };
-        let joint_index = match motion {
-            Some(motion) => {
+        let joint_index = match kind {
+            Some(kind) => {
                 let axis = Unit::try_new(Vector3::from(joint.axis.xyz.0), 1e-9)
                     .ok_or_else(|| format!("joint `{}` has a zero axis", joint.name))?;
                 let limits = joint_limits(joint).unwrap_or(JointLimits {
@@ -129,7 +104,7 @@ impl LinkTree {
                     name: joint.name.clone(),
                     limits,
                     axis,
-                    motion,
+                    kind,
                 });
                 Some(self.joints.len() - 1)
             }
@@ -157,7 +132,10 @@ impl LinkTree {
             let parent = node.parent.map_or(*x_w_root, |p| poses[p]);
             let joint_frame = parent * node.origin;
             let pose = match node.joint {
-                Some(j) => joint_frame * self.joints[j].displacement(q[j]),
+                Some(j) => {
+                    let joint = &self.joints[j];
+                    joint_frame * joint.kind.displacement(&joint.axis, q[j])
+                }
                 None => joint_frame,
             };
             poses.push(pose);

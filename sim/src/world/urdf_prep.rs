@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 
-use vinebench_controller::model::urdf_pose as urdf_pose_of;
+use vinebench_controller::model::{urdf_pose as urdf_pose_of, JointKind};
 
 use crate::error::SimError;
 
@@ -160,14 +160,12 @@ pub fn prepare(
             let Some(axis) = nalgebra::Unit::try_new(axis, 1e-9) else {
                 continue;
             };
-            let motion = if joint.joint_type == urdf_rs::JointType::Prismatic {
-                Isometry3::translation(axis.x * q, axis.y * q, axis.z * q)
+            let kind = if joint.joint_type == urdf_rs::JointType::Prismatic {
+                JointKind::Prismatic
             } else {
-                Isometry3::from_parts(
-                    nalgebra::Translation3::identity(),
-                    nalgebra::UnitQuaternion::from_axis_angle(&axis, q),
-                )
+                JointKind::Revolute
             };
+            let motion = kind.displacement(&axis, q);
             joint.origin = urdf_pose(&(urdf_pose_of(&joint.origin) * motion));
             joint.joint_type = urdf_rs::JointType::Fixed;
         }
