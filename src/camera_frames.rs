@@ -7,6 +7,7 @@
 //! recording holds the same images as if they were logged inline.
 
 use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use vinebench_sim::sensors::camera::{colour_image, Frame, PinholeCamera, Snapshot};
@@ -25,7 +26,7 @@ pub(crate) struct FrameJob {
     /// Entity of the camera's image (`world/<camera>/image`).
     pub image_entity: String,
     /// The camera.
-    pub camera: PinholeCamera,
+    pub camera: Arc<PinholeCamera>,
     /// What it sees.
     pub snapshot: Snapshot,
     /// Whether the colour image is due too (the render is then shaded).

@@ -22,6 +22,7 @@
 //! there whole or not at all.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -126,7 +127,8 @@ pub struct Recorder {
     rec: rr::RecordingStream,
     partial: PathBuf,
     path: PathBuf,
-    cameras: Vec<(String, PinholeCamera, f64)>,
+    /// Shared with the camera thread (a camera holds every pixel's ray).
+    cameras: Vec<(String, Arc<PinholeCamera>, f64)>,
     next_frame_s: Vec<f64>,
     /// When each camera's next colour image is due, s.
     next_colour_s: Vec<f64>,
@@ -203,7 +205,11 @@ impl Recorder {
             .map_err(|e| BenchError::output(path, e))?;
         let scene = run.truth().scene();
         let camera = |name: &str, spec: &CameraSpec| {
-            (name.to_string(), PinholeCamera::new(spec), spec.rate_hz)
+            (
+                name.to_string(),
+                Arc::new(PinholeCamera::new(spec)),
+                spec.rate_hz,
+            )
         };
         let cameras = vec![
             camera("wrist_camera", &scene.cameras.wrist),
@@ -586,7 +592,7 @@ impl Recorder {
                 tick: self.ticks - 1,
                 time_s,
                 image_entity: format!("{base}/image"),
-                camera: camera.clone(),
+                camera: Arc::clone(camera),
                 snapshot: camera.snapshot(truth, &view),
                 colour,
             };
