@@ -101,7 +101,7 @@ impl ClosedLoop {
             ft_sensor_frame: scene.robot.ft_sensor_frame.clone(),
             gravity_b,
         };
-        let onboard = OnBoard::new(
+        let mut onboard = OnBoard::new(
             model,
             &scenario.controller,
             scenario.supervisor.clone(),
@@ -109,6 +109,12 @@ impl ClosedLoop {
             &mounting,
         )
         .map_err(|e| in_file(&e))?;
+        if let Some(head) = scene.robot.head_model() {
+            let head = head.map_err(|e| in_file(&format!("robot.head: {e}")))?;
+            onboard = onboard
+                .with_head(head, &scenario.controller.head, &scenario.controller)
+                .map_err(|e| in_file(&format!("robot.head: {e}")))?;
+        }
         Ok(Self {
             path: scenario.path.clone(),
             plant,
@@ -155,6 +161,7 @@ impl ClosedLoop {
         let decision = out.decision;
         self.plant.act(&Actuation {
             qdot: &out.qdot,
+            head_qdot: &out.head_qdot,
             tool: decision.tool,
             perception: decision.perception,
             mode: decision.mode,

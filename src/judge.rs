@@ -523,6 +523,16 @@ impl Summary {
     }
 }
 
+/// Bunch ids as a list ("bunches 0, 2"; "no bunch").
+fn bunch_list(bunches: &[vinebench_controller::supervisor::BunchId]) -> String {
+    let ids: Vec<String> = bunches.iter().map(|b| b.to_string()).collect();
+    match ids.len() {
+        0 => "no bunch".into(),
+        1 => format!("bunch {}", ids[0]),
+        _ => format!("bunches {}", ids.join(", ")),
+    }
+}
+
 /// One event as a line of text: what happened, and why.
 pub fn event_text(e: &Event) -> String {
     let what = match &e.kind {
@@ -541,6 +551,9 @@ pub fn event_text(e: &Event) -> String {
         }
         EventKind::Harvested(b) => format!("bunch {b} harvested"),
         EventKind::GaveUp(b) => format!("bunch {b} given up"),
+        EventKind::HeadView { look, count, seen } => {
+            format!("head view {count} {look}: sees {}", bunch_list(seen))
+        }
     };
     format!("{what}  ({})", e.reason)
 }

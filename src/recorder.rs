@@ -495,6 +495,7 @@ impl Recorder {
                 format!("bunch {b} given up: {}", e.reason),
                 rr::TextLogLevel::WARN,
             ),
+            EventKind::HeadView { .. } => (crate::judge::event_text(e), rr::TextLogLevel::DEBUG),
         };
         self.rec
             .log("events", &rr::TextLog::new(text).with_level(level))

@@ -12,6 +12,9 @@
 //! * [`tasks`] — level 1 (joint-limit CBFs ∩ velocity limits), admittance (eq. 12 with
 //!   corrected signs), hand-guiding (eq. 14–15), teleoperation position, wrist-camera
 //!   centring and posture.
+//! * [`head`] — the head as a second commanded chain: its joint-limit CBFs and the
+//!   pointing of the head camera at a gaze point.
+//! * [`gaze`] — where the head looks while the supervisor looks for bunches.
 //! * [`ft`] — wrist F/T compensation (tool and bunch payload) to the external wrench at E.
 //! * [`operator_pose`] — a third AHRS on the operator's hand IMU; the hand's turn and
 //!   the elbow's swivel since t0.
@@ -34,6 +37,8 @@
 pub mod ahrs;
 pub mod error;
 pub mod ft;
+pub mod gaze;
+pub mod head;
 pub mod hqp;
 pub mod imu_arm;
 pub mod kinematics;

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::ft::{external_wrench_at_tcp, Payload};
+use crate::head::{HeadConfig, HeadController, HeadOutput, HeadView};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry, ImuSample};
 use crate::kinematics::Kinematics;
 use crate::model::{FrameId, RobotModel};
@@ -45,6 +46,8 @@ pub struct Sensors {
     pub q: DVector<f64>,
     /// Encoder velocities of the chain, rad/s or m/s.
     pub qdot: DVector<f64>,
+    /// Encoder positions of the head chain, rad (empty without one).
+    pub head_q: DVector<f64>,
     /// The wrist F/T reading: the wrench the tool side exerts on the wrist, at S, in S.
     pub ft_s: Wrench,
     /// The tool's own payload on the F/T sensor (its datasheet). What the gripper holds
@@ -128,7 +131,12 @@ pub struct OnBoardOutput {
     pub decision: Decision,
     /// The joint-velocity command, inside the joint box.
     pub qdot: DVector<f64>,
-    /// Whether every HQP level solved.
+    /// The head chain's joint-velocity command, inside its joint box (empty without a
+    /// head).
+    pub head_qdot: DVector<f64>,
+    /// Angle between the head camera's optical axis and the gaze point, rad.
+    pub gaze_error_rad: Option<f64>,
+    /// Whether every HQP level solved (the arm's and the head's).
     pub hqp_ok: bool,
     /// TCP pose from the encoders (B).
     pub x_be: Isometry3<f64>,
@@ -199,6 +207,9 @@ pub struct OnBoard {
     payload_window_ticks: usize,
     /// Whether t0 was set for the current teleoperation episode.
     episode_anchored: bool,
+    /// The head chain, and whether it settled on its gaze in the last tick.
+    head: Option<HeadController>,
+    head_settled: bool,
     times: StageTimes,
 }
 
@@ -244,8 +255,35 @@ impl OnBoard {
             episode_anchored: false,
             payload_window_ticks: (estimator.payload.window_s / ts_s).round().max(1.0) as usize,
             model,
+            head: None,
+            head_settled: true,
             times: StageTimes::default(),
         })
+    }
+
+    /// The stack with a head: `head_model` is the head chain from its mount (a link of
+    /// the arm chain or fixed to one) to the head camera's optical frame. It keeps its
+    /// own joint-limit CBFs with the arm's `cbf_gamma` and `limit_margin`.
+    pub fn with_head(
+        mut self,
+        head_model: RobotModel,
+        config: &HeadConfig,
+        controller: &ControllerConfig,
+    ) -> Result<Self> {
+        self.head = Some(HeadController::new(
+            &self.model,
+            head_model,
+            config,
+            controller.cbf_gamma,
+            self.ts_s,
+            controller.limit_margin,
+        )?);
+        Ok(self)
+    }
+
+    /// The head's controller, when the robot has a head chain.
+    pub fn head(&self) -> Option<&HeadController> {
+        self.head.as_ref()
     }
 
     /// Wall time of the last step's stages.
@@ -270,6 +308,13 @@ impl OnBoard {
         let x_be = *kinematics.x_be();
         let wrench = self.identify_and_compensate(&kinematics, sensors);
         let (operator_offset, operator_reanchored) = self.estimate_operator(sensors)?;
+        let head = match &self.head {
+            Some(h) => Some(HeadView {
+                camera_b: h.camera_pose(&self.model, &kinematics, &sensors.head_q)?,
+                settled: self.head_settled,
+            }),
+            None => None,
+        };
         let observation = Observation {
             time_s: sensors.time_s,
             x_be,
@@ -279,6 +324,7 @@ impl OnBoard {
             operator_reanchored,
             perception: sensors.perception.clone(),
             tool: sensors.tool,
+            head,
         };
         let workspace = ArmWorkspace {
             model: &self.model,
@@ -298,6 +344,7 @@ impl OnBoard {
             .and_then(|task| task.angle(&self.model, &kinematics));
         let pose_command =
             self.pose_command(decision.mode, operator_reanchored, &x_be, robot_swivel_rad);
+        let head = self.point_head(&kinematics, sensors, decision.gaze.as_ref())?;
         let out = self.control(
             &sensors.q,
             kinematics,
@@ -311,8 +358,14 @@ impl OnBoard {
             supervisor_s: (decided - estimated).as_secs_f64(),
             controller_s: decided.elapsed().as_secs_f64(),
         };
+        let (head_qdot, gaze_error_rad, head_ok) = match head {
+            Some(h) => (h.qdot, h.gaze_error_rad, h.hqp_ok),
+            None => (DVector::zeros(0), None, true),
+        };
         Ok(OnBoardOutput {
-            hqp_ok: out.solution.ok(),
+            hqp_ok: out.solution.ok() && head_ok,
+            head_qdot,
+            gaze_error_rad,
             tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
             qdot: out.solution.qdot,
             decision,
@@ -324,6 +377,21 @@ impl OnBoard {
             pose_command,
             robot_swivel_rad,
         })
+    }
+
+    /// The head's tick toward the supervisor's gaze (none without a head).
+    fn point_head(
+        &mut self,
+        kinematics: &Kinematics,
+        sensors: &Sensors,
+        gaze: Option<&Vector3<f64>>,
+    ) -> Result<Option<HeadOutput>> {
+        let Some(head) = self.head.as_mut() else {
+            return Ok(None);
+        };
+        let out = head.tick(&self.model, kinematics, &sensors.head_q, gaze)?;
+        self.head_settled = out.view.settled;
+        Ok(Some(out))
     }
 
     /// The orientation and swivel references in T (none in A and G, or when

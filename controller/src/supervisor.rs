@@ -26,6 +26,8 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
+use crate::gaze::{HeadSearchConfig, Look, LookRound, LookStep};
+use crate::head::HeadView;
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;
 use crate::tasks::teleoperation::TeleopInput;
@@ -172,6 +174,8 @@ pub struct SupervisorConfig {
     /// the paper's experiment 2 reaches four with one autonomous and three operator
     /// queries; false counts only the queries the operator sends).
     pub count_autonomous_query: bool,
+    /// How the head looks for bunches (a robot with a head chain).
+    pub head: HeadSearchConfig,
 }
 
 impl SupervisorConfig {
@@ -211,6 +215,7 @@ impl SupervisorConfig {
         c.finite("drop_height_m", &[self.drop_height_m]);
         let q = self.harvest_orientation.coords;
         c.finite("harvest_orientation", q.as_slice());
+        c.nested("head", self.head.validate());
         c.finish()
     }
 }
@@ -251,6 +256,7 @@ impl Default for SupervisorConfig {
             max_tool_misses: 2,
             missed_radius_m: 0.02,
             reach_tolerance: 0.02,
+            head: HeadSearchConfig::default(),
         }
     }
 }
@@ -320,6 +326,9 @@ pub struct Observation {
     pub perception: Option<PerceptionAnswer>,
     /// Tool feedback, if a tool command completed this tick.
     pub tool: Option<ToolFeedback>,
+    /// The head camera's pose and whether the head has settled on the last gaze (a
+    /// robot with a head chain; without one the head camera is queried where it is).
+    pub head: Option<HeadView>,
 }
 
 /// What the arm can reach: the on-board stack answers with its kinematic model (joint
@@ -420,6 +429,15 @@ pub enum EventKind {
     Harvested(BunchId),
     /// A bunch was given up.
     GaveUp(BunchId),
+    /// The head camera answered a look of the head.
+    HeadView {
+        /// Where the head looked.
+        look: Look,
+        /// Head queries this round so far (this one included).
+        count: u32,
+        /// The bunches it detected.
+        seen: Vec<BunchId>,
+    },
 }
 
 /// An event at a time, with the reason.
@@ -446,6 +464,8 @@ pub struct Decision {
     pub tool: Option<ToolCommand>,
     /// A perception request to answer (by the next tick's observation).
     pub perception: Option<PerceptionRequest>,
+    /// Where the head should look, B (none: hold still).
+    pub gaze: Option<Vector3<f64>>,
     /// What happened this tick.
     pub events: Vec<Event>,
 }
@@ -476,6 +496,10 @@ pub struct Supervisor {
     known: Vec<Detection>,
     /// Requests issued and not yet answered.
     waiting: bool,
+    /// The head's looks of this detection round (none: not begun).
+    looking: Option<LookRound>,
+    /// Where the head looks while it is not looking for bunches: the target.
+    gaze: Option<Vector3<f64>>,
     /// Phase-entry time (timeouts).
     since_s: f64,
     /// Teleoperation: the TCP position and the operator offset when the episode began
@@ -525,6 +549,8 @@ impl Supervisor {
             done_bunches: Vec::new(),
             known: Vec::new(),
             waiting: false,
+            looking: None,
+            gaze: None,
             since_s: 0.0,
             anchor: Vector3::zeros(),
             offset_origin: Vector3::zeros(),
@@ -729,6 +755,7 @@ impl Supervisor {
         self.queries = 0;
         self.counted_queries = 0;
         self.waiting = false;
+        self.looking = None;
         self.set_mode(Mode::Autonomous, reason);
         self.set_phase(Phase::Detect, reason);
         self.segment = Some((Segment::new(*x_be, *x_be, 1.0, 1.0, 1e-3), self.now));
@@ -803,6 +830,7 @@ impl Supervisor {
             command: self.command(obs),
             tool,
             perception,
+            gaze: self.gaze,
             events: std::mem::take(&mut self.events),
         }
     }
@@ -826,45 +854,22 @@ impl Supervisor {
         }
     }
 
-    /// Detect: ask the head camera (once); on its answer, head for the nearest bunch
-    /// not yet done, or finish.
+    /// Detect: ask the head camera; on its answer, head for the nearest bunch not yet
+    /// done, or finish. With a head, a round of looks comes first ([`LookRound`]).
     fn detect(
         &mut self,
         obs: &Observation,
         perception: &mut Option<PerceptionRequest>,
         workspace: &dyn Workspace,
     ) {
+        if let Some(view) = &obs.head {
+            return self.look_around(obs, view, perception, workspace);
+        }
         match (&obs.perception, self.waiting) {
             (Some(PerceptionAnswer::Head(found)), true) => {
                 self.waiting = false;
-                for d in found {
-                    match self.known.iter_mut().find(|k| k.bunch == d.bunch) {
-                        Some(k) => *k = *d,
-                        None => self.known.push(*d),
-                    }
-                }
-                let next = self
-                    .known
-                    .iter()
-                    .filter(|d| !self.done_bunches.contains(&d.bunch))
-                    .min_by(|a, b| {
-                        let da = (a.position - obs.x_be.translation.vector).norm();
-                        let db = (b.position - obs.x_be.translation.vector).norm();
-                        da.total_cmp(&db)
-                    })
-                    .copied();
-                match next {
-                    Some(d) => self.approach(obs, d, workspace),
-                    None => {
-                        let reason = if self.known.is_empty() {
-                            "the head camera sees no bunch"
-                        } else {
-                            "every bunch the head camera sees is done"
-                        };
-                        self.say("I see no more grapes to harvest.", reason);
-                        self.set_phase(Phase::Done, reason);
-                    }
-                }
+                self.remember(found);
+                self.choose(obs, workspace, None);
             }
             (_, false) => {
                 *perception = Some(PerceptionRequest::Head);
@@ -874,9 +879,114 @@ impl Supervisor {
         }
     }
 
+    /// Detect with a head: each look of the round turns the head, waits for it to
+    /// settle and queries the head camera; when the round is over, choose.
+    fn look_around(
+        &mut self,
+        obs: &Observation,
+        view: &HeadView,
+        perception: &mut Option<PerceptionRequest>,
+        workspace: &dyn Workspace,
+    ) {
+        let config = &self.config.head;
+        let round = self.looking.get_or_insert_with(|| {
+            let mut candidates: Vec<&Detection> = self
+                .known
+                .iter()
+                .filter(|d| !self.done_bunches.contains(&d.bunch))
+                .collect();
+            let tcp = obs.x_be.translation.vector;
+            candidates.sort_by(|a, b| {
+                (a.position - tcp)
+                    .norm()
+                    .total_cmp(&(b.position - tcp).norm())
+            });
+            let ids: Vec<BunchId> = candidates.iter().map(|d| d.bunch).collect();
+            LookRound::start(&ids, config)
+        });
+        if self.waiting {
+            if let Some(PerceptionAnswer::Head(found)) = &obs.perception {
+                self.waiting = false;
+                let look = round.answered(found, &self.done_bunches, config);
+                let count = round.looks();
+                self.remember(found);
+                if let Some(look) = look {
+                    let seen: Vec<BunchId> = found.iter().map(|d| d.bunch).collect();
+                    let reason = match look {
+                        Look::Here => "where the head pointed".to_string(),
+                        Look::Bunch(_) => "turned to its last position".to_string(),
+                        Look::Search(i) => {
+                            let [az, el] = config.search.get(i).copied().unwrap_or_default();
+                            format!("azimuth {az:.0}°, elevation {el:.0}° in B")
+                        }
+                    };
+                    self.event(EventKind::HeadView { look, count, seen }, reason);
+                }
+            }
+            return;
+        }
+        match round.step(view, &self.known, self.now, config) {
+            LookStep::Turning(point) => self.gaze = point,
+            LookStep::Query(point) => {
+                self.gaze = point;
+                *perception = Some(PerceptionRequest::Head);
+                self.waiting = true;
+            }
+            LookStep::Finished => {
+                let looks = round.looks();
+                self.looking = None;
+                self.choose(obs, workspace, Some(looks));
+            }
+        }
+    }
+
+    /// Keeps the latest position of every bunch the head camera has detected.
+    fn remember(&mut self, found: &[Detection]) {
+        for d in found {
+            match self.known.iter_mut().find(|k| k.bunch == d.bunch) {
+                Some(k) => *k = *d,
+                None => self.known.push(*d),
+            }
+        }
+    }
+
+    /// Heads for the nearest known bunch not yet done, or finishes (after `looks` head
+    /// queries, when the head looked around).
+    fn choose(&mut self, obs: &Observation, workspace: &dyn Workspace, looks: Option<u32>) {
+        let tcp = obs.x_be.translation.vector;
+        let next = self
+            .known
+            .iter()
+            .filter(|d| !self.done_bunches.contains(&d.bunch))
+            .min_by(|a, b| {
+                (a.position - tcp)
+                    .norm()
+                    .total_cmp(&(b.position - tcp).norm())
+            })
+            .copied();
+        match next {
+            Some(d) => self.approach(obs, d, workspace),
+            None => {
+                let mut reason = if self.known.is_empty() {
+                    "the head camera sees no bunch".to_string()
+                } else {
+                    "every bunch the head camera sees is done".to_string()
+                };
+                if let Some(looks) = looks {
+                    reason += &format!(" (after {looks} head views)");
+                }
+                self.gaze = None;
+                self.say("I see no more grapes to harvest.", &reason);
+                self.set_phase(Phase::Done, &reason);
+            }
+        }
+    }
+
     /// Takes bunch `d` as the target and moves the wrist camera to its view pose.
     fn approach(&mut self, obs: &Observation, d: Detection, workspace: &dyn Workspace) {
         self.target = Some(d);
+        // The head keeps the bunch in view while the arm works on it.
+        self.gaze = Some(d.position);
         self.queries = 0;
         self.counted_queries = 0;
         self.tool_misses = 0;

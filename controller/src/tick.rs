@@ -49,6 +49,8 @@ pub struct ControllerConfig {
     pub teleop_pose: TeleopPoseConfig,
     /// A posture level under everything else (default: none).
     pub posture: Option<PostureConfig>,
+    /// The head's pointing controller (a robot with a head chain).
+    pub head: crate::head::HeadConfig,
     /// HQP solver settings.
     pub hqp: HqpSettings,
 }
@@ -76,6 +78,7 @@ impl Default for ControllerConfig {
             centering_gain: 2.0,
             teleop_pose: TeleopPoseConfig::default(),
             posture: None,
+            head: crate::head::HeadConfig::default(),
             hqp: HqpSettings::default(),
         }
     }
@@ -109,6 +112,7 @@ impl ControllerConfig {
             c.finite("posture.q_nominal", &p.q_nominal);
             c.positive("posture.gain", p.gain);
         }
+        c.nested("head", self.head.validate());
         c.nested("hqp", self.hqp.validate());
         c.finish()
     }

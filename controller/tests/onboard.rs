@@ -48,6 +48,7 @@ fn sensors(
         time_s,
         q: q.clone(),
         qdot: DVector::zeros(q.len()),
+        head_q: DVector::zeros(0),
         ft_s: Wrench::from_parts(&f_s, &t_s),
         payload,
         imu_upper: still_imu(),

@@ -105,6 +105,7 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                 .is_some_and(|(at, _)| t >= at && t < at + 0.5 * TS),
             perception: answer.take(),
             tool: feedback.take(),
+            head: None,
         };
         let d = sup.step_in(&obs, &ReachUpTo(world.reach_x_m));
         if trace.modes.last() != Some(&d.mode) {

@@ -30,6 +30,8 @@ use crate::world::{CutOutcome, GraspOutcome, Truth, VineyardWorld};
 pub struct Actuation<'a> {
     /// Joint-velocity command of the chain, held for the tick.
     pub qdot: &'a DVector<f64>,
+    /// Joint-velocity command of the head chain (empty without one), held likewise.
+    pub head_qdot: &'a DVector<f64>,
     /// Gripper or scissors command.
     pub tool: Option<ToolCommand>,
     /// A perception request, answered in the next [`Sensors`].
@@ -135,6 +137,7 @@ impl Plant {
             time_s: t,
             q,
             qdot,
+            head_q: self.world.head_state(),
             ft_s: self.world.ft_reading(),
             payload: self.world.tool_payload(),
             imu_upper: imu.upper,
@@ -190,6 +193,7 @@ impl Plant {
             self.feedback = self.use_tool(command);
         }
         self.world.set_command(actuation.qdot);
+        self.world.set_head_command(actuation.head_qdot);
         self.world.step_tick();
         self.times.operator_s = (reacted - started).as_secs_f64();
         self.times.perception_s = (perceived - reacted).as_secs_f64();

@@ -59,6 +59,9 @@ pub struct RobotConfig {
     pub harvest: HarvestAxes,
     /// The head and wrist RGB-D cameras.
     pub cameras: Cameras,
+    /// The head: a second commanded chain that turns the head camera (none: the head
+    /// stays where `initial_positions` puts it).
+    pub head: HeadChain,
     /// Initial positions of any movable joints by name, rad or m (others start at 0,
     /// clamped into range). Joints outside the commanded chains keep theirs for the
     /// whole run: they are frozen.
@@ -92,8 +95,29 @@ impl RobotConfig {
             tool_regions: ToolRegions::default(),
             harvest: HarvestAxes::default(),
             cameras: Cameras::default(),
+            head: HeadChain {
+                base_link: "torso_yaw_link".into(),
+                joints: vec!["head_pan_joint".into(), "head_tilt_joint".into()],
+            },
             initial_positions: BTreeMap::new(),
         }
+    }
+
+    /// The on-board model of the head chain (from its mount to the head camera's
+    /// optical frame), when the robot has one.
+    pub fn head_model(
+        &self,
+    ) -> Option<
+        Result<vinebench_controller::model::RobotModel, vinebench_controller::ControllerError>,
+    > {
+        let spec = self.head.chain(&self.cameras.head.frame)?;
+        Some(
+            vinebench_controller::model::RobotModel::from_urdf_file_with_frames(
+                &self.urdf,
+                &spec,
+                &self.frames,
+            ),
+        )
     }
 
     /// The on-board model of the commanded chain: the URDF with the added frames.
@@ -118,7 +142,46 @@ impl RobotConfig {
         for (name, q) in &self.initial_positions {
             c.finite(&format!("initial_positions.{name}"), &[*q]);
         }
+        for name in &self.head.joints {
+            if self.chain.joints.contains(name) {
+                c.fail(
+                    "head.joints",
+                    format!("`{name}` is a joint of the arm chain too"),
+                );
+            }
+        }
+        if !self.head.joints.is_empty() && self.head.base_link.is_empty() {
+            c.fail(
+                "head.base_link",
+                "the head chain needs the link it hangs on",
+            );
+        }
         c.finish()
+    }
+}
+
+/// The head chain of a robot profile: from the link its first joint hangs on to the
+/// head camera.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields, default)]
+pub struct HeadChain {
+    /// The link the head's first joint hangs on: a link of the arm chain (the torso)
+    /// or one fixed to it. The head model is expressed there.
+    pub base_link: String,
+    /// The head's joints (pan, tilt), from the base link to the head camera. Empty: no
+    /// head chain (a scenario disables it with `[robot.head] joints = []`).
+    pub joints: Vec<String>,
+}
+
+impl HeadChain {
+    /// The head's chain spec, ending at the head camera's frame (none without joints).
+    pub fn chain(&self, camera_frame: &str) -> Option<ChainSpec> {
+        (!self.joints.is_empty()).then(|| ChainSpec {
+            base_link: self.base_link.clone(),
+            tip_link: camera_frame.to_string(),
+            joints: self.joints.clone(),
+        })
     }
 }
 
@@ -260,6 +323,8 @@ pub struct SimRobot {
     /// Scratch: every link's pose in W.
     poses: Vec<Isometry3<f64>>,
     chain: Vec<usize>,
+    /// Index in the tree's joints of each head joint, in the head chain's order.
+    head: Vec<usize>,
     link_map: LinkMap,
     tool: Option<ToolBody>,
     /// The original links and frames of the tool's subtree.
@@ -267,6 +332,7 @@ pub struct SimRobot {
     sensor_link: String,
     sensor_in_link: Isometry3<f64>,
     command: Vec<f64>,
+    head_command: Vec<f64>,
 }
 
 fn urdf_error(path: &Path, problem: String) -> SimError {
@@ -293,7 +359,8 @@ impl SimRobot {
             return Err(urdf_error(path, "the URDF has no movable joint".into()));
         }
         let link_bodies = insert_link_bodies(world, &prepared.text, path, &tree)?;
-        let chain = chain_indices(config, &tree)?;
+        let chain = joint_indices(config, &tree, &config.chain.joints, "chain")?;
+        let head = joint_indices(config, &tree, &config.head.joints, "head")?;
         let (sensor_link, sensor_in_link) = prepared
             .link_map
             .get(&config.ft_sensor_frame)
@@ -321,6 +388,8 @@ impl SimRobot {
             poses: Vec::new(),
             command: vec![0.0; chain.len()],
             chain,
+            head_command: vec![0.0; head.len()],
+            head,
             link_bodies,
             link_map: prepared.link_map.clone(),
             tool: None,
@@ -468,17 +537,30 @@ impl SimRobot {
         }
     }
 
+    /// Joint-velocity command for the head chain, held like the arm's.
+    pub fn set_head_command(&mut self, qdot: &DVector<f64>) {
+        for (c, v) in self.head_command.iter_mut().zip(qdot.iter()) {
+            *c = if v.is_finite() { *v } else { 0.0 };
+        }
+    }
+
+    /// The command a joint of the tree gets this step: its chain's, else 0.
+    fn wanted(&self, k: usize) -> f64 {
+        let of = |indices: &[usize], command: &[f64]| {
+            indices.iter().position(|&c| c == k).map(|i| command[i])
+        };
+        of(&self.chain, &self.command)
+            .or_else(|| of(&self.head, &self.head_command))
+            .unwrap_or(0.0)
+    }
+
     /// Integrates this physics step's joint motion and poses the links for it: the
     /// command clamped by the velocity limits and by what keeps each joint inside its
     /// range after `dt`.
     pub fn actuate(&mut self, world: &mut PhysicsWorld, dt: f64) {
-        for (k, joint) in self.tree.joints.iter().enumerate() {
-            let wanted = self
-                .chain
-                .iter()
-                .position(|&c| c == k)
-                .map_or(0.0, |i| self.command[i]);
-            let l = &joint.limits;
+        for k in 0..self.tree.joints.len() {
+            let wanted = self.wanted(k);
+            let l = &self.tree.joints[k].limits;
             let q = self.q[k];
             let allowed = wanted
                 .clamp(-l.velocity_max, l.velocity_max)
@@ -494,6 +576,11 @@ impl SimRobot {
         let pick =
             |v: &[f64]| DVector::from_iterator(self.chain.len(), self.chain.iter().map(|&k| v[k]));
         (pick(&self.q), pick(&self.qdot))
+    }
+
+    /// Encoders of the head chain (empty without one).
+    pub fn head_state(&self) -> DVector<f64> {
+        DVector::from_iterator(self.head.len(), self.head.iter().map(|&k| self.q[k]))
     }
 
     /// Position of any movable joint by name.
@@ -608,7 +695,10 @@ fn prepare_urdf(
     }
     let search = urdf_prep::package_search_path(&config.package_path);
     let detach: Vec<&str> = config.tool_root_link.iter().map(String::as_str).collect();
-    let in_chain = |name: &str| config.chain.joints.iter().any(|j| j == name);
+    let in_chain = |name: &str| {
+        config.chain.joints.iter().any(|j| j == name)
+            || config.head.joints.iter().any(|j| j == name)
+    };
     let prepared = urdf_prep::prepare(
         path,
         &urdf_prep::Additions {
@@ -681,11 +771,14 @@ fn insert_link_bodies(
     Ok(bodies)
 }
 
-/// Index in the tree's joints of each chain joint, in the chain's order.
-fn chain_indices(config: &RobotConfig, tree: &LinkTree) -> Result<Vec<usize>, SimError> {
-    config
-        .chain
-        .joints
+/// Index in the tree's joints of each of `joints` (the `key` chain's), in its order.
+fn joint_indices(
+    config: &RobotConfig,
+    tree: &LinkTree,
+    joints: &[String],
+    key: &str,
+) -> Result<Vec<usize>, SimError> {
+    joints
         .iter()
         .map(|name| {
             tree.joints
@@ -695,7 +788,12 @@ fn chain_indices(config: &RobotConfig, tree: &LinkTree) -> Result<Vec<usize>, Si
                     urdf_error(
                         &config.urdf,
                         format!(
-                            "chain joint `{name}` is not a movable joint of the simulated robot"
+                            "{key} joint `{name}` is not a movable joint of the simulated robot{}",
+                            if key == "head" {
+                                " (a robot without a head chain sets `[robot.head] joints = []`)"
+                            } else {
+                                ""
+                            }
                         ),
                     )
                 })

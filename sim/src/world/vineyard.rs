@@ -271,6 +271,16 @@ impl VineyardWorld {
         self.robot.set_command(qdot);
     }
 
+    /// Joint-velocity command for the head chain, held until the next call.
+    pub fn set_head_command(&mut self, qdot: &DVector<f64>) {
+        self.robot.set_head_command(qdot);
+    }
+
+    /// Encoders of the head chain (empty without one).
+    pub fn head_state(&self) -> DVector<f64> {
+        self.robot.head_state()
+    }
+
     /// The operator's hand on the tool (None: hands off).
     pub fn set_hand(&mut self, hand: Option<Hand>) {
         self.hand = hand;
