@@ -52,6 +52,12 @@ pub struct TickRecord {
     /// Ground truth: the operator's hand displacement from rest, as the person means it
     /// for the robot (B).
     pub operator_offset_true: Vector3<f64>,
+    /// Encoder positions of the head chain (empty without one).
+    pub head_q: DVector<f64>,
+    /// Where the head looks, W (none: it holds still).
+    pub gaze_w: Option<Vector3<f64>>,
+    /// Angle between the head camera's optical axis and the gaze point, rad.
+    pub gaze_error_rad: Option<f64>,
     /// Supervisor events of this tick.
     pub events: Vec<Event>,
     /// Whether every HQP level solved.
@@ -186,6 +192,11 @@ impl ClosedLoop {
             wrench: out.wrench,
             operator_offset: out.operator_offset,
             operator_offset_true: self.plant.hand_offset_true_b(),
+            head_q: sensors.head_q,
+            gaze_w: decision
+                .gaze
+                .map(|g| (x_wb * nalgebra::Point3::from(g)).coords),
+            gaze_error_rad: out.gaze_error_rad,
             events: decision.events,
             hqp_ok: out.hqp_ok,
             target: out.target,

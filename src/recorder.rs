@@ -4,7 +4,7 @@
 //!
 //! Entities: `world/robot/<link>` (link frames as transforms, with every URDF collision
 //! primitive under them) and `world/robot/tool`, `world/tcp`, the reference
-//! `world/tcp_target`, and `world/tcp_path` (coloured by mode: green A, orange T, red
+//! `world/tcp_target`, the head's gaze point `world/gaze`, and `world/tcp_path` (coloured by mode: green A, orange T, red
 //! G, as in the paper's Fig. 5–6), `world/bunch/<i>` berries and peduncle,
 //! `world/leaf/<i>`, `world/container`, `world/pergola`, `world/wrist_camera` and
 //! `world/head_camera` (pinholes with `depth` and `segmentation` images at the cameras'
@@ -510,6 +510,14 @@ impl Recorder {
                 &rr::Points3D::new([v3(&x.translation.vector)])
                     .with_radii([0.008])
                     .with_colors([rr::Color::from_rgb(250, 200, 0)]),
+            )?;
+        }
+        if let Some(g) = r.gaze_w {
+            rec.log(
+                "world/gaze",
+                &rr::Points3D::new([v3(&g)])
+                    .with_radii([0.012])
+                    .with_colors([rr::Color::from_rgb(80, 160, 255)]),
             )?;
         }
         if self.path_points.len() == PATH_CHUNK_POINTS {

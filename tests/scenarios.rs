@@ -186,6 +186,68 @@ fn a_second_teleoperation_episode_starts_without_a_jump() {
     }
 }
 
+/// `head_search.toml`'s bunch hangs outside the head camera's first view: at every
+/// seed the first head view sees nothing, a search direction finds the bunch, the head
+/// turns to it and the robot harvests it. With the head frozen (`[robot.head] joints =
+/// []`) the same scene ends at once: the moving head is what finds the bunch.
+#[test]
+fn the_moving_head_finds_a_bunch_outside_its_first_view() {
+    use vinebench_controller::gaze::Look;
+    use vinebench_controller::supervisor::EventKind;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/head_search.toml");
+    let mut jobs: Vec<Job<(u64, bool, Summary)>> = Vec::new();
+    for seed in SEEDS {
+        for frozen in [false, true] {
+            let path = path.clone();
+            jobs.push(Box::new(move || {
+                let mut scenario = Scenario::load(&path).unwrap();
+                scenario.meta.seed = seed;
+                if frozen {
+                    scenario.scene.robot.head.joints.clear();
+                }
+                (seed, frozen, run(&scenario))
+            }));
+        }
+    }
+    for (seed, frozen, summary) in in_parallel(jobs) {
+        let views: Vec<(Look, bool)> = summary
+            .events
+            .iter()
+            .filter_map(|e| match &e.kind {
+                EventKind::HeadView { look, seen, .. } => Some((*look, !seen.is_empty())),
+                _ => None,
+            })
+            .collect();
+        if frozen {
+            assert_eq!(summary.in_container, 0, "seed {seed}, frozen head");
+            assert!(views.is_empty(), "seed {seed}: a frozen head has no looks");
+            assert!(
+                summary
+                    .events
+                    .iter()
+                    .any(|e| e.reason.contains("the head camera sees no bunch")),
+                "seed {seed}: {}",
+                summary.table()
+            );
+            continue;
+        }
+        assert_eq!(summary.in_container, 1, "seed {seed}\n{}", summary.table());
+        assert_eq!(views.first(), Some(&(Look::Here, false)), "seed {seed}");
+        let found = views.iter().position(|(_, seen)| *seen).unwrap();
+        assert!(
+            matches!(views[found].0, Look::Search(_)),
+            "seed {seed}: {views:?}"
+        );
+        assert_eq!(
+            views.get(found + 1),
+            Some(&(
+                Look::Bunch(vinebench_controller::supervisor::BunchId(0)),
+                true
+            ))
+        );
+    }
+}
+
 #[test]
 fn the_same_seed_gives_the_same_run() {
     let path = scenario_files().into_iter().next().unwrap();

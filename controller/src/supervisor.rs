@@ -909,7 +909,6 @@ impl Supervisor {
                 self.waiting = false;
                 let look = round.answered(found, &self.done_bunches, config);
                 let count = round.looks();
-                self.remember(found);
                 if let Some(look) = look {
                     let seen: Vec<BunchId> = found.iter().map(|d| d.bunch).collect();
                     let reason = match look {
@@ -922,6 +921,7 @@ impl Supervisor {
                     };
                     self.event(EventKind::HeadView { look, count, seen }, reason);
                 }
+                self.remember(found);
             }
             return;
         }
