@@ -97,3 +97,69 @@ fn joints_stop_at_their_limits_even_when_commanded_past_them() {
     assert!((q[0] - 0.35).abs() < 1e-4, "lift at {}", q[0]);
     assert!((q[5] - 2.36).abs() < 1e-4, "elbow at {}", q[5]);
 }
+
+/// The head is a second commanded chain: its command turns the head camera as the
+/// controller's head model predicts, the arm's command leaves it alone, and it stops at
+/// its limits too.
+#[test]
+fn the_head_chain_turns_the_head_camera_and_keeps_its_limits() {
+    let mut w = world();
+    let config = RobotConfig::vinebench(urdf());
+    let mut robot = SimRobot::build(&mut w, &config, &Isometry3::identity()).unwrap();
+    let head_model = config.head_model().unwrap().unwrap();
+    let whole = RobotModel::from_urdf_file(
+        urdf(),
+        &ChainSpec {
+            base_link: "base_link".into(),
+            tip_link: "head_camera".into(),
+            joints: [
+                "torso_lift_joint",
+                "torso_yaw_joint",
+                "head_pan_joint",
+                "head_tilt_joint",
+            ]
+            .map(String::from)
+            .to_vec(),
+        },
+    )
+    .unwrap();
+    let h0 = robot.head_state();
+    assert_eq!(h0.len(), 2);
+    // The arm moves, the head holds still; then the head turns.
+    robot.set_command(&DVector::from_element(9, 0.05));
+    for _ in 0..200 {
+        robot.actuate(&mut w, 0.001);
+        w.step();
+    }
+    assert_eq!(robot.head_state(), h0, "the arm's command moved the head");
+    let head_qdot = DVector::from_vec(vec![0.5, -0.3]);
+    robot.set_head_command(&head_qdot);
+    robot.set_command(&DVector::zeros(9));
+    for _ in 0..400 {
+        robot.actuate(&mut w, 0.001);
+        w.step();
+    }
+    let h = robot.head_state();
+    assert!((&h - (&h0 + &head_qdot * 0.4)).amax() < 1e-9, "head at {h}");
+    let (q, _) = robot.joint_state();
+    let fk = *Kinematics::new(&whole, &DVector::from_vec(vec![q[0], q[1], h[0], h[1]]))
+        .unwrap()
+        .x_be();
+    let sim = robot.frame_pose(&w, "head_camera").unwrap();
+    assert!((sim.translation.vector - fk.translation.vector).norm() < 1e-4);
+    assert!(sim.rotation.angle_to(&fk.rotation) < 1e-4);
+    // Commanded past its range, it stops at the limit.
+    robot.set_head_command(&DVector::from_vec(vec![3.0, 3.0]));
+    for _ in 0..2000 {
+        robot.actuate(&mut w, 0.001);
+        w.step();
+    }
+    let h = robot.head_state();
+    for (i, l) in head_model.limits().iter().enumerate() {
+        assert!(
+            (h[i] - l.position_max).abs() < 1e-9,
+            "head joint {i} at {}",
+            h[i]
+        );
+    }
+}

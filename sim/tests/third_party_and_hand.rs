@@ -14,7 +14,7 @@ use vinebench_controller::ft::external_wrench_at_tcp;
 use vinebench_controller::model::ChainSpec;
 use vinebench_sim::operator::hand::{Hand, HandParams};
 use vinebench_sim::scene::Scene;
-use vinebench_sim::world::robot::{RobotConfig, SimRobot};
+use vinebench_sim::world::robot::{HeadChain, RobotConfig, SimRobot};
 use vinebench_sim::SimError;
 
 fn example_robot_data() -> Option<std::path::PathBuf> {
@@ -49,6 +49,10 @@ fn tiago_config(erd: &std::path::Path) -> RobotConfig {
         },
         tool_root_link: None,
         ft_sensor_frame: "wrist_right_ft_link".into(),
+        head: HeadChain {
+            base_link: "torso_lift_link".into(),
+            joints: vec!["head_1_joint".into(), "head_2_joint".into()],
+        },
         initial_positions: [("arm_right_4_joint".to_string(), 1.0)]
             .into_iter()
             .collect(),
