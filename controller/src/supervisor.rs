@@ -889,21 +889,17 @@ impl Supervisor {
         workspace: &dyn Workspace,
     ) {
         let config = &self.config.head;
-        let round = self.looking.get_or_insert_with(|| {
-            let mut candidates: Vec<&Detection> = self
-                .known
+        if self.looking.is_none() {
+            let candidates: Vec<BunchId> = self
+                .pending_nearest_first(&obs.x_be.translation.vector)
                 .iter()
-                .filter(|d| !self.done_bunches.contains(&d.bunch))
+                .map(|d| d.bunch)
                 .collect();
-            let tcp = obs.x_be.translation.vector;
-            candidates.sort_by(|a, b| {
-                (a.position - tcp)
-                    .norm()
-                    .total_cmp(&(b.position - tcp).norm())
-            });
-            let ids: Vec<BunchId> = candidates.iter().map(|d| d.bunch).collect();
-            LookRound::start(&ids, config)
-        });
+            self.looking = Some(LookRound::start(&candidates, config));
+        }
+        let Some(round) = self.looking.as_mut() else {
+            return;
+        };
         if self.waiting {
             if let Some(PerceptionAnswer::Head(found)) = &obs.perception {
                 self.waiting = false;
@@ -940,6 +936,22 @@ impl Supervisor {
         }
     }
 
+    /// The known bunches not yet done, nearest to `tcp` (B) first.
+    fn pending_nearest_first(&self, tcp: &Vector3<f64>) -> Vec<Detection> {
+        let mut pending: Vec<Detection> = self
+            .known
+            .iter()
+            .filter(|d| !self.done_bunches.contains(&d.bunch))
+            .copied()
+            .collect();
+        pending.sort_by(|a, b| {
+            (a.position - tcp)
+                .norm()
+                .total_cmp(&(b.position - tcp).norm())
+        });
+        pending
+    }
+
     /// Keeps the latest position of every bunch the head camera has detected.
     fn remember(&mut self, found: &[Detection]) {
         for d in found {
@@ -953,16 +965,9 @@ impl Supervisor {
     /// Heads for the nearest known bunch not yet done, or finishes (after `looks` head
     /// queries, when the head looked around).
     fn choose(&mut self, obs: &Observation, workspace: &dyn Workspace, looks: Option<u32>) {
-        let tcp = obs.x_be.translation.vector;
         let next = self
-            .known
-            .iter()
-            .filter(|d| !self.done_bunches.contains(&d.bunch))
-            .min_by(|a, b| {
-                (a.position - tcp)
-                    .norm()
-                    .total_cmp(&(b.position - tcp).norm())
-            })
+            .pending_nearest_first(&obs.x_be.translation.vector)
+            .first()
             .copied();
         match next {
             Some(d) => self.approach(obs, d, workspace),

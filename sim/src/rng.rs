@@ -24,8 +24,11 @@ pub enum Stream {
     FtSensor = 301,
     /// Where each bunch's berries sit.
     BunchBerries = 501,
-    /// The perception model's estimate noise.
+    /// The perception model's wrist-camera estimate noise.
     Perception = 601,
+    /// The head camera's detection noise: its own stream, so the number of head views
+    /// (a search) does not shift the wrist camera's noise.
+    HeadPerception = 602,
     /// The operator's body (tremor phases).
     OperatorBody = 701,
     /// The operator's decisions (reaction times, endpoint scatter, missed presses).

@@ -13,7 +13,8 @@
 //!   `peduncle_samples` points along its free part that rays reach. Nothing confident
 //!   enough: the query fails with the reason.
 //!
-//! All noise comes from one seeded stream: same seed and same queries, same answers.
+//! The noise comes from two seeded streams, the head's and the wrist's: same seed and
+//! same queries, same answers, and head views do not shift the wrist camera's noise.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -106,7 +107,10 @@ pub enum WristEstimate {
 #[derive(Debug, Clone)]
 pub struct Perception {
     spec: PerceptionSpec,
+    /// The wrist camera's noise.
     rng: Rng,
+    /// The head camera's noise.
+    head_rng: Rng,
 }
 
 impl Perception {
@@ -115,6 +119,7 @@ impl Perception {
         Self {
             spec,
             rng: Rng::new(seed, Stream::Perception),
+            head_rng: Rng::new(seed, Stream::HeadPerception),
         }
     }
 
@@ -182,7 +187,7 @@ impl Perception {
                         && instance == crate::world::Class::instance_of(i)
                 },
                 self.spec.wrist.depth_noise_m_per_m2,
-                &mut self.rng,
+                &mut self.head_rng,
             );
             if surface.len() < self.spec.head_min_pixels {
                 continue;
@@ -193,7 +198,7 @@ impl Perception {
             let sigma = self.spec.head_noise_m_per_m * centroid_c.norm();
             found.push(BunchDetection {
                 bunch: i,
-                position_w: centroid + self.rng.normal3(sigma),
+                position_w: centroid + self.head_rng.normal3(sigma),
                 pixels: surface.len(),
             });
         }
