@@ -245,6 +245,33 @@ mod tests {
         );
     }
 
+    /// A profile without `[head]` (a robot whose head does not move, or one written
+    /// before the head moved) has no head chain: it does not inherit ours.
+    #[test]
+    fn a_profile_without_a_head_table_has_no_head_chain() {
+        let dir = std::env::temp_dir().join(format!("vinebench-nohead-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ours = std::fs::read_to_string(profiles_dir().join("vinebench_dual_arm.toml")).unwrap();
+        let start = ours.find("[head]").unwrap();
+        let end = ours[start..].find("\n\n").map_or(ours.len(), |i| start + i);
+        let text = format!("{}{}", &ours[..start], &ours[end..]).replace(
+            "../robot/",
+            &format!("{}/../robot/", profiles_dir().display()),
+        );
+        assert!(!text.contains("[head]"));
+        std::fs::write(dir.join("headless.toml"), text).unwrap();
+        let robot = RobotChoice::Profile("headless.toml".into())
+            .resolve(&dir.join("s.toml"))
+            .unwrap();
+        assert!(robot.head.joints.is_empty(), "{:?}", robot.head);
+        assert!(robot.head_model().is_none());
+        let frozen = RobotChoice::Overridden(parse("[head]\njoints = []\n"))
+            .resolve(Path::new("/nowhere/s.toml"))
+            .unwrap();
+        assert!(frozen.head.joints.is_empty() && frozen.head_model().is_none());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn an_unknown_profile_names_the_bundled_ones() {
         let e = RobotChoice::Profile("nope".into())

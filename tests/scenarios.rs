@@ -200,11 +200,22 @@ fn the_moving_head_finds_a_bunch_outside_its_first_view() {
         for frozen in [false, true] {
             let path = path.clone();
             jobs.push(Box::new(move || {
+                // The frozen head through the file, as a user would write it.
+                let path = if frozen {
+                    let text = std::fs::read_to_string(&path).unwrap();
+                    let frozen = std::env::temp_dir().join(format!(
+                        "vinebench-frozen-head-{}-{seed}.toml",
+                        std::process::id()
+                    ));
+                    std::fs::write(&frozen, format!("{text}\n[robot.head]\njoints = []\n"))
+                        .unwrap();
+                    frozen
+                } else {
+                    path
+                };
                 let mut scenario = Scenario::load(&path).unwrap();
+                assert_eq!(scenario.scene.robot.head.joints.is_empty(), frozen);
                 scenario.meta.seed = seed;
-                if frozen {
-                    scenario.scene.robot.head.joints.clear();
-                }
                 (seed, frozen, run(&scenario))
             }));
         }

@@ -2,13 +2,14 @@
 //! detection round, as pure logic.
 //!
 //! A round starts with the candidates the head camera has detected before and not yet
-//! harvested: the head turns to each (nearest first) and the head camera is queried
-//! there. With no candidate it queries where it looks now, then searches: it turns
-//! through `search` directions until a query sees a bunch. A bunch the round's first
-//! look detects off-centre is looked at too before the harvest goes on (centred, its
-//! estimate is no longer cut by the image border). Each query waits for the head to
-//! settle on its gaze (or `settle_timeout_s`). The round ends when nothing is left to
-//! look at, or after `max_looks` queries.
+//! harvested: the head turns to each (nearest the TCP first) and the head camera is
+//! queried there. With no candidate it queries where it looks now, then searches: it
+//! turns through `search` directions until a query sees a bunch. With
+//! `centre_detections`, every bunch a look detects that the round has not yet looked at
+//! is looked at next, in detection order (centred, its estimate is no longer cut by the
+//! image border). Each query waits for the head to settle on its gaze (or
+//! `settle_timeout_s`). The round ends when nothing is left to look at, or after
+//! `max_looks` queries.
 
 use std::collections::VecDeque;
 
@@ -24,8 +25,9 @@ use crate::supervisor::{BunchId, Detection};
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct HeadSearchConfig {
-    /// Turn the head to each detected bunch and query again before choosing one
-    /// (default true).
+    /// Turn the head to each bunch a look detects and query again before choosing one
+    /// (default true). The candidates a round starts with (bunches seen in earlier
+    /// rounds) are looked at either way.
     pub centre_detections: bool,
     /// Directions the head searches when it sees no bunch: `[azimuth_deg,
     /// elevation_deg]` in B (azimuth from B's +x towards +y, elevation from the
@@ -105,9 +107,9 @@ impl std::fmt::Display for Look {
 /// What the round wants this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LookStep {
-    /// Turning towards the gaze point (B; none: hold still).
+    /// Turning towards the gaze point (B, m; none: hold still).
     Turning(Option<Vector3<f64>>),
-    /// Settled: query the head camera now, gazing at the point.
+    /// Settled: query the head camera now, gazing at the point (B, m).
     Query(Option<Vector3<f64>>),
     /// Nothing left to look at.
     Finished,
@@ -147,11 +149,6 @@ impl LookRound {
             queue,
             ..Self::default()
         }
-    }
-
-    /// The gaze point of the look under way (B), if it has one.
-    pub fn gaze(&self) -> Option<Vector3<f64>> {
-        self.current.and_then(|c| c.point)
     }
 
     /// Queries sent this round.
@@ -233,5 +230,169 @@ impl LookRound {
             self.queue.clear();
         }
         look
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry3, Vector3};
+
+    fn view(settled: bool) -> HeadView {
+        HeadView {
+            camera_b: Isometry3::translation(0.0, 0.0, 1.7),
+            settled,
+        }
+    }
+
+    fn seen(ids: &[usize]) -> Vec<Detection> {
+        ids.iter()
+            .map(|&i| Detection {
+                bunch: BunchId(i),
+                position: Vector3::new(0.5, -0.1 * i as f64, 1.4),
+            })
+            .collect()
+    }
+
+    /// Runs one look to its query and answers it with `found`.
+    fn look(
+        round: &mut LookRound,
+        known: &[Detection],
+        found: &[usize],
+        done: &[usize],
+    ) -> Option<Look> {
+        let config = HeadSearchConfig::default();
+        let mut t = 0.0;
+        loop {
+            match round.step(&view(true), known, t, &config) {
+                LookStep::Query(_) => break,
+                LookStep::Turning(_) => t += 0.01,
+                LookStep::Finished => return None,
+            }
+        }
+        let done: Vec<BunchId> = done.iter().map(|&i| BunchId(i)).collect();
+        round.answered(&seen(found), &done, &config)
+    }
+
+    #[test]
+    fn a_round_with_candidates_looks_at_each_and_does_not_search() {
+        let config = HeadSearchConfig::default();
+        let known = seen(&[0, 1]);
+        let mut round = LookRound::start(&[BunchId(1), BunchId(0)], &config);
+        assert_eq!(
+            look(&mut round, &known, &[1], &[]),
+            Some(Look::Bunch(BunchId(1)))
+        );
+        // Bunch 0 is hidden now: still looked at, then the round is over.
+        assert_eq!(
+            look(&mut round, &known, &[], &[]),
+            Some(Look::Bunch(BunchId(0)))
+        );
+        assert_eq!(look(&mut round, &known, &[], &[]), None);
+        assert_eq!(round.looks(), 2);
+    }
+
+    #[test]
+    fn a_look_gazes_at_its_bunch_and_queries_on_its_second_tick_once_settled() {
+        let config = HeadSearchConfig::default();
+        let known = seen(&[0, 1, 2]);
+        let mut round = LookRound::start(&[BunchId(1)], &config);
+        let at_1 = Some(known[1].position);
+        // The head's state on a look's first tick is the last gaze's.
+        assert_eq!(
+            round.step(&view(true), &known, 0.0, &config),
+            LookStep::Turning(at_1)
+        );
+        assert_eq!(
+            round.step(&view(true), &known, 0.01, &config),
+            LookStep::Query(at_1)
+        );
+    }
+
+    #[test]
+    fn an_unsettled_look_queries_at_the_settle_timeout() {
+        let config = HeadSearchConfig::default();
+        let mut round = LookRound::start(&[], &config);
+        let since = 5.0;
+        let mut t = since;
+        while let LookStep::Turning(_) = round.step(&view(false), &[], t, &config) {
+            t += 0.01;
+        }
+        assert!(
+            (t - since - config.settle_timeout_s).abs() < 0.011,
+            "queried at {t}"
+        );
+        // The search's first direction: its point from the camera.
+        round.answered(&[], &[], &config);
+        let origin = view(false).camera_b.translation.vector;
+        let LookStep::Turning(Some(p)) = round.step(&view(false), &[], t, &config) else {
+            panic!("the search turns the head");
+        };
+        assert_eq!(Some(p), config.search_point(0, &origin));
+    }
+
+    #[test]
+    fn a_done_bunch_in_view_does_not_end_the_search() {
+        let config = HeadSearchConfig::default();
+        let mut round = LookRound::start(&[], &config);
+        assert_eq!(look(&mut round, &[], &[0], &[0]), Some(Look::Here));
+        assert_eq!(look(&mut round, &[], &[0], &[0]), Some(Look::Search(0)));
+        // A new bunch ends the search and is looked at next.
+        assert_eq!(
+            look(&mut round, &seen(&[0, 2]), &[0, 2], &[0]),
+            Some(Look::Search(1))
+        );
+        assert_eq!(
+            look(&mut round, &seen(&[0, 2]), &[0, 2], &[0]),
+            Some(Look::Bunch(BunchId(2)))
+        );
+        assert_eq!(look(&mut round, &[], &[], &[0]), None);
+    }
+
+    #[test]
+    fn a_bunch_already_looked_at_is_not_looked_at_again() {
+        let config = HeadSearchConfig::default();
+        let known = seen(&[0, 1]);
+        let mut round = LookRound::start(&[BunchId(0)], &config);
+        // Looking at bunch 0 shows bunch 1 too: it is looked at next, and bunch 0,
+        // seen again from there, is not.
+        assert_eq!(
+            look(&mut round, &known, &[0, 1], &[]),
+            Some(Look::Bunch(BunchId(0)))
+        );
+        assert_eq!(
+            look(&mut round, &known, &[0, 1], &[]),
+            Some(Look::Bunch(BunchId(1)))
+        );
+        assert_eq!(look(&mut round, &known, &[0, 1], &[]), None);
+    }
+
+    #[test]
+    fn a_search_direction_is_a_point_at_its_azimuth_and_elevation() {
+        let config = HeadSearchConfig {
+            search: vec![[-90.0, 0.0], [0.0, -30.0]],
+            search_distance_m: 2.0,
+            ..HeadSearchConfig::default()
+        };
+        let origin = Vector3::new(0.1, 0.2, 1.7);
+        let right = config.search_point(0, &origin).unwrap() - origin;
+        assert!(
+            (right - Vector3::new(0.0, -2.0, 0.0)).norm() < 1e-12,
+            "{right}"
+        );
+        let down = config.search_point(1, &origin).unwrap() - origin;
+        let expected = 2.0 * Vector3::new(30f64.to_radians().cos(), 0.0, -0.5);
+        assert!((down - expected).norm() < 1e-12, "{down}");
+        assert!(config.search_point(2, &origin).is_none());
+    }
+
+    #[test]
+    fn bad_search_directions_are_named() {
+        let config = HeadSearchConfig {
+            search: vec![[0.0, 0.0], [10.0, 95.0]],
+            ..HeadSearchConfig::default()
+        };
+        let e = config.validate().unwrap_err();
+        assert_eq!(e.key, "search[1][1]");
     }
 }

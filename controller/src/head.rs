@@ -22,7 +22,8 @@ use crate::tasks::joint_limits::{JointLimitBox, JointPositionBarrier};
 
 /// Parameters of the head's pointing controller (the scenario file's
 /// `[controller.head]`). The CBF gain and margin are the arm's (`cbf_gamma`,
-/// `limit_margin`).
+/// `limit_margin`); its two-level HQP runs with the default solver settings (its one
+/// task level is 2 rows on 2 joints).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
@@ -35,9 +36,9 @@ pub struct HeadConfig {
     /// The gaze is on target when the optical axis is this close to the gaze point's
     /// direction, rad (default 0.03).
     pub on_target_rad: f64,
-    /// The head has settled when it is on target, or when no head joint is commanded
-    /// faster than this (a joint limit stops it short of the target), rad/s (default
-    /// 0.02).
+    /// The head has also settled when a joint limit stops it short of the target: no
+    /// joint is commanded faster than this, and one sits on its joint-limit bound,
+    /// which allows it no faster either, rad/s (default 0.02).
     pub settled_speed_rad_s: f64,
 }
 
@@ -142,6 +143,18 @@ impl HeadController {
         &self.model
     }
 
+    /// Whether a joint limit holds the head: every joint slower than
+    /// `settled_speed_rad_s`, and one pressed against a box bound that small (a slow
+    /// head far from its limits is still turning).
+    fn stopped_at_a_limit(&self, joint_box: &crate::hqp::JointBox, qdot: &DVector<f64>) -> bool {
+        let slow = self.config.settled_speed_rad_s;
+        let pressed = (0..qdot.len()).any(|i| {
+            let (lo, hi, v) = (joint_box.lower[i], joint_box.upper[i], qdot[i]);
+            (hi <= slow && v >= hi - 1e-9) || (lo >= -slow && v <= lo + 1e-9)
+        });
+        qdot.amax() <= slow && pressed
+    }
+
     /// The head camera's pose in B at the head joints `q` and the arm's kinematics.
     pub fn camera_pose(
         &self,
@@ -184,9 +197,8 @@ impl HeadController {
         };
         let solution = self.hqp.solve(&stack)?;
         let error = gaze_error_rad(&camera_b, gaze);
-        let speed = solution.qdot.amax();
-        let settled =
-            error <= self.config.on_target_rad || speed <= self.config.settled_speed_rad_s;
+        let settled = error <= self.config.on_target_rad
+            || self.stopped_at_a_limit(&stack.joint_box, &solution.qdot);
         Ok(HeadOutput {
             hqp_ok: solution.ok(),
             qdot: solution.qdot,

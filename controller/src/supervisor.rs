@@ -464,7 +464,8 @@ pub struct Decision {
     pub tool: Option<ToolCommand>,
     /// A perception request to answer (by the next tick's observation).
     pub perception: Option<PerceptionRequest>,
-    /// Where the head should look, B (none: hold still).
+    /// Where the head should look: a point in B, m (none: hold still; always none for a
+    /// robot without a head chain).
     pub gaze: Option<Vector3<f64>>,
     /// What happened this tick.
     pub events: Vec<Event>,
@@ -498,7 +499,8 @@ pub struct Supervisor {
     waiting: bool,
     /// The head's looks of this detection round (none: not begun).
     looking: Option<LookRound>,
-    /// Where the head looks while it is not looking for bunches: the target.
+    /// Where the head looks (B, m): in Detect the round's look, then the target bunch
+    /// and, once the wrist camera has found it, its cut point.
     gaze: Option<Vector3<f64>>,
     /// Phase-entry time (timeouts).
     since_s: f64,
@@ -740,6 +742,7 @@ impl Supervisor {
             self.done_bunches.push(t.bunch);
             self.event(EventKind::GaveUp(t.bunch), reason);
         }
+        self.gaze = None;
         self.release_tool = true;
         self.waiting = false;
         self.set_mode(Mode::Autonomous, reason);
@@ -830,7 +833,8 @@ impl Supervisor {
             command: self.command(obs),
             tool,
             perception,
-            gaze: self.gaze,
+            // A robot without a head chain has nothing to point.
+            gaze: self.gaze.filter(|_| obs.head.is_some()),
             events: std::mem::take(&mut self.events),
         }
     }
@@ -1144,6 +1148,7 @@ impl Supervisor {
             self.done_bunches.push(t.bunch);
             self.event(EventKind::Harvested(t.bunch), "released over the container");
         }
+        self.gaze = None;
         let home = self.home.unwrap_or(obs.x_be);
         self.move_to(&obs.x_be, home);
         self.set_phase(Phase::Retreat, "released over the container");
@@ -1182,6 +1187,7 @@ impl Supervisor {
                     Some(cut) if !self.check_reach(obs, *cut, false, workspace) => {}
                     Some(cut) => {
                         self.cut_point = Some(*cut);
+                        self.gaze = Some(*cut);
                         let pre = self.harvest_pose(*cut, self.config.pregrasp_distance_m);
                         self.move_to(&obs.x_be, pre);
                         self.set_mode(Mode::Autonomous, "the wrist camera found the cut point");

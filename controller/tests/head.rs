@@ -167,6 +167,26 @@ fn a_target_beyond_the_pan_range_stops_the_head_at_its_limit_off_target() {
 }
 
 #[test]
+fn a_slow_head_far_from_its_target_and_its_limits_has_not_settled() {
+    // A low gain turns slower than `settled_speed_rad_s` from the first tick: that is
+    // not a head a limit holds, and it must not count as settled.
+    let config = HeadConfig {
+        gain_per_s: 0.01,
+        ..HeadConfig::default()
+    };
+    let mut h = head(&config);
+    let arm = right_arm();
+    let kinematics = Kinematics::new(&arm, &DVector::zeros(9)).unwrap();
+    let q = DVector::zeros(2);
+    let camera = h.camera_pose(&arm, &kinematics, &q).unwrap();
+    let aside = camera * nalgebra::Point3::new(0.6, 0.0, 1.0);
+    let out = h.tick(&arm, &kinematics, &q, Some(&aside.coords)).unwrap();
+    assert!(out.qdot.amax() < config.settled_speed_rad_s);
+    assert!(out.gaze_error_rad.unwrap() > 0.4);
+    assert!(!out.view.settled);
+}
+
+#[test]
 fn with_no_gaze_the_head_holds_still() {
     let mut h = head(&HeadConfig::default());
     let arm = right_arm();
@@ -314,7 +334,9 @@ fn look_round(
             return (events, unsettled_queries, d.phase);
         }
         if d.perception == Some(PerceptionRequest::Head) {
-            if !settled {
+            // Settled on the gaze it asks for now: a gaze that changed this very tick
+            // has not been reached, whatever the head reported for the last one.
+            if !settled || d.gaze != gaze {
                 unsettled_queries += 1;
             }
             answer = Some(PerceptionAnswer::Head(world.detect(&camera)));
@@ -382,6 +404,14 @@ fn a_head_that_sees_nothing_anywhere_ends_the_round_after_the_whole_search() {
     assert_eq!(phase, Phase::Done);
     assert_eq!(unsettled, 0);
     assert_eq!(looks(&events).len(), 1 + directions);
+    let counts: Vec<u32> = events
+        .iter()
+        .filter_map(|e| match e {
+            EventKind::HeadView { count, .. } => Some(*count),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(counts, (1..=1 + directions as u32).collect::<Vec<_>>());
 }
 
 #[test]

@@ -59,8 +59,10 @@ pub struct RobotConfig {
     pub harvest: HarvestAxes,
     /// The head and wrist RGB-D cameras.
     pub cameras: Cameras,
-    /// The head: a second commanded chain that turns the head camera (none: the head
-    /// stays where `initial_positions` puts it).
+    /// The head: a second commanded chain that turns the head camera. A profile
+    /// without a `[head]` table has none: the head stays where `initial_positions`
+    /// puts it.
+    #[serde(default)]
     pub head: HeadChain,
     /// Initial positions of any movable joints by name, rad or m (others start at 0,
     /// clamped into range). Joints outside the commanded chains keep theirs for the
