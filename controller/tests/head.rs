@@ -184,6 +184,24 @@ fn a_slow_head_far_from_its_target_and_its_limits_has_not_settled() {
     assert!(out.qdot.amax() < config.settled_speed_rad_s);
     assert!(out.gaze_error_rad.unwrap() > 0.4);
     assert!(!out.view.settled);
+    // Next to a limit but turning away from it (the target lies the other way): the
+    // limit does not hold it either.
+    let pan = head_model().limits()[0];
+    // At the upper (left) limit the target is to the right; at the lower, to the left.
+    for (q_pan, right_m) in [
+        (pan.position_max - MARGIN, 0.6),
+        (pan.position_min + MARGIN, -0.6),
+    ] {
+        let q = DVector::from_vec(vec![q_pan, 0.0]);
+        let camera = h.camera_pose(&arm, &kinematics, &q).unwrap();
+        let away = camera * nalgebra::Point3::new(right_m, 0.0, 1.0);
+        let out = h.tick(&arm, &kinematics, &q, Some(&away.coords)).unwrap();
+        assert!(
+            out.qdot[0] * right_m < 0.0,
+            "pan at {q_pan} should turn away from its limit"
+        );
+        assert!(!out.view.settled, "pan at {q_pan}");
+    }
 }
 
 #[test]
