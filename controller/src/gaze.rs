@@ -40,6 +40,11 @@ pub struct HeadSearchConfig {
     pub settle_timeout_s: f64,
     /// Head queries in one round at most (default 16).
     pub max_looks: u32,
+    /// Search again in a later round, when every bunch seen so far is done (default
+    /// true: more may hang outside the views so far). False: a later round with no
+    /// candidate only queries where the head points, which ends a campaign trial
+    /// about 20 s of simulated time sooner.
+    pub search_again: bool,
 }
 
 impl Default for HeadSearchConfig {
@@ -53,6 +58,7 @@ impl Default for HeadSearchConfig {
             search_distance_m: 1.0,
             settle_timeout_s: 3.0,
             max_looks: 16,
+            search_again: true,
         }
     }
 }
@@ -136,11 +142,17 @@ pub struct LookRound {
 }
 
 impl LookRound {
-    /// A round over `candidates` (nearest first); none: here, then the search.
-    pub fn start(candidates: &[BunchId], config: &HeadSearchConfig) -> Self {
+    /// A round over `candidates` (nearest first); none: here, then the search (unless
+    /// this is a later round and `search_again` is off).
+    pub fn start(candidates: &[BunchId], later: bool, config: &HeadSearchConfig) -> Self {
+        let searches = if later && !config.search_again {
+            0
+        } else {
+            config.search.len()
+        };
         let queue = if candidates.is_empty() {
             std::iter::once(Look::Here)
-                .chain((0..config.search.len()).map(Look::Search))
+                .chain((0..searches).map(Look::Search))
                 .collect()
         } else {
             candidates.iter().copied().map(Look::Bunch).collect()
@@ -278,7 +290,7 @@ mod tests {
     fn a_round_with_candidates_looks_at_each_and_does_not_search() {
         let config = HeadSearchConfig::default();
         let known = seen(&[0, 1]);
-        let mut round = LookRound::start(&[BunchId(1), BunchId(0)], &config);
+        let mut round = LookRound::start(&[BunchId(1), BunchId(0)], false, &config);
         assert_eq!(
             look(&mut round, &known, &[1], &[]),
             Some(Look::Bunch(BunchId(1)))
@@ -296,7 +308,7 @@ mod tests {
     fn a_look_gazes_at_its_bunch_and_queries_on_its_second_tick_once_settled() {
         let config = HeadSearchConfig::default();
         let known = seen(&[0, 1, 2]);
-        let mut round = LookRound::start(&[BunchId(1)], &config);
+        let mut round = LookRound::start(&[BunchId(1)], false, &config);
         let at_1 = Some(known[1].position);
         // The head's state on a look's first tick is the last gaze's.
         assert_eq!(
@@ -312,7 +324,7 @@ mod tests {
     #[test]
     fn an_unsettled_look_queries_at_the_settle_timeout() {
         let config = HeadSearchConfig::default();
-        let mut round = LookRound::start(&[], &config);
+        let mut round = LookRound::start(&[], false, &config);
         let since = 5.0;
         let mut t = since;
         while let LookStep::Turning(_) = round.step(&view(false), &[], t, &config) {
@@ -334,7 +346,7 @@ mod tests {
     #[test]
     fn a_done_bunch_in_view_does_not_end_the_search() {
         let config = HeadSearchConfig::default();
-        let mut round = LookRound::start(&[], &config);
+        let mut round = LookRound::start(&[], false, &config);
         assert_eq!(look(&mut round, &[], &[0], &[0]), Some(Look::Here));
         assert_eq!(look(&mut round, &[], &[0], &[0]), Some(Look::Search(0)));
         // A new bunch ends the search and is looked at next.
@@ -353,7 +365,7 @@ mod tests {
     fn a_bunch_already_looked_at_is_not_looked_at_again() {
         let config = HeadSearchConfig::default();
         let known = seen(&[0, 1]);
-        let mut round = LookRound::start(&[BunchId(0)], &config);
+        let mut round = LookRound::start(&[BunchId(0)], false, &config);
         // Looking at bunch 0 shows bunch 1 too: it is looked at next, and bunch 0,
         // seen again from there, is not.
         assert_eq!(
@@ -365,6 +377,24 @@ mod tests {
             Some(Look::Bunch(BunchId(1)))
         );
         assert_eq!(look(&mut round, &known, &[0, 1], &[]), None);
+    }
+
+    #[test]
+    fn without_search_again_a_later_round_only_looks_where_it_points() {
+        let config = HeadSearchConfig {
+            search_again: false,
+            ..HeadSearchConfig::default()
+        };
+        let mut first = LookRound::start(&[], false, &config);
+        assert_eq!(look(&mut first, &[], &[], &[]), Some(Look::Here));
+        assert_eq!(look(&mut first, &[], &[], &[]), Some(Look::Search(0)));
+        let mut later = LookRound::start(&[], true, &config);
+        assert_eq!(look(&mut later, &[], &[], &[]), Some(Look::Here));
+        assert_eq!(look(&mut later, &[], &[], &[]), None);
+        // With it on (the default), a later round searches too.
+        let mut again = LookRound::start(&[], true, &HeadSearchConfig::default());
+        assert_eq!(look(&mut again, &[], &[], &[]), Some(Look::Here));
+        assert_eq!(look(&mut again, &[], &[], &[]), Some(Look::Search(0)));
     }
 
     #[test]

@@ -899,7 +899,9 @@ impl Supervisor {
                 .iter()
                 .map(|d| d.bunch)
                 .collect();
-            self.looking = Some(LookRound::start(&candidates, config));
+            // A later round: some bunch was harvested or given up before.
+            let later = !self.done_bunches.is_empty();
+            self.looking = Some(LookRound::start(&candidates, later, config));
         }
         let Some(round) = self.looking.as_mut() else {
             return;
