@@ -287,3 +287,43 @@ fn bad_scenarios_name_file_line_and_key() {
     let e = Scenario::parse(syntax, path).unwrap_err().to_string();
     assert!(e.contains("broken.toml") && e.contains("line 1"), "{e}");
 }
+
+/// A bad head chain is a clear error naming the scenario and the key, at load (a joint
+/// of the arm chain, a search direction past the zenith) or when the loop is built (a
+/// joint the URDF lacks; a mount that moves with the head).
+#[test]
+fn bad_head_chains_name_file_and_key() {
+    let path = std::path::Path::new("scenarios/broken.toml");
+    let base = "[scenario]\nname = \"x\"\n\n[[bunch]]\nattachment_m = [0.4, -0.3, 1.62]\n";
+    let at_load = [
+        (
+            "[robot.head]\njoints = [\"torso_yaw_joint\"]\n",
+            "robot.head.joints",
+        ),
+        (
+            "[supervisor.head]\nsearch = [[0.0, 100.0]]\n",
+            "supervisor.head.search[0][1]",
+        ),
+    ];
+    for (extra, key) in at_load {
+        let e = Scenario::parse(&format!("{base}{extra}"), path)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("broken.toml") && e.contains(key), "{e}");
+    }
+    let at_build = [
+        (
+            "[robot.head]\njoints = [\"nope_joint\"]\n",
+            "robot.head.joints",
+        ),
+        (
+            "[robot.head]\nbase_link = \"head_pan_link\"\njoints = [\"head_tilt_joint\"]\n",
+            "robot.head",
+        ),
+    ];
+    for (extra, key) in at_build {
+        let scenario = Scenario::parse(&format!("{base}{extra}"), path).unwrap();
+        let e = ClosedLoop::new(&scenario).err().unwrap().to_string();
+        assert!(e.contains("broken.toml") && e.contains(key), "{e}");
+    }
+}

@@ -790,7 +790,7 @@ fn joint_indices(
                     urdf_error(
                         &config.urdf,
                         format!(
-                            "{key} joint `{name}` is not a movable joint of the simulated robot{}",
+                            "key `robot.{key}.joints`: `{name}` is not a movable joint of the simulated robot{}",
                             if key == "head" {
                                 " (a robot without a head chain sets `[robot.head] joints = []`)"
                             } else {
