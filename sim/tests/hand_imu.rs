@@ -4,9 +4,12 @@
 //! and a swivel step is seen to 0.02 rad. With the default IMU noise, a body that
 //! departs from the estimator's model and the default AHRS gains a swivel step is seen
 //! within 0.15 rad (measured ≤ 0.14). The noisy hand turn is an open finding, ignored
-//! until it is understood: measured worst errors 0.19, 0.28 and 0.80 rad on seeds 1–3
-//! (`cargo test -p vinebench-sim --test hand_imu -- --ignored --nocapture`), where a
-//! proportional correction carrying a gyro bias would explain ≈ 0.04.
+//! until it is fixed: worst errors 0.14, 0.16 and 0.50 rad on seeds 1–3
+//! (`cargo test --test hand_imu -- --ignored --nocapture`). It is the tremor, not the
+//! IMU noise: with `ImuNoise::none()` and the 0.002 rad, 9 Hz tremor the errors are
+//! 0.13, 0.12 and 0.53 rad; with the default noise and no tremor ≤ 0.011 rad. Suspects:
+//! the hand stream's gyro under tremor (the noiseless consistency test below has none)
+//! and the AHRS's accelerometer correction under the tremor's ~3 m/s² at 9 Hz.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use vinebench_controller::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
