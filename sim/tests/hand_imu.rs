@@ -7,9 +7,11 @@
 //! until it is fixed: worst errors 0.14, 0.16 and 0.50 rad on seeds 1–3
 //! (`cargo test --test hand_imu -- --ignored --nocapture`). It is the tremor, not the
 //! IMU noise: with `ImuNoise::none()` and the 0.002 rad, 9 Hz tremor the errors are
-//! 0.13, 0.12 and 0.53 rad; with the default noise and no tremor ≤ 0.011 rad. Suspects:
-//! the hand stream's gyro under tremor (the noiseless consistency test below has none)
-//! and the AHRS's accelerometer correction under the tremor's ~3 m/s² at 9 Hz.
+//! 0.13, 0.12 and 0.53 rad; with the default noise and no tremor ≤ 0.011 rad. The
+//! stream is consistent under tremor (pure gyro integration tracks the hand IMU's true
+//! orientation to < 0.001 rad over 10 s on seeds 1–3), so the AHRS's corrections are
+//! what goes wrong: the accelerometer reads the tremor's ~3 m/s² at 9 Hz at the end of
+//! the arm.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use vinebench_controller::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
