@@ -98,6 +98,20 @@ pub struct HeadController {
     pointing: CameraCenteringTask,
     hqp: HqpSolver,
     config: HeadConfig,
+    /// Whether the last tick settled on its gaze (true before the first).
+    settled: bool,
+}
+
+/// The head's kinematics at one tick: computed once, used for the supervisor's view
+/// and for the head's own tick.
+#[derive(Debug, Clone)]
+pub struct HeadPose {
+    /// The mount link in B (from the arm's kinematics).
+    x_bm: Isometry3<f64>,
+    /// The head chain's kinematics in the mount frame.
+    kinematics: Kinematics,
+    /// The head camera's optical frame in B.
+    camera_b: Isometry3<f64>,
 }
 
 impl HeadController {
@@ -135,6 +149,7 @@ impl HeadController {
             mount,
             model,
             config: *config,
+            settled: true,
         })
     }
 
@@ -155,6 +170,23 @@ impl HeadController {
         qdot.amax() <= slow && pressed
     }
 
+    /// The head's kinematics at head joints `q` and the arm's kinematics.
+    pub fn pose(
+        &self,
+        arm: &RobotModel,
+        arm_kinematics: &Kinematics,
+        q: &DVector<f64>,
+    ) -> Result<HeadPose> {
+        let x_bm = arm_kinematics.frame_pose(arm, self.mount);
+        let kinematics = Kinematics::new(&self.model, q)?;
+        let camera_b = x_bm * kinematics.x_be();
+        Ok(HeadPose {
+            x_bm,
+            kinematics,
+            camera_b,
+        })
+    }
+
     /// The head camera's pose in B at the head joints `q` and the arm's kinematics.
     pub fn camera_pose(
         &self,
@@ -162,8 +194,16 @@ impl HeadController {
         arm_kinematics: &Kinematics,
         q: &DVector<f64>,
     ) -> Result<Isometry3<f64>> {
-        let x_bm = arm_kinematics.frame_pose(arm, self.mount);
-        Ok(x_bm * Kinematics::new(&self.model, q)?.x_be())
+        Ok(self.pose(arm, arm_kinematics, q)?.camera_b)
+    }
+
+    /// What the supervisor knows of the head at `pose`: the camera, and whether the
+    /// last tick settled on its gaze.
+    pub fn view(&self, pose: &HeadPose) -> HeadView {
+        HeadView {
+            camera_b: pose.camera_b,
+            settled: self.settled,
+        }
     }
 
     /// One tick at head joints `q`: turn toward `gaze` (a point in B), or hold still.
@@ -174,9 +214,26 @@ impl HeadController {
         q: &DVector<f64>,
         gaze: Option<&Vector3<f64>>,
     ) -> Result<HeadOutput> {
-        let x_bm = arm_kinematics.frame_pose(arm, self.mount);
-        let kinematics = Kinematics::new(&self.model, q)?;
-        let camera_b = x_bm * kinematics.x_be();
+        let pose = self.pose(arm, arm_kinematics, q)?;
+        self.tick_at(&pose, gaze)
+    }
+
+    /// One tick with the head's kinematics already computed (by the caller, for the
+    /// supervisor's view), so the tick does not compute them again.
+    pub fn tick_at(&mut self, pose: &HeadPose, gaze: Option<&Vector3<f64>>) -> Result<HeadOutput> {
+        let out = self.point(pose, gaze)?;
+        self.settled = out.view.settled;
+        Ok(out)
+    }
+
+    fn point(&mut self, pose: &HeadPose, gaze: Option<&Vector3<f64>>) -> Result<HeadOutput> {
+        let HeadPose {
+            x_bm,
+            kinematics,
+            camera_b,
+        } = pose;
+        let (x_bm, camera_b) = (*x_bm, *camera_b);
+        let q = kinematics.q();
         let Some(gaze) = gaze else {
             return Ok(HeadOutput {
                 qdot: DVector::zeros(q.len()),
@@ -190,7 +247,7 @@ impl HeadController {
         };
         // The gaze point in the mount frame: the head's model is expressed there.
         let target_m = x_bm.inverse_transform_point(&(*gaze).into()).coords;
-        let rows = self.pointing.rows(&self.model, &kinematics, &target_m);
+        let rows = self.pointing.rows(&self.model, kinematics, &target_m);
         let stack = Stack {
             joint_box: self.limits.joint_box(q),
             levels: vec![Level::new("head pointing", rows)],

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::ft::{external_wrench_at_tcp, Payload};
-use crate::head::{HeadConfig, HeadController, HeadOutput, HeadView};
+use crate::head::{HeadConfig, HeadController};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry, ImuSample};
 use crate::kinematics::Kinematics;
 use crate::model::{FrameId, RobotModel};
@@ -207,9 +207,8 @@ pub struct OnBoard {
     payload_window_ticks: usize,
     /// Whether t0 was set for the current teleoperation episode.
     episode_anchored: bool,
-    /// The head chain, and whether it settled on its gaze in the last tick.
+    /// The head chain.
     head: Option<HeadController>,
-    head_settled: bool,
     times: StageTimes,
 }
 
@@ -256,7 +255,6 @@ impl OnBoard {
             payload_window_ticks: (estimator.payload.window_s / ts_s).round().max(1.0) as usize,
             model,
             head: None,
-            head_settled: true,
             times: StageTimes::default(),
         })
     }
@@ -308,13 +306,15 @@ impl OnBoard {
         let x_be = *kinematics.x_be();
         let wrench = self.identify_and_compensate(&kinematics, sensors);
         let (operator_offset, operator_reanchored) = self.estimate_operator(sensors)?;
-        let head = match &self.head {
-            Some(h) => Some(HeadView {
-                camera_b: h.camera_pose(&self.model, &kinematics, &sensors.head_q)?,
-                settled: self.head_settled,
-            }),
+        let head_pose = match &self.head {
+            Some(h) => Some(h.pose(&self.model, &kinematics, &sensors.head_q)?),
             None => None,
         };
+        let head = self
+            .head
+            .as_ref()
+            .zip(head_pose.as_ref())
+            .map(|(h, p)| h.view(p));
         let observation = Observation {
             time_s: sensors.time_s,
             x_be,
@@ -344,7 +344,10 @@ impl OnBoard {
             .and_then(|task| task.angle(&self.model, &kinematics));
         let pose_command =
             self.pose_command(decision.mode, operator_reanchored, &x_be, robot_swivel_rad);
-        let head = self.point_head(&kinematics, sensors, decision.gaze.as_ref())?;
+        let head = match (self.head.as_mut(), &head_pose) {
+            (Some(h), Some(pose)) => Some(h.tick_at(pose, decision.gaze.as_ref())?),
+            _ => None,
+        };
         let out = self.control(
             &sensors.q,
             kinematics,
@@ -377,21 +380,6 @@ impl OnBoard {
             pose_command,
             robot_swivel_rad,
         })
-    }
-
-    /// The head's tick toward the supervisor's gaze (none without a head).
-    fn point_head(
-        &mut self,
-        kinematics: &Kinematics,
-        sensors: &Sensors,
-        gaze: Option<&Vector3<f64>>,
-    ) -> Result<Option<HeadOutput>> {
-        let Some(head) = self.head.as_mut() else {
-            return Ok(None);
-        };
-        let out = head.tick(&self.model, kinematics, &sensors.head_q, gaze)?;
-        self.head_settled = out.view.settled;
-        Ok(Some(out))
     }
 
     /// The orientation and swivel references in T (none in A and G, or when

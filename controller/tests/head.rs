@@ -289,7 +289,21 @@ struct LookWorld {
     camera_origin_b: Vector3<f64>,
 }
 
+/// Where the head camera sits in the look-round tests (B).
+const HEAD_ORIGIN_B: Vector3<f64> = Vector3::new(-0.15, 0.0, 1.75);
+
 impl LookWorld {
+    /// Bunches at `offsets` from the head camera, a ±0.6 rad view, a head that settles
+    /// `settle_ticks` after each new gaze.
+    fn new(offsets: &[Vector3<f64>], settle_ticks: u32) -> Self {
+        Self {
+            bunches: offsets.iter().map(|o| HEAD_ORIGIN_B + o).collect(),
+            half_fov_rad: 0.6,
+            settle_ticks,
+            camera_origin_b: HEAD_ORIGIN_B,
+        }
+    }
+
     fn camera_looking_at(&self, point: &Vector3<f64>) -> Isometry3<f64> {
         let z = (point - self.camera_origin_b).normalize();
         let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &z).unwrap();
@@ -386,15 +400,8 @@ fn looks(events: &[EventKind]) -> Vec<(String, Vec<usize>)> {
 
 #[test]
 fn the_head_searches_for_a_bunch_outside_its_first_view_then_centres_it() {
-    let origin = Vector3::new(-0.15, 0.0, 1.75);
     // 60° to the right of straight ahead, below the head.
-    let bunch = origin + 0.8 * Vector3::new(0.5, -0.866, -0.5);
-    let world = LookWorld {
-        bunches: vec![bunch],
-        half_fov_rad: 0.6,
-        settle_ticks: 30,
-        camera_origin_b: origin,
-    };
+    let world = LookWorld::new(&[0.8 * Vector3::new(0.5, -0.866, -0.5)], 30);
     let (events, unsettled, phase) = look_round(&world, SupervisorConfig::default(), 60.0);
     assert_eq!(phase, Phase::ApproachView);
     assert_eq!(unsettled, 0, "a head query before the head settled");
@@ -410,12 +417,7 @@ fn the_head_searches_for_a_bunch_outside_its_first_view_then_centres_it() {
 
 #[test]
 fn a_head_that_sees_nothing_anywhere_ends_the_round_after_the_whole_search() {
-    let world = LookWorld {
-        bunches: vec![],
-        half_fov_rad: 0.6,
-        settle_ticks: 5,
-        camera_origin_b: Vector3::new(-0.15, 0.0, 1.75),
-    };
+    let world = LookWorld::new(&[], 5);
     let config = SupervisorConfig::default();
     let directions = config.head.search.len();
     let (events, unsettled, phase) = look_round(&world, config, 120.0);
@@ -434,12 +436,7 @@ fn a_head_that_sees_nothing_anywhere_ends_the_round_after_the_whole_search() {
 
 #[test]
 fn max_looks_bounds_a_round() {
-    let world = LookWorld {
-        bunches: vec![],
-        half_fov_rad: 0.6,
-        settle_ticks: 5,
-        camera_origin_b: Vector3::new(-0.15, 0.0, 1.75),
-    };
+    let world = LookWorld::new(&[], 5);
     let config = SupervisorConfig {
         head: HeadSearchConfig {
             max_looks: 3,
@@ -454,13 +451,7 @@ fn max_looks_bounds_a_round() {
 
 #[test]
 fn a_head_that_never_settles_is_queried_at_the_settle_timeout() {
-    let origin = Vector3::new(-0.15, 0.0, 1.75);
-    let world = LookWorld {
-        bunches: vec![origin + Vector3::new(0.8, -0.2, -0.4)],
-        half_fov_rad: 0.6,
-        settle_ticks: u32::MAX,
-        camera_origin_b: origin,
-    };
+    let world = LookWorld::new(&[Vector3::new(0.8, -0.2, -0.4)], u32::MAX);
     let (events, unsettled, phase) = look_round(&world, SupervisorConfig::default(), 60.0);
     // It sees the bunch where it points; the turn to the bunch never settles, so that
     // query waits the timeout, and the harvest goes on.
@@ -477,13 +468,7 @@ fn a_head_that_never_settles_is_queried_at_the_settle_timeout() {
 
 #[test]
 fn without_centring_the_first_view_that_sees_a_bunch_ends_the_round() {
-    let origin = Vector3::new(-0.15, 0.0, 1.75);
-    let world = LookWorld {
-        bunches: vec![origin + Vector3::new(0.8, -0.2, -0.4)],
-        half_fov_rad: 0.6,
-        settle_ticks: 5,
-        camera_origin_b: origin,
-    };
+    let world = LookWorld::new(&[Vector3::new(0.8, -0.2, -0.4)], 5);
     let config = SupervisorConfig {
         head: HeadSearchConfig {
             centre_detections: false,
