@@ -217,6 +217,40 @@ struct SegmentMotion {
     positions: [Vector3<f64>; 3],
 }
 
+/// The arm and the hand at one instant: what the IMU samples of that instant read.
+#[derive(Debug, Clone, Copy)]
+struct ArmInstant {
+    pose: ArmPose,
+    hand: UnitQuaternion<f64>,
+}
+
+impl ArmInstant {
+    fn at(operator: &Operator, t: f64) -> Self {
+        Self {
+            pose: operator.pose(t),
+            hand: operator.hand_orientation(t),
+        }
+    }
+
+    /// Segment `k`'s orientation (upper arm, forearm, hand).
+    fn orientation(&self, k: usize) -> UnitQuaternion<f64> {
+        match k {
+            0 => self.pose.upper,
+            1 => self.pose.fore,
+            _ => self.hand,
+        }
+    }
+
+    /// Where segment `k`'s IMU sits, relative to the shoulder.
+    fn imu_position(&self, arm: &HumanArm, k: usize) -> Vector3<f64> {
+        match k {
+            0 => arm.imu_positions(&self.pose).0,
+            1 => arm.imu_positions(&self.pose).1,
+            _ => arm.hand_imu_position(&self.pose, &self.hand),
+        }
+    }
+}
+
 /// What the operator produces in one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OperatorSample {
@@ -475,12 +509,15 @@ impl Operator {
     /// ones.
     pub fn sample(&mut self, t: f64, dt_s: f64) -> OperatorSample {
         let h = 1e-3;
-        let now = self.pose(t);
-        let segments = [
-            self.segment_motion(t, dt_s, h, 0),
-            self.segment_motion(t, dt_s, h, 1),
-            self.segment_motion(t, dt_s, h, 2),
-        ];
+        // The arm at the four instants the samples need (each pose is an inverse
+        // kinematics solve and a tremor; evaluated once, not once per segment).
+        let [previous, before, now, after] =
+            [t - dt_s, t - h, t, t + h].map(|s| ArmInstant::at(self, s));
+        let segments = [0, 1, 2].map(|k| SegmentMotion {
+            previous: previous.orientation(k),
+            now: now.orientation(k),
+            positions: [before, now, after].map(|i| i.imu_position(&self.arm, k)),
+        });
         let [upper, fore, hand] = [0, 1, 2].map(|k| self.synthesise(k, &segments[k], dt_s, h));
         // A press shows in the one sample whose interval (t − dt, t] holds it.
         let button = self
@@ -495,32 +532,9 @@ impl Operator {
             hand,
             hand_turn_true,
             swivel_true_rad,
-            wrist_true: self.arm.elbow_and_wrist(&now).1,
-            hand_offset_true: self.hand_offset_at(t, &now),
+            wrist_true: self.arm.elbow_and_wrist(&now.pose).1,
+            hand_offset_true: self.hand_offset_at(t, &now.pose),
             button,
-        }
-    }
-
-    /// Segment `k`'s (upper arm, forearm, hand) orientation at t − dt and t, and its
-    /// IMU's position at t − h, t, t + h.
-    fn segment_motion(&self, t: f64, dt_s: f64, h: f64, k: usize) -> SegmentMotion {
-        let orientation = |t: f64| match k {
-            0 => self.pose(t).upper,
-            1 => self.pose(t).fore,
-            _ => self.hand_orientation(t),
-        };
-        let position = |t: f64| {
-            let pose = self.pose(t);
-            match k {
-                0 => self.arm.imu_positions(&pose).0,
-                1 => self.arm.imu_positions(&pose).1,
-                _ => self.arm.hand_imu_position(&pose, &self.hand_orientation(t)),
-            }
-        };
-        SegmentMotion {
-            previous: orientation(t - dt_s),
-            now: orientation(t),
-            positions: [position(t - h), position(t), position(t + h)],
         }
     }
 
