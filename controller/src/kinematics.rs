@@ -119,44 +119,9 @@ pub fn inverse_kinematics(
     target: &Isometry3<f64>,
     starts: &[DVector<f64>],
 ) -> Result<(DVector<f64>, f64)> {
-    // Newton converges in a handful of steps; an unreachable pose stalls at the joint
-    // limits. Both end the iteration long before the cap (the supervisor asks this for
-    // three poses before every bunch).
-    const MAX_STEPS: usize = 300;
-    const CONVERGED_ERROR: f64 = 1e-12;
-    const STALLED_STEP: f64 = 1e-13;
     let mut best: Option<(DVector<f64>, f64)> = None;
     for start in starts {
-        let mut q = start.clone();
-        for _ in 0..MAX_STEPS {
-            let k = Kinematics::new(model, &q)?;
-            let x = k.x_be();
-            let mut e = nalgebra::DVector::zeros(6);
-            e.rows_mut(0, 3)
-                .copy_from(&(target.translation.vector - x.translation.vector));
-            let rot = crate::spatial::orientation_error(&x.rotation, &target.rotation);
-            e.rows_mut(3, 3).copy_from(&(-2.0 * rot));
-            if e.norm() < CONVERGED_ERROR {
-                break;
-            }
-            let j = nalgebra::DMatrix::from_column_slice(6, model.dof(), k.j_be().as_slice());
-            let before = q.clone();
-            q += crate::linalg::JacobiSvd::new(&j).solve(&(e * 0.5), 1e-6);
-            for (i, l) in model.limits().iter().enumerate() {
-                let margin = if l.position_max - l.position_min > 2e-3 {
-                    1e-3
-                } else {
-                    0.0
-                };
-                q[i] = q[i].clamp(l.position_min + margin, l.position_max - margin);
-            }
-            if (&q - &before).amax() < STALLED_STEP {
-                break;
-            }
-        }
-        let x = *Kinematics::new(model, &q)?.x_be();
-        let residual = (x.translation.vector - target.translation.vector).norm()
-            + x.rotation.angle_to(&target.rotation);
+        let (q, residual) = newton_from(model, target, start, None)?;
         if best.as_ref().is_none_or(|(_, r)| residual < *r) {
             best = Some((q, residual));
         }
@@ -165,4 +130,75 @@ pub fn inverse_kinematics(
         name: "starts".into(),
         problem: "no start given".into(),
     })
+}
+
+/// Whether the Newton steps of [`inverse_kinematics`] from `start` bring the tip
+/// within `tolerance` of `target` (position error in m plus orientation error in rad).
+/// They stop as soon as they do: a reach check needs no 1e-12 solution, and the steps
+/// halve the error each time, so that is about 30 steps fewer per pose.
+pub fn reaches(
+    model: &RobotModel,
+    target: &Isometry3<f64>,
+    start: &DVector<f64>,
+    tolerance: f64,
+) -> Result<bool> {
+    let (_, residual) = newton_from(model, target, start, Some(tolerance))?;
+    Ok(residual <= tolerance)
+}
+
+/// Position error in m plus orientation error in rad of the tip at `x` from `target`.
+fn pose_residual(x: &Isometry3<f64>, target: &Isometry3<f64>) -> f64 {
+    (x.translation.vector - target.translation.vector).norm()
+        + x.rotation.angle_to(&target.rotation)
+}
+
+/// Damped Newton steps from `start` until converged, stalled, or (with `good_enough`)
+/// within that residual; the configuration reached and its residual.
+fn newton_from(
+    model: &RobotModel,
+    target: &Isometry3<f64>,
+    start: &DVector<f64>,
+    good_enough: Option<f64>,
+) -> Result<(DVector<f64>, f64)> {
+    // Newton converges in a handful of steps; an unreachable pose stalls at the joint
+    // limits. Both end the iteration long before the cap (the supervisor asks this for
+    // three poses before every bunch).
+    const MAX_STEPS: usize = 300;
+    const CONVERGED_ERROR: f64 = 1e-12;
+    const STALLED_STEP: f64 = 1e-13;
+    let mut q = start.clone();
+    for _ in 0..MAX_STEPS {
+        let k = Kinematics::new(model, &q)?;
+        let x = k.x_be();
+        if let Some(enough) = good_enough {
+            let residual = pose_residual(x, target);
+            if residual <= enough {
+                return Ok((q, residual));
+            }
+        }
+        let mut e = nalgebra::DVector::zeros(6);
+        e.rows_mut(0, 3)
+            .copy_from(&(target.translation.vector - x.translation.vector));
+        let rot = crate::spatial::orientation_error(&x.rotation, &target.rotation);
+        e.rows_mut(3, 3).copy_from(&(-2.0 * rot));
+        if e.norm() < CONVERGED_ERROR {
+            break;
+        }
+        let j = nalgebra::DMatrix::from_column_slice(6, model.dof(), k.j_be().as_slice());
+        let before = q.clone();
+        q += crate::linalg::JacobiSvd::new(&j).solve(&(e * 0.5), 1e-6);
+        for (i, l) in model.limits().iter().enumerate() {
+            let margin = if l.position_max - l.position_min > 2e-3 {
+                1e-3
+            } else {
+                0.0
+            };
+            q[i] = q[i].clamp(l.position_min + margin, l.position_max - margin);
+        }
+        if (&q - &before).amax() < STALLED_STEP {
+            break;
+        }
+    }
+    let residual = pose_residual(Kinematics::new(model, &q)?.x_be(), target);
+    Ok((q, residual))
 }

@@ -180,8 +180,7 @@ impl Workspace for ArmWorkspace<'_> {
         // The second start only when the first falls short (the answer is the same:
         // reachable when any start gets there).
         [self.q.clone(), middle].into_iter().any(|start| {
-            crate::kinematics::inverse_kinematics(self.model, pose, &[start])
-                .is_ok_and(|(_, residual)| residual <= self.tolerance)
+            crate::kinematics::reaches(self.model, pose, &start, self.tolerance).unwrap_or(false)
         })
     }
 }

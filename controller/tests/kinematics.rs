@@ -9,7 +9,7 @@ mod common;
 
 use common::*;
 use nalgebra::{DVector, Vector3};
-use vinebench_controller::kinematics::Kinematics;
+use vinebench_controller::kinematics::{inverse_kinematics, reaches, Kinematics};
 use vinebench_controller::model::{ChainSpec, RobotModel};
 use vinebench_controller::ControllerError;
 
@@ -36,6 +36,72 @@ fn jacobians_match_finite_differences_on_our_robot() {
     }
     eprintln!("worst |J − J_fd| over 200 configurations × 5 frames: {worst:e}");
     assert!(worst < 1e-7, "worst |J − J_fd| = {worst:e}");
+}
+
+/// Inverse kinematics finds a pose the arm can take from a start near it (it is a
+/// local method: from far away it may stall at the joint limits): the tip of a random
+/// configuration, solved from that configuration moved by up to ±0.15 rad per joint.
+#[test]
+fn inverse_kinematics_reaches_poses_the_arm_can_take() {
+    let model = right_arm();
+    let mut rng = Rng(11);
+    let mut worst: f64 = 0.0;
+    for _ in 0..20 {
+        let q_target = rng.config(&model);
+        let target = *Kinematics::new(&model, &q_target).unwrap().x_be();
+        let start = DVector::from_iterator(
+            model.dof(),
+            q_target
+                .iter()
+                .zip(model.limits())
+                .map(|(q, l)| (q + rng.uniform(-0.15, 0.15)).clamp(l.position_min, l.position_max)),
+        );
+        let (q, residual) = inverse_kinematics(&model, &target, &[start]).unwrap();
+        let reached = *Kinematics::new(&model, &q).unwrap().x_be();
+        let check = (reached.translation.vector - target.translation.vector).norm()
+            + reached.rotation.angle_to(&target.rotation);
+        assert!(
+            (check - residual).abs() < 1e-12,
+            "the residual is the pose's"
+        );
+        worst = worst.max(residual);
+    }
+    assert!(worst < 1e-6, "worst residual {worst:e}");
+}
+
+/// The reach check stops early, yet answers as the full solve does: for targets near
+/// and far (tips of random configurations, moved up to 0.5 m), `reaches` within 2 cm
+/// is true exactly when the full solve from the same start ends within 2 cm.
+#[test]
+fn the_reach_check_answers_as_the_full_solve_does() {
+    let model = right_arm();
+    let tolerance = 0.02;
+    let mut rng = Rng(5);
+    let (mut yes, mut no) = (0, 0);
+    for _ in 0..40 {
+        let mut target = *Kinematics::new(&model, &rng.config(&model)).unwrap().x_be();
+        let shift = Vector3::new(
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        );
+        target.translation.vector += shift * rng.uniform(0.0, 0.5);
+        let start = rng.config(&model);
+        let full = inverse_kinematics(&model, &target, std::slice::from_ref(&start))
+            .unwrap()
+            .1
+            <= tolerance;
+        assert_eq!(reaches(&model, &target, &start, tolerance).unwrap(), full);
+        if full {
+            yes += 1;
+        } else {
+            no += 1;
+        }
+    }
+    assert!(
+        yes >= 5 && no >= 5,
+        "both answers are exercised: {yes} yes, {no} no"
+    );
 }
 
 /// Both arms and the head chain load, and their Jacobians match finite differences.
