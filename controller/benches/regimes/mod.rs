@@ -6,6 +6,7 @@
 use std::time::{Duration, Instant};
 
 use nalgebra::{DVector, Isometry3, Point3, Translation3, Vector3};
+use vinebench_controller::head::{HeadController, HeadOutput};
 use vinebench_controller::kinematics::Kinematics;
 use vinebench_controller::model::{ChainSpec, RobotModel};
 use vinebench_controller::spatial::{Twist, Wrench};
@@ -164,5 +165,58 @@ pub fn run(model: &RobotModel, regime: Regime, mut each: impl FnMut(usize, &Tick
         let took = started.elapsed();
         each(k, &out, took);
         q += &out.solution.qdot * TS;
+    }
+}
+
+/// The head's chain (pan, tilt) from the torso to the head camera.
+pub fn head_model() -> RobotModel {
+    let urdf = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/robot/vinebench_dual_arm.urdf"
+    );
+    let spec = ChainSpec {
+        base_link: "torso_yaw_link".into(),
+        tip_link: "head_camera".into(),
+        joints: vec!["head_pan_joint".into(), "head_tilt_joint".into()],
+    };
+    RobotModel::from_urdf_file(urdf, &spec).expect("URDF")
+}
+
+/// Ticks of one head run.
+pub const HEAD_TICKS: usize = 400;
+
+/// Runs the head's own HQP for 4 s on a fresh controller, the arm still at the start
+/// posture: a gaze point ahead, then one behind the robot (beyond the pan range, so
+/// the head ends held by its joint limit), each for 2 s; q integrates the command.
+/// Calls `each(tick, output, time the tick took)`.
+pub fn head_run(
+    model: &RobotModel,
+    head_model: &RobotModel,
+    mut each: impl FnMut(usize, &HeadOutput, Duration),
+) {
+    let config = ControllerConfig::default();
+    let mut head = HeadController::new(
+        model,
+        head_model.clone(),
+        &config.head,
+        config.cbf_gamma,
+        TS,
+        config.limit_margin,
+    )
+    .expect("head");
+    let arm = Kinematics::new(model, &start_pose()).expect("kinematics");
+    let mut q = DVector::zeros(head_model.dof());
+    for k in 0..HEAD_TICKS {
+        let gaze = if k < HEAD_TICKS / 2 {
+            Vector3::new(1.2, -0.4, 0.6)
+        } else {
+            Vector3::new(-3.0, -0.2, 1.7)
+        };
+        let pose = head.pose(model, &arm, &q).expect("head pose");
+        let started = Instant::now();
+        let out = head.tick_at(&pose, Some(&gaze)).expect("head tick");
+        let took = started.elapsed();
+        each(k, &out, took);
+        q += &out.qdot * TS;
     }
 }
