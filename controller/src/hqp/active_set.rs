@@ -69,7 +69,8 @@ pub(crate) struct DenseProblem {
     pub least_norm: bool,
 }
 
-/// A certified optimum.
+/// A certified optimum (what [`DenseProblem::solve`] returns, for the tests).
+#[cfg(test)]
 #[derive(Debug, Clone)]
 pub(crate) struct Optimum {
     /// The minimiser.
@@ -142,6 +143,11 @@ struct Buffers {
 impl Buffers {
     fn new(problem: &DenseProblem) -> Self {
         let (rows, dim) = problem.a.shape();
+        Self::sized(rows, dim)
+    }
+
+    /// Buffers for `rows` objective rows over `dim` variables.
+    fn sized(rows: usize, dim: usize) -> Self {
         Self {
             target: DVector::zeros(dim),
             step: DVector::zeros(dim),
@@ -155,6 +161,56 @@ impl Buffers {
             skip: Vec::new(),
             tail: Vec::with_capacity(dim),
         }
+    }
+
+    /// Sizes the buffers for `problem`, reallocating only if its shape differs from
+    /// the last one's (every buffer is written before it is read).
+    fn fit(&mut self, problem: &DenseProblem) {
+        if self.projected.shape() != problem.a.shape() {
+            *self = Self::new(problem);
+        }
+    }
+}
+
+/// The storage of a solve, kept by the caller from one solve to the next so that a
+/// problem of the same shape as the last allocates nothing; the result is left in
+/// `z` and `active`.
+pub(crate) struct Scratch {
+    buf: Buffers,
+    working: WorkingSet,
+    /// The minimiser found by the last successful solve.
+    pub z: DVector<f64>,
+    /// The bound rows held at it at a bound (their side is Lower or Upper), sorted.
+    pub active: Vec<(usize, Side)>,
+}
+
+impl Scratch {
+    /// Empty storage (sized by the first solve).
+    pub fn new() -> Self {
+        Self {
+            buf: Buffers::sized(0, 0),
+            working: WorkingSet::new(0),
+            z: DVector::zeros(0),
+            active: Vec::new(),
+        }
+    }
+}
+
+/// How a solve into a [`Scratch`] went.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Solved {
+    /// Iterations used (subproblems solved).
+    pub iterations: u32,
+    /// Whether the warm start was taken.
+    pub warm: bool,
+}
+
+/// `v` ← a copy of `from`, reallocating only if the lengths differ.
+fn assign(v: &mut DVector<f64>, from: &DVector<f64>) {
+    if v.len() != from.len() {
+        *v = from.clone();
+    } else {
+        v.copy_from(from);
     }
 }
 
@@ -190,6 +246,23 @@ impl DenseProblem {
         10 * (self.dim() + self.bounds.nrows()) as u32 + 20
     }
 
+    /// [`Self::solve_in`] with storage of its own (for the tests).
+    #[cfg(test)]
+    pub fn solve(
+        &self,
+        start: &DVector<f64>,
+        guess: Option<&[(usize, Side)]>,
+    ) -> Result<Optimum, ActiveSetFailure> {
+        let mut scratch = Scratch::new();
+        let solved = self.solve_in(start, guess, &mut scratch)?;
+        Ok(Optimum {
+            z: scratch.z,
+            active: scratch.active,
+            iterations: solved.iterations,
+            warm: solved.warm,
+        })
+    }
+
     /// Solves from `start` (which must satisfy E z = t and the bounds up to round-off),
     /// using `guess` (the bound rows held at the last optimum of a problem of the same
     /// shape), in this order:
@@ -199,57 +272,72 @@ impl DenseProblem {
     /// 2. partial warm: from `start`, holding the guessed bounds `start` lies on (a
     ///    valid primal start; the usual case when the active set grew since the guess);
     /// 3. cold, Bland's rule throughout, if run 2 hit the iteration cap.
-    pub fn solve(
+    ///
+    /// The optimum is left in `scratch.z` and `scratch.active`.
+    pub fn solve_in(
         &self,
         start: &DVector<f64>,
         guess: Option<&[(usize, Side)]>,
-    ) -> Result<Optimum, ActiveSetFailure> {
+        scratch: &mut Scratch,
+    ) -> Result<Solved, ActiveSetFailure> {
         let cap = self.iteration_cap();
-        let mut buf = Buffers::new(self);
+        scratch.buf.fit(self);
+        let Scratch {
+            buf,
+            working,
+            z,
+            active,
+        } = scratch;
         let mut used = 0;
         if let Some(guess) = guess {
-            if let Some((working, repairs)) = self.warm_start(guess, &mut buf) {
+            if let Some(repairs) = self.warm_start(guess, working, buf) {
                 used += repairs - 1; // the last one is the loop's first iteration
-                let z = buf.target.clone();
-                match self.iterate(working, z, true, Rule::Dantzig, cap, &mut buf) {
-                    Ok(mut opt) => {
-                        opt.iterations += used;
-                        opt.warm = true;
-                        return Ok(opt);
+                assign(z, &buf.target);
+                match self.iterate(working, z, true, Rule::Dantzig, cap, buf, active) {
+                    Ok(its) => {
+                        return Ok(Solved {
+                            iterations: its + used,
+                            warm: true,
+                        })
                     }
                     Err((_, its)) => used += its,
                 }
             }
         }
-        let working = self.working_set_at(start, guess.unwrap_or(&[]));
-        match self.iterate(working, start.clone(), false, Rule::Dantzig, cap, &mut buf) {
-            Ok(mut opt) => {
-                opt.iterations += used;
-                Ok(opt)
-            }
+        self.working_set_at(start, guess.unwrap_or(&[]), working);
+        assign(z, start);
+        match self.iterate(working, z, false, Rule::Dantzig, cap, buf, active) {
+            Ok(its) => Ok(Solved {
+                iterations: its + used,
+                warm: false,
+            }),
             Err((ActiveSetFailure::IterationLimit, its)) => {
                 used += its;
-                let cold = self.initial_working_set();
-                let mut opt = self
-                    .iterate(cold, start.clone(), false, Rule::Bland, cap, &mut buf)
+                self.initial_working_set(working);
+                assign(z, start);
+                let its = self
+                    .iterate(working, z, false, Rule::Bland, cap, buf, active)
                     .map_err(|(why, _)| why)?;
-                opt.iterations += used;
-                Ok(opt)
+                Ok(Solved {
+                    iterations: its + used,
+                    warm: false,
+                })
             }
             Err((why, _)) => Err(why),
         }
     }
 
-    /// The fixed equalities and the single-valued bound rows (redundant ones dropped).
-    fn initial_working_set(&self) -> WorkingSet {
-        let mut working = WorkingSet::new(self.dim());
+    /// The fixed equalities and the single-valued bound rows (redundant ones dropped),
+    /// into `working` (emptied first).
+    fn initial_working_set(&self, working: &mut WorkingSet) {
+        working.reset(self.dim());
         for r in 0..self.equality.nrows() {
             let member = Member {
                 id: Constraint::Equality(r),
                 side: Side::Fixed,
                 value: self.equality_target[r],
             };
-            self.hold(&mut working, member);
+            self.hold(working, member);
         }
         for r in 0..self.bounds.nrows() {
             if self.lower[r] == self.upper[r] {
@@ -258,10 +346,9 @@ impl DenseProblem {
                     side: Side::Fixed,
                     value: self.lower[r],
                 };
-                self.hold(&mut working, member);
+                self.hold(working, member);
             }
         }
-        working
     }
 
     /// The guessed bound `(r, side)` as a member to hold, unless it does not apply to
@@ -294,36 +381,45 @@ impl DenseProblem {
     }
 
     /// The initial working set plus the guessed bounds that `start` lies on (within
-    /// the feasibility tolerance): a working set `start` satisfies.
-    fn working_set_at(&self, start: &DVector<f64>, guess: &[(usize, Side)]) -> WorkingSet {
-        let mut working = self.initial_working_set();
+    /// the feasibility tolerance): a working set `start` satisfies, into `working`.
+    fn working_set_at(
+        &self,
+        start: &DVector<f64>,
+        guess: &[(usize, Side)],
+        working: &mut WorkingSet,
+    ) {
+        self.initial_working_set(working);
         for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
             let Constraint::Bound(r) = member.id else {
                 continue;
             };
             let y = self.bounds.row(r).tr_dot(start);
             if Self::within(y, member.value, true) && Self::within(y, member.value, false) {
-                self.hold(&mut working, member);
+                self.hold(working, member);
             }
         }
-        working
     }
 
     /// The initial working set plus the guessed bounds, repaired until its optimum is
     /// feasible: while the optimum crosses a bound row, the most violated one is held
     /// too (at most `dim` times; the active set usually grew by one or two rows since
-    /// the guess). Returns the working set (its optimum in `buf.target`) and the
-    /// subproblems solved, or `None` if no repair made it feasible.
-    fn warm_start(&self, guess: &[(usize, Side)], buf: &mut Buffers) -> Option<(WorkingSet, u32)> {
-        let mut working = self.initial_working_set();
+    /// the guess). Leaves the working set in `working` (its optimum in `buf.target`)
+    /// and returns the subproblems solved, or `None` if no repair made it feasible.
+    fn warm_start(
+        &self,
+        guess: &[(usize, Side)],
+        working: &mut WorkingSet,
+        buf: &mut Buffers,
+    ) -> Option<u32> {
+        self.initial_working_set(working);
         for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
-            self.hold(&mut working, member);
+            self.hold(working, member);
         }
         for solved in 1..=self.dim() as u32 + 1 {
-            self.working_optimum(&working, buf);
-            match self.most_violated(&working, &buf.target) {
-                None => return Some((working, solved)),
-                Some(member) if self.hold(&mut working, member) => {}
+            self.working_optimum(working, buf);
+            match self.most_violated(working, &buf.target) {
+                None => return Some(solved),
+                Some(member) if self.hold(working, member) => {}
                 Some(_) => return None,
             }
         }
@@ -467,32 +563,35 @@ impl DenseProblem {
     }
 
     /// The active-set loop from a working set and a point z satisfying it (`known`:
-    /// whether `buf.target` already holds the working set's optimum). On failure, also
-    /// returns the iterations spent.
+    /// whether `buf.target` already holds the working set's optimum). At the optimum,
+    /// z is the minimiser, `active` its held bounds (sorted), and the iterations used
+    /// are returned; on failure, the iterations spent.
+    #[allow(clippy::too_many_arguments)]
     fn iterate(
         &self,
-        mut working: WorkingSet,
-        mut z: DVector<f64>,
+        working: &mut WorkingSet,
+        z: &mut DVector<f64>,
         mut known: bool,
         rule: Rule,
         cap: u32,
         buf: &mut Buffers,
-    ) -> Result<Optimum, (ActiveSetFailure, u32)> {
+        active: &mut Vec<(usize, Side)>,
+    ) -> Result<u32, (ActiveSetFailure, u32)> {
         // After this many zero-length steps in a row the loop may be cycling.
         let degenerate_run = self.dim() + 2;
         let mut zero_steps = 0;
         buf.skip.clear();
         for iteration in 1..=cap {
             if !std::mem::take(&mut known) {
-                self.working_optimum(&working, buf);
+                self.working_optimum(working, buf);
             }
             if buf.target.iter().any(|v| !v.is_finite()) {
                 return Err((ActiveSetFailure::NonFinite, iteration));
             }
             buf.step.copy_from(&buf.target);
-            buf.step -= &z;
-            if let Some((fraction, member)) = self.ratio_test(&working, &z, &buf.step, &buf.skip) {
-                if self.hold(&mut working, member) {
+            buf.step -= &*z;
+            if let Some((fraction, member)) = self.ratio_test(working, z, &buf.step, &buf.skip) {
+                if self.hold(working, member) {
                     z.axpy(fraction, &buf.step, 1.0);
                     zero_steps = if fraction == 0.0 { zero_steps + 1 } else { 0 };
                     buf.skip.clear();
@@ -510,29 +609,26 @@ impl DenseProblem {
             } else {
                 rule
             };
-            match self.to_release(&working, &z, rule, buf) {
+            match self.to_release(working, z, rule, buf) {
                 Some(index) => {
                     working.release(index, &mut buf.tail);
                     for i in 0..buf.tail.len() {
-                        self.hold(&mut working, buf.tail[i]);
+                        self.hold(working, buf.tail[i]);
                     }
                 }
                 None => {
-                    let mut active: Vec<(usize, Side)> = working
-                        .members()
-                        .iter()
-                        .filter_map(|m| match (m.id, m.side) {
-                            (_, Side::Fixed) | (Constraint::Equality(_), _) => None,
-                            (Constraint::Bound(r), side) => Some((r, side)),
-                        })
-                        .collect();
+                    active.clear();
+                    active.extend(
+                        working
+                            .members()
+                            .iter()
+                            .filter_map(|m| match (m.id, m.side) {
+                                (_, Side::Fixed) | (Constraint::Equality(_), _) => None,
+                                (Constraint::Bound(r), side) => Some((r, side)),
+                            }),
+                    );
                     active.sort();
-                    return Ok(Optimum {
-                        z,
-                        active,
-                        iterations: iteration,
-                        warm: false,
-                    });
+                    return Ok(iteration);
                 }
             }
         }
@@ -650,7 +746,11 @@ mod tests {
             &[1.0, 0.5],
         );
         assert!(p
-            .warm_start(&[(0, Side::Upper)], &mut Buffers::new(&p))
+            .warm_start(
+                &[(0, Side::Upper)],
+                &mut WorkingSet::new(1),
+                &mut Buffers::new(&p)
+            )
             .is_none());
         let opt = p.solve(&v(&[0.0]), Some(&[(0, Side::Upper)])).unwrap();
         assert_eq!(opt.z.as_slice(), &[0.5]);
@@ -733,9 +833,11 @@ mod tests {
             &[-1.0, -2.0],
             &[1.0, 0.5],
         );
-        let on = p.working_set_at(&v(&[0.5]), &[(0, Side::Upper), (1, Side::Upper)]);
+        let mut on = WorkingSet::new(1);
+        p.working_set_at(&v(&[0.5]), &[(0, Side::Upper), (1, Side::Upper)], &mut on);
         assert!(on.holds(Constraint::Bound(1)) && !on.holds(Constraint::Bound(0)));
-        let off = p.working_set_at(&v(&[0.5 - 1e-6]), &[(1, Side::Upper)]);
+        let mut off = WorkingSet::new(1);
+        p.working_set_at(&v(&[0.5 - 1e-6]), &[(1, Side::Upper)], &mut off);
         assert!(!off.holds(Constraint::Bound(1)));
     }
 

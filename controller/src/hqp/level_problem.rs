@@ -16,10 +16,14 @@ use super::active_set::DenseProblem;
 use super::assembly::HigherLevels;
 use super::{JointBox, Rows};
 
-/// A level's dense problem and how to read its solution.
+/// A level's dense problem and how to read its solution. Kept by the solver from one
+/// tick to the next and refilled in place: a level of the same shape as at the last
+/// tick allocates nothing.
 pub(crate) struct LevelProblem {
     /// The problem over z = [q̇; s].
     pub dense: DenseProblem,
+    /// The level's equality rows, in objective order.
+    equality_rows: Vec<usize>,
     /// The level's rows that have a slack variable, in slack order.
     slack_rows: Vec<usize>,
 }
@@ -46,116 +50,139 @@ impl Shape {
     }
 }
 
-/// The joint box and the higher levels' inequalities as bound rows over `dim ≥ n`
-/// variables, with room for `extra` more rows after them.
-fn shared_bounds(
-    joint_box: &JointBox,
-    higher: &HigherLevels,
-    dim: usize,
-    extra: usize,
-) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
-    let n = joint_box.dim();
-    let h = higher.inequality.nrows();
-    let rows = n + h + extra;
-    let mut g = DMatrix::zeros(rows, dim);
-    let mut lower = DVector::zeros(rows);
-    let mut upper = DVector::zeros(rows);
-    for j in 0..n {
-        g[(j, j)] = 1.0;
-        lower[j] = joint_box.lower[j];
-        upper[j] = joint_box.upper[j];
+/// `m` ← zeros of the given shape, reallocating only if its shape differs.
+fn zeroed(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
+    if m.shape() == (rows, cols) {
+        m.fill(0.0);
+    } else {
+        *m = DMatrix::zeros(rows, cols);
     }
-    g.view_mut((n, 0), (h, n)).copy_from(&higher.inequality);
-    lower.rows_mut(n, h).copy_from(&higher.inequality_lower);
-    upper.rows_mut(n, h).copy_from(&higher.inequality_upper);
-    (g, lower, upper)
 }
 
-/// The higher levels' equalities over `dim ≥ n` variables.
-fn shared_equalities(higher: &HigherLevels, dim: usize) -> DMatrix<f64> {
-    let (k, n) = higher.equality.shape();
-    let mut e = DMatrix::zeros(k, dim);
-    e.view_mut((0, 0), (k, n)).copy_from(&higher.equality);
-    e
+/// `v` ← zeros of length `len`, reallocating only if its length differs.
+fn zeroed_vector(v: &mut DVector<f64>, len: usize) {
+    if v.len() == len {
+        v.fill(0.0);
+    } else {
+        *v = DVector::zeros(len);
+    }
 }
 
 impl LevelProblem {
-    /// Task level `rows` under the joint box and the higher levels.
-    pub fn task(joint_box: &JointBox, higher: &HigherLevels, rows: &Rows) -> Self {
-        let n = joint_box.dim();
-        let m = rows.dim();
-        let equality_rows: Vec<usize> =
-            (0..m).filter(|&r| rows.lower[r] == rows.upper[r]).collect();
-        let slack_rows: Vec<usize> = (0..m)
-            .filter(|&r| {
-                rows.lower[r] != rows.upper[r]
-                    && (rows.lower[r].is_finite() || rows.upper[r].is_finite())
-            })
-            .collect();
-        let dim = n + slack_rows.len();
-        let mut a = DMatrix::zeros(equality_rows.len() + slack_rows.len(), dim);
-        let mut c = DVector::zeros(a.nrows());
-        for (i, &r) in equality_rows.iter().enumerate() {
-            let sqrt_w = rows.weight[r].sqrt();
-            for j in 0..n {
-                a[(i, j)] = sqrt_w * rows.jacobian[(r, j)];
-            }
-            c[i] = sqrt_w * rows.upper[r];
-        }
-        let base = equality_rows.len();
-        for (s, &r) in slack_rows.iter().enumerate() {
-            a[(base + s, n + s)] = rows.weight[r].sqrt();
-        }
-        let (mut bounds, mut lower, mut upper) =
-            shared_bounds(joint_box, higher, dim, slack_rows.len());
-        let first = n + higher.inequality.nrows();
-        for (s, &r) in slack_rows.iter().enumerate() {
-            for j in 0..n {
-                bounds[(first + s, j)] = rows.jacobian[(r, j)];
-            }
-            bounds[(first + s, n + s)] = 1.0;
-            lower[first + s] = rows.lower[r];
-            upper[first + s] = rows.upper[r];
-        }
+    /// An empty problem, for [`Self::set_task`] or [`Self::set_minimum_norm`] to fill.
+    pub fn new() -> Self {
+        let empty = DMatrix::zeros(0, 0);
         Self {
             dense: DenseProblem {
-                a,
-                c,
-                equality: shared_equalities(higher, dim),
-                equality_target: higher.equality_target.clone(),
-                bounds,
-                lower,
-                upper,
+                a: empty.clone(),
+                c: DVector::zeros(0),
+                equality: empty.clone(),
+                equality_target: DVector::zeros(0),
+                bounds: empty,
+                lower: DVector::zeros(0),
+                upper: DVector::zeros(0),
                 least_norm: false,
             },
-            slack_rows,
-        }
-    }
-
-    /// The final level: the smallest ‖q̇‖ keeping everything the levels fixed.
-    pub fn minimum_norm(joint_box: &JointBox, higher: &HigherLevels) -> Self {
-        let n = joint_box.dim();
-        let (bounds, lower, upper) = shared_bounds(joint_box, higher, n, 0);
-        Self {
-            dense: DenseProblem {
-                a: DMatrix::identity(n, n),
-                c: DVector::zeros(n),
-                equality: shared_equalities(higher, n),
-                equality_target: higher.equality_target.clone(),
-                bounds,
-                lower,
-                upper,
-                least_norm: true,
-            },
+            equality_rows: Vec::new(),
             slack_rows: Vec::new(),
         }
     }
 
-    /// A feasible start from a command `qdot` that satisfies the higher levels: each
-    /// slack takes its row back inside its bounds.
-    pub fn start(&self, rows: Option<&Rows>, qdot: &DVector<f64>) -> DVector<f64> {
+    /// The joint box and the higher levels' inequalities as the first bound rows over
+    /// `dim ≥ n` variables, with room for `extra` more rows after them (zero); the
+    /// higher levels' equalities over `dim` variables.
+    fn set_shared(
+        &mut self,
+        joint_box: &JointBox,
+        higher: &HigherLevels,
+        dim: usize,
+        extra: usize,
+    ) {
+        let n = joint_box.dim();
+        let h = higher.inequality.nrows();
+        let rows = n + h + extra;
+        let d = &mut self.dense;
+        zeroed(&mut d.bounds, rows, dim);
+        zeroed_vector(&mut d.lower, rows);
+        zeroed_vector(&mut d.upper, rows);
+        for j in 0..n {
+            d.bounds[(j, j)] = 1.0;
+            d.lower[j] = joint_box.lower[j];
+            d.upper[j] = joint_box.upper[j];
+        }
+        d.bounds
+            .view_mut((n, 0), (h, n))
+            .copy_from(&higher.inequality);
+        d.lower.rows_mut(n, h).copy_from(&higher.inequality_lower);
+        d.upper.rows_mut(n, h).copy_from(&higher.inequality_upper);
+        let k = higher.equality.nrows();
+        zeroed(&mut d.equality, k, dim);
+        d.equality
+            .view_mut((0, 0), (k, n))
+            .copy_from(&higher.equality);
+        zeroed_vector(&mut d.equality_target, k);
+        d.equality_target.copy_from(&higher.equality_target);
+    }
+
+    /// Task level `rows` under the joint box and the higher levels.
+    pub fn set_task(&mut self, joint_box: &JointBox, higher: &HigherLevels, rows: &Rows) {
+        let n = joint_box.dim();
+        let m = rows.dim();
+        self.equality_rows.clear();
+        self.equality_rows
+            .extend((0..m).filter(|&r| rows.lower[r] == rows.upper[r]));
+        self.slack_rows.clear();
+        self.slack_rows.extend((0..m).filter(|&r| {
+            rows.lower[r] != rows.upper[r]
+                && (rows.lower[r].is_finite() || rows.upper[r].is_finite())
+        }));
+        let slacks = self.slack_rows.len();
+        let dim = n + slacks;
+        self.set_shared(joint_box, higher, dim, slacks);
+        let base = self.equality_rows.len();
+        let d = &mut self.dense;
+        d.least_norm = false;
+        zeroed(&mut d.a, base + slacks, dim);
+        zeroed_vector(&mut d.c, base + slacks);
+        for (i, &r) in self.equality_rows.iter().enumerate() {
+            let sqrt_w = rows.weight[r].sqrt();
+            for j in 0..n {
+                d.a[(i, j)] = sqrt_w * rows.jacobian[(r, j)];
+            }
+            d.c[i] = sqrt_w * rows.upper[r];
+        }
+        for (s, &r) in self.slack_rows.iter().enumerate() {
+            d.a[(base + s, n + s)] = rows.weight[r].sqrt();
+        }
+        let first = n + higher.inequality.nrows();
+        for (s, &r) in self.slack_rows.iter().enumerate() {
+            for j in 0..n {
+                d.bounds[(first + s, j)] = rows.jacobian[(r, j)];
+            }
+            d.bounds[(first + s, n + s)] = 1.0;
+            d.lower[first + s] = rows.lower[r];
+            d.upper[first + s] = rows.upper[r];
+        }
+    }
+
+    /// The final level: the smallest ‖q̇‖ keeping everything the levels fixed.
+    pub fn set_minimum_norm(&mut self, joint_box: &JointBox, higher: &HigherLevels) {
+        let n = joint_box.dim();
+        self.equality_rows.clear();
+        self.slack_rows.clear();
+        self.set_shared(joint_box, higher, n, 0);
+        let d = &mut self.dense;
+        d.least_norm = true;
+        zeroed(&mut d.a, n, n);
+        d.a.fill_with_identity();
+        zeroed_vector(&mut d.c, n);
+    }
+
+    /// A feasible start from a command `qdot` that satisfies the higher levels, into
+    /// `z`: each slack takes its row back inside its bounds.
+    pub fn start_into(&self, rows: Option<&Rows>, qdot: &DVector<f64>, z: &mut DVector<f64>) {
         let n = qdot.len();
-        let mut z = DVector::zeros(n + self.slack_rows.len());
+        zeroed_vector(z, n + self.slack_rows.len());
         z.rows_mut(0, n).copy_from(qdot);
         if let Some(rows) = rows {
             for (s, &r) in self.slack_rows.iter().enumerate() {
@@ -163,6 +190,5 @@ impl LevelProblem {
                 z[n + s] = y.clamp(rows.lower[r], rows.upper[r]) - y;
             }
         }
-        z
     }
 }

@@ -197,6 +197,14 @@ impl JointBox {
         )
     }
 
+    /// `out` ← the first `dim` entries of `x` clamped into the box (`out` has length
+    /// `dim`; `x` may be longer, as a level's [q̇; slacks] is).
+    pub(crate) fn clamp_into(&self, x: &DVector<f64>, out: &mut DVector<f64>) {
+        for i in 0..self.dim() {
+            out[i] = x[i].clamp(self.lower[i], self.upper[i]);
+        }
+    }
+
     /// Whether `qdot` lies in the box within `tol`.
     pub fn contains(&self, qdot: &DVector<f64>, tol: f64) -> bool {
         (0..self.dim()).all(|i| qdot[i] >= self.lower[i] - tol && qdot[i] <= self.upper[i] + tol)

@@ -17,7 +17,7 @@
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 use nalgebra::{DMatrix, DVector};
 
-use super::active_set::{DenseProblem, Optimum};
+use super::active_set::{Scratch, Solved};
 use super::assembly::{assemble, HigherLevels, LevelQp};
 use super::level_problem::{LevelProblem, Shape};
 use super::working_set::{Member, Side, WorkingSet};
@@ -194,12 +194,41 @@ struct WarmStart {
     active: Vec<(usize, Side)>,
 }
 
+/// What the active-set path keeps per level between ticks: the level's problem, the
+/// start point and the solve's storage, refilled in place (a level of the same shape
+/// as at the last tick allocates nothing).
+struct ExactLevel {
+    problem: LevelProblem,
+    start: DVector<f64>,
+    scratch: Scratch,
+}
+
+impl ExactLevel {
+    fn new() -> Self {
+        Self {
+            problem: LevelProblem::new(),
+            start: DVector::zeros(0),
+            scratch: Scratch::new(),
+        }
+    }
+}
+
+/// The closed form of the minimum-norm level: its working set and point, kept
+/// between ticks.
+struct LeastNorm {
+    working: WorkingSet,
+    point: DVector<f64>,
+    coefficients: Vec<f64>,
+}
+
 /// Solves [`Stack`]s. Keep one per control loop: it keeps each level's last active
 /// set (and, on the reference path, a Clarabel solver per level).
 pub struct HqpSolver {
     settings: HqpSettings,
     cache: Vec<Option<CachedLevel>>,
     warm: Vec<Option<WarmStart>>,
+    exact: Vec<ExactLevel>,
+    least_norm: LeastNorm,
 }
 
 impl HqpSolver {
@@ -209,6 +238,12 @@ impl HqpSolver {
             settings,
             cache: Vec::new(),
             warm: Vec::new(),
+            exact: Vec::new(),
+            least_norm: LeastNorm {
+                working: WorkingSet::new(0),
+                point: DVector::zeros(0),
+                coefficients: Vec::new(),
+            },
         }
     }
 
@@ -235,6 +270,9 @@ impl HqpSolver {
         if self.warm.len() < slots {
             self.warm.resize_with(slots, || None);
         }
+        if self.exact.len() < slots {
+            self.exact.resize_with(slots, ExactLevel::new);
+        }
         for (i, level) in stack.levels.iter().enumerate() {
             let skipped = || LevelReport {
                 name: level.name.clone(),
@@ -248,6 +286,7 @@ impl HqpSolver {
                 reports.push(skipped());
                 continue;
             }
+            let mut reference_x = DVector::zeros(0);
             let solved = if self.settings.active_set {
                 self.exact_level(i, box1, &higher, &level.rows, &qdot)
             } else {
@@ -255,17 +294,22 @@ impl HqpSolver {
                 let (status, x, iterations) = self.solve_level(i, qp);
                 match status {
                     LevelStatus::Failed(why) => Err((why, iterations)),
-                    status => Ok((
-                        status,
-                        DVector::from_column_slice(&x[..n]),
-                        iterations,
-                        false,
-                    )),
+                    status => {
+                        reference_x = DVector::from_column_slice(&x[..n]);
+                        Ok((status, iterations, false))
+                    }
                 }
             };
             match solved {
-                Ok((status, x, iterations, warm_started)) => {
-                    qdot = box1.clamp(&x);
+                Ok((status, iterations, warm_started)) => {
+                    // The level's minimiser: the active set's (left in its storage) or
+                    // Clarabel's.
+                    let x = if self.settings.active_set {
+                        &self.exact[i].scratch.z
+                    } else {
+                        &reference_x
+                    };
+                    box1.clamp_into(x, &mut qdot);
                     let slack = row_slack(&level.rows, &qdot);
                     let slack_cost = 0.5
                         * slack
@@ -295,9 +339,7 @@ impl HqpSolver {
         }
         let min_norm = match failed_level {
             None if !stack.levels.is_empty() => {
-                let (q, how) = self.minimum_norm(stack.levels.len(), box1, &higher, qdot);
-                qdot = q;
-                how
+                self.minimum_norm(stack.levels.len(), box1, &higher, &mut qdot)
             }
             _ => MinimumNorm::NotRun,
         };
@@ -310,8 +352,8 @@ impl HqpSolver {
     }
 
     /// Level `slot` by the active set, warm-started from its last active bounds:
-    /// (status, q̇, iterations, warm-started) or why it failed.
-    #[allow(clippy::type_complexity)]
+    /// (status, iterations, warm-started), the minimiser left in the slot's storage,
+    /// or why it failed.
     fn exact_level(
         &mut self,
         slot: usize,
@@ -319,41 +361,53 @@ impl HqpSolver {
         higher: &HigherLevels,
         rows: &Rows,
         qdot: &DVector<f64>,
-    ) -> std::result::Result<(LevelStatus, DVector<f64>, u32, bool), (LevelFailure, u32)> {
-        let problem = LevelProblem::task(joint_box, higher, rows);
-        let start = problem.start(Some(rows), qdot);
-        match self.run_active_set(slot, &problem.dense, &start) {
-            Ok(opt) => {
+    ) -> std::result::Result<(LevelStatus, u32, bool), (LevelFailure, u32)> {
+        let exact = &mut self.exact[slot];
+        exact.problem.set_task(joint_box, higher, rows);
+        exact.problem.start_into(Some(rows), qdot, &mut exact.start);
+        match self.run_active_set(slot) {
+            Ok(solved) => {
                 let n = joint_box.dim();
-                let pinned_joints = opt.active.iter().filter(|&&(r, _)| r < n).count();
+                let active = &self.exact[slot].scratch.active;
+                let pinned_joints = active.iter().filter(|&&(r, _)| r < n).count();
                 Ok((
                     LevelStatus::ActiveSet { pinned_joints },
-                    opt.z.rows(0, n).into_owned(),
-                    opt.iterations,
-                    opt.warm,
+                    solved.iterations,
+                    solved.warm,
                 ))
             }
             Err(why) => Err((LevelFailure::ActiveSet(why), 0)),
         }
     }
 
-    /// Solves `problem` with the warm start of `slot` and stores the new one.
-    fn run_active_set(
-        &mut self,
-        slot: usize,
-        problem: &DenseProblem,
-        start: &DVector<f64>,
-    ) -> std::result::Result<Optimum, ActiveSetFailure> {
-        let shape = Shape::of(problem);
+    /// Solves the problem of `slot` (filled in by the caller) from its start with its
+    /// warm start, and stores the new warm start.
+    fn run_active_set(&mut self, slot: usize) -> std::result::Result<Solved, ActiveSetFailure> {
+        let exact = &mut self.exact[slot];
+        let shape = Shape::of(&exact.problem.dense);
         let guess = self.warm[slot]
             .as_ref()
             .filter(|w| w.shape == shape)
             .map(|w| w.active.as_slice());
-        let result = problem.solve(start, guess);
-        self.warm[slot] = result.as_ref().ok().map(|opt| WarmStart {
-            shape,
-            active: opt.active.clone(),
-        });
+        let result = exact
+            .problem
+            .dense
+            .solve_in(&exact.start, guess, &mut exact.scratch);
+        let held = &exact.scratch.active;
+        match (&result, &mut self.warm[slot]) {
+            (Ok(_), Some(warm)) => {
+                warm.shape = shape;
+                warm.active.clear();
+                warm.active.extend_from_slice(held);
+            }
+            (Ok(_), none) => {
+                *none = Some(WarmStart {
+                    shape,
+                    active: held.clone(),
+                })
+            }
+            (Err(_), warm) => *warm = None,
+        }
         result
     }
 
@@ -363,13 +417,14 @@ impl HqpSolver {
     /// form when the projection of 0 onto the fixed equalities already satisfies the
     /// box and the inequalities (the usual case), the active set (or, on the reference
     /// path, a QP) otherwise.
+    /// `qdot` (the last level's command) is replaced by the selected one.
     fn minimum_norm(
         &mut self,
         slot: usize,
         joint_box: &JointBox,
         higher: &HigherLevels,
-        qdot: DVector<f64>,
-    ) -> (DVector<f64>, MinimumNorm) {
+        qdot: &mut DVector<f64>,
+    ) -> MinimumNorm {
         let n = joint_box.dim();
         if self.settings.active_set && self.min_norm_held_bounds(slot) {
             // Last tick's minimum norm held bounds: the closed form would most likely
@@ -377,18 +432,22 @@ impl HqpSolver {
             // the closed form does.
             return self.minimum_norm_by_active_set(slot, joint_box, higher, qdot);
         }
+        let reference_candidate;
         let candidate = if self.settings.active_set {
-            least_norm_point(higher)
+            least_norm_point(higher, &mut self.least_norm);
+            &self.least_norm.point
         } else {
             let (basis, target) = higher.orthonormal_equality();
-            basis.transpose() * target
+            reference_candidate = basis.transpose() * target;
+            &reference_candidate
         };
-        let y = &higher.inequality * &candidate;
+        let y = &higher.inequality * candidate;
         let inequalities_hold = (0..y.len()).all(|r| {
             y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9
         });
-        if inequalities_hold && joint_box.contains(&candidate, 1e-12) {
-            return (joint_box.clamp(&candidate), MinimumNorm::ClosedForm);
+        if inequalities_hold && joint_box.contains(candidate, 1e-12) {
+            joint_box.clamp_into(candidate, qdot);
+            return MinimumNorm::ClosedForm;
         }
         if self.settings.active_set {
             return self.minimum_norm_by_active_set(slot, joint_box, higher, qdot);
@@ -401,12 +460,12 @@ impl HqpSolver {
                 LevelStatus::Solved | LevelStatus::AlmostSolved | LevelStatus::ActiveSet { .. },
                 x,
                 _,
-            ) => (
-                joint_box.clamp(&DVector::from_column_slice(&x[..n])),
-                MinimumNorm::Qp,
-            ),
-            (LevelStatus::Failed(why), _, _) => (qdot, MinimumNorm::Failed(why)),
-            (LevelStatus::Skipped, _, _) => (qdot, MinimumNorm::NotRun),
+            ) => {
+                *qdot = joint_box.clamp(&DVector::from_column_slice(&x[..n]));
+                MinimumNorm::Qp
+            }
+            (LevelStatus::Failed(why), _, _) => MinimumNorm::Failed(why),
+            (LevelStatus::Skipped, _, _) => MinimumNorm::NotRun,
         }
     }
 
@@ -417,19 +476,24 @@ impl HqpSolver {
             .is_some_and(|w| !w.active.is_empty())
     }
 
-    /// The minimum-norm level by the active set, warm-started from its last bounds.
+    /// The minimum-norm level by the active set, warm-started from its last bounds;
+    /// `qdot` is kept if it fails.
     fn minimum_norm_by_active_set(
         &mut self,
         slot: usize,
         joint_box: &JointBox,
         higher: &HigherLevels,
-        qdot: DVector<f64>,
-    ) -> (DVector<f64>, MinimumNorm) {
-        let problem = LevelProblem::minimum_norm(joint_box, higher);
-        let start = problem.start(None, &qdot);
-        match self.run_active_set(slot, &problem.dense, &start) {
-            Ok(opt) => (joint_box.clamp(&opt.z), MinimumNorm::ActiveSet),
-            Err(why) => (qdot, MinimumNorm::Failed(LevelFailure::ActiveSet(why))),
+        qdot: &mut DVector<f64>,
+    ) -> MinimumNorm {
+        let exact = &mut self.exact[slot];
+        exact.problem.set_minimum_norm(joint_box, higher);
+        exact.problem.start_into(None, qdot, &mut exact.start);
+        match self.run_active_set(slot) {
+            Ok(_) => {
+                joint_box.clamp_into(&self.exact[slot].scratch.z, qdot);
+                MinimumNorm::ActiveSet
+            }
+            Err(why) => MinimumNorm::Failed(LevelFailure::ActiveSet(why)),
         }
     }
 
@@ -515,10 +579,12 @@ fn row_slack(rows: &Rows, qdot: &DVector<f64>) -> DVector<f64> {
 }
 
 /// The smallest q̇ satisfying the fixed equalities and pinned joints (which are
-/// consistent: the last command satisfies them), by Gram–Schmidt, without an SVD.
-fn least_norm_point(higher: &HigherLevels) -> DVector<f64> {
+/// consistent: the last command satisfies them), by Gram–Schmidt, without an SVD,
+/// into `out.point`.
+fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
     let n = higher.equality.ncols();
-    let mut working = WorkingSet::new(n);
+    let working = &mut out.working;
+    working.reset(n);
     for &j in &higher.pinned_joints {
         let member = Member {
             id: super::active_set::Constraint::Bound(j),
@@ -535,5 +601,8 @@ fn least_norm_point(higher: &HigherLevels) -> DVector<f64> {
         };
         working.add_from(member, higher.equality.row(r).iter().copied());
     }
-    working.least_norm_point()
+    if out.point.len() != n {
+        out.point = DVector::zeros(n);
+    }
+    working.least_norm_point_into(&mut out.point, &mut out.coefficients);
 }

@@ -61,6 +61,16 @@ impl WorkingSet {
         }
     }
 
+    /// Empties the set for `dim` variables, keeping its storage when `dim` is
+    /// unchanged (`add_from` writes every entry it later reads).
+    pub fn reset(&mut self, dim: usize) {
+        if dim == self.dim {
+            self.members.clear();
+        } else {
+            *self = Self::new(dim);
+        }
+    }
+
     /// The held constraints, in the order they were added.
     pub fn members(&self) -> &[Member] {
         &self.members
@@ -138,6 +148,7 @@ impl WorkingSet {
     }
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
+    #[cfg(test)]
     pub fn least_norm_point(&self) -> DVector<f64> {
         let mut z = DVector::zeros(self.dim);
         self.least_norm_point_into(&mut z, &mut Vec::with_capacity(self.k()));
