@@ -34,23 +34,26 @@ use crate::linalg::JacobiSvd;
 /// redundant ones as it factorises its working set; for Clarabel, whose interior-point
 /// problem redundant equalities would make degenerate, [`assemble`] replaces them by
 /// an orthonormal basis of their row space (an SVD, on the reference path only).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct HigherLevels {
     n: usize,
-    /// Equality rows of the task levels fixed so far (r×n), possibly redundant.
-    pub equality: DMatrix<f64>,
+    /// Equality rows of the task levels fixed so far, row-major (r×n), possibly
+    /// redundant. Row-major so that a level's rows are appended in place.
+    equality: Vec<f64>,
     /// Their targets J_r q̇* (consistent: q̇* satisfies all of them).
-    pub equality_target: DVector<f64>,
-    /// Satisfied inequality rows of higher levels.
-    pub inequality: DMatrix<f64>,
+    equality_target: Vec<f64>,
+    /// Satisfied inequality rows of higher levels, row-major.
+    inequality: Vec<f64>,
     /// Their (widened) lower bounds.
-    pub inequality_lower: DVector<f64>,
+    inequality_lower: Vec<f64>,
     /// Their (widened) upper bounds.
-    pub inequality_upper: DVector<f64>,
+    inequality_upper: Vec<f64>,
     /// Joints whose box is pinned (lower = upper).
     pub pinned_joints: Vec<usize>,
     /// The last command fixed (satisfies every row above), or the box's safest one.
     anchor: DVector<f64>,
+    /// J q̇* of the level being fixed (scratch).
+    y: DVector<f64>,
 }
 
 /// Violation above which an inequality row counts as not satisfied by its level.
@@ -61,63 +64,87 @@ const RANK_TOL: f64 = 1e-9;
 impl HigherLevels {
     /// Before level 2: only the joint box's pinned joints (lower = upper) are fixed.
     pub fn new(joint_box: &JointBox) -> Self {
+        let mut higher = Self::default();
+        higher.reset(joint_box);
+        higher
+    }
+
+    /// Back to [`Self::new`]'s state for `joint_box`, keeping the storage.
+    pub fn reset(&mut self, joint_box: &JointBox) {
         let n = joint_box.dim();
-        let pinned_joints: Vec<usize> = (0..n)
-            .filter(|&j| joint_box.lower[j] == joint_box.upper[j])
-            .collect();
-        Self {
-            n,
-            equality: DMatrix::zeros(0, n),
-            equality_target: DVector::zeros(0),
-            inequality: DMatrix::zeros(0, n),
-            inequality_lower: DVector::zeros(0),
-            inequality_upper: DVector::zeros(0),
-            pinned_joints,
-            anchor: joint_box.safest(),
+        self.n = n;
+        self.equality.clear();
+        self.equality_target.clear();
+        self.inequality.clear();
+        self.inequality_lower.clear();
+        self.inequality_upper.clear();
+        self.pinned_joints.clear();
+        self.pinned_joints
+            .extend((0..n).filter(|&j| joint_box.lower[j] == joint_box.upper[j]));
+        if self.anchor.len() != n {
+            self.anchor = DVector::zeros(n);
+        }
+        for j in 0..n {
+            self.anchor[j] = 0.0f64.clamp(joint_box.lower[j], joint_box.upper[j]);
         }
     }
 
     /// Fixes `rows`, solved at `qdot_star`, for every later level.
     pub fn fix(&mut self, rows: &Rows, qdot_star: &DVector<f64>) {
-        let y = &rows.jacobian * qdot_star;
-        let mut equalities: Vec<usize> = Vec::new();
-        let mut inequalities: Vec<(usize, f64, f64)> = Vec::new();
+        if self.y.len() != rows.dim() {
+            self.y = DVector::zeros(rows.dim());
+        }
+        // y = J q̇* (the same product as `&J * q̇*`).
+        self.y.gemv(1.0, &rows.jacobian, qdot_star, 0.0);
         for r in 0..rows.dim() {
-            let (lo, up) = (rows.lower[r], rows.upper[r]);
-            let violation = (lo - y[r]).max(y[r] - up);
+            let (lo, up, y) = (rows.lower[r], rows.upper[r], self.y[r]);
+            let violation = (lo - y).max(y - up);
+            let row = rows.jacobian.row(r);
             if lo == up || violation > VIOLATED {
-                equalities.push(r);
+                self.equality.extend(row.iter());
+                self.equality_target.push(y);
             } else if lo.is_finite() || up.is_finite() {
-                inequalities.push((r, lo.min(y[r]), up.max(y[r])));
+                self.inequality.extend(row.iter());
+                self.inequality_lower.push(lo.min(y));
+                self.inequality_upper.push(up.max(y));
             }
         }
-        let (k0, m0) = (self.equality.nrows(), self.inequality.nrows());
-        let mut equality = DMatrix::zeros(k0 + equalities.len(), self.n);
-        equality.rows_mut(0, k0).copy_from(&self.equality);
-        let mut target = DVector::zeros(k0 + equalities.len());
-        target.rows_mut(0, k0).copy_from(&self.equality_target);
-        for (i, &r) in equalities.iter().enumerate() {
-            equality.row_mut(k0 + i).copy_from(&rows.jacobian.row(r));
-            target[k0 + i] = y[r];
-        }
-        let m = m0 + inequalities.len();
-        let mut jac = DMatrix::zeros(m, self.n);
-        jac.rows_mut(0, m0).copy_from(&self.inequality);
-        let mut lower = DVector::zeros(m);
-        let mut upper = DVector::zeros(m);
-        lower.rows_mut(0, m0).copy_from(&self.inequality_lower);
-        upper.rows_mut(0, m0).copy_from(&self.inequality_upper);
-        for (i, &(r, lo, up)) in inequalities.iter().enumerate() {
-            jac.row_mut(m0 + i).copy_from(&rows.jacobian.row(r));
-            lower[m0 + i] = lo;
-            upper[m0 + i] = up;
-        }
-        self.equality = equality;
-        self.equality_target = target;
-        self.inequality = jac;
-        self.inequality_lower = lower;
-        self.inequality_upper = upper;
-        self.anchor = qdot_star.clone();
+        self.anchor.copy_from(qdot_star);
+    }
+
+    /// Number of joints n.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Number of fixed equality rows.
+    pub fn equalities(&self) -> usize {
+        self.equality_target.len()
+    }
+
+    /// Fixed equality row `r` (n entries).
+    pub fn equality_row(&self, r: usize) -> &[f64] {
+        &self.equality[r * self.n..(r + 1) * self.n]
+    }
+
+    /// The targets of the fixed equality rows.
+    pub fn equality_target(&self) -> &[f64] {
+        &self.equality_target
+    }
+
+    /// Number of satisfied inequality rows kept.
+    pub fn inequalities(&self) -> usize {
+        self.inequality_lower.len()
+    }
+
+    /// Satisfied inequality row `r` (n entries).
+    pub fn inequality_row(&self, r: usize) -> &[f64] {
+        &self.inequality[r * self.n..(r + 1) * self.n]
+    }
+
+    /// The (widened) bounds of inequality row `r`.
+    pub fn inequality_bounds(&self, r: usize) -> (f64, f64) {
+        (self.inequality_lower[r], self.inequality_upper[r])
     }
 
     /// The last command fixed (or the box's safest command before level 2).
@@ -129,7 +156,7 @@ impl HigherLevels {
     /// unit rows included, with its targets (SVD; for the Clarabel reference path).
     pub fn orthonormal_equality(&self) -> (DMatrix<f64>, DVector<f64>) {
         let pinned = self.pinned_joints.len();
-        let k = pinned + self.equality.nrows();
+        let k = pinned + self.equalities();
         if k == 0 {
             return (DMatrix::zeros(0, self.n), DVector::zeros(0));
         }
@@ -137,9 +164,11 @@ impl HigherLevels {
         for (i, &j) in self.pinned_joints.iter().enumerate() {
             stacked[(i, j)] = 1.0;
         }
-        stacked
-            .rows_mut(pinned, k - pinned)
-            .copy_from(&self.equality);
+        for r in 0..self.equalities() {
+            for (j, &v) in self.equality_row(r).iter().enumerate() {
+                stacked[(pinned + r, j)] = v;
+            }
+        }
         let basis = JacobiSvd::new(&stacked).row_space(RANK_TOL);
         let target = &basis * &self.anchor;
         (basis, target)
@@ -196,6 +225,8 @@ impl LevelQp {
 enum Coeffs<'a> {
     /// Row `r` of a task Jacobian.
     Jacobian(&'a DMatrix<f64>, usize),
+    /// A row given by its entries.
+    Row(&'a [f64]),
     /// The unit row selecting joint `j`.
     Unit(usize),
 }
@@ -232,12 +263,12 @@ pub fn assemble(
             t,
         );
     }
-    for r in 0..higher.inequality.nrows() {
-        let (lo, up) = (higher.inequality_lower[r], higher.inequality_upper[r]);
+    for r in 0..higher.inequalities() {
+        let (lo, up) = higher.inequality_bounds(r);
         push_bounds(
             &mut zero,
             &mut nonneg,
-            Coeffs::Jacobian(&higher.inequality, r),
+            Coeffs::Row(higher.inequality_row(r)),
             None,
             lo,
             up,
@@ -282,6 +313,7 @@ pub fn assemble(
             let value = if col < n {
                 match c.coeffs {
                     Coeffs::Jacobian(jac, row) => Some(jac[(row, col)]),
+                    Coeffs::Row(row) => Some(row[col]),
                     Coeffs::Unit(j) => (j == col).then_some(1.0),
                 }
             } else {

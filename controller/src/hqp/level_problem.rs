@@ -53,7 +53,7 @@ impl Shape {
 /// `m` ← zeros of the given shape, reallocating only if its shape differs.
 fn zeroed(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
     if m.shape() == (rows, cols) {
-        m.fill(0.0);
+        m.as_mut_slice().fill(0.0); // a memset (`Matrix::fill` goes entry by entry)
     } else {
         *m = DMatrix::zeros(rows, cols);
     }
@@ -62,7 +62,7 @@ fn zeroed(m: &mut DMatrix<f64>, rows: usize, cols: usize) {
 /// `v` ← zeros of length `len`, reallocating only if its length differs.
 fn zeroed_vector(v: &mut DVector<f64>, len: usize) {
     if v.len() == len {
-        v.fill(0.0);
+        v.as_mut_slice().fill(0.0);
     } else {
         *v = DVector::zeros(len);
     }
@@ -99,7 +99,7 @@ impl LevelProblem {
         extra: usize,
     ) {
         let n = joint_box.dim();
-        let h = higher.inequality.nrows();
+        let h = higher.inequalities();
         let rows = n + h + extra;
         let d = &mut self.dense;
         zeroed(&mut d.bounds, rows, dim);
@@ -110,18 +110,23 @@ impl LevelProblem {
             d.lower[j] = joint_box.lower[j];
             d.upper[j] = joint_box.upper[j];
         }
-        d.bounds
-            .view_mut((n, 0), (h, n))
-            .copy_from(&higher.inequality);
-        d.lower.rows_mut(n, h).copy_from(&higher.inequality_lower);
-        d.upper.rows_mut(n, h).copy_from(&higher.inequality_upper);
-        let k = higher.equality.nrows();
+        for r in 0..h {
+            for (j, &v) in higher.inequality_row(r).iter().enumerate() {
+                d.bounds[(n + r, j)] = v;
+            }
+            (d.lower[n + r], d.upper[n + r]) = higher.inequality_bounds(r);
+        }
+        let k = higher.equalities();
         zeroed(&mut d.equality, k, dim);
-        d.equality
-            .view_mut((0, 0), (k, n))
-            .copy_from(&higher.equality);
+        for r in 0..k {
+            for (j, &v) in higher.equality_row(r).iter().enumerate() {
+                d.equality[(r, j)] = v;
+            }
+        }
         zeroed_vector(&mut d.equality_target, k);
-        d.equality_target.copy_from(&higher.equality_target);
+        d.equality_target
+            .as_mut_slice()
+            .copy_from_slice(higher.equality_target());
     }
 
     /// Task level `rows` under the joint box and the higher levels.
@@ -154,7 +159,7 @@ impl LevelProblem {
         for (s, &r) in self.slack_rows.iter().enumerate() {
             d.a[(base + s, n + s)] = rows.weight[r].sqrt();
         }
-        let first = n + higher.inequality.nrows();
+        let first = n + higher.inequalities();
         for (s, &r) in self.slack_rows.iter().enumerate() {
             for j in 0..n {
                 d.bounds[(first + s, j)] = rows.jacobian[(r, j)];
@@ -174,7 +179,9 @@ impl LevelProblem {
         let d = &mut self.dense;
         d.least_norm = true;
         zeroed(&mut d.a, n, n);
-        d.a.fill_with_identity();
+        for j in 0..n {
+            d.a[(j, j)] = 1.0;
+        }
         zeroed_vector(&mut d.c, n);
     }
 

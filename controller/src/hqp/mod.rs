@@ -132,7 +132,7 @@ impl Rows {
                 self.weight.len()
             )));
         }
-        if self.jacobian.iter().any(|v| !v.is_finite()) {
+        if self.jacobian.as_slice().iter().any(|v| !v.is_finite()) {
             return Err(bad("Jacobian is not finite".into()));
         }
         for r in 0..m {

@@ -229,6 +229,7 @@ pub struct HqpSolver {
     warm: Vec<Option<WarmStart>>,
     exact: Vec<ExactLevel>,
     least_norm: LeastNorm,
+    higher: HigherLevels,
 }
 
 impl HqpSolver {
@@ -244,6 +245,7 @@ impl HqpSolver {
                 point: DVector::zeros(0),
                 coefficients: Vec::new(),
             },
+            higher: HigherLevels::default(),
         }
     }
 
@@ -259,7 +261,9 @@ impl HqpSolver {
         let box1: &JointBox = &stack.joint_box;
         let n = box1.dim();
         let mut qdot = box1.safest();
-        let mut higher = HigherLevels::new(box1);
+        // The solver's own, kept between ticks (taken out while `self` is borrowed).
+        let mut higher = std::mem::take(&mut self.higher);
+        higher.reset(box1);
         let mut reports = Vec::with_capacity(stack.levels.len());
         let mut failed_level = None;
         // One slot per level, plus one for the minimum-norm level.
@@ -343,6 +347,7 @@ impl HqpSolver {
             }
             _ => MinimumNorm::NotRun,
         };
+        self.higher = higher;
         Ok(HqpSolution {
             qdot,
             levels: reports,
@@ -441,9 +446,14 @@ impl HqpSolver {
             reference_candidate = basis.transpose() * target;
             &reference_candidate
         };
-        let y = &higher.inequality * candidate;
-        let inequalities_hold = (0..y.len()).all(|r| {
-            y[r] >= higher.inequality_lower[r] - 1e-9 && y[r] <= higher.inequality_upper[r] + 1e-9
+        let inequalities_hold = (0..higher.inequalities()).all(|r| {
+            // The product `J_r q̇` in gemv's order (equal to it up to the sign of a zero).
+            let y: f64 = (higher.inequality_row(r).iter())
+                .zip(candidate.iter())
+                .map(|(a, x)| a * x)
+                .sum();
+            let (lower, upper) = higher.inequality_bounds(r);
+            y >= lower - 1e-9 && y <= upper + 1e-9
         });
         if inequalities_hold && joint_box.contains(candidate, 1e-12) {
             joint_box.clamp_into(candidate, qdot);
@@ -582,7 +592,7 @@ fn row_slack(rows: &Rows, qdot: &DVector<f64>) -> DVector<f64> {
 /// consistent: the last command satisfies them), by Gram–Schmidt, without an SVD,
 /// into `out.point`.
 fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
-    let n = higher.equality.ncols();
+    let n = higher.dim();
     let working = &mut out.working;
     working.reset(n);
     for &j in &higher.pinned_joints {
@@ -593,13 +603,13 @@ fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
         };
         working.add_from(member, (0..n).map(|i| if i == j { 1.0 } else { 0.0 }));
     }
-    for r in 0..higher.equality.nrows() {
+    for r in 0..higher.equalities() {
         let member = Member {
             id: super::active_set::Constraint::Equality(r),
             side: Side::Fixed,
-            value: higher.equality_target[r],
+            value: higher.equality_target()[r],
         };
-        working.add_from(member, higher.equality.row(r).iter().copied());
+        working.add_from(member, higher.equality_row(r).iter().copied());
     }
     if out.point.len() != n {
         out.point = DVector::zeros(n);
