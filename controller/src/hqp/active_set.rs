@@ -24,7 +24,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::working_set::{Member, Side, WorkingSet};
+use super::working_set::{Member, ProjectionCache, Side, WorkingSet};
 use crate::linalg::basic_least_squares_in_place;
 
 /// Relative rank cut of the projected objective matrix (of its largest column norm).
@@ -138,6 +138,8 @@ struct Buffers {
     skip: Vec<usize>,
     /// Members to hold again after a release.
     tail: Vec<Member>,
+    /// A projected on the free directions of each prefix of the working set.
+    projections: ProjectionCache,
 }
 
 impl Buffers {
@@ -160,6 +162,7 @@ impl Buffers {
             permutation: Vec::with_capacity(dim),
             skip: Vec::new(),
             tail: Vec::with_capacity(dim),
+            projections: ProjectionCache::default(),
         }
     }
 
@@ -205,6 +208,16 @@ pub(crate) struct Solved {
     pub warm: bool,
 }
 
+/// The entries of row `r` of `m`, read straight from its column-major storage (the
+/// same values as `m.row(r).iter()`, whose strided iterator costs several times more).
+fn row_entries(m: &DMatrix<f64>, r: usize) -> impl Iterator<Item = f64> + '_ {
+    m.as_slice()
+        .iter()
+        .skip(r)
+        .step_by(m.nrows().max(1))
+        .copied()
+}
+
 /// `v` ← a copy of `from`, reallocating only if the lengths differ.
 fn assign(v: &mut DVector<f64>, from: &DVector<f64>) {
     if v.len() != from.len() {
@@ -222,10 +235,8 @@ impl DenseProblem {
     /// Holds `member` if its row is independent of the held ones.
     fn hold(&self, working: &mut WorkingSet, member: Member) -> bool {
         match member.id {
-            Constraint::Equality(r) => {
-                working.add_from(member, self.equality.row(r).iter().copied())
-            }
-            Constraint::Bound(r) => working.add_from(member, self.bounds.row(r).iter().copied()),
+            Constraint::Equality(r) => working.add_from(member, row_entries(&self.equality, r)),
+            Constraint::Bound(r) => working.add_from(member, row_entries(&self.bounds, r)),
         }
     }
 
@@ -282,6 +293,7 @@ impl DenseProblem {
     ) -> Result<Solved, ActiveSetFailure> {
         let cap = self.iteration_cap();
         scratch.buf.fit(self);
+        scratch.buf.projections.clear(); // a new A
         let Scratch {
             buf,
             working,
@@ -470,7 +482,8 @@ impl DenseProblem {
             // min ½‖z‖²: the least-norm point of the working set is its optimum.
             return;
         }
-        working.project_rows_into(&self.a, &mut buf.projected, &mut buf.coefficients);
+        buf.projections
+            .project(working, &self.a, &mut buf.projected);
         let scale = (0..self.dim())
             .map(|j| self.a.column(j).norm())
             .fold(0.0, f64::max);

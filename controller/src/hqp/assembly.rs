@@ -99,12 +99,12 @@ impl HigherLevels {
         for r in 0..rows.dim() {
             let (lo, up, y) = (rows.lower[r], rows.upper[r], self.y[r]);
             let violation = (lo - y).max(y - up);
-            let row = rows.jacobian.row(r);
+            let row = (0..self.n).map(|j| rows.jacobian[(r, j)]);
             if lo == up || violation > VIOLATED {
-                self.equality.extend(row.iter());
+                self.equality.extend(row);
                 self.equality_target.push(y);
             } else if lo.is_finite() || up.is_finite() {
-                self.inequality.extend(row.iter());
+                self.inequality.extend(row);
                 self.inequality_lower.push(lo.min(y));
                 self.inequality_upper.push(up.max(y));
             }

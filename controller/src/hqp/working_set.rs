@@ -170,6 +170,7 @@ impl WorkingSet {
     /// M (I − BᵀB) into `out` (the shape of `m`): the rows of `m` restricted to the
     /// directions every held constraint leaves free. `coefficients` is scratch (the
     /// rows' coefficients on one basis row, from M itself: a classical projection).
+    #[cfg(test)]
     pub fn project_rows_into(
         &self,
         m: &DMatrix<f64>,
@@ -177,25 +178,15 @@ impl WorkingSet {
         coefficients: &mut Vec<f64>,
     ) {
         out.copy_from(m);
-        let (k, dim) = (self.k(), self.dim);
-        let rows = m.nrows();
-        let source = m.as_slice();
-        let data = out.as_mut_slice();
-        for b in self.basis.as_slice()[..k * dim].chunks_exact(dim) {
-            // Column-major: column j of M is source[j·rows .. (j+1)·rows].
-            coefficients.clear();
-            coefficients.resize(rows, 0.0);
-            for (column, &bj) in source.chunks_exact(rows).zip(b) {
-                for (c, &x) in coefficients.iter_mut().zip(column) {
-                    *c += x * bj;
-                }
-            }
-            for (column, &bj) in data.chunks_exact_mut(rows).zip(b) {
-                for (x, &c) in column.iter_mut().zip(coefficients.iter()) {
-                    *x -= c * bj;
-                }
-            }
+        let dim = self.dim;
+        for b in self.basis.as_slice()[..self.k() * dim].chunks_exact(dim) {
+            subtract_projection(m, b, out.as_mut_slice(), coefficients);
         }
+    }
+
+    /// Basis row i (orthonormal).
+    fn basis_row(&self, i: usize) -> &[f64] {
+        &self.basis.as_slice()[i * self.dim..(i + 1) * self.dim]
     }
 
     /// u ← (I − BᵀB) u.
@@ -220,6 +211,84 @@ impl WorkingSet {
             let rhs = -self.basis.column(i).dot(g);
             let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
             lambda[i] = (rhs - tail) / self.factor[(i, i)];
+        }
+    }
+}
+
+/// `data` (M's shape, column-major) ← `data` − (M b) bᵀ: one basis row's part taken out
+/// of the rows, with their coefficients on `b` from M itself. `coefficients` is scratch.
+fn subtract_projection(m: &DMatrix<f64>, b: &[f64], data: &mut [f64], coefficients: &mut Vec<f64>) {
+    let rows = m.nrows();
+    if rows == 0 {
+        return;
+    }
+    // Column-major: column j of M is source[j·rows .. (j+1)·rows].
+    coefficients.clear();
+    coefficients.resize(rows, 0.0);
+    for (column, &bj) in m.as_slice().chunks_exact(rows).zip(b) {
+        for (c, &x) in coefficients.iter_mut().zip(column) {
+            *c += x * bj;
+        }
+    }
+    for (column, &bj) in data.chunks_exact_mut(rows).zip(b) {
+        for (x, &c) in column.iter_mut().zip(coefficients.iter()) {
+            *x -= c * bj;
+        }
+    }
+}
+
+/// M (I − BᵀB) for the working sets of one solve, kept for every prefix of the held
+/// rows: after a hold only the new row's part is taken out, after a release the
+/// result for the rows before it is reused. Each result is the one of
+/// `project_rows_into` bit for bit (the same updates in the same order). Valid for one
+/// M: [`Self::clear`] before a solve.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ProjectionCache {
+    /// The held constraints the snapshots were computed for, in order.
+    ids: Vec<Constraint>,
+    /// Snapshot j (M projected on the first j + 1 basis rows), M's shape, back to back.
+    snapshots: Vec<f64>,
+    coefficients: Vec<f64>,
+}
+
+impl ProjectionCache {
+    /// Forgets every snapshot (M changed).
+    pub fn clear(&mut self) {
+        self.ids.clear();
+        self.snapshots.clear();
+    }
+
+    /// M (I − BᵀB) for `working`'s basis B into `out` (the shape of `m`).
+    pub fn project(&mut self, working: &WorkingSet, m: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+        let size = m.len();
+        let members = working.members();
+        // The basis rows depend only on the held rows before them: the prefix held in
+        // the same order has the same basis.
+        let reused = (self.ids.iter().zip(members))
+            .take_while(|(id, member)| **id == member.id)
+            .count();
+        self.ids.truncate(reused);
+        self.snapshots.truncate(reused * size);
+        for (i, member) in members.iter().enumerate().skip(reused) {
+            let from = self.snapshots.len();
+            if i == 0 {
+                self.snapshots.extend_from_slice(m.as_slice());
+            } else {
+                self.snapshots.extend_from_within(from - size..from);
+            }
+            subtract_projection(
+                m,
+                working.basis_row(i),
+                &mut self.snapshots[from..],
+                &mut self.coefficients,
+            );
+            self.ids.push(member.id);
+        }
+        match members.len() {
+            0 => out.copy_from(m),
+            k => out
+                .as_mut_slice()
+                .copy_from_slice(&self.snapshots[(k - 1) * size..k * size]),
         }
     }
 }
