@@ -442,6 +442,7 @@ impl DenseProblem {
     /// the bound's size; lowest index among ties), as the member that would hold it, or
     /// `None` if z is feasible. Held rows are not checked.
     fn most_violated(&self, working: &WorkingSet, z: &DVector<f64>) -> Option<Member> {
+        let held = working.held_bounds();
         let mut worst: Option<(f64, Member)> = None;
         for r in 0..self.bounds.nrows() {
             let y = self.bounds.row(r).tr_dot(z);
@@ -452,7 +453,7 @@ impl DenseProblem {
             } else {
                 continue;
             };
-            if working.holds(Constraint::Bound(r)) {
+            if held.contains(r) {
                 continue;
             }
             let excess = (y - bound).abs() / (1.0 + bound.abs());
@@ -510,9 +511,10 @@ impl DenseProblem {
         skip: &[usize],
     ) -> Option<(f64, Member)> {
         let step_norm = step.norm();
+        let held = working.held_bounds();
         let mut best: Option<(f64, Member)> = None;
         for r in 0..self.bounds.nrows() {
-            if skip.contains(&r) || working.holds(Constraint::Bound(r)) {
+            if skip.contains(&r) || held.contains(r) {
                 continue;
             }
             let row = self.bounds.row(r);
@@ -598,7 +600,7 @@ impl DenseProblem {
             if !std::mem::take(&mut known) {
                 self.working_optimum(working, buf);
             }
-            if buf.target.iter().any(|v| !v.is_finite()) {
+            if buf.target.as_slice().iter().any(|v| !v.is_finite()) {
                 return Err((ActiveSetFailure::NonFinite, iteration));
             }
             buf.step.copy_from(&buf.target);

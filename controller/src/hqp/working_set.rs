@@ -38,6 +38,23 @@ pub(crate) struct Member {
     pub value: f64,
 }
 
+/// The bound rows a [`WorkingSet`] holds: a bit per row below 128, a search above.
+pub(crate) struct HeldBounds<'a> {
+    bits: u128,
+    working: &'a WorkingSet,
+}
+
+impl HeldBounds<'_> {
+    /// Whether bound row `r` is held.
+    pub fn contains(&self, r: usize) -> bool {
+        if r < 128 {
+            (self.bits >> r) & 1 == 1
+        } else {
+            self.working.holds(Constraint::Bound(r))
+        }
+    }
+}
+
 /// Held constraints C_W z = d_W as C_W = L B with B's rows orthonormal and L lower
 /// triangular with a positive diagonal. Storage is allocated once, for `dim` rows.
 #[derive(Debug, Clone)]
@@ -83,6 +100,23 @@ impl WorkingSet {
 
     fn k(&self) -> usize {
         self.members.len()
+    }
+
+    /// The bound rows held, for loops that test every bound row ([`Self::holds`]
+    /// searches the members each time).
+    pub fn held_bounds(&self) -> HeldBounds<'_> {
+        let mut bits = 0u128;
+        for m in &self.members {
+            if let Constraint::Bound(r) = m.id {
+                if r < 128 {
+                    bits |= 1 << r;
+                }
+            }
+        }
+        HeldBounds {
+            bits,
+            working: self,
+        }
     }
 
     /// Adds `member`, whose row's `dim` entries `row` yields, if the row is independent
