@@ -112,6 +112,11 @@ impl HigherLevels {
         self.anchor.copy_from(qdot_star);
     }
 
+    /// J q̇* of the rows [`Self::fix`] fixed last.
+    pub fn last_product(&self) -> &DVector<f64> {
+        &self.y
+    }
+
     /// Number of joints n.
     pub fn dim(&self) -> usize {
         self.n

@@ -314,14 +314,14 @@ impl HqpSolver {
                         &reference_x
                     };
                     box1.clamp_into(x, &mut qdot);
-                    let slack = row_slack(&level.rows, &qdot);
+                    higher.fix(&level.rows, &qdot);
+                    let slack = row_slack(&level.rows, higher.last_product());
                     let slack_cost = 0.5
                         * slack
                             .iter()
                             .zip(level.rows.weight.iter())
                             .map(|(w, q)| q * w * w)
                             .sum::<f64>();
-                    higher.fix(&level.rows, &qdot);
                     reports.push(LevelReport {
                         name: level.name.clone(),
                         status,
@@ -580,9 +580,9 @@ impl HqpSolver {
     }
 }
 
-/// Each row's slack at q̇: how far J_r q̇ must move to reach [lower_r, upper_r].
-fn row_slack(rows: &Rows, qdot: &DVector<f64>) -> DVector<f64> {
-    let y = &rows.jacobian * qdot;
+/// Each row's slack at q̇ (`y` = J q̇): how far J_r q̇ must move to reach
+/// [lower_r, upper_r].
+fn row_slack(rows: &Rows, y: &DVector<f64>) -> DVector<f64> {
     DVector::from_fn(rows.dim(), |r, _| {
         y[r].clamp(rows.lower[r], rows.upper[r]) - y[r]
     })

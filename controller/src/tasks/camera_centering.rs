@@ -70,11 +70,12 @@ impl CameraCenteringTask {
         let j_b = kinematics.frame_jacobian(model, self.camera);
         let n = j_b.ncols();
         // Camera twist in C: rotate both halves of the Jacobian into the optical frame.
+        // (Products written in place: the same gemm as `r_cb * J`, without temporaries.)
         let mut j_c = Matrix6xX::zeros(n);
         j_c.fixed_rows_mut::<3>(0)
-            .copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(0)));
+            .gemm(1.0, r_cb.matrix(), &j_b.fixed_rows::<3>(0), 0.0);
         j_c.fixed_rows_mut::<3>(3)
-            .copy_from(&(r_cb.matrix() * j_b.fixed_rows::<3>(3)));
+            .gemm(1.0, r_cb.matrix(), &j_b.fixed_rows::<3>(3), 0.0);
 
         let (l, target) = match self.image_point(model, kinematics, target_b) {
             Some((x, y, z)) => {
@@ -105,9 +106,10 @@ impl CameraCenteringTask {
                 (l, [w.x, w.y])
             }
         };
-        let j = l * j_c;
+        let mut jacobian = DMatrix::zeros(2, n);
+        jacobian.gemm(1.0, &l, &j_c, 0.0); // L J_c
         Rows::equality(
-            DMatrix::from_fn(2, n, |r, c| j[(r, c)]),
+            jacobian,
             DVector::from_column_slice(&target),
             DVector::from_element(2, self.weight),
         )

@@ -68,14 +68,19 @@ impl JointPositionBarrier {
 
 impl Barrier for JointPositionBarrier {
     fn velocity_bounds(&self, q: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
-        let lower = q.zip_map(&self.q_min, |q, lo| -self.gamma * (q - lo));
-        let upper = q.zip_map(&self.q_max, |q, hi| self.gamma * (hi - q));
+        let mut lower = q.zip_map(&self.q_min, |q, lo| -self.gamma * (q - lo));
+        let mut upper = q.zip_map(&self.q_max, |q, hi| self.gamma * (hi - q));
         // Unlimited joints: −∞·… would give NaN when q is also infinite; keep ±∞.
-        let or = |fallback: f64| move |v: f64| if v.is_nan() { fallback } else { v };
-        (
-            lower.map(or(f64::NEG_INFINITY)),
-            upper.map(or(f64::INFINITY)),
-        )
+        let or = |fallback: f64| {
+            move |v: &mut f64| {
+                if v.is_nan() {
+                    *v = fallback
+                }
+            }
+        };
+        lower.apply(or(f64::NEG_INFINITY));
+        upper.apply(or(f64::INFINITY));
+        (lower, upper)
     }
 }
 
@@ -115,14 +120,12 @@ impl<B: Barrier> JointLimitBox<B> {
 
     /// This tick's box at joint positions q.
     pub fn joint_box(&self, q: &DVector<f64>) -> JointBox {
-        let (cbf_lo, cbf_hi) = self.barrier.velocity_bounds(q);
-        let n = q.len();
-        let mut lower = DVector::zeros(n);
-        let mut upper = DVector::zeros(n);
-        for i in 0..n {
+        // The barrier's bounds, narrowed in place to the box.
+        let (mut lower, mut upper) = self.barrier.velocity_bounds(q);
+        for i in 0..q.len() {
             let vmax = self.velocity_max[i];
-            let up = cbf_hi[i].min(vmax);
-            let lo = cbf_lo[i].max(-vmax);
+            let up = upper[i].min(vmax);
+            let lo = lower[i].max(-vmax);
             // Keep it non-empty: a joint out of range by more than the barrier can undo at
             // full speed gets the box [vmax, vmax] (or [−vmax, −vmax]): back at the limit speed.
             lower[i] = lo.min(vmax);
