@@ -112,9 +112,10 @@ enum Rule {
     Bland,
 }
 
-/// The vectors and matrices of one solve, sized once for the problem: the loop
-/// allocates nothing per iteration (at n = 9 an allocation costs as much as a small
-/// factorisation step).
+/// The vectors and matrices of a solve, sized for the problem and kept (in a
+/// [`Scratch`]) for the next solve of the same shape: neither the loop nor the next
+/// tick allocates (at n = 9 an allocation costs as much as a small factorisation
+/// step).
 struct Buffers {
     /// The working set's optimum.
     target: DVector<f64>,

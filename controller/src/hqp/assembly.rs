@@ -79,8 +79,11 @@ impl HigherLevels {
         self.inequality_lower.clear();
         self.inequality_upper.clear();
         self.pinned_joints.clear();
-        self.pinned_joints
-            .extend((0..n).filter(|&j| joint_box.lower[j] == joint_box.upper[j]));
+        for j in 0..n {
+            if joint_box.lower[j] == joint_box.upper[j] {
+                self.pinned_joints.push(j);
+            }
+        }
         if self.anchor.len() != n {
             self.anchor = DVector::zeros(n);
         }

@@ -133,14 +133,18 @@ impl LevelProblem {
     pub fn set_task(&mut self, joint_box: &JointBox, higher: &HigherLevels, rows: &Rows) {
         let n = joint_box.dim();
         let m = rows.dim();
+        // Each row is an equality, an inequality with a slack, or free (both bounds
+        // infinite: it costs nothing and is left out).
         self.equality_rows.clear();
-        self.equality_rows
-            .extend((0..m).filter(|&r| rows.lower[r] == rows.upper[r]));
         self.slack_rows.clear();
-        self.slack_rows.extend((0..m).filter(|&r| {
-            rows.lower[r] != rows.upper[r]
-                && (rows.lower[r].is_finite() || rows.upper[r].is_finite())
-        }));
+        for r in 0..m {
+            let (lower, upper) = (rows.lower[r], rows.upper[r]);
+            if lower == upper {
+                self.equality_rows.push(r);
+            } else if lower.is_finite() || upper.is_finite() {
+                self.slack_rows.push(r);
+            }
+        }
         let slacks = self.slack_rows.len();
         let dim = n + slacks;
         self.set_shared(joint_box, higher, dim, slacks);

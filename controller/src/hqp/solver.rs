@@ -2,7 +2,9 @@
 //!
 //! By default every level is solved by the exact active-set method of
 //! [`super::active_set`] (the 100 Hz path calls no general QP solver), warm-started
-//! from the bounds the same level held at the previous tick. With
+//! from the bounds the same level held at the previous tick. Each level keeps its
+//! problem and the solve's storage from one tick to the next, refilled in place, so a
+//! tick allocates only what it returns (the command and the level reports). With
 //! [`HqpSettings::active_set`] off, every level goes to Clarabel (interior point)
 //! instead: the reference the property tests compare against. One Clarabel solver is
 //! kept per level; when the next tick's level has the same structure its numbers are
@@ -317,9 +319,8 @@ impl HqpSolver {
                     higher.fix(&level.rows, &qdot);
                     let slack = row_slack(&level.rows, higher.last_product());
                     let slack_cost = 0.5
-                        * slack
-                            .iter()
-                            .zip(level.rows.weight.iter())
+                        * (slack.as_slice().iter())
+                            .zip(level.rows.weight.as_slice())
                             .map(|(w, q)| q * w * w)
                             .sum::<f64>();
                     reports.push(LevelReport {
