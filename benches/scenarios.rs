@@ -77,8 +77,8 @@ fn load() -> String {
 fn scenarios(rrd_dir: &Path) {
     println!("\nwhole closed loop, every bundled scenario (its own seed), single thread");
     println!(
-        "  {:<16} {:>8} {:>12} {:>12}",
-        "scenario", "sim s", "RTF no rec", "RTF rec"
+        "  {:<16} {:>8} {:>12} {:>12} {:>11} {:>8}",
+        "scenario", "sim s", "RTF no rec", "RTF rec", "steps/tick", "finer"
     );
     let (mut plain, mut recorded) = (Profile::default(), Profile::default());
     for path in bundled() {
@@ -86,11 +86,14 @@ fn scenarios(rrd_dir: &Path) {
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         let without = run(&scenario, None);
         let with = run(&scenario, Some(&rrd_dir.join(format!("{name}.rrd"))));
+        let (steps, finer) = without.profile.steps();
         println!(
-            "  {name:<16} {:>8.1} {:>11.1}× {:>11.1}×",
+            "  {name:<16} {:>8.1} {:>11.1}× {:>11.1}× {:>11.2} {:>7.1}%",
             without.simulated_s,
             without.real_time_factor(),
-            with.real_time_factor()
+            with.real_time_factor(),
+            steps,
+            100.0 * finer
         );
         plain.extend(&without.profile);
         recorded.extend(&with.profile);

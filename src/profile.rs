@@ -22,6 +22,8 @@ pub const STAGES: [&str; 8] = [
 #[derive(Debug, Clone, Default)]
 pub struct Profile {
     ticks: Vec<[f64; STAGES.len()]>,
+    /// Physics steps per tick.
+    steps: Vec<usize>,
 }
 
 /// One stage's statistics over a run's ticks, µs.
@@ -50,11 +52,23 @@ impl Profile {
             plant.physics_s,
             recording_s,
         ]);
+        self.steps.push(plant.physics_steps);
     }
 
     /// Appends another run's ticks.
     pub fn extend(&mut self, other: &Profile) {
         self.ticks.extend_from_slice(&other.ticks);
+        self.steps.extend_from_slice(&other.steps);
+    }
+
+    /// Mean physics steps per tick, and the share of ticks that took more than the
+    /// fewest any tick took (the ticks stepped finer near a contact).
+    pub fn steps(&self) -> (f64, f64) {
+        let n = self.steps.len().max(1) as f64;
+        let fewest = self.steps.iter().copied().min().unwrap_or(0);
+        let mean = self.steps.iter().sum::<usize>() as f64 / n;
+        let finer = self.steps.iter().filter(|&&s| s > fewest).count() as f64 / n;
+        (mean, finer)
     }
 
     /// Statistics of the stage named `stage` (one of [`STAGES`]).
@@ -122,6 +136,12 @@ impl Profile {
                 100.0 * s.mean_us / total.mean_us.max(1e-12)
             );
         }
+        let (mean, finer) = self.steps();
+        let _ = writeln!(
+            out,
+            "  physics steps per tick: {mean:.2} on average; {:.1}% of ticks stepped finer near a contact",
+            100.0 * finer
+        );
         out
     }
 }

@@ -72,6 +72,8 @@ pub struct StageTimes {
     pub perception_s: f64,
     /// Gripper and scissors, actuation and the physics steps with F/T sampling.
     pub physics_s: f64,
+    /// Physics steps the tick took (more while the robot is near something it can touch).
+    pub physics_steps: usize,
 }
 
 impl Plant {
@@ -194,7 +196,7 @@ impl Plant {
         }
         self.world.set_command(actuation.qdot);
         self.world.set_head_command(actuation.head_qdot);
-        self.world.step_tick();
+        self.times.physics_steps = self.world.step_tick();
         self.times.operator_s = (reacted - started).as_secs_f64();
         self.times.perception_s = (perceived - reacted).as_secs_f64();
         self.times.physics_s = perceived.elapsed().as_secs_f64();

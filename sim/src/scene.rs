@@ -296,8 +296,9 @@ pub struct PhysicsSpec {
     pub dt_s: f64,
     /// Physics steps per control tick (default 2: Ts = 10 ms).
     pub steps_per_tick: usize,
-    /// While the robot or the tool is near something it can touch (a contact pair in
-    /// Rapier's narrow phase), each step is split into this many (default 2: 2.5 ms).
+    /// While the robot or the tool is near something it can touch (within Rapier's
+    /// 2 cm prediction distance: their contact pair has manifold points), each step is
+    /// split into this many (default 2: 2.5 ms).
     /// A brushed leaf then swings back as it does at 1 ms steps; at 5 ms it was kicked
     /// farther and hid the stem on more seeds. At 10 ms it is no longer felt.
     pub contact_substeps: usize,

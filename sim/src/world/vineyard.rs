@@ -327,9 +327,10 @@ impl VineyardWorld {
     }
 
     /// One control tick: `steps_per_tick` physics steps (`contact_substeps` times as
-    /// many while the robot or the tool has a contact pair) with actuation, the hand's
-    /// push and F/T sampling, then the F/T reading of the tick.
-    pub fn step_tick(&mut self) {
+    /// many while the robot or the tool is within 2 cm of something it can touch) with actuation, the hand's
+    /// push and F/T sampling, then the F/T reading of the tick. Returns the number of
+    /// steps it took.
+    pub fn step_tick(&mut self) -> usize {
         let spec = &self.scene.physics;
         let steps = if self.robot_near_contact() {
             spec.steps_per_tick * spec.contact_substeps
@@ -364,10 +365,13 @@ impl VineyardWorld {
         }
         self.last_ft = self.ft.read(self.scene.tick_s());
         self.time_s += self.scene.tick_s();
+        steps
     }
 
-    /// Whether a robot link or the tool has a contact pair with anything (their boxes,
-    /// widened by the prediction distance, overlap): the next tick is stepped finer.
+    /// Whether a robot link or the tool is within Rapier's prediction distance (2 cm) of
+    /// anything it can touch (their contact pair has manifold points): the next tick is
+    /// stepped finer. Two centimetres is more than the robot moves in a tick; a pair
+    /// whose boxes merely overlap (a tool beside a bunch, 30 % of all ticks) is not near.
     fn robot_near_contact(&self) -> bool {
         let robot = |c: ColliderHandle| {
             self.physics
@@ -378,7 +382,10 @@ impl VineyardWorld {
         self.physics
             .narrow_phase
             .contact_pairs()
-            .any(|pair| robot(pair.collider1) != robot(pair.collider2))
+            .any(|pair| {
+                robot(pair.collider1) != robot(pair.collider2)
+                    && pair.manifolds().iter().any(|m| !m.points.is_empty())
+            })
     }
 
     /// Encoders of the chain: (q, q̇).
