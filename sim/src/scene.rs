@@ -315,8 +315,13 @@ pub struct PhysicsSpec {
     /// negative: never). Rapier's own default, 0.05 m/s for 0.5 s, froze a bunch
     /// swinging a few degrees in mid-swing.
     pub sleep_below_m_s: f64,
-    /// See `sleep_below_m_s`, s (default 1).
+    /// See `sleep_below_m_s` and `rest_within_m`, s (default 1).
     pub sleep_after_s: f64,
+    /// A bunch or leaf also sleeps once every point of it has stayed within this of
+    /// where it was for `sleep_after_s`, m (default 2e-4; negative: never). Resting on
+    /// their joints they tremble by micrometres per step, which Rapier's speed test
+    /// (`sleep_below_m_s`) reads as motion; a swing leaves its pose within a period.
+    pub rest_within_m: f64,
 }
 
 impl Default for PhysicsSpec {
@@ -329,6 +334,7 @@ impl Default for PhysicsSpec {
             settle_ticks: 5,
             sleep_below_m_s: 1e-4,
             sleep_after_s: 1.0,
+            rest_within_m: 2e-4,
         }
     }
 }
@@ -526,6 +532,7 @@ impl PhysicsSpec {
         c.at_least("solver_iterations", self.solver_iterations as u64, 1);
         c.at_least("settle_ticks", self.settle_ticks as u64, 1);
         c.finite("sleep_below_m_s", &[self.sleep_below_m_s]);
+        c.finite("rest_within_m", &[self.rest_within_m]);
         c.positive("sleep_after_s", self.sleep_after_s);
         c.finish()
     }

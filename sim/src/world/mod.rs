@@ -4,6 +4,7 @@
 //! * [`link_tree`] — forward kinematics of the prepared URDF's link tree.
 //! * [`robot`] — the robot as kinematic link bodies driven by joint velocities, its
 //!   encoders, and the tool as a dynamic body on the F/T sensor's fixed joint.
+//! * [`rest`] — bunches and leaves at rest go to sleep.
 //! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
 //!   scissors, stepped per control tick.
 
@@ -11,6 +12,7 @@
 //!   models and the judge.
 
 mod link_tree;
+mod rest;
 pub mod robot;
 pub mod truth;
 pub mod urdf_prep;

@@ -4,13 +4,14 @@
 //! Collider `user_data` carries what a segmentation camera reports: the class in the
 //! low byte ([`Class`]) and the instance (bunch or leaf index + 1) above it.
 
-use nalgebra::{DVector, Isometry3, Point3, Vector3};
+use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
 use rapier3d::parry::query;
 use rapier3d::prelude::*;
 use vinebench_controller::ft::Payload;
 use vinebench_controller::params::ParamError;
 use vinebench_controller::spatial::Wrench;
 
+use super::rest::RestWatch;
 use super::robot::SimRobot;
 use super::truth::Truth;
 use crate::adapter::{from_pose, from_vec, to_pose, to_vec};
@@ -188,6 +189,7 @@ pub struct VineyardWorld {
     last_ft: Wrench,
     hand: Option<Hand>,
     held: Option<(usize, ImpulseJointHandle)>,
+    rest: RestWatch,
     time_s: f64,
 }
 
@@ -245,6 +247,7 @@ impl VineyardWorld {
             last_ft: Wrench::zeros(),
             hand: None,
             held: None,
+            rest: RestWatch::default(),
             time_s: 0.0,
         };
         // Settling ticks, so that the sensors have a steady reading at t = 0 (an empty
@@ -253,6 +256,13 @@ impl VineyardWorld {
             world.step_tick();
         }
         world.time_s = 0.0;
+        let watched: Vec<RigidBodyHandle> = world
+            .bunches
+            .iter()
+            .map(|b| b.body)
+            .chain(world.leaves.iter().copied())
+            .collect();
+        world.rest = RestWatch::new(&world.physics, &watched, 0.0);
         Ok(world)
     }
 
@@ -365,6 +375,10 @@ impl VineyardWorld {
         }
         self.last_ft = self.ft.read(self.scene.tick_s());
         self.time_s += self.scene.tick_s();
+        // A held bunch moves with the tool, which never sleeps.
+        let held = self.held.map(|(i, _)| self.bunches[i].body);
+        self.rest
+            .after_tick(&mut self.physics, &self.scene.physics, self.time_s, held);
         steps
     }
 
@@ -379,13 +393,10 @@ impl VineyardWorld {
                 .get(c)
                 .is_some_and(|c| matches!(Class::decode(c.user_data).0, Class::Robot | Class::Tool))
         };
-        self.physics
-            .narrow_phase
-            .contact_pairs()
-            .any(|pair| {
-                robot(pair.collider1) != robot(pair.collider2)
-                    && pair.manifolds().iter().any(|m| !m.points.is_empty())
-            })
+        self.physics.narrow_phase.contact_pairs().any(|pair| {
+            robot(pair.collider1) != robot(pair.collider2)
+                && pair.manifolds().iter().any(|m| !m.points.is_empty())
+        })
     }
 
     /// Encoders of the chain: (q, q̇).
@@ -696,9 +707,14 @@ fn add_bunch(
     let com_local = berry_centres.iter().sum::<Vector3<f64>>() / berry_centres.len() as f64;
     let r = 0.5 * spec.cluster_radius_m;
     let inertia = 0.4 * spec.mass_kg * r * r;
+    // The seeded berries put the centre of mass a little off the peduncle's axis: the
+    // bunch hangs with it plumb below the attachment, at rest (built with the axis
+    // vertical, it swung by centimetres from t = 0 and never came to rest).
+    let plumb = UnitQuaternion::rotation_between(&com_local, &-Vector3::z())
+        .unwrap_or_else(UnitQuaternion::identity);
     let body = physics.bodies.insert(
         RigidBodyBuilder::dynamic()
-            .translation(to_vec(&attachment))
+            .pose(to_pose(&Isometry3::from_parts(attachment.into(), plumb)))
             .additional_mass_properties(MassProperties::new(
                 to_vec(&com_local),
                 spec.mass_kg as Real,
@@ -873,8 +889,7 @@ mod tests {
             ..Scene::default()
         };
         let mut world = VineyardWorld::new(&scene, 1).unwrap();
-        let body = world.bunches[0].body;
-        world.physics.bodies[body].set_angvel(Vector::new(0.15, 0.0, 0.0), true);
+        push(&mut world, 0, 0.3);
         (0..400)
             .map(|_| {
                 world.step_tick();
@@ -887,6 +902,7 @@ mod tests {
     fn a_swinging_bunch_swings_on_as_if_it_could_not_sleep() {
         let never = swing(PhysicsSpec {
             sleep_below_m_s: -1.0,
+            rest_within_m: -1.0,
             ..PhysicsSpec::default()
         });
         let default = swing(PhysicsSpec::default());
@@ -918,6 +934,120 @@ mod tests {
         assert!(
             gap(&never, &rapier) > 1e-3,
             "the test should see a frozen swing"
+        );
+    }
+
+    /// Sets bunch `i` swinging about the x axis through its attachment at `rate_rad_s`
+    /// (the centre of mass moving with the swing, as a push would leave it).
+    fn push(world: &mut VineyardWorld, i: usize, rate_rad_s: f64) {
+        let attachment = Vector3::from(world.bunches[i].spec.attachment_m);
+        let arm = world.bunches[i].cluster_center_w(&world.physics) - attachment;
+        let omega = Vector3::new(rate_rad_s, 0.0, 0.0);
+        let rb = &mut world.physics.bodies[world.bunches[i].body];
+        rb.set_angvel(to_vec(&omega), true);
+        rb.set_linvel(to_vec(&omega.cross(&arm)), true);
+    }
+
+    /// A scene of bunches and leaves, none near the robot.
+    fn quiet_scene(physics: PhysicsSpec) -> VineyardWorld {
+        let first = Bunch::default();
+        let scene = Scene {
+            physics,
+            bunch: (0..3)
+                .map(|i| Bunch {
+                    attachment_m: [0.45, -0.75 - 0.16 * i as f64, 1.62],
+                    ..first.clone()
+                })
+                .collect(),
+            leaf: (0..4)
+                .map(|i| Leaf {
+                    pose: crate::scene::PoseSpec {
+                        xyz: [0.24, -0.70 - 0.08 * i as f64, 1.50],
+                        rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+                    },
+                    ..Leaf::default()
+                })
+                .collect(),
+            ..Scene::default()
+        };
+        VineyardWorld::new(&scene, 3).unwrap()
+    }
+
+    /// The seeded berries put a bunch's centre of mass off its peduncle's axis; built
+    /// plumb, it hangs still from the start (it used to swing by centimetres).
+    #[test]
+    fn a_bunch_hangs_plumb_and_still_from_the_start() {
+        let mut world = quiet_scene(PhysicsSpec {
+            sleep_below_m_s: -1.0,
+            rest_within_m: -1.0,
+            ..PhysicsSpec::default()
+        });
+        let start: Vec<Vector3<f64>> = (0..3)
+            .map(|i| world.bunches[i].cluster_center_w(&world.physics))
+            .collect();
+        for i in 0..3 {
+            let attachment = Vector3::from(world.bunches[i].spec.attachment_m);
+            let below = start[i] - attachment;
+            assert!(
+                below.xy().norm() < 1e-6 && below.z < -0.05,
+                "bunch {i}'s centre of mass is not plumb below its attachment: {below:?}"
+            );
+        }
+        let mut farthest: f64 = 0.0;
+        for _ in 0..200 {
+            world.step_tick();
+            for (i, s) in start.iter().enumerate() {
+                farthest =
+                    farthest.max((world.bunches[i].cluster_center_w(&world.physics) - s).norm());
+            }
+        }
+        assert!(farthest < 1e-6, "a bunch moved by {farthest} m in 2 s");
+    }
+
+    /// Nothing touches them: every bunch and leaf is asleep within 2 s; a push wakes a
+    /// bunch, which swings and falls asleep again once its swing has died down.
+    #[test]
+    fn untouched_bunches_and_leaves_fall_asleep_and_a_push_wakes_them() {
+        let mut world = quiet_scene(PhysicsSpec::default());
+        let bodies: Vec<RigidBodyHandle> = world
+            .bunches
+            .iter()
+            .map(|b| b.body)
+            .chain(world.leaves.iter().copied())
+            .collect();
+        let asleep = |w: &VineyardWorld| {
+            bodies
+                .iter()
+                .filter(|&&b| w.physics.bodies[b].is_sleeping())
+                .count()
+        };
+        for _ in 0..200 {
+            world.step_tick();
+        }
+        assert_eq!(
+            asleep(&world),
+            bodies.len(),
+            "everything untouched sleeps within 2 s"
+        );
+        let pushed = world.bunches[1].body;
+        push(&mut world, 1, 0.05);
+        let before = world.bunches[1].cluster_center_w(&world.physics);
+        world.step_tick();
+        world.step_tick();
+        assert!(
+            !world.physics.bodies[pushed].is_sleeping(),
+            "the push woke the bunch"
+        );
+        let moved = (world.bunches[1].cluster_center_w(&world.physics) - before).norm();
+        assert!(moved > 1e-4, "the pushed bunch swings ({moved} m in 20 ms)");
+        // The swing (about 1 mm) decays at about 5 % per second.
+        for _ in 0..6000 {
+            world.step_tick();
+        }
+        assert_eq!(
+            asleep(&world),
+            bodies.len(),
+            "the swing died down and it slept again"
         );
     }
 }

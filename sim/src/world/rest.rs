@@ -1,0 +1,129 @@
+//! Bunches and leaves at rest go to sleep, so that what nothing touches costs nothing.
+//!
+//! Rapier puts a body to sleep when its farthest point moved slower than a threshold at
+//! every step for a while. A bunch on its cane joint or a leaf on its hinge, solved with
+//! one iteration, never passes that test at rest: the joint's correction makes it
+//! tremble by some micrometres per step, around a pose it does not leave. Raising the
+//! threshold until the trembling passes (Rapier's default, 0.05 m/s) froze real swings
+//! of a few degrees. This watch asks instead whether the body *left* a pose: every point
+//! of it stayed within `rest_within_m` of where it was, for `sleep_after_s`. A swing
+//! leaves its pose twice a period; a trembling body never does.
+//!
+//! A sleeping body wakes as Rapier wakes it: when something starts touching it, or a
+//! joint is added to or removed from it (a grasp, a cut).
+
+use nalgebra::Isometry3;
+use rapier3d::prelude::*;
+
+use crate::adapter::from_pose;
+use crate::scene::PhysicsSpec;
+
+/// One watched body.
+#[derive(Debug, Clone)]
+struct Watched {
+    body: RigidBodyHandle,
+    /// How far its farthest collider point lies from the body's origin, m.
+    extent_m: f64,
+    /// Where it was when its current stay began.
+    anchor: Isometry3<f64>,
+    /// When its current stay began, s.
+    since_s: f64,
+}
+
+/// Watches bodies for rest and puts them to sleep.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct RestWatch {
+    watched: Vec<Watched>,
+}
+
+impl RestWatch {
+    /// Watches `bodies` from time `now_s`.
+    pub fn new(physics: &PhysicsWorld, bodies: &[RigidBodyHandle], now_s: f64) -> Self {
+        let watched = bodies
+            .iter()
+            .filter_map(|&body| {
+                let rb = physics.bodies.get(body)?;
+                Some(Watched {
+                    body,
+                    extent_m: extent_m(physics, rb),
+                    anchor: from_pose(rb.position()),
+                    since_s: now_s,
+                })
+            })
+            .collect();
+        Self { watched }
+    }
+
+    /// After a tick that ended at `now_s`: a body that has stayed within
+    /// `spec.rest_within_m` of its anchor for `spec.sleep_after_s` is put to sleep; one
+    /// that left it starts a new stay where it is now. `except` (a held bunch) is not
+    /// put to sleep.
+    pub fn after_tick(
+        &mut self,
+        physics: &mut PhysicsWorld,
+        spec: &PhysicsSpec,
+        now_s: f64,
+        except: Option<RigidBodyHandle>,
+    ) {
+        if spec.rest_within_m < 0.0 {
+            return;
+        }
+        for w in &mut self.watched {
+            let Some(rb) = physics.bodies.get_mut(w.body) else {
+                continue;
+            };
+            let pose = from_pose(rb.position());
+            if rb.is_sleeping()
+                || Some(w.body) == except
+                || farthest_move_m(&w.anchor, &pose, w.extent_m) > spec.rest_within_m
+            {
+                w.anchor = pose;
+                w.since_s = now_s;
+            } else if now_s - w.since_s >= spec.sleep_after_s {
+                rb.sleep();
+            }
+        }
+    }
+}
+
+/// An upper bound on how far any point within `extent_m` of the body's origin moved
+/// between the two poses, m.
+fn farthest_move_m(from: &Isometry3<f64>, to: &Isometry3<f64>, extent_m: f64) -> f64 {
+    let turned_rad = from.rotation.angle_to(&to.rotation);
+    (to.translation.vector - from.translation.vector).norm()
+        + 2.0 * (0.5 * turned_rad).sin() * extent_m
+}
+
+/// The distance from the body's origin of its colliders' farthest points (through
+/// their bounding spheres), m.
+fn extent_m(physics: &PhysicsWorld, rb: &RigidBody) -> f64 {
+    rb.colliders()
+        .iter()
+        .filter_map(|&c| physics.colliders.get(c))
+        .map(|c| {
+            let local = c.position_wrt_parent().copied().unwrap_or_default();
+            let sphere = c.shape().compute_bounding_sphere(&local);
+            f64::from(sphere.center.length() + sphere.radius)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn the_farthest_point_bound_adds_the_turn_at_the_extent() {
+        let from = Isometry3::identity();
+        let shifted = Isometry3::translation(0.003, 0.0, 0.004);
+        assert!((farthest_move_m(&from, &shifted, 1.0) - 0.005).abs() < 1e-15);
+        // A quarter turn moves a point 0.2 m from the axis by 0.2·√2.
+        let turned = Isometry3::from_parts(
+            Default::default(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
+        );
+        let expected = 0.2 * std::f64::consts::SQRT_2;
+        assert!((farthest_move_m(&from, &turned, 0.2) - expected).abs() < 1e-12);
+    }
+}
