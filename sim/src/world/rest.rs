@@ -9,6 +9,9 @@
 //! of it stayed within `rest_within_m` of where it was, for `sleep_after_s`. A swing
 //! leaves its pose twice a period; a trembling body never does.
 //!
+//! Only a body that touches nothing but the fixed scene is put to sleep: a bunch lying
+//! on another in the container, put to sleep while the other was simulated, was thrown
+//! out of it half a metre when woken. Such piles sleep by Rapier's own rule, together.
 //! A sleeping body wakes as Rapier wakes it: when something starts touching it, or a
 //! joint is added to or removed from it (a grasp, a cut).
 
@@ -79,11 +82,40 @@ impl RestWatch {
             {
                 w.anchor = pose;
                 w.since_s = now_s;
-            } else if now_s - w.since_s >= spec.sleep_after_s {
-                rb.sleep();
+            } else if now_s - w.since_s >= spec.sleep_after_s
+                && !near_a_body_that_moves(physics, w.body)
+            {
+                if let Some(rb) = physics.bodies.get_mut(w.body) {
+                    rb.sleep();
+                }
             }
         }
     }
+}
+
+/// Whether any collider of `body` is within Rapier's prediction distance of a collider
+/// of another body that is not fixed (its contact pair has manifold points).
+fn near_a_body_that_moves(physics: &PhysicsWorld, body: RigidBodyHandle) -> bool {
+    let Some(rb) = physics.bodies.get(body) else {
+        return false;
+    };
+    let moves = |c: ColliderHandle| {
+        physics
+            .colliders
+            .get(c)
+            .and_then(|c| c.parent())
+            .is_some_and(|p| p != body && physics.bodies.get(p).is_some_and(|b| !b.is_fixed()))
+    };
+    rb.colliders().iter().any(|&c| {
+        physics.narrow_phase.contact_pairs_with(c).any(|pair| {
+            let other = if pair.collider1 == c {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            moves(other) && pair.manifolds().iter().any(|m| !m.points.is_empty())
+        })
+    })
 }
 
 /// An upper bound on how far any point within `extent_m` of the body's origin moved

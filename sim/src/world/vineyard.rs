@@ -1050,4 +1050,39 @@ mod tests {
             "the swing died down and it slept again"
         );
     }
+
+    /// Bunches cut one after another over the container pile up in it and stay there,
+    /// put to sleep or not (a bunch put to sleep on another that was still settling
+    /// was thrown out of the container when it woke).
+    #[test]
+    fn bunches_dropped_on_one_another_stay_in_the_container() {
+        let first = Bunch::default();
+        let scene = Scene {
+            bunch: (0..3)
+                .map(|i| Bunch {
+                    attachment_m: [0.18 + 0.03 * i as f64, -0.75 + 0.02 * i as f64, 0.9],
+                    ..first.clone()
+                })
+                .collect(),
+            ..Scene::default()
+        };
+        let mut world = VineyardWorld::new(&scene, 5).unwrap();
+        for i in 0..3 {
+            let cane = world.bunches[i].cane_joint.take().unwrap();
+            world.physics.impulse_joints.remove(cane, true);
+            for _ in 0..300 {
+                world.step_tick();
+            }
+        }
+        for _ in 0..1000 {
+            world.step_tick();
+        }
+        for i in 0..3 {
+            assert!(
+                world.in_container(i),
+                "bunch {i} at {:?}",
+                world.bunches[i].cluster_center_w(&world.physics)
+            );
+        }
+    }
 }
