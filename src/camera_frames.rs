@@ -113,12 +113,18 @@ fn log_depth_and_segmentation(
         &rr::DepthImage::from_data_type_and_bytes(depth, size, rr::ChannelDatatype::F32)
             .with_meter(1.0),
     )?;
-    let seg = le_bytes(&frame.segmentation, |s| (s & 0xff).to_le_bytes());
+    // The class is the low byte (the instance, in the high byte, is not shown): one
+    // byte per pixel, half of what u16 pixels cost to batch, compress and write.
+    let seg: Vec<u8> = frame
+        .segmentation
+        .iter()
+        .map(|s| (s & 0xff) as u8)
+        .collect();
     rec.log(
         format!("{base}/segmentation"),
         &rr::SegmentationImage::new(
             seg,
-            rr::components::ImageFormat::segmentation(size, rr::ChannelDatatype::U16),
+            rr::components::ImageFormat::segmentation(size, rr::ChannelDatatype::U8),
         ),
     )
 }

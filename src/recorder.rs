@@ -38,7 +38,7 @@ use crate::error::BenchError;
 
 /// The Rerun names the recorder uses, as `rerun::…` would give them.
 pub(crate) mod rr {
-    pub use re_sdk::{RecordingStream, RecordingStreamBuilder, RecordingStreamError};
+    pub use re_sdk::{AsComponents, RecordingStream, RecordingStreamBuilder, RecordingStreamError};
     pub use re_sdk_types::archetypes::*;
     pub use re_sdk_types::components;
     pub use re_sdk_types::components::{Color, TextLogLevel};
@@ -120,6 +120,12 @@ fn transform(x: &Isometry3<f64>) -> rr::Transform3D {
     )
 }
 
+/// A pose as the f32 values its transform is logged with.
+fn pose_key(x: &Isometry3<f64>) -> [f32; 7] {
+    let (t, q) = (x.translation.vector, x.rotation.coords);
+    [t.x, t.y, t.z, q.x, q.y, q.z, q.w].map(|v| v as f32)
+}
+
 type LogResult = Result<(), rr::RecordingStreamError>;
 
 /// Writes one run's recording.
@@ -145,6 +151,8 @@ pub struct Recorder {
     frames_error: Option<String>,
     queries: u32,
     ticks: i64,
+    /// What each geometry entity last showed (see [`Recorder::log_if_changed`]).
+    shown: std::collections::HashMap<String, Vec<f32>>,
 }
 
 /// Points of the TCP path per entity `world/tcp_path/<k>`: each geometry frame re-logs
@@ -165,11 +173,14 @@ struct ScalarColumns {
 }
 
 impl ScalarColumns {
-    fn push(&mut self, entity: impl Into<String>, tick: i64, time_s: f64, value: f64) {
-        self.series
-            .entry(entity.into())
-            .or_default()
-            .push((tick, time_s, value));
+    fn push(&mut self, entity: &str, tick: i64, time_s: f64, value: f64) {
+        match self.series.get_mut(entity) {
+            Some(rows) => rows.push((tick, time_s, value)),
+            None => {
+                self.series
+                    .insert(entity.to_owned(), vec![(tick, time_s, value)]);
+            }
+        }
     }
 
     /// Sends every buffered row and empties the buffer.
@@ -233,6 +244,7 @@ impl Recorder {
             frames_error: None,
             queries: 0,
             ticks: 0,
+            shown: std::collections::HashMap::new(),
         };
         let truth = run.truth();
         recorder
@@ -304,7 +316,42 @@ impl Recorder {
             .log_static("world", &rr::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         self.log_pergola(truth)?;
         self.log_container(truth)?;
+        self.log_leaf_shapes(truth)?;
+        self.log_pinholes()?;
         self.log_robot_shapes(truth)
+    }
+
+    /// Each leaf's box, in the leaf's frame (its pose is logged with the geometry).
+    fn log_leaf_shapes(&self, truth: &Truth) -> LogResult {
+        for (i, spec) in truth.scene().leaf.iter().enumerate() {
+            self.rec.log_static(
+                format!("world/leaf/{i}/shape"),
+                &rr::Boxes3D::from_sizes([[
+                    spec.size_m[0] as f32,
+                    spec.thickness_m as f32,
+                    spec.size_m[1] as f32,
+                ]])
+                .with_colors([rr::Color::from_rgb(40, 160, 60)]),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Each camera's intrinsics, under its image entity (its pose is logged with every
+    /// frame).
+    fn log_pinholes(&self) -> LogResult {
+        for (name, camera, _) in &self.cameras {
+            let (w, h) = (camera.spec.width_px as f32, camera.spec.height_px as f32);
+            self.rec.log_static(
+                format!("world/{name}/image"),
+                &rr::Pinhole::from_focal_length_and_resolution(
+                    [camera.fx as f32, camera.fy as f32],
+                    [w, h],
+                )
+                .with_camera_xyz(rr::components::ViewCoordinates::RDF),
+            )?;
+        }
+        Ok(())
     }
 
     fn log_pergola(&self, truth: &Truth) -> LogResult {
@@ -434,12 +481,12 @@ impl Recorder {
         let (tick, t) = (self.ticks - 1, r.time_s);
         let columns = &mut self.scalars;
         let speed = r.tcp_twist.fixed_rows::<3>(0).norm();
-        columns.push(
-            format!("plots/tcp_speed/{}", r.mode.letter()),
-            tick,
-            t,
-            speed,
-        );
+        let speed_entity = match r.mode {
+            Mode::Autonomous => "plots/tcp_speed/A",
+            Mode::Teleoperation => "plots/tcp_speed/T",
+            Mode::HandGuiding => "plots/tcp_speed/G",
+        };
+        columns.push(speed_entity, tick, t, speed);
         columns.push(
             "plots/tcp_speed_measured",
             tick,
@@ -447,10 +494,16 @@ impl Recorder {
             r.tcp_speed_measured_m_s,
         );
         columns.push("plots/mode", tick, t, mode_value(r.mode));
-        for (axis, k) in [("x", 0), ("y", 1), ("z", 2)] {
-            columns.push(format!("plots/wrench/f{axis}"), tick, t, r.wrench[k]);
+        const WRENCH: [&str; 3] = ["plots/wrench/fx", "plots/wrench/fy", "plots/wrench/fz"];
+        const OFFSET: [&str; 3] = [
+            "plots/operator_offset/x",
+            "plots/operator_offset/y",
+            "plots/operator_offset/z",
+        ];
+        for k in 0..3 {
+            columns.push(WRENCH[k], tick, t, r.wrench[k]);
             if let Some(o) = r.operator_offset {
-                columns.push(format!("plots/operator_offset/{axis}"), tick, t, o[k]);
+                columns.push(OFFSET[k], tick, t, o[k]);
             }
         }
         if let Some(e) = r.orientation_error_rad {
@@ -502,23 +555,22 @@ impl Recorder {
     }
 
     fn log_tcp(&mut self, r: &TickRecord) -> LogResult {
-        let rec = &self.rec;
-        rec.log("world/tcp", &transform(&r.tcp_w))?;
+        self.log_pose_if_moved("world/tcp".into(), &r.tcp_w)?;
         if let Some(x) = r.reference_w {
-            rec.log(
-                "world/tcp_target",
-                &rr::Points3D::new([v3(&x.translation.vector)])
+            let target = v3(&x.translation.vector);
+            self.log_if_changed("world/tcp_target".into(), &target, || {
+                rr::Points3D::new([target])
                     .with_radii([0.008])
-                    .with_colors([rr::Color::from_rgb(250, 200, 0)]),
-            )?;
+                    .with_colors([rr::Color::from_rgb(250, 200, 0)])
+            })?;
         }
         if let Some(g) = r.gaze_w {
-            rec.log(
-                "world/gaze",
-                &rr::Points3D::new([v3(&g)])
+            let gaze = v3(&g);
+            self.log_if_changed("world/gaze".into(), &gaze, || {
+                rr::Points3D::new([gaze])
                     .with_radii([0.012])
-                    .with_colors([rr::Color::from_rgb(80, 160, 255)]),
-            )?;
+                    .with_colors([rr::Color::from_rgb(80, 160, 255)])
+            })?;
         }
         if self.path_points.len() == PATH_CHUNK_POINTS {
             // The next chunk starts where this one ended, so the path has no gap.
@@ -536,47 +588,61 @@ impl Recorder {
         )
     }
 
-    fn log_robot(&self, truth: &Truth) -> LogResult {
+    /// Logs `archetype` at `entity` unless the entity already shows `key` (what it
+    /// was made from): the idle arm, the head at rest and sleeping bunches and leaves
+    /// are not re-logged every geometry frame (latest-at keeps them on screen).
+    fn log_if_changed<A: rr::AsComponents>(
+        &mut self,
+        entity: String,
+        key: &[f32],
+        archetype: impl FnOnce() -> A,
+    ) -> LogResult {
+        if self.shown.get(&entity).is_some_and(|shown| shown == key) {
+            return Ok(());
+        }
+        self.rec.log(entity.as_str(), &archetype())?;
+        self.shown.insert(entity, key.to_vec());
+        Ok(())
+    }
+
+    fn log_pose_if_moved(&mut self, entity: String, x: &Isometry3<f64>) -> LogResult {
+        let key = pose_key(x);
+        self.log_if_changed(entity, &key, || transform(x))
+    }
+
+    fn log_robot(&mut self, truth: &Truth) -> LogResult {
         for name in truth.link_names() {
             if let Some(x) = truth.frame_pose(name) {
-                self.rec
-                    .log(format!("world/robot/{name}"), &transform(&x))?;
+                self.log_pose_if_moved(format!("world/robot/{name}"), &x)?;
             }
         }
         if let Some(x) = truth.tool_pose() {
-            self.rec.log("world/robot/tool", &transform(&x))?;
+            self.log_pose_if_moved("world/robot/tool".into(), &x)?;
         }
         Ok(())
     }
 
-    fn log_bunches_and_leaves(&self, truth: &Truth) -> LogResult {
+    fn log_bunches_and_leaves(&mut self, truth: &Truth) -> LogResult {
         for (i, b) in truth.bunches().enumerate() {
             let berries: Vec<[f32; 3]> = b.berry_centres_w().iter().map(v3).collect();
-            self.rec.log(
-                format!("world/bunch/{i}/berries"),
-                &rr::Points3D::new(berries)
-                    .with_radii([b.spec().berry_radius_m as f32])
-                    .with_colors([rr::Color::from_rgb(110, 40, 120)]),
-            )?;
+            let radius = b.spec().berry_radius_m as f32;
+            let key: Vec<f32> = berries.iter().flatten().copied().collect();
+            self.log_if_changed(format!("world/bunch/{i}/berries"), &key, || {
+                rr::Points3D::new(berries.iter().copied())
+                    .with_radii([radius])
+                    .with_colors([rr::Color::from_rgb(110, 40, 120)])
+            })?;
             let (top, bottom) = b.peduncle_w();
-            self.rec.log(
-                format!("world/bunch/{i}/peduncle"),
-                &rr::LineStrips3D::new([[v3(&top), v3(&bottom)]])
-                    .with_colors([rr::Color::from_rgb(60, 140, 40)]),
-            )?;
+            let (top, bottom) = (v3(&top), v3(&bottom));
+            let key: Vec<f32> = top.iter().chain(&bottom).copied().collect();
+            self.log_if_changed(format!("world/bunch/{i}/peduncle"), &key, || {
+                rr::LineStrips3D::new([[top, bottom]])
+                    .with_colors([rr::Color::from_rgb(60, 140, 40)])
+            })?;
         }
-        for (i, spec) in truth.scene().leaf.iter().enumerate() {
+        for i in 0..truth.scene().leaf.len() {
             if let Some(x) = truth.leaf_pose(i) {
-                self.rec.log(format!("world/leaf/{i}"), &transform(&x))?;
-                self.rec.log(
-                    format!("world/leaf/{i}/shape"),
-                    &rr::Boxes3D::from_sizes([[
-                        spec.size_m[0] as f32,
-                        spec.thickness_m as f32,
-                        spec.size_m[1] as f32,
-                    ]])
-                    .with_colors([rr::Color::from_rgb(40, 160, 60)]),
-                )?;
+                self.log_pose_if_moved(format!("world/leaf/{i}"), &x)?;
             }
         }
         Ok(())
@@ -600,15 +666,6 @@ impl Recorder {
             };
             let base = format!("world/{name}");
             self.rec.log(base.as_str(), &transform(&view.x_wc))?;
-            let (w, h) = (camera.spec.width_px as f32, camera.spec.height_px as f32);
-            self.rec.log(
-                format!("{base}/image"),
-                &rr::Pinhole::from_focal_length_and_resolution(
-                    [camera.fx as f32, camera.fy as f32],
-                    [w, h],
-                )
-                .with_camera_xyz(rr::components::ViewCoordinates::RDF),
-            )?;
             let job = FrameJob {
                 tick: self.ticks - 1,
                 time_s,

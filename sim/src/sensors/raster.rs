@@ -11,6 +11,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
 use super::camera::{CameraView, Frame, PinholeCamera, PixelRect};
+use super::cylinder_ray;
 use crate::adapter::{from_vec, to_vec};
 use crate::world::Class;
 
@@ -236,9 +237,8 @@ fn shading(targets: &[Target], rays: &PixelRays, buffer: &DepthBuffer) -> Vec<f3
             };
             let ray = Ray::new(target.origin_local, target.to_local * dir);
             target
-                .shape
-                .cast_local_ray_and_get_normal(&ray, toi * 1.001 + 1e-6, true)
-                .map_or(0.0, |h| h.normal.dot(ray.dir).abs().min(1.0))
+                .cast_with_normal(&ray, toi * 1.001 + 1e-6)
+                .map_or(0.0, |(_, normal)| normal.dot(ray.dir).abs().min(1.0))
         })
         .collect()
 }
@@ -246,6 +246,8 @@ fn shading(targets: &[Target], rays: &PixelRays, buffer: &DepthBuffer) -> Vec<f3
 /// One primitive to draw, in the frame of the rays.
 struct Target<'a> {
     shape: &'a dyn Shape,
+    /// The shape, when it is a cylinder (cast in closed form, not by Parry's GJK).
+    cylinder: Option<Cylinder>,
     /// The segmentation value of its pixels (never 0: a shape's class is not None).
     segmentation: u16,
     aabb: Aabb,
@@ -256,6 +258,28 @@ struct Target<'a> {
     origin_local: Vector,
     /// World → shape-frame rotation, for the rays' directions.
     to_local: Matrix,
+}
+
+impl Target<'_> {
+    /// The ray parameter of the first hit of `ray` (in the shape's frame) within
+    /// `max_toi`.
+    fn cast(&self, ray: &Ray, max_toi: Real) -> Option<Real> {
+        match &self.cylinder {
+            Some(c) => cylinder_ray::cast(c, ray, max_toi).map(|(toi, _)| toi),
+            None => self.shape.cast_local_ray(ray, max_toi, true),
+        }
+    }
+
+    /// The first hit and the normal there.
+    fn cast_with_normal(&self, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
+        match &self.cylinder {
+            Some(c) => cylinder_ray::cast(c, ray, max_toi),
+            None => self
+                .shape
+                .cast_local_ray_and_get_normal(ray, max_toi, true)
+                .map(|hit| (hit.time_of_impact, hit.normal)),
+        }
+    }
 }
 
 /// The primitives of `shape` at `pose` the camera may see (a compound's parts each on
@@ -286,6 +310,7 @@ fn collect<'a>(
     let nearest = rays.origin.clamp(aabb.mins, aabb.maxs);
     targets.push(Target {
         shape,
+        cylinder: shape.as_cylinder().copied(),
         segmentation,
         aabb,
         covered,
@@ -365,7 +390,7 @@ fn fill(
             }
             let ray = Ray::new(target.origin_local, target.to_local * rays.dirs[i]);
             let limit = buffer.toi[i].min(max_toi);
-            if let Some(toi) = target.shape.cast_local_ray(&ray, limit, true) {
+            if let Some(toi) = target.cast(&ray, limit) {
                 if toi < buffer.toi[i] {
                     buffer.toi[i] = toi;
                     buffer.hit[i] = indexed.index;

@@ -1,0 +1,144 @@
+//! Ray–cylinder intersection in closed form, for the renderer.
+//!
+//! Parry casts rays on a cylinder by GJK on its support map, iteratively: for the
+//! robot's links, cylinders all, that was a quarter of a camera frame, and off by
+//! millimetres near the rims. A capped cylinder is the intersection of an infinite one
+//! (a quadratic in the ray parameter) and a slab (two planes), so the hit is the later
+//! of the two entries.
+
+use rapier3d::prelude::*;
+
+/// The ray parameter of the first point of `cylinder` (axis along local y, solid: a
+/// ray starting inside hits at 0) on `ray` (in the cylinder's frame) no farther than
+/// `max_toi`, and the outward normal there (zero for a ray starting inside).
+pub(crate) fn cast(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
+    let (o, d) = (ray.origin, ray.dir);
+    let (r, h) = (cylinder.radius, cylinder.half_height);
+    // Inside the infinite cylinder: a t² + b t + c ≤ 0.
+    let a = d.x * d.x + d.z * d.z;
+    let b = 2.0 * (o.x * d.x + o.z * d.z);
+    let c = o.x * o.x + o.z * o.z - r * r;
+    let (side_in, side_out) = if a <= Real::EPSILON {
+        if c > 0.0 {
+            return None;
+        }
+        (Real::NEG_INFINITY, Real::INFINITY)
+    } else {
+        let discriminant = b * b - 4.0 * a * c;
+        if discriminant < 0.0 {
+            return None;
+        }
+        let root = discriminant.sqrt();
+        ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a))
+    };
+    // Between the caps: |o.y + t d.y| ≤ h.
+    let (slab_in, slab_out) = if d.y.abs() <= Real::EPSILON {
+        if o.y.abs() > h {
+            return None;
+        }
+        (Real::NEG_INFINITY, Real::INFINITY)
+    } else {
+        let (t1, t2) = ((-h - o.y) / d.y, (h - o.y) / d.y);
+        (t1.min(t2), t1.max(t2))
+    };
+    let enter = side_in.max(slab_in);
+    let exit = side_out.min(slab_out);
+    if enter > exit || exit < 0.0 {
+        return None;
+    }
+    if enter <= 0.0 {
+        return Some((0.0, Vector::ZERO));
+    }
+    if enter > max_toi {
+        return None;
+    }
+    let p = o + d * enter;
+    let normal = if side_in >= slab_in {
+        Vector::new(p.x, 0.0, p.z) / r
+    } else {
+        Vector::new(0.0, -d.y.signum(), 0.0)
+    };
+    Some((enter, normal))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random rays at random cylinders: the first point of the ray inside the cylinder,
+    /// found by stepping along it, is where the cast hits; the normal is the surface's
+    /// there. (Parry's GJK cast is off by millimetres near the rims.)
+    #[test]
+    fn hits_are_the_first_point_inside_and_normals_the_surfaces() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = |lo: Real, hi: Real| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64) as Real
+        };
+        const STEP: Real = 2e-4;
+        let (mut hits, mut misses, mut capped) = (0, 0, 0);
+        for _ in 0..2_000 {
+            let cylinder = Cylinder::new(uniform(0.01, 0.3), uniform(0.01, 0.1));
+            let origin = Vector::new(uniform(-0.6, 0.6), uniform(-0.6, 0.6), uniform(-0.6, 0.6));
+            let aim = Vector::new(uniform(-0.1, 0.1), uniform(-0.3, 0.3), uniform(-0.1, 0.1));
+            let dir = (aim - origin).normalize();
+            let inside = |t: Real| {
+                let p = origin + dir * t;
+                p.y.abs() <= cylinder.half_height
+                    && p.x * p.x + p.z * p.z <= cylinder.radius * cylinder.radius
+            };
+            let stepped = (0..10_000).map(|k| k as Real * STEP).find(|&t| inside(t));
+            match (cast(&cylinder, &Ray::new(origin, dir), 2.0), stepped) {
+                (Some((t, n)), Some(first)) => {
+                    hits += 1;
+                    assert!(
+                        t <= first + 1e-5 && t > first - STEP - 1e-5,
+                        "cast {t}, stepped {first}"
+                    );
+                    if t > 0.0 {
+                        let p = origin + dir * t;
+                        let radial = (p.x * p.x + p.z * p.z).sqrt();
+                        let on_side = (radial - cylinder.radius).abs() < 1e-4;
+                        let on_cap = (p.y.abs() - cylinder.half_height).abs() < 1e-4;
+                        let side_normal = Vector::new(p.x, 0.0, p.z) / radial;
+                        let cap_normal = Vector::new(0.0, p.y.signum(), 0.0);
+                        assert!(
+                            (on_side && (n - side_normal).length() < 1e-3)
+                                || (on_cap && (n - cap_normal).length() < 1e-6),
+                            "normal {n:?} at {p:?} on {cylinder:?}"
+                        );
+                        if n.y != 0.0 {
+                            capped += 1;
+                        }
+                    }
+                }
+                (None, None) => misses += 1,
+                // A ray that only grazes it is inside for less than a step.
+                (Some((t, _)), None) => assert!(
+                    !inside(t + STEP),
+                    "cast {t} but no step inside, for {origin:?} {dir:?} on {cylinder:?}"
+                ),
+                (None, Some(first)) => panic!("stepped inside at {first}, cast missed"),
+            }
+        }
+        assert!(
+            hits > 200 && misses > 200 && capped > 20,
+            "{hits} hits, {misses} misses, {capped} on a cap"
+        );
+    }
+
+    #[test]
+    fn a_ray_from_inside_hits_at_once_and_one_beyond_reach_misses() {
+        let cylinder = Cylinder::new(0.1, 0.05);
+        let up = Ray::new(Vector::ZERO, Vector::Y);
+        assert_eq!(cast(&cylinder, &up, 1.0), Some((0.0, Vector::ZERO)));
+        let at = Ray::new(Vector::new(1.0, 0.0, 0.0), -Vector::X);
+        let (t, n) = cast(&cylinder, &at, 2.0).unwrap();
+        assert!((t - 0.95).abs() < 1e-6 && (n - Vector::X).length() < 1e-6);
+        assert_eq!(cast(&cylinder, &at, 0.9), None);
+        let away = Ray::new(Vector::new(1.0, 0.0, 0.0), Vector::X);
+        assert_eq!(cast(&cylinder, &away, 10.0), None);
+    }
+}
