@@ -94,7 +94,7 @@ impl ClosedLoop {
     pub fn new(scenario: &Scenario) -> Result<Self, BenchError> {
         let in_file = |e: &dyn std::fmt::Display| BenchError::scenario(&scenario.path, e);
         let scene = &scenario.scene;
-        let model = scene.robot.model().map_err(|e| in_file(&e))?;
+        let (model, head_model) = scene.robot.models().map_err(|e| in_file(&e))?;
         let plant = Plant::new(
             scene,
             &scenario.perception,
@@ -115,7 +115,7 @@ impl ClosedLoop {
             &mounting,
         )
         .map_err(|e| in_file(&e))?;
-        if let Some(head) = scene.robot.head_model() {
+        if let Some(head) = head_model {
             let head = head.map_err(|e| in_file(&format!("robot.head: {e}")))?;
             onboard = onboard
                 .with_head(head, &scenario.controller.head, &scenario.controller)

@@ -62,6 +62,21 @@ pub struct FrameSpec {
     pub rpy: [f64; 3],
 }
 
+/// Reads and parses a URDF file and adds the robot description's frames to it (parse
+/// once, then cut every chain of the robot from it with [`RobotModel::from_urdf`]).
+pub fn read_urdf_with_frames(path: &Path, frames: &[FrameSpec]) -> Result<urdf_rs::Robot> {
+    let text = std::fs::read_to_string(path).map_err(|source| ControllerError::UrdfRead {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut robot = urdf_rs::read_from_string(&text).map_err(|e| ControllerError::UrdfParse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    add_frames(&mut robot, frames, path)?;
+    Ok(robot)
+}
+
 /// Adds `frames` to a parsed URDF as massless links on fixed joints named
 /// `<frame>_joint`, in order (a frame may hang from an earlier one). Errors name the
 /// frame: an unknown parent, a name already taken, a non-finite pose.
@@ -226,16 +241,7 @@ impl RobotModel {
         frames: &[FrameSpec],
     ) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ControllerError::UrdfRead {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut robot =
-            urdf_rs::read_from_string(&text).map_err(|e| ControllerError::UrdfParse {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-        add_frames(&mut robot, frames, path)?;
+        let robot = read_urdf_with_frames(path, frames)?;
         Self::from_urdf(&robot, path.to_path_buf(), spec)
     }
 

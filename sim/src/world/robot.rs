@@ -14,7 +14,8 @@ use nalgebra::{DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
-use vinebench_controller::model::{ChainSpec, FrameSpec};
+use vinebench_controller::model::{read_urdf_with_frames, ChainSpec, FrameSpec, RobotModel};
+use vinebench_controller::ControllerError;
 
 use super::link_tree::LinkTree;
 use super::urdf_prep::{self, LinkMap};
@@ -120,6 +121,20 @@ impl RobotConfig {
                 &self.frames,
             ),
         )
+    }
+
+    /// The on-board models of the commanded chain and, when the robot has one, of the
+    /// head chain (with its own error), from one reading of the URDF.
+    pub fn models(
+        &self,
+    ) -> Result<(RobotModel, Option<Result<RobotModel, ControllerError>>), ControllerError> {
+        let robot = read_urdf_with_frames(&self.urdf, &self.frames)?;
+        let arm = RobotModel::from_urdf(&robot, self.urdf.clone(), &self.chain)?;
+        let head = self
+            .head
+            .chain(&self.cameras.head.frame)
+            .map(|spec| RobotModel::from_urdf(&robot, self.urdf.clone(), &spec));
+        Ok((arm, head))
     }
 
     /// The on-board model of the commanded chain: the URDF with the added frames.
@@ -354,9 +369,7 @@ impl SimRobot {
         let path = &config.urdf;
         let initial = |name: &str| config.initial_positions.get(name).copied().unwrap_or(0.0);
         let prepared = prepare_urdf(config, initial)?;
-        let robot_text = urdf_rs::read_from_string(&prepared.text)
-            .map_err(|e| urdf_error(path, format!("cannot parse the prepared URDF: {e}")))?;
-        let tree = LinkTree::new(&robot_text).map_err(|e| urdf_error(path, e))?;
+        let tree = LinkTree::new(&prepared.robot).map_err(|e| urdf_error(path, e))?;
         if tree.joints.is_empty() {
             return Err(urdf_error(path, "the URDF has no movable joint".into()));
         }

@@ -41,8 +41,10 @@ pub struct DetachedLink {
 /// A URDF prepared for Rapier.
 #[derive(Debug, Clone)]
 pub struct PreparedUrdf {
-    /// The rewritten URDF text (absolute mesh paths, fixed links fused, detached links
+    /// The rewritten URDF (absolute mesh paths, fixed links fused, detached links
     /// removed).
+    pub robot: urdf_rs::Robot,
+    /// The same as text, for rapier3d-urdf (which reads it with its own urdf-rs).
     pub text: String,
     /// The subtrees taken out (see [`prepare`]'s `detach`).
     pub detached: Vec<DetachedLink>,
@@ -229,6 +231,7 @@ pub fn prepare(
         problem: format!("cannot rewrite: {e}"),
     })?;
     Ok(PreparedUrdf {
+        robot,
         text,
         detached,
         original,
