@@ -327,9 +327,9 @@ pub struct PhysicsSpec {
 impl Default for PhysicsSpec {
     fn default() -> Self {
         Self {
-            dt_s: 0.005,
-            steps_per_tick: 2,
-            contact_substeps: 2,
+            dt_s: 0.01,
+            steps_per_tick: 1,
+            contact_substeps: 4,
             solver_iterations: 1,
             settle_ticks: 5,
             sleep_below_m_s: 1e-4,

@@ -453,15 +453,21 @@ impl SimRobot {
         self.tree
             .poses_into(&self.x_w_root, &self.q, &mut self.poses);
         for (&body, pose) in self.tree_bodies.iter().zip(&self.poses) {
+            let pose = to_pose(pose);
+            // A link that stays put is not touched: `get_mut` flags a body as changed,
+            // and Rapier then processes it at the next step (the idle arm, the head).
+            let unchanged = world.bodies.get(body).is_none_or(|rb| {
+                !rb.is_kinematic() || (*rb.position() == pose && *rb.next_position() == pose)
+            });
+            if placement == Placement::NextStep && unchanged {
+                continue;
+            }
             let Some(rb) = world.bodies.get_mut(body) else {
                 continue;
             };
             match placement {
-                Placement::NextStep if rb.is_kinematic() => {
-                    rb.set_next_kinematic_position(to_pose(pose))
-                }
-                Placement::NextStep => {}
-                Placement::Teleport => rb.set_position(to_pose(pose), true),
+                Placement::NextStep => rb.set_next_kinematic_position(pose),
+                Placement::Teleport => rb.set_position(pose, true),
             }
         }
     }
