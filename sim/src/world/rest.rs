@@ -9,10 +9,10 @@
 //! of it stayed within `rest_within_m` of where it was, for `sleep_after_s`. A swing
 //! leaves its pose twice a period; a trembling body never does.
 //!
-//! A body is put to sleep only when everything it touches but the fixed scene is at
-//! rest or asleep as well, and never while it touches the robot: a bunch lying on
-//! another in the container, put to sleep while the other was still settling, was
-//! thrown out of it half a metre when woken.
+//! Only a body that touches nothing but the fixed scene is put to sleep: a bunch lying
+//! on another in the container, put to sleep while the other was simulated, was thrown
+//! out of it half a metre when woken; so was one of two put to sleep together on a
+//! third (2 of 20 `row_mixed` seeds). Such piles sleep by Rapier's own rule, together.
 //! A sleeping body wakes as Rapier wakes it: when something starts touching it, or a
 //! joint is added to or removed from it (a grasp, a cut).
 
@@ -59,10 +59,9 @@ impl RestWatch {
     }
 
     /// After a tick that ended at `now_s`: a body that has stayed within
-    /// `spec.rest_within_m` of its anchor for `spec.sleep_after_s` is at rest; one that
-    /// left it starts a new stay where it is now. A body at rest is put to sleep when
-    /// every other body it is near (within Rapier's prediction distance) is asleep or at
-    /// rest too, and none of them is the robot; `except` (a held bunch) never is.
+    /// `spec.rest_within_m` of its anchor for `spec.sleep_after_s` is put to sleep; one
+    /// that left it starts a new stay where it is now. `except` (a held bunch) is not
+    /// put to sleep.
     pub fn after_tick(
         &mut self,
         physics: &mut PhysicsWorld,
@@ -73,7 +72,6 @@ impl RestWatch {
         if spec.rest_within_m < 0.0 {
             return;
         }
-        let mut at_rest = Vec::new();
         for w in &mut self.watched {
             // Read-only: `get_mut` would flag the body as changed by the user, and Rapier
             // would process every watched body again at the next step.
@@ -87,55 +85,39 @@ impl RestWatch {
             {
                 w.anchor = pose;
                 w.since_s = now_s;
-            } else if now_s - w.since_s >= spec.sleep_after_s {
-                at_rest.push(w.body);
-            }
-        }
-        let quiet = |b: RigidBodyHandle| {
-            at_rest.contains(&b)
-                || physics
-                    .bodies
-                    .get(b)
-                    .is_none_or(|rb| rb.is_fixed() || rb.is_sleeping())
-        };
-        let sleepers: Vec<RigidBodyHandle> = at_rest
-            .iter()
-            .copied()
-            .filter(|&b| neighbours(physics, b).all(quiet))
-            .collect();
-        for body in sleepers {
-            if let Some(rb) = physics.bodies.get_mut(body) {
-                rb.sleep();
+            } else if now_s - w.since_s >= spec.sleep_after_s
+                && !near_a_body_that_moves(physics, w.body)
+            {
+                if let Some(rb) = physics.bodies.get_mut(w.body) {
+                    rb.sleep();
+                }
             }
         }
     }
 }
 
-/// The other bodies `body` is near: those with a collider within Rapier's prediction
-/// distance of one of its colliders (their contact pair has manifold points).
-fn neighbours(
-    physics: &PhysicsWorld,
-    body: RigidBodyHandle,
-) -> impl Iterator<Item = RigidBodyHandle> + '_ {
-    let colliders = physics
-        .bodies
-        .get(body)
-        .map(|rb| rb.colliders())
-        .unwrap_or_default();
-    colliders.iter().flat_map(move |&c| {
+/// Whether any collider of `body` is within Rapier's prediction distance of a collider
+/// of another body that is not fixed (its contact pair has manifold points).
+fn near_a_body_that_moves(physics: &PhysicsWorld, body: RigidBodyHandle) -> bool {
+    let Some(rb) = physics.bodies.get(body) else {
+        return false;
+    };
+    let moves = |c: ColliderHandle| {
         physics
-            .narrow_phase
-            .contact_pairs_with(c)
-            .filter(|pair| pair.manifolds().iter().any(|m| !m.points.is_empty()))
-            .filter_map(move |pair| {
-                let other = if pair.collider1 == c {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                physics.colliders.get(other).and_then(|o| o.parent())
-            })
-            .filter(move |&p| p != body)
+            .colliders
+            .get(c)
+            .and_then(|c| c.parent())
+            .is_some_and(|p| p != body && physics.bodies.get(p).is_some_and(|b| !b.is_fixed()))
+    };
+    rb.colliders().iter().any(|&c| {
+        physics.narrow_phase.contact_pairs_with(c).any(|pair| {
+            let other = if pair.collider1 == c {
+                pair.collider2
+            } else {
+                pair.collider1
+            };
+            moves(other) && pair.manifolds().iter().any(|m| !m.points.is_empty())
+        })
     })
 }
 

@@ -985,9 +985,9 @@ mod tests {
         let start: Vec<Vector3<f64>> = (0..3)
             .map(|i| world.bunches[i].cluster_center_w(&world.physics))
             .collect();
-        for i in 0..3 {
+        for (i, centre) in start.iter().enumerate() {
             let attachment = Vector3::from(world.bunches[i].spec.attachment_m);
-            let below = start[i] - attachment;
+            let below = centre - attachment;
             assert!(
                 below.xy().norm() < 1e-6 && below.z < -0.05,
                 "bunch {i}'s centre of mass is not plumb below its attachment: {below:?}"
