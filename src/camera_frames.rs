@@ -131,9 +131,9 @@ fn log_depth_and_segmentation(
 
 /// An image's pixels as the little-endian bytes Rerun takes.
 fn le_bytes<T: Copy, const N: usize>(pixels: &[T], bytes: impl Fn(T) -> [u8; N]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(pixels.len() * N);
-    for &p in pixels {
-        out.extend_from_slice(&bytes(p));
+    let mut out = vec![0u8; pixels.len() * N];
+    for (&p, chunk) in pixels.iter().zip(out.chunks_exact_mut(N)) {
+        chunk.copy_from_slice(&bytes(p));
     }
     out
 }

@@ -87,7 +87,7 @@ impl RecordingConfig {
     }
 
     /// Control ticks between two geometry frames (≥ 1).
-    fn geometry_stride(&self, tick_s: f64) -> i64 {
+    pub fn geometry_stride(&self, tick_s: f64) -> i64 {
         ((1.0 / (self.geometry_rate_hz * tick_s)).round() as i64).max(1)
     }
 }
@@ -151,8 +151,12 @@ pub struct Recorder {
     frames_error: Option<String>,
     queries: u32,
     ticks: i64,
+    /// Simulated time of the tick being logged, s.
+    time_s: f64,
     /// What each geometry entity last showed (see [`Recorder::log_if_changed`]).
     shown: std::collections::HashMap<String, Vec<f32>>,
+    /// Poses of moving frames, buffered and sent in columns.
+    transforms: TransformColumns,
 }
 
 /// Points of the TCP path per entity `world/tcp_path/<k>`: each geometry frame re-logs
@@ -203,6 +207,49 @@ impl ScalarColumns {
     }
 }
 
+/// Geometry frames of poses buffered before they are sent as columns.
+const TRANSFORM_FLUSH_FRAMES: usize = 50;
+
+/// One logged pose: tick, sim time s, translation, quaternion (x, y, z, w).
+type PoseRow = (i64, f64, [f32; 3], [f32; 4]);
+
+/// The poses of the moving frames (links, tool, TCP, leaves, cameras), buffered and
+/// sent with `send_columns`: a `Transform3D` logged row by row cost about 15 k
+/// instructions on this thread (every one of its fields serialised, cleared) and as
+/// much again in Rerun's batcher, a third of a recorded run's CPU.
+#[derive(Default)]
+struct TransformColumns {
+    /// Entity path → its rows, in order.
+    rows: std::collections::BTreeMap<String, Vec<PoseRow>>,
+    buffered_frames: usize,
+}
+
+impl TransformColumns {
+    fn push(&mut self, entity: String, row: PoseRow) {
+        self.rows.entry(entity).or_default().push(row);
+    }
+
+    /// Sends every buffered row and empties the buffer.
+    fn flush(&mut self, rec: &rr::RecordingStream) -> LogResult {
+        for (entity, rows) in &mut self.rows {
+            if rows.is_empty() {
+                continue;
+            }
+            let ticks = re_sdk::log::TimeColumn::new_sequence("tick", rows.iter().map(|r| r.0));
+            let times =
+                re_sdk::log::TimeColumn::new_duration_secs("sim_time", rows.iter().map(|r| r.1));
+            let poses = rr::Transform3D::update_fields()
+                .with_many_translation(rows.iter().map(|r| r.2))
+                .with_many_quaternion(rows.iter().map(|r| rr::Quaternion::from_xyzw(r.3)))
+                .columns_of_unit_batches()?;
+            rec.send_columns(entity.as_str(), [ticks, times], poses)?;
+            rows.clear();
+        }
+        self.buffered_frames = 0;
+        Ok(())
+    }
+}
+
 impl Recorder {
     /// Starts a recording of `run` to `path`, logging the static scene.
     pub fn create(
@@ -244,7 +291,9 @@ impl Recorder {
             frames_error: None,
             queries: 0,
             ticks: 0,
+            time_s: 0.0,
             shown: std::collections::HashMap::new(),
+            transforms: TransformColumns::default(),
         };
         let truth = run.truth();
         recorder
@@ -459,6 +508,7 @@ impl Recorder {
         self.rec.set_time_sequence("tick", self.ticks);
         self.rec.set_duration_secs("sim_time", r.time_s);
         self.ticks += 1;
+        self.time_s = r.time_s;
         for e in &r.events {
             self.log_event(e)?;
         }
@@ -470,9 +520,14 @@ impl Recorder {
             return Ok(());
         }
         self.log_tcp(r)?;
-        self.log_robot(truth)?;
+        self.log_robot(truth);
         self.log_bunches_and_leaves(truth)?;
-        self.log_cameras(truth, r.time_s)
+        self.log_cameras(truth, r.time_s)?;
+        self.transforms.buffered_frames += 1;
+        if self.transforms.buffered_frames >= TRANSFORM_FLUSH_FRAMES {
+            self.transforms.flush(&self.rec)?;
+        }
+        Ok(())
     }
 
     /// This tick's values of every plotted series (sent in columns, see
@@ -555,7 +610,7 @@ impl Recorder {
     }
 
     fn log_tcp(&mut self, r: &TickRecord) -> LogResult {
-        self.log_pose_if_moved("world/tcp".into(), &r.tcp_w)?;
+        self.log_pose_if_moved("world/tcp".into(), &r.tcp_w);
         if let Some(x) = r.reference_w {
             let target = v3(&x.translation.vector);
             self.log_if_changed("world/tcp_target".into(), &target, || {
@@ -605,21 +660,37 @@ impl Recorder {
         Ok(())
     }
 
-    fn log_pose_if_moved(&mut self, entity: String, x: &Isometry3<f64>) -> LogResult {
+    /// Buffers the pose of `entity` unless it already shows it (see
+    /// [`TransformColumns`]).
+    fn log_pose_if_moved(&mut self, entity: String, x: &Isometry3<f64>) {
         let key = pose_key(x);
-        self.log_if_changed(entity, &key, || transform(x))
+        if self
+            .shown
+            .get(&entity)
+            .is_some_and(|shown| shown[..] == key[..])
+        {
+            return;
+        }
+        let (t, q) = (&key[..3], &key[3..]);
+        let row = (
+            self.ticks - 1,
+            self.time_s,
+            [t[0], t[1], t[2]],
+            [q[0], q[1], q[2], q[3]],
+        );
+        self.transforms.push(entity.clone(), row);
+        self.shown.insert(entity, key.to_vec());
     }
 
-    fn log_robot(&mut self, truth: &Truth) -> LogResult {
+    fn log_robot(&mut self, truth: &Truth) {
         for name in truth.link_names() {
             if let Some(x) = truth.frame_pose(name) {
-                self.log_pose_if_moved(format!("world/robot/{name}"), &x)?;
+                self.log_pose_if_moved(format!("world/robot/{name}"), &x);
             }
         }
         if let Some(x) = truth.tool_pose() {
-            self.log_pose_if_moved("world/robot/tool".into(), &x)?;
+            self.log_pose_if_moved("world/robot/tool".into(), &x);
         }
-        Ok(())
     }
 
     fn log_bunches_and_leaves(&mut self, truth: &Truth) -> LogResult {
@@ -642,7 +713,7 @@ impl Recorder {
         }
         for i in 0..truth.scene().leaf.len() {
             if let Some(x) = truth.leaf_pose(i) {
-                self.log_pose_if_moved(format!("world/leaf/{i}"), &x)?;
+                self.log_pose_if_moved(format!("world/leaf/{i}"), &x);
             }
         }
         Ok(())
@@ -653,7 +724,8 @@ impl Recorder {
     fn log_cameras(&mut self, truth: &Truth, time_s: f64) -> LogResult {
         for k in 0..self.cameras.len() {
             let (name, camera, rate) = &self.cameras[k];
-            if *rate <= 0.0 || time_s < self.next_frame_s[k] {
+            let (name, camera, rate) = (name.clone(), Arc::clone(camera), *rate);
+            if rate <= 0.0 || time_s < self.next_frame_s[k] {
                 continue;
             }
             self.next_frame_s[k] = time_s + 1.0 / rate;
@@ -665,13 +737,13 @@ impl Recorder {
                 continue;
             };
             let base = format!("world/{name}");
-            self.rec.log(base.as_str(), &transform(&view.x_wc))?;
+            self.log_pose_if_moved(base.clone(), &view.x_wc);
             let job = FrameJob {
                 tick: self.ticks - 1,
                 time_s,
                 image_entity: format!("{base}/image"),
-                camera: Arc::clone(camera),
                 snapshot: camera.snapshot(truth, &view),
+                camera,
                 colour,
             };
             if let Err(e) = self.frames.submit(job) {
@@ -685,6 +757,7 @@ impl Recorder {
     pub fn finish(mut self) -> Result<PathBuf, BenchError> {
         self.scalars
             .flush(&self.rec)
+            .and_then(|()| self.transforms.flush(&self.rec))
             .map_err(|e| BenchError::output(&self.path, e))?;
         let frames = self.frames.finish();
         if let Some(e) = self.frames_error.take().or(frames.err()) {

@@ -1,6 +1,7 @@
 //! Reads a run's figure data back from its `.rrd` recording (`vinebench figures`), with
 //! Rerun's own decoder: the scalar series under `plots/`, the `events` log and the
-//! `run_info` document the recorder writes.
+//! `run_info` document the recorder writes; and, for checks, a moving frame's logged
+//! poses.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -104,6 +105,45 @@ fn marker_label(text: &str) -> Option<String> {
         }
     }
     None
+}
+
+/// A logged pose: translation and quaternion (x, y, z, w).
+pub type LoggedPose = ([f32; 3], [f32; 4]);
+
+/// The poses logged for `entity` (a `Transform3D`'s translation and quaternion), by
+/// tick: what a viewer shows for a moving frame (the TCP, a link).
+pub fn poses(path: &Path, entity: &str) -> Result<BTreeMap<i64, LoggedPose>, BenchError> {
+    let file =
+        File::open(path).map_err(|e| BenchError::output(path, format!("cannot read: {e}")))?;
+    let tick = TimelineName::from_static_str("tick");
+    let translation = rr::Transform3D::descriptor_translation().component;
+    let quaternion = rr::Transform3D::descriptor_quaternion().component;
+    let mut out = BTreeMap::new();
+    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
+        let msg =
+            msg.map_err(|e| BenchError::output(path, format!("not a readable recording: {e}")))?;
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() != StoreKind::Recording {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow)
+            .map_err(|e| BenchError::output(path, format!("bad chunk: {e}")))?;
+        if chunk.entity_path().to_string() != entity {
+            continue;
+        }
+        let ticks = chunk.iter_indices(&tick).map(|(t, _)| t.as_i64());
+        let rows = chunk
+            .iter_slices::<[f32; 3]>(translation)
+            .zip(chunk.iter_slices::<[f32; 4]>(quaternion));
+        for (t, (p, q)) in ticks.zip(rows) {
+            if let (Some(p), Some(q)) = (p.first(), q.first()) {
+                out.insert(t, (*p, *q));
+            }
+        }
+    }
+    Ok(out)
 }
 
 fn seconds(ns: i64) -> f64 {

@@ -125,3 +125,58 @@ fn the_recording_is_complete_and_rerun_reads_it() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// What a viewer shows at every geometry frame is where the run put the frames: the TCP
+/// (logged every frame) and each robot link (logged only when it moved, in columns),
+/// read back with Rerun's decoder, latest-at each frame, equal the live poses in f32.
+#[test]
+fn the_recorded_frames_are_where_the_run_put_them() {
+    let scenario = Scenario::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml"),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("vinebench-rec-poses-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("clear_view.rrd");
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let mut rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
+    let links: Vec<String> = sim.truth().link_names().map(str::to_owned).collect();
+    let f32s = |x: &nalgebra::Isometry3<f64>| {
+        let (t, q) = (x.translation.vector, x.rotation.coords);
+        (
+            [t.x as f32, t.y as f32, t.z as f32],
+            [q.x as f32, q.y as f32, q.z as f32, q.w as f32],
+        )
+    };
+    // Live poses by tick: the TCP, then each link.
+    let mut live: Vec<Vec<vinebench::rrd_read::LoggedPose>> = Vec::new();
+    sim.run_with(|s, r| {
+        rec.log_tick(s, r).unwrap();
+        let truth = s.truth();
+        let mut tick = vec![f32s(&r.tcp_w)];
+        tick.extend(links.iter().map(|l| f32s(&truth.frame_pose(l).unwrap())));
+        live.push(tick);
+    })
+    .unwrap();
+    rec.finish().unwrap();
+    let stride = scenario.recording.geometry_stride(scenario.scene.tick_s()) as usize;
+    let entities = std::iter::once("/world/tcp".to_string())
+        .chain(links.iter().map(|l| format!("/world/robot/{l}")));
+    let mut moved_links = 0;
+    for (k, entity) in entities.enumerate() {
+        let recorded = vinebench::rrd_read::poses(&path, &entity).unwrap();
+        assert!(!recorded.is_empty(), "{entity} is not in the recording");
+        if k > 0 && recorded.len() > 1 {
+            moved_links += 1;
+        }
+        for (tick, poses) in live.iter().enumerate().step_by(stride) {
+            let shown = recorded.range(..=tick as i64).next_back().map(|(_, p)| *p);
+            assert_eq!(shown, Some(poses[k]), "{entity} at tick {tick}");
+        }
+    }
+    assert!(
+        moved_links >= 7,
+        "the arm's links move: {moved_links} logged more than once"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

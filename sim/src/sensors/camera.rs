@@ -74,15 +74,22 @@ pub fn class_colour(class: Class) -> [u8; 3] {
 pub fn colour_image(frame: &Frame) -> Vec<u8> {
     // Every class's colour once (a segmentation value's low byte is its class).
     let palette: [[u8; 3]; 256] = std::array::from_fn(|b| class_colour(Class::decode(b as u128).0));
-    let mut rgb = Vec::with_capacity(frame.segmentation.len() * 3);
-    for (i, &seg) in frame.segmentation.iter().enumerate() {
+    let mut rgb = vec![0u8; frame.segmentation.len() * 3];
+    for (i, (&seg, pixel)) in frame
+        .segmentation
+        .iter()
+        .zip(rgb.chunks_exact_mut(3))
+        .enumerate()
+    {
         let class_byte = (seg & 0xff) as usize;
         let colour = palette[class_byte];
         let light = match (class_byte, frame.shading.get(i)) {
             (0, _) | (_, None) => 1.0,
             (_, Some(&cos)) => 0.35 + 0.65 * cos,
         };
-        rgb.extend(colour.map(|c| (f32::from(c) * light + 0.5).min(255.0) as u8));
+        for (out, c) in pixel.iter_mut().zip(colour) {
+            *out = (f32::from(c) * light + 0.5).min(255.0) as u8;
+        }
     }
     rgb
 }

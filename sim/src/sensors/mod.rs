@@ -3,9 +3,9 @@
 //! * [`ft`] — the wrist force/torque sensor.
 //! * [`camera`] — pinhole RGB-D cameras: visibility queries, depth and segmentation.
 //! * [`raster`] — how a camera frame is rendered: by primitives, with a depth test.
-//! * [`cylinder_ray`] — ray–cylinder hits in closed form, for the renderer.
+//! * [`ray_hits`] — ray hits on cylinders and boxes in closed form, for the renderer.
 
 pub mod camera;
-mod cylinder_ray;
 pub mod ft;
 pub mod raster;
+mod ray_hits;

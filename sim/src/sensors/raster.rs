@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
 use super::camera::{CameraView, Frame, PinholeCamera, PixelRect};
-use super::cylinder_ray;
+use super::ray_hits;
 use crate::adapter::{from_vec, to_vec};
 use crate::world::Class;
 
@@ -246,8 +246,8 @@ fn shading(targets: &[Target], rays: &PixelRays, buffer: &DepthBuffer) -> Vec<f3
 /// One primitive to draw, in the frame of the rays.
 struct Target<'a> {
     shape: &'a dyn Shape,
-    /// The shape, when it is a cylinder (cast in closed form, not by Parry's GJK).
-    cylinder: Option<Cylinder>,
+    /// The shape, when it is a cylinder or a box (cast in closed form, not by Parry).
+    closed_form: ClosedForm,
     /// The segmentation value of its pixels (never 0: a shape's class is not None).
     segmentation: u16,
     aabb: Aabb,
@@ -260,21 +260,42 @@ struct Target<'a> {
     to_local: Matrix,
 }
 
+/// A shape whose ray hits [`ray_hits`] computes.
+enum ClosedForm {
+    Cylinder(Cylinder),
+    Cuboid(Cuboid),
+    /// Any other shape: Parry casts the ray.
+    None,
+}
+
+impl ClosedForm {
+    fn of(shape: &dyn Shape) -> Self {
+        if let Some(c) = shape.as_cylinder() {
+            Self::Cylinder(*c)
+        } else if let Some(c) = shape.as_cuboid() {
+            Self::Cuboid(*c)
+        } else {
+            Self::None
+        }
+    }
+}
+
 impl Target<'_> {
     /// The ray parameter of the first hit of `ray` (in the shape's frame) within
     /// `max_toi`.
     fn cast(&self, ray: &Ray, max_toi: Real) -> Option<Real> {
-        match &self.cylinder {
-            Some(c) => cylinder_ray::cast(c, ray, max_toi).map(|(toi, _)| toi),
-            None => self.shape.cast_local_ray(ray, max_toi, true),
+        match &self.closed_form {
+            ClosedForm::None => self.shape.cast_local_ray(ray, max_toi, true),
+            _ => self.cast_with_normal(ray, max_toi).map(|(toi, _)| toi),
         }
     }
 
     /// The first hit and the normal there.
     fn cast_with_normal(&self, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
-        match &self.cylinder {
-            Some(c) => cylinder_ray::cast(c, ray, max_toi),
-            None => self
+        match &self.closed_form {
+            ClosedForm::Cylinder(c) => ray_hits::cylinder(c, ray, max_toi),
+            ClosedForm::Cuboid(c) => ray_hits::cuboid(c, ray, max_toi),
+            ClosedForm::None => self
                 .shape
                 .cast_local_ray_and_get_normal(ray, max_toi, true)
                 .map(|hit| (hit.time_of_impact, hit.normal)),
@@ -310,7 +331,7 @@ fn collect<'a>(
     let nearest = rays.origin.clamp(aabb.mins, aabb.maxs);
     targets.push(Target {
         shape,
-        cylinder: shape.as_cylinder().copied(),
+        closed_form: ClosedForm::of(shape),
         segmentation,
         aabb,
         covered,

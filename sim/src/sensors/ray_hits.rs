@@ -1,17 +1,19 @@
-//! Ray–cylinder intersection in closed form, for the renderer.
+//! Ray hits on cylinders and boxes in closed form, for the renderer.
 //!
 //! Parry casts rays on a cylinder by GJK on its support map, iteratively: for the
 //! robot's links, cylinders all, that was a quarter of a camera frame, and off by
 //! millimetres near the rims. A capped cylinder is the intersection of an infinite one
 //! (a quadratic in the ray parameter) and a slab (two planes), so the hit is the later
-//! of the two entries.
+//! of the two entries. A box is three slabs; Parry's general segment clipping was the
+//! camera thread's largest item once cylinders were done (the ground fills half of
+//! the head camera's frame).
 
 use rapier3d::prelude::*;
 
 /// The ray parameter of the first point of `cylinder` (axis along local y, solid: a
 /// ray starting inside hits at 0) on `ray` (in the cylinder's frame) no farther than
 /// `max_toi`, and the outward normal there (zero for a ray starting inside).
-pub(crate) fn cast(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
+pub(crate) fn cylinder(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
     let (o, d) = (ray.origin, ray.dir);
     let (r, h) = (cylinder.radius, cylinder.half_height);
     // Inside the infinite cylinder: a t² + b t + c ≤ 0.
@@ -61,22 +63,111 @@ pub(crate) fn cast(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<(Rea
     Some((enter, normal))
 }
 
+/// The ray parameter of the first point of `cuboid` (centred, axis-aligned in its
+/// frame; solid) on `ray` no farther than `max_toi`, and the outward normal there
+/// (zero for a ray starting inside).
+pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
+    let (o, d, he) = (ray.origin, ray.dir, cuboid.half_extents);
+    let (mut enter, mut exit) = (Real::NEG_INFINITY, Real::INFINITY);
+    let mut enter_axis = 0;
+    for axis in 0..3 {
+        if d[axis].abs() <= Real::EPSILON {
+            if o[axis].abs() > he[axis] {
+                return None;
+            }
+            continue;
+        }
+        let (t1, t2) = (
+            (-he[axis] - o[axis]) / d[axis],
+            (he[axis] - o[axis]) / d[axis],
+        );
+        let (near, far) = (t1.min(t2), t1.max(t2));
+        if near > enter {
+            enter = near;
+            enter_axis = axis;
+        }
+        exit = exit.min(far);
+    }
+    if enter > exit || exit < 0.0 {
+        return None;
+    }
+    if enter <= 0.0 {
+        return Some((0.0, Vector::ZERO));
+    }
+    if enter > max_toi {
+        return None;
+    }
+    let mut normal = Vector::ZERO;
+    normal[enter_axis] = -d[enter_axis].signum();
+    Some((enter, normal))
+}
+
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use super::{cuboid as cuboid_hit, cylinder as cylinder_hit, *};
+
+    /// A seeded uniform generator (xorshift).
+    fn uniform_source(mut state: u64) -> impl FnMut(Real, Real) -> Real {
+        move |lo, hi| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64) as Real
+        }
+    }
+
+    /// Random rays at random boxes: the same hits and normals as Parry's (exact for
+    /// boxes too, by a general segment clipping).
+    #[test]
+    fn box_hits_agree_with_parrys() {
+        let mut uniform = uniform_source(0x9e37_79b9_7f4a_7c15);
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..20_000 {
+            let cuboid = Cuboid::new(Vector::new(
+                uniform(0.001, 0.3),
+                uniform(0.001, 0.3),
+                uniform(0.001, 0.3),
+            ));
+            let origin = Vector::new(uniform(-0.6, 0.6), uniform(-0.6, 0.6), uniform(-0.6, 0.6));
+            let aim = Vector::new(uniform(-0.3, 0.3), uniform(-0.3, 0.3), uniform(-0.3, 0.3));
+            let ray = Ray::new(origin, (aim - origin).normalize());
+            let ours = cuboid_hit(&cuboid, &ray, 2.0);
+            let parry = cuboid.cast_local_ray_and_get_normal(&ray, 2.0, true);
+            match (ours, parry) {
+                (Some((t, n)), Some(hit)) => {
+                    hits += 1;
+                    assert!(
+                        (t - hit.time_of_impact).abs() < 1e-5,
+                        "toi {t} vs {}",
+                        hit.time_of_impact
+                    );
+                    let p = ray.point_at(t);
+                    let at_edge = (0..3)
+                        .filter(|&k| (p[k].abs() - cuboid.half_extents[k]).abs() < 1e-5)
+                        .count()
+                        > 1;
+                    assert!(
+                        t == 0.0 || at_edge || (n - hit.normal).length() < 1e-6,
+                        "{n:?} vs {:?}",
+                        hit.normal
+                    );
+                }
+                (None, None) => misses += 1,
+                (ours, parry) => panic!("ours {ours:?}, parry {parry:?} for {ray:?} on {cuboid:?}"),
+            }
+        }
+        assert!(
+            hits > 2_000 && misses > 2_000,
+            "{hits} hits, {misses} misses"
+        );
+    }
 
     /// Random rays at random cylinders: the first point of the ray inside the cylinder,
     /// found by stepping along it, is where the cast hits; the normal is the surface's
     /// there. (Parry's GJK cast is off by millimetres near the rims.)
     #[test]
     fn hits_are_the_first_point_inside_and_normals_the_surfaces() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = |lo: Real, hi: Real| {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64) as Real
-        };
+        let mut uniform = uniform_source(0x2545_f491_4f6c_dd1d);
         const STEP: Real = 2e-4;
         let (mut hits, mut misses, mut capped) = (0, 0, 0);
         for _ in 0..2_000 {
@@ -90,7 +181,10 @@ mod tests {
                     && p.x * p.x + p.z * p.z <= cylinder.radius * cylinder.radius
             };
             let stepped = (0..10_000).map(|k| k as Real * STEP).find(|&t| inside(t));
-            match (cast(&cylinder, &Ray::new(origin, dir), 2.0), stepped) {
+            match (
+                cylinder_hit(&cylinder, &Ray::new(origin, dir), 2.0),
+                stepped,
+            ) {
                 (Some((t, n)), Some(first)) => {
                     hits += 1;
                     assert!(
@@ -133,12 +227,12 @@ mod tests {
     fn a_ray_from_inside_hits_at_once_and_one_beyond_reach_misses() {
         let cylinder = Cylinder::new(0.1, 0.05);
         let up = Ray::new(Vector::ZERO, Vector::Y);
-        assert_eq!(cast(&cylinder, &up, 1.0), Some((0.0, Vector::ZERO)));
+        assert_eq!(cylinder_hit(&cylinder, &up, 1.0), Some((0.0, Vector::ZERO)));
         let at = Ray::new(Vector::new(1.0, 0.0, 0.0), -Vector::X);
-        let (t, n) = cast(&cylinder, &at, 2.0).unwrap();
+        let (t, n) = cylinder_hit(&cylinder, &at, 2.0).unwrap();
         assert!((t - 0.95).abs() < 1e-6 && (n - Vector::X).length() < 1e-6);
-        assert_eq!(cast(&cylinder, &at, 0.9), None);
+        assert_eq!(cylinder_hit(&cylinder, &at, 0.9), None);
         let away = Ray::new(Vector::new(1.0, 0.0, 0.0), Vector::X);
-        assert_eq!(cast(&cylinder, &away, 10.0), None);
+        assert_eq!(cylinder_hit(&cylinder, &away, 10.0), None);
     }
 }
