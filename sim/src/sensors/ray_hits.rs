@@ -68,27 +68,15 @@ pub(crate) fn cylinder(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<
 /// (zero for a ray starting inside).
 pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real, Vector)> {
     let (o, d, he) = (ray.origin, ray.dir, cuboid.half_extents);
-    let (mut enter, mut exit) = (Real::NEG_INFINITY, Real::INFINITY);
-    let mut enter_axis = 0;
-    for axis in 0..3 {
-        if d[axis].abs() <= Real::EPSILON {
-            if o[axis].abs() > he[axis] {
-                return None;
-            }
-            continue;
-        }
-        let (t1, t2) = (
-            (-he[axis] - o[axis]) / d[axis],
-            (he[axis] - o[axis]) / d[axis],
-        );
-        let (near, far) = (t1.min(t2), t1.max(t2));
-        if near > enter {
-            enter = near;
-            enter_axis = axis;
-        }
-        exit = exit.min(far);
-    }
-    if enter > exit || exit < 0.0 {
+    // Per axis, the ray parameters of its two planes (±∞ for a ray along them: inside
+    // the slab it never leaves it, outside it never enters).
+    let inv = Vector::ONE / d;
+    let (t1, t2) = ((-he - o) * inv, (he - o) * inv);
+    let (near, far) = (t1.min(t2), t1.max(t2));
+    let (enter, exit) = (near.max_element(), far.min_element());
+    // (A NaN, from a ray in a box's face plane, misses.)
+    let crosses = enter.partial_cmp(&exit).is_some_and(|o| o.is_le());
+    if !crosses || exit < 0.0 {
         return None;
     }
     if enter <= 0.0 {
@@ -97,9 +85,14 @@ pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real,
     if enter > max_toi {
         return None;
     }
-    let mut normal = Vector::ZERO;
-    normal[enter_axis] = -d[enter_axis].signum();
-    Some((enter, normal))
+    let axis = if near.x == enter {
+        Vector::X
+    } else if near.y == enter {
+        Vector::Y
+    } else {
+        Vector::Z
+    };
+    Some((enter, axis * -(axis.dot(d)).signum()))
 }
 
 #[cfg(test)]
@@ -224,7 +217,7 @@ mod tests {
     }
 
     #[test]
-    fn a_ray_from_inside_hits_at_once_and_one_beyond_reach_misses() {
+    fn rays_from_inside_hit_at_once_and_rays_beyond_reach_or_beside_miss() {
         let cylinder = Cylinder::new(0.1, 0.05);
         let up = Ray::new(Vector::ZERO, Vector::Y);
         assert_eq!(cylinder_hit(&cylinder, &up, 1.0), Some((0.0, Vector::ZERO)));
@@ -234,5 +227,19 @@ mod tests {
         assert_eq!(cylinder_hit(&cylinder, &at, 0.9), None);
         let away = Ray::new(Vector::new(1.0, 0.0, 0.0), Vector::X);
         assert_eq!(cylinder_hit(&cylinder, &away, 10.0), None);
+        // Boxes, with rays along their axes (the other two slabs never entered or left).
+        let cuboid = Cuboid::new(Vector::splat(0.1));
+        assert_eq!(cuboid_hit(&cuboid, &up, 1.0), Some((0.0, Vector::ZERO)));
+        let (t, n) = cuboid_hit(&cuboid, &at, 2.0).unwrap();
+        assert!((t - 0.9).abs() < 1e-6 && n == Vector::X, "{t} {n:?}");
+        assert_eq!(cuboid_hit(&cuboid, &at, 0.8), None);
+        assert_eq!(cuboid_hit(&cuboid, &away, 10.0), None);
+        let beside = Ray::new(Vector::new(1.0, 0.5, 0.0), -Vector::X);
+        assert_eq!(cuboid_hit(&cuboid, &beside, 10.0), None);
+        let from_below = Ray::new(Vector::new(0.0, 0.0, -1.0), Vector::Z);
+        assert_eq!(
+            cuboid_hit(&cuboid, &from_below, 10.0).map(|h| h.1),
+            Some(-Vector::Z)
+        );
     }
 }
