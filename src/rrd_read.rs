@@ -113,25 +113,13 @@ pub type LoggedPose = ([f32; 3], [f32; 4]);
 /// The poses logged for `entity` (a `Transform3D`'s translation and quaternion), by
 /// tick: what a viewer shows for a moving frame (the TCP, a link).
 pub fn poses(path: &Path, entity: &str) -> Result<BTreeMap<i64, LoggedPose>, BenchError> {
-    let file =
-        File::open(path).map_err(|e| BenchError::output(path, format!("cannot read: {e}")))?;
     let tick = TimelineName::from_static_str("tick");
     let translation = rr::Transform3D::descriptor_translation().component;
     let quaternion = rr::Transform3D::descriptor_quaternion().component;
     let mut out = BTreeMap::new();
-    for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
-        let msg =
-            msg.map_err(|e| BenchError::output(path, format!("not a readable recording: {e}")))?;
-        let LogMsg::ArrowMsg(store, arrow) = msg else {
-            continue;
-        };
-        if store.kind() != StoreKind::Recording {
-            continue;
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow)
-            .map_err(|e| BenchError::output(path, format!("bad chunk: {e}")))?;
+    for_each_chunk(path, |chunk| {
         if chunk.entity_path().to_string() != entity {
-            continue;
+            return;
         }
         let ticks = chunk.iter_indices(&tick).map(|(t, _)| t.as_i64());
         let rows = chunk
@@ -142,22 +130,14 @@ pub fn poses(path: &Path, entity: &str) -> Result<BTreeMap<i64, LoggedPose>, Ben
                 out.insert(t, (*p, *q));
             }
         }
-    }
+    })?;
     Ok(out)
 }
 
-fn seconds(ns: i64) -> f64 {
-    ns as f64 * 1e-9
-}
-
-fn read(path: &Path) -> Result<Recorded, BenchError> {
+/// Calls `visit` with every chunk of the recording's data (not of its blueprint).
+fn for_each_chunk(path: &Path, mut visit: impl FnMut(&Chunk)) -> Result<(), BenchError> {
     let file =
         File::open(path).map_err(|e| BenchError::output(path, format!("cannot read: {e}")))?;
-    let sim_time = TimelineName::from_static_str("sim_time");
-    let scalars = rr::Scalars::descriptor_scalars().component;
-    let text_log = rr::TextLog::descriptor_text().component;
-    let document = rr::TextDocument::descriptor_text().component;
-    let mut recorded = Recorded::default();
     for msg in DecoderApp::decode_lazy(BufReader::new(file)) {
         let msg =
             msg.map_err(|e| BenchError::output(path, format!("not a readable recording: {e}")))?;
@@ -169,6 +149,22 @@ fn read(path: &Path) -> Result<Recorded, BenchError> {
         }
         let chunk = Chunk::from_arrow_msg(&arrow)
             .map_err(|e| BenchError::output(path, format!("bad chunk: {e}")))?;
+        visit(&chunk);
+    }
+    Ok(())
+}
+
+fn seconds(ns: i64) -> f64 {
+    ns as f64 * 1e-9
+}
+
+fn read(path: &Path) -> Result<Recorded, BenchError> {
+    let sim_time = TimelineName::from_static_str("sim_time");
+    let scalars = rr::Scalars::descriptor_scalars().component;
+    let text_log = rr::TextLog::descriptor_text().component;
+    let document = rr::TextDocument::descriptor_text().component;
+    let mut recorded = Recorded::default();
+    for_each_chunk(path, |chunk| {
         let entity = chunk.entity_path().to_string();
         if entity.starts_with("/plots/") {
             let out = recorded.series.entry(entity).or_default();
@@ -190,7 +186,7 @@ fn read(path: &Path) -> Result<Recorded, BenchError> {
                 recorded.info = Some(text.as_str().to_string());
             }
         }
-    }
+    })?;
     recorded.events.sort_by_key(|(t, _)| *t);
     Ok(recorded)
 }

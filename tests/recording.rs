@@ -24,17 +24,23 @@ fn rerun_cli() -> Option<PathBuf> {
         .map(|_| PathBuf::from("rerun"))
 }
 
-#[test]
-fn the_recording_is_complete_and_rerun_reads_it() {
+/// `clear_view`, its loop and a recorder writing to `<temp>/<dir>/clear_view.rrd`.
+fn clear_view_recording(dir: &str) -> (Scenario, PathBuf, PathBuf, ClosedLoop, Recorder) {
     let scenario = Scenario::load(
         &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml"),
     )
     .unwrap();
-    let dir = std::env::temp_dir().join(format!("vinebench-rec-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("{dir}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("clear_view.rrd");
-    let mut sim = ClosedLoop::new(&scenario).unwrap();
-    let mut rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
+    let sim = ClosedLoop::new(&scenario).unwrap();
+    let rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
+    (scenario, dir, path, sim, rec)
+}
+
+#[test]
+fn the_recording_is_complete_and_rerun_reads_it() {
+    let (_, dir, path, mut sim, mut rec) = clear_view_recording("vinebench-rec");
     let mut ok = true;
     sim.run_with(|s, r| ok &= rec.log_tick(s, r).is_ok())
         .unwrap();
@@ -131,15 +137,7 @@ fn the_recording_is_complete_and_rerun_reads_it() {
 /// read back with Rerun's decoder, latest-at each frame, equal the live poses in f32.
 #[test]
 fn the_recorded_frames_are_where_the_run_put_them() {
-    let scenario = Scenario::load(
-        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml"),
-    )
-    .unwrap();
-    let dir = std::env::temp_dir().join(format!("vinebench-rec-poses-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("clear_view.rrd");
-    let mut sim = ClosedLoop::new(&scenario).unwrap();
-    let mut rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
+    let (scenario, dir, path, mut sim, mut rec) = clear_view_recording("vinebench-rec-poses");
     let links: Vec<String> = sim.truth().link_names().map(str::to_owned).collect();
     let f32s = |x: &nalgebra::Isometry3<f64>| {
         let (t, q) = (x.translation.vector, x.rotation.coords);

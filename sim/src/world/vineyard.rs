@@ -256,14 +256,17 @@ impl VineyardWorld {
             world.step_tick();
         }
         world.time_s = 0.0;
-        let watched: Vec<RigidBodyHandle> = world
-            .bunches
+        world.rest = RestWatch::new(&world.physics, &world.loose_bodies(), 0.0);
+        Ok(world)
+    }
+
+    /// The bodies of the bunches and leaves (what may sleep).
+    fn loose_bodies(&self) -> Vec<RigidBodyHandle> {
+        self.bunches
             .iter()
             .map(|b| b.body)
-            .chain(world.leaves.iter().copied())
-            .collect();
-        world.rest = RestWatch::new(&world.physics, &watched, 0.0);
-        Ok(world)
+            .chain(self.leaves.iter().copied())
+            .collect()
     }
 
     /// Simulated time, s.
@@ -1009,12 +1012,7 @@ mod tests {
     #[test]
     fn untouched_bunches_and_leaves_fall_asleep_and_a_push_wakes_them() {
         let mut world = quiet_scene(PhysicsSpec::default());
-        let bodies: Vec<RigidBodyHandle> = world
-            .bunches
-            .iter()
-            .map(|b| b.body)
-            .chain(world.leaves.iter().copied())
-            .collect();
+        let bodies = world.loose_bodies();
         let asleep = |w: &VineyardWorld| {
             bodies
                 .iter()
