@@ -1,13 +1,12 @@
 //! Bunches and leaves at rest go to sleep, so that what nothing touches costs nothing.
 //!
 //! Rapier puts a body to sleep when its farthest point moved slower than a threshold at
-//! every step for a while. A bunch on its cane joint or a leaf on its hinge, solved with
-//! one iteration, never passes that test at rest: the joint's correction makes it
-//! tremble by some micrometres per step, around a pose it does not leave. Raising the
-//! threshold until the trembling passes (Rapier's default, 0.05 m/s) froze real swings
-//! of a few degrees. This watch asks instead whether the body *left* a pose: every point
-//! of it stayed within `rest_within_m` of where it was, for `sleep_after_s`. A swing
-//! leaves its pose twice a period; a trembling body never does.
+//! every step for a while. Its default (0.05 m/s) froze real swings of a few degrees;
+//! at the 1e-4 m/s that keeps swings alive, bodies that have come to rest (a swing
+//! decaying to micrometres, a leaf on its spring) can take a minute to pass it, or
+//! never do. This watch asks instead whether the body *left* a pose: every point of it
+//! stayed within `rest_within_m` of where it was, for `sleep_after_s`. A swing leaves
+//! its pose twice a period.
 //!
 //! Only a body that touches nothing but the fixed scene is put to sleep: a bunch lying
 //! on another in the container, put to sleep while the other was simulated, was thrown
