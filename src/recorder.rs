@@ -386,10 +386,10 @@ impl Recorder {
         Ok(())
     }
 
-    /// Each camera's intrinsics, under its image entity (its pose is logged with every
-    /// frame).
+    /// Each recorded camera's intrinsics, under its image entity (its pose is logged
+    /// with its frames; a camera that records nothing shows no frustum).
     fn log_pinholes(&self) -> LogResult {
-        for (name, camera, _) in &self.cameras {
+        for (name, camera, _) in self.cameras.iter().filter(|(_, _, rate)| *rate > 0.0) {
             let (w, h) = (camera.spec.width_px as f32, camera.spec.height_px as f32);
             self.rec.log_static(
                 format!("world/{name}/image"),
@@ -723,11 +723,11 @@ impl Recorder {
     /// colour image at its own rate, from the same render when both are due.
     fn log_cameras(&mut self, truth: &Truth, time_s: f64) -> LogResult {
         for k in 0..self.cameras.len() {
-            let (name, camera, rate) = &self.cameras[k];
-            let (name, camera, rate) = (name.clone(), Arc::clone(camera), *rate);
+            let rate = self.cameras[k].2;
             if rate <= 0.0 || time_s < self.next_frame_s[k] {
                 continue;
             }
+            let (name, camera) = (self.cameras[k].0.clone(), Arc::clone(&self.cameras[k].1));
             self.next_frame_s[k] = time_s + 1.0 / rate;
             let colour = self.colour_rate_hz > 0.0 && time_s >= self.next_colour_s[k];
             if colour {

@@ -133,8 +133,8 @@ fn the_recording_is_complete_and_rerun_reads_it() {
 }
 
 /// What a viewer shows at every geometry frame is where the run put the frames: the TCP
-/// (logged every frame) and each robot link (logged only when it moved, in columns),
-/// read back with Rerun's decoder, latest-at each frame, equal the live poses in f32.
+/// and each robot link (logged in columns, only when they moved), read back with
+/// Rerun's decoder, latest-at each frame, equal the live poses in f32.
 #[test]
 fn the_recorded_frames_are_where_the_run_put_them() {
     let (scenario, dir, path, mut sim, mut rec) = clear_view_recording("vinebench-rec-poses");

@@ -135,7 +135,9 @@ pub fn inverse_kinematics(
 /// Whether the Newton steps of [`inverse_kinematics`] from `start` bring the tip
 /// within `tolerance` of `target` (position error in m plus orientation error in rad).
 /// They stop as soon as they do: a reach check needs no 1e-12 solution, and the steps
-/// halve the error each time, so that is about 30 steps fewer per pose.
+/// halve the error each time, so that is about 30 steps fewer per pose. (The full
+/// solve judges its last step only; the two differ only if the error grows again
+/// after coming within the tolerance, at the joint limits.)
 pub fn reaches(
     model: &RobotModel,
     target: &Isometry3<f64>,

@@ -291,14 +291,15 @@ impl Default for Cameras {
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsSpec {
-    /// Physics step, s (default 0.005). The robot is kinematic, so a step only has to
-    /// resolve the tool's contacts, the bunches' swing and the leaves' springs.
+    /// Physics step, s (default 0.01). The robot is kinematic, so a step away from
+    /// contact only has to carry the tool on its sensor joint, the bunches' swing and
+    /// the leaves' springs; every F/T, swing and leaf test holds at 10 ms.
     pub dt_s: f64,
-    /// Physics steps per control tick (default 2: Ts = 10 ms).
+    /// Physics steps per control tick (default 1: Ts = 10 ms).
     pub steps_per_tick: usize,
     /// While the robot or the tool is near something it can touch (within Rapier's
     /// 2 cm prediction distance: their contact pair has manifold points), each step is
-    /// split into this many (default 2: 2.5 ms).
+    /// split into this many (default 4: 2.5 ms).
     /// A brushed leaf then swings back as it does at 1 ms steps; at 5 ms it was kicked
     /// farther and hid the stem on more seeds. At 10 ms it is no longer felt.
     pub contact_substeps: usize,
@@ -311,16 +312,17 @@ pub struct PhysicsSpec {
     /// tool's weight.
     pub settle_ticks: usize,
     /// A bunch or leaf sleeps (costs nothing until touched, cut or grasped) once every
-    /// point of it has moved slower than this for `sleep_after_s`, m/s (default 1e-4;
-    /// negative: never). Rapier's own default, 0.05 m/s for 0.5 s, froze a bunch
-    /// swinging a few degrees in mid-swing.
+    /// point of it has moved slower than this for `sleep_after_s`, m/s (Rapier's rule;
+    /// default 1e-4; negative: not by this rule, see `rest_within_m`). Rapier's own
+    /// default, 0.05 m/s for 0.5 s, froze a bunch swinging a few degrees in mid-swing.
     pub sleep_below_m_s: f64,
     /// See `sleep_below_m_s` and `rest_within_m`, s (default 1).
     pub sleep_after_s: f64,
-    /// A bunch or leaf also sleeps once every point of it has stayed within this of
-    /// where it was for `sleep_after_s`, m (default 2e-4; negative: never). Resting on
-    /// their joints they tremble by micrometres per step, which Rapier's speed test
-    /// (`sleep_below_m_s`) reads as motion; a swing leaves its pose within a period.
+    /// A bunch or leaf that touches nothing but the fixed scene also sleeps once every
+    /// point of it has stayed within this of where it was for `sleep_after_s`, m
+    /// (default 2e-4; negative: not by this rule). Bodies come to rest long before
+    /// Rapier's speed rule (`sleep_below_m_s`) passes; a swing leaves its pose within a
+    /// period. Both negative: nothing sleeps.
     pub rest_within_m: f64,
 }
 

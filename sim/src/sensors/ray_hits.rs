@@ -74,7 +74,7 @@ pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real,
     let (t1, t2) = ((-he - o) * inv, (he - o) * inv);
     let (near, far) = (t1.min(t2), t1.max(t2));
     let (enter, exit) = (near.max_element(), far.min_element());
-    // (A NaN, from a ray in a box's face plane, misses.)
+    // (A ray lying exactly in a face plane gives 0 · ∞; such a graze may go either way.)
     let crosses = enter.partial_cmp(&exit).is_some_and(|o| o.is_le());
     if !crosses || exit < 0.0 {
         return None;

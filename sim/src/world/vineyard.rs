@@ -260,12 +260,19 @@ impl VineyardWorld {
         Ok(world)
     }
 
-    /// The bodies of the bunches and leaves (what may sleep).
+    /// The bodies of the bunches and of the compliant leaves (what may sleep).
     fn loose_bodies(&self) -> Vec<RigidBodyHandle> {
+        let dynamic = |b: &RigidBodyHandle| {
+            self.physics
+                .bodies
+                .get(*b)
+                .is_some_and(|rb| rb.is_dynamic())
+        };
         self.bunches
             .iter()
             .map(|b| b.body)
             .chain(self.leaves.iter().copied())
+            .filter(dynamic)
             .collect()
     }
 
@@ -340,9 +347,9 @@ impl VineyardWorld {
     }
 
     /// One control tick: `steps_per_tick` physics steps (`contact_substeps` times as
-    /// many while the robot or the tool is within 2 cm of something it can touch) with actuation, the hand's
-    /// push and F/T sampling, then the F/T reading of the tick. Returns the number of
-    /// steps it took.
+    /// many while the robot or the tool is within 2 cm of something it can touch) with
+    /// actuation, the hand's push and F/T sampling, then the F/T reading of the tick.
+    /// Returns the number of steps it took.
     pub fn step_tick(&mut self) -> usize {
         let spec = &self.scene.physics;
         let steps = if self.robot_near_contact() {
