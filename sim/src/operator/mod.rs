@@ -226,9 +226,10 @@ struct ArmInstant {
 
 impl ArmInstant {
     fn at(operator: &Operator, t: f64) -> Self {
+        let wobble = operator.tremor.wobble(t);
         Self {
-            pose: operator.pose(t),
-            hand: operator.hand_orientation(t),
+            pose: Tremor::apply(&wobble, operator.pose_meant(t)),
+            hand: operator.hand_orientation_with(t, &wobble),
         }
     }
 
@@ -318,20 +319,34 @@ struct Tremor {
     phase_rad: [f64; 4],
 }
 
+/// The tremor's rotations of the upper arm and the forearm at one instant (none: no
+/// tremor).
+type Wobble = Option<(UnitQuaternion<f64>, UnitQuaternion<f64>)>;
+
 impl Tremor {
-    fn apply(&self, t: f64, pose: ArmPose) -> ArmPose {
+    /// The rotations at time t (computed once per instant: the arm's pose and the
+    /// hand's orientation both take them).
+    fn wobble(&self, t: f64) -> Wobble {
         if self.amplitude_rad == 0.0 {
-            return pose;
+            return None;
         }
         let wobble = |k: usize| {
             let a =
                 |j: usize| self.amplitude_rad * (self.omega_rad_s * t + self.phase_rad[j]).sin();
             UnitQuaternion::from_scaled_axis(Vector3::new(a(k), a(k + 1), 0.0))
         };
-        let upper = wobble(0) * pose.upper;
+        Some((wobble(0), wobble(2)))
+    }
+
+    /// `pose` with the rotations `wobble` applied to its segments.
+    fn apply(wobble: &Wobble, pose: ArmPose) -> ArmPose {
+        let Some((upper_wobble, fore_wobble)) = wobble else {
+            return pose;
+        };
+        let upper = upper_wobble * pose.upper;
         ArmPose {
             upper,
-            fore: upper * pose.upper.inverse() * wobble(2) * pose.fore,
+            fore: upper * pose.upper.inverse() * fore_wobble * pose.fore,
         }
     }
 }
@@ -433,7 +448,12 @@ impl Operator {
     /// The hand segment's orientation at time t (segment frame → earth): the turn the
     /// person means applied to the rest orientation, with the forearm's tremor.
     pub fn hand_orientation(&self, t: f64) -> UnitQuaternion<f64> {
-        let tremor = self.tremor.apply(t, ArmPose::hanging());
+        self.hand_orientation_with(t, &self.tremor.wobble(t))
+    }
+
+    /// [`Self::hand_orientation`] with the tremor at t already known.
+    fn hand_orientation_with(&self, t: f64, wobble: &Wobble) -> UnitQuaternion<f64> {
+        let tremor = Tremor::apply(wobble, ArmPose::hanging());
         tremor.fore * self.turns.turn(t) * self.rest_fore
     }
 
@@ -482,7 +502,7 @@ impl Operator {
     /// The arm pose at time t (exact): the wrist, relative to the shoulder that follows
     /// a part of the hand's displacement, reached with the body's elbow swivel.
     pub fn pose(&self, t: f64) -> ArmPose {
-        self.tremor.apply(t, self.pose_meant(t))
+        Tremor::apply(&self.tremor.wobble(t), self.pose_meant(t))
     }
 
     /// The arm pose without tremor.
