@@ -63,7 +63,8 @@ pub struct FrameSpec {
 }
 
 /// Reads and parses a URDF file and adds the robot description's frames to it (parse
-/// once, then cut every chain of the robot from it with [`RobotModel::from_urdf`]).
+/// once, then cut every chain of the robot from it with [`RobotModel::from_urdf`]; a
+/// chain's tip or camera may be an added frame).
 pub fn read_urdf_with_frames(path: &Path, frames: &[FrameSpec]) -> Result<urdf_rs::Robot> {
     let text = std::fs::read_to_string(path).map_err(|source| ControllerError::UrdfRead {
         path: path.to_path_buf(),
@@ -231,18 +232,6 @@ impl RobotModel {
             source,
         })?;
         Self::from_urdf_str(&text, path, spec)
-    }
-
-    /// Reads a URDF file, adds the robot description's frames to it, and cuts out the
-    /// chain (the chain's tip or camera may be an added frame).
-    pub fn from_urdf_file_with_frames(
-        path: impl AsRef<Path>,
-        spec: &ChainSpec,
-        frames: &[FrameSpec],
-    ) -> Result<Self> {
-        let path = path.as_ref();
-        let robot = read_urdf_with_frames(path, frames)?;
-        Self::from_urdf(&robot, path.to_path_buf(), spec)
     }
 
     /// Parses URDF text; `source` names it in errors (a file path, or e.g. `<inline>`).

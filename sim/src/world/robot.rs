@@ -108,18 +108,11 @@ impl RobotConfig {
 
     /// The on-board model of the head chain (from its mount to the head camera's
     /// optical frame), when the robot has one.
-    pub fn head_model(
-        &self,
-    ) -> Option<
-        Result<vinebench_controller::model::RobotModel, vinebench_controller::ControllerError>,
-    > {
+    pub fn head_model(&self) -> Option<Result<RobotModel, ControllerError>> {
         let spec = self.head.chain(&self.cameras.head.frame)?;
         Some(
-            vinebench_controller::model::RobotModel::from_urdf_file_with_frames(
-                &self.urdf,
-                &spec,
-                &self.frames,
-            ),
+            self.urdf()
+                .and_then(|robot| self.chain_model(&robot, &spec)),
         )
     }
 
@@ -128,25 +121,32 @@ impl RobotConfig {
     pub fn models(
         &self,
     ) -> Result<(RobotModel, Option<Result<RobotModel, ControllerError>>), ControllerError> {
-        let robot = read_urdf_with_frames(&self.urdf, &self.frames)?;
-        let arm = RobotModel::from_urdf(&robot, self.urdf.clone(), &self.chain)?;
+        let robot = self.urdf()?;
+        let arm = self.chain_model(&robot, &self.chain)?;
         let head = self
             .head
             .chain(&self.cameras.head.frame)
-            .map(|spec| RobotModel::from_urdf(&robot, self.urdf.clone(), &spec));
+            .map(|spec| self.chain_model(&robot, &spec));
         Ok((arm, head))
     }
 
     /// The on-board model of the commanded chain: the URDF with the added frames.
-    pub fn model(
+    pub fn model(&self) -> Result<RobotModel, ControllerError> {
+        self.chain_model(&self.urdf()?, &self.chain)
+    }
+
+    /// The robot's URDF with the profile's added frames.
+    fn urdf(&self) -> Result<urdf_rs::Robot, ControllerError> {
+        read_urdf_with_frames(&self.urdf, &self.frames)
+    }
+
+    /// The on-board model of the chain `spec` cut from `robot`.
+    fn chain_model(
         &self,
-    ) -> Result<vinebench_controller::model::RobotModel, vinebench_controller::ControllerError>
-    {
-        vinebench_controller::model::RobotModel::from_urdf_file_with_frames(
-            &self.urdf,
-            &self.chain,
-            &self.frames,
-        )
+        robot: &urdf_rs::Robot,
+        spec: &ChainSpec,
+    ) -> Result<RobotModel, ControllerError> {
+        RobotModel::from_urdf(robot, self.urdf.clone(), spec)
     }
 
     /// Range checks; the error names the key.
