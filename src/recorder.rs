@@ -193,18 +193,24 @@ impl ScalarColumns {
             if rows.is_empty() {
                 continue;
             }
-            let ticks = re_sdk::log::TimeColumn::new_sequence("tick", rows.iter().map(|r| r.0));
-            let times =
-                re_sdk::log::TimeColumn::new_duration_secs("sim_time", rows.iter().map(|r| r.1));
+            let times = time_columns(rows.iter().map(|r| (r.0, r.1)));
             let values = rr::Scalars::update_fields()
                 .with_scalars(rows.iter().map(|r| r.2))
                 .columns_of_unit_batches()?;
-            rec.send_columns(entity.as_str(), [ticks, times], values)?;
+            rec.send_columns(entity.as_str(), times, values)?;
             rows.clear();
         }
         self.buffered_ticks = 0;
         Ok(())
     }
+}
+
+/// The recording's two timelines for rows of (tick, sim time s).
+fn time_columns(rows: impl Iterator<Item = (i64, f64)> + Clone) -> [re_sdk::log::TimeColumn; 2] {
+    [
+        re_sdk::log::TimeColumn::new_sequence("tick", rows.clone().map(|r| r.0)),
+        re_sdk::log::TimeColumn::new_duration_secs("sim_time", rows.map(|r| r.1)),
+    ]
 }
 
 /// Geometry frames of poses buffered before they are sent as columns.
@@ -235,14 +241,12 @@ impl TransformColumns {
             if rows.is_empty() {
                 continue;
             }
-            let ticks = re_sdk::log::TimeColumn::new_sequence("tick", rows.iter().map(|r| r.0));
-            let times =
-                re_sdk::log::TimeColumn::new_duration_secs("sim_time", rows.iter().map(|r| r.1));
+            let times = time_columns(rows.iter().map(|r| (r.0, r.1)));
             let poses = rr::Transform3D::update_fields()
                 .with_many_translation(rows.iter().map(|r| r.2))
                 .with_many_quaternion(rows.iter().map(|r| rr::Quaternion::from_xyzw(r.3)))
                 .columns_of_unit_batches()?;
-            rec.send_columns(entity.as_str(), [ticks, times], poses)?;
+            rec.send_columns(entity.as_str(), times, poses)?;
             rows.clear();
         }
         self.buffered_frames = 0;
@@ -652,23 +656,33 @@ impl Recorder {
         key: &[f32],
         archetype: impl FnOnce() -> A,
     ) -> LogResult {
-        if self.shown.get(&entity).is_some_and(|shown| shown == key) {
+        if !self.now_shows(&entity, key) {
             return Ok(());
         }
-        self.rec.log(entity.as_str(), &archetype())?;
-        self.shown.insert(entity, key.to_vec());
-        Ok(())
+        self.rec.log(entity.as_str(), &archetype())
+    }
+
+    /// Records that `entity` shows `key`; false if it already did (nothing to log).
+    fn now_shows(&mut self, entity: &str, key: &[f32]) -> bool {
+        match self.shown.get_mut(entity) {
+            Some(shown) if shown[..] == key[..] => false,
+            Some(shown) => {
+                shown.clear();
+                shown.extend_from_slice(key);
+                true
+            }
+            None => {
+                self.shown.insert(entity.to_owned(), key.to_vec());
+                true
+            }
+        }
     }
 
     /// Buffers the pose of `entity` unless it already shows it (see
     /// [`TransformColumns`]).
     fn log_pose_if_moved(&mut self, entity: String, x: &Isometry3<f64>) {
         let key = pose_key(x);
-        if self
-            .shown
-            .get(&entity)
-            .is_some_and(|shown| shown[..] == key[..])
-        {
+        if !self.now_shows(&entity, &key) {
             return;
         }
         let (t, q) = (&key[..3], &key[3..]);
@@ -678,8 +692,7 @@ impl Recorder {
             [t[0], t[1], t[2]],
             [q[0], q[1], q[2], q[3]],
         );
-        self.transforms.push(entity.clone(), row);
-        self.shown.insert(entity, key.to_vec());
+        self.transforms.push(entity, row);
     }
 
     fn log_robot(&mut self, truth: &Truth) {
