@@ -43,16 +43,9 @@ pub(crate) fn cylinder(cylinder: &Cylinder, ray: &Ray, max_toi: Real) -> Option<
         let (t1, t2) = ((-h - o.y) / d.y, (h - o.y) / d.y);
         (t1.min(t2), t1.max(t2))
     };
-    let enter = side_in.max(slab_in);
-    let exit = side_out.min(slab_out);
-    if enter > exit || exit < 0.0 {
-        return None;
-    }
-    if enter <= 0.0 {
+    let enter = entry(side_in.max(slab_in), side_out.min(slab_out), max_toi)?;
+    if enter == 0.0 {
         return Some((0.0, Vector::ZERO));
-    }
-    if enter > max_toi {
-        return None;
     }
     let p = o + d * enter;
     let normal = if side_in >= slab_in {
@@ -73,17 +66,10 @@ pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real,
     let inv = Vector::ONE / d;
     let (t1, t2) = ((-he - o) * inv, (he - o) * inv);
     let (near, far) = (t1.min(t2), t1.max(t2));
-    let (enter, exit) = (near.max_element(), far.min_element());
     // (A ray lying exactly in a face plane gives 0 · ∞; such a graze may go either way.)
-    let crosses = enter.partial_cmp(&exit).is_some_and(|o| o.is_le());
-    if !crosses || exit < 0.0 {
-        return None;
-    }
-    if enter <= 0.0 {
+    let enter = entry(near.max_element(), far.min_element(), max_toi)?;
+    if enter == 0.0 {
         return Some((0.0, Vector::ZERO));
-    }
-    if enter > max_toi {
-        return None;
     }
     let axis = if near.x == enter {
         Vector::X
@@ -93,6 +79,17 @@ pub(crate) fn cuboid(cuboid: &Cuboid, ray: &Ray, max_toi: Real) -> Option<(Real,
         Vector::Z
     };
     Some((enter, axis * -(axis.dot(d)).signum()))
+}
+
+/// Where a ray enters a convex shape whose points it holds for parameters in
+/// [`enter`, `exit`]: 0 from inside, none when it misses (an empty or NaN interval, or
+/// one behind it) or enters beyond `max_toi`.
+fn entry(enter: Real, exit: Real, max_toi: Real) -> Option<Real> {
+    let crosses = enter.partial_cmp(&exit).is_some_and(|o| o.is_le());
+    if !crosses || exit < 0.0 {
+        return None;
+    }
+    Some(enter.max(0.0)).filter(|&t| t <= max_toi)
 }
 
 #[cfg(test)]
