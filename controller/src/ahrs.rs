@@ -3,22 +3,26 @@
 //! x east, y north, z up; quaternions are Hamilton (w, x, y, z).
 //!
 //! ```text
-//! e    = w_a · â × (R̂ᵀ e_z) + k_m · m̂ × (R̂ᵀ b)     (measured vs. predicted directions, body frame)
+//! û    = R̂ᵀ e_z                                    (estimated up, body frame)
+//! e    = w_a · â × û + k_m · sin(ψ̃) û                (measured vs. predicted directions, body frame)
 //! ḃ    = −k_i e                                      (gyro bias)
 //! q̇    = ½ q ⊗ (ω − b̂ + k_p(t) e)
 //! ```
 //!
-//! with â, m̂ the normalised accelerometer and magnetometer readings and b the earth
-//! field rotated to have no east component (so the magnetometer only corrects heading
-//! and never tilt). Four additions to the textbook filter, each for what a strapped-on
+//! with â, m̂ the normalised accelerometer and magnetometer readings and ψ̃ the angle
+//! from north of the field's horizontal part as the estimate sees it (R̂ m̂). Five
+//! additions to the textbook filter, each for what a strapped-on
 //! MEMS IMU sees on a moving arm (without them it misses 1° RMS on the reference
 //! recordings of `sim::operator::reference`, with them it meets it; docs/OUTPUTS.md):
 //!
-//! * **Start-up.** The filter starts from the attitude of the first accelerometer and
-//!   magnetometer sample (TRIAD), which an arm's tremor can tilt by degrees; for
-//!   `startup_s` the gain falls linearly from `k_p_startup` to `k_p`, so that the
-//!   first second averages many samples, and the bias integral waits for the end of it
-//!   (the start-up transient is not a gyro bias).
+//! * **Start-up alignment.** For `startup_s` after the first sample the filter does not
+//!   correct: it averages the accelerometer and magnetometer readings, each turned
+//!   into the first sample's frame by the integrated gyro, and its attitude is the
+//!   TRIAD of the two means, carried to the present by the gyro. One sample would do
+//!   (and did, with a gain ramp), but a tremor tilts it: 0.6 rad for a 0.6 g tremor at
+//!   the hand, which the magnetometer's dip turns into a radian of heading that a
+//!   moving-arm gain takes many seconds to undo, learning a false gyro bias meanwhile.
+//!   The bias integral waits for the end of the alignment.
 //! * **Bias learnt at rest.** A turn-on gyro bias of 0.5 °/s left to the integral
 //!   (time constant k_p/k_i = 25 s) costs degrees for half a minute. When the IMU
 //!   rests — its smoothed gyro steady, near the bias estimate, ‖a‖ ≈ g, for
@@ -27,8 +31,17 @@
 //!   rest must read within `rest_rate_learnt_rad_s` of it, so a slow turn is not taken
 //!   for a bias.
 //! * **Accelerometer trust.** Arm accelerations make the accelerometer a disturbed
-//!   gravity reference: its weight w_a falls linearly from 1 at ‖a‖ = g to 0 at
-//!   |‖a‖ − g| = `accel_gate_m_s2`.
+//!   gravity reference: its weight w_a falls linearly from 1 at d = 0 to 0 at
+//!   d = `accel_gate_m_s2`, where d is |‖a‖ − g| smoothed over
+//!   `accel_trust_smoothing_s`. Smoothed, because a tremor swings the hand on an arc:
+//!   ‖a‖ and the reading's tilt then oscillate in phase, and a weight that follows ‖a‖
+//!   sample by sample averages the tilts unevenly (0.03–0.17 rad of bias for a 0.6 g,
+//!   9 Hz tremor at the hand; 0.007–0.024 rad with the smoothed weight).
+//! * **Heading-only magnetometer.** The magnetometer's error is the heading error
+//!   about the estimated vertical, not Mahony's m̂ × R̂ᵀb: that cross product also
+//!   tilts the estimate while the heading is far off, which a strong tremor's tilted
+//!   first sample makes it (a radian, for 0.6 g at the hand), and it weakens the
+//!   heading correction by cos²(dip).
 //! * **Each sample's own dt**, so irregular rates are integrated as they came.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
@@ -59,14 +72,15 @@ pub struct AhrsGains {
     pub k_i: f64,
     /// Relative weight of the magnetometer error k_m (default 1).
     pub k_m: f64,
-    /// Length of the start-up, s after the first sample (default 1; 0: none).
+    /// Length of the start-up alignment, s after the first sample (default 0.5; 0:
+    /// the first sample's attitude).
     pub startup_s: f64,
-    /// Proportional gain at the first sample, falling linearly to `k_p` over
-    /// `startup_s`, rad/s per unit error (default 10).
-    pub k_p_startup: f64,
     /// The accelerometer's weight is 0 from this distance of ‖a‖ to g on, m/s²
     /// (default 3; 0: always trusted).
     pub accel_gate_m_s2: f64,
+    /// Time constant of the smoothing of |‖a‖ − g| that sets the accelerometer's
+    /// weight, s (default 0.2: two periods of a 9 Hz tremor, under an arm move's).
+    pub accel_trust_smoothing_s: f64,
     /// Gravity, for the accelerometer gate and the rest detector, m/s² (default 9.81).
     pub gravity_m_s2: f64,
     /// At rest the accelerometer is a clean reference: proportional gain then, rad/s
@@ -100,8 +114,8 @@ impl Default for AhrsGains {
             k_i: 0.02,
             k_m: 1.0,
             startup_s: 0.5,
-            k_p_startup: 10.0,
             accel_gate_m_s2: 3.0,
+            accel_trust_smoothing_s: 0.2,
             gravity_m_s2: 9.81,
             k_p_rest: 2.0,
             bias_rest_s: 1.0,
@@ -117,14 +131,13 @@ impl Default for AhrsGains {
 
 impl AhrsGains {
     /// The textbook filter: constant gains from the first sample, the accelerometer
-    /// always trusted.
+    /// always trusted, no rest detection (its magnetometer is still heading-only).
     pub fn plain(k_p: f64, k_i: f64, k_m: f64) -> Self {
         Self {
             k_p,
             k_i,
             k_m,
             startup_s: 0.0,
-            k_p_startup: k_p,
             accel_gate_m_s2: 0.0,
             k_p_rest: k_p,
             rest_min_s: f64::INFINITY,
@@ -140,7 +153,6 @@ impl AhrsGains {
             ("k_i", self.k_i),
             ("k_m", self.k_m),
             ("startup_s", self.startup_s),
-            ("k_p_startup", self.k_p_startup),
             ("accel_gate_m_s2", self.accel_gate_m_s2),
             ("k_p_rest", self.k_p_rest),
             ("rest_gyro_rad_s", self.rest_gyro_rad_s),
@@ -151,6 +163,7 @@ impl AhrsGains {
             c.non_negative(key, v);
         }
         c.positive("bias_rest_s", self.bias_rest_s);
+        c.non_negative("accel_trust_smoothing_s", self.accel_trust_smoothing_s);
         c.positive("rest_smoothing_s", self.rest_smoothing_s);
         // Infinite: never at rest.
         if self.rest_min_s.is_nan() || self.rest_min_s < 0.0 {
@@ -163,21 +176,13 @@ impl AhrsGains {
         c.finish()
     }
 
-    /// The proportional gain `elapsed_s` after the first sample.
-    fn k_p_at(&self, elapsed_s: f64) -> f64 {
-        if elapsed_s >= self.startup_s {
-            return self.k_p;
-        }
-        let progress = elapsed_s / self.startup_s;
-        self.k_p_startup + (self.k_p - self.k_p_startup) * progress
-    }
-
-    /// The accelerometer's weight for a reading of norm `norm_m_s2`.
-    fn accel_weight(&self, norm_m_s2: f64) -> f64 {
+    /// The accelerometer's weight for a smoothed distance `disturbance_m_s2` of ‖a‖
+    /// to g.
+    fn accel_weight(&self, disturbance_m_s2: f64) -> f64 {
         if self.accel_gate_m_s2 == 0.0 {
             return 1.0;
         }
-        (1.0 - (norm_m_s2 - self.gravity_m_s2).abs() / self.accel_gate_m_s2).max(0.0)
+        (1.0 - disturbance_m_s2 / self.accel_gate_m_s2).max(0.0)
     }
 }
 
@@ -189,7 +194,40 @@ pub struct Ahrs {
     gyro_bias: Vector3<f64>,
     /// Time since the first sample, s.
     elapsed_s: f64,
+    /// |‖a‖ − g|, smoothed (sets the accelerometer's weight), m/s².
+    accel_disturbance_m_s2: f64,
+    /// While the start-up alignment runs.
+    alignment: Option<Alignment>,
     rest: RestDetector,
+}
+
+/// The start-up alignment's state (module doc).
+#[derive(Debug, Clone, PartialEq)]
+struct Alignment {
+    /// The body's rotation since the first sample (body now → body then), from the
+    /// gyro.
+    to_first: UnitQuaternion<f64>,
+    /// Sums of the accelerometer and magnetometer readings in the first sample's frame.
+    accel_sum: Vector3<f64>,
+    mag_sum: Vector3<f64>,
+}
+
+impl Alignment {
+    /// Adds a sample taken `dt_s` after the previous one; the attitude now.
+    fn add(&mut self, sample: &ImuSample, dt_s: f64) -> Result<UnitQuaternion<f64>> {
+        self.to_first *= UnitQuaternion::from_scaled_axis(sample.gyro * dt_s);
+        self.accel_sum += self.to_first * sample.accel;
+        self.mag_sum += self.to_first * sample.mag;
+        let mean = |sum: &Vector3<f64>, what: &str| {
+            sum.try_normalize(1e-12)
+                .ok_or_else(|| invalid(&format!("the start-up's mean {what} is zero")))
+        };
+        let first = attitude_from_vectors(
+            &mean(&self.accel_sum, "acceleration")?,
+            &mean(&self.mag_sum, "field")?,
+        )?;
+        Ok(first * self.to_first)
+    }
 }
 
 /// Whether the IMU rests: its gyro steady (no angular acceleration to disturb the
@@ -250,6 +288,8 @@ impl Ahrs {
             orientation: None,
             gyro_bias: Vector3::zeros(),
             elapsed_s: 0.0,
+            accel_disturbance_m_s2: 0.0,
+            alignment: None,
             rest: RestDetector {
                 gyro_smooth_and_mean: None,
                 held_s: 0.0,
@@ -286,16 +326,36 @@ impl Ahrs {
         if sample.gyro.iter().any(|v| !v.is_finite()) {
             return Err(invalid("non-finite gyro sample"));
         }
+        let disturbance_m_s2 = (sample.accel.norm() - self.gains.gravity_m_s2).abs();
         let Some(q) = self.orientation else {
             let q0 = attitude_from_vectors(&a, &m)?;
             self.orientation = Some(q0);
+            self.accel_disturbance_m_s2 = disturbance_m_s2;
+            if self.gains.startup_s > 0.0 {
+                self.alignment = Some(Alignment {
+                    to_first: UnitQuaternion::identity(),
+                    accel_sum: sample.accel,
+                    mag_sum: sample.mag,
+                });
+            }
             return Ok(q0);
         };
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(invalid("time step must be a finite number > 0"));
         }
         let resting = self.rest.update(&self.gains, sample, &self.gyro_bias, dt_s);
-        let e = self.direction_error(&q, &a, &m, sample.accel.norm());
+        let smoothing = (dt_s / self.gains.accel_trust_smoothing_s.max(dt_s)).min(1.0);
+        self.accel_disturbance_m_s2 += (disturbance_m_s2 - self.accel_disturbance_m_s2) * smoothing;
+        if let Some(alignment) = &mut self.alignment {
+            let now = alignment.add(sample, dt_s)?;
+            self.orientation = Some(now);
+            self.elapsed_s += dt_s;
+            if self.elapsed_s >= self.gains.startup_s {
+                self.alignment = None;
+            }
+            return Ok(now);
+        }
+        let e = self.direction_error(&q, &a, &m, self.accel_disturbance_m_s2);
         let (k_p, k_i) = self.gains_now(resting);
         self.gyro_bias -= k_i * e * dt_s;
         if resting {
@@ -309,13 +369,11 @@ impl Ahrs {
         Ok(next)
     }
 
-    /// (k_p, k_i) now: the start-up ramp (no bias learning), else at rest k_p_rest
-    /// (the bias then follows the gyro), else the moving gains.
+    /// (k_p, k_i) now: at rest k_p_rest (the bias then follows the gyro), else the
+    /// moving gains.
     fn gains_now(&self, resting: bool) -> (f64, f64) {
         let g = &self.gains;
-        if self.elapsed_s < g.startup_s {
-            (g.k_p_at(self.elapsed_s), 0.0)
-        } else if resting {
+        if resting {
             (g.k_p_rest, g.k_i)
         } else {
             (g.k_p, g.k_i)
@@ -334,17 +392,24 @@ impl Ahrs {
         q: &UnitQuaternion<f64>,
         a: &Vector3<f64>,
         m: &Vector3<f64>,
-        accel_norm_m_s2: f64,
+        accel_disturbance_m_s2: f64,
     ) -> Vector3<f64> {
-        let r_t = q.inverse();
-        let up_body = r_t * Vector3::z();
-        // Earth field as seen now, with its horizontal part turned to north: the
-        // reference keeps the measured dip, so only heading is corrected.
+        let up_body = q.inverse() * Vector3::z();
+        // The magnetometer corrects heading only, about the estimated vertical, by the
+        // sine of the angle between the field's horizontal part (as the estimate sees
+        // it) and north. Mahony's m̂ × R̂ᵀb instead has a horizontal part of order
+        // sin(dip)·cos(dip)·(heading error), which tilts the estimate while the
+        // heading is far off (a tremor-tilted first sample puts it a radian off), and
+        // its vertical part is scaled by cos²(dip), 0.28 at a 58° dip.
         let h = q * m;
-        let b = Vector3::new(0.0, (h.x * h.x + h.y * h.y).sqrt(), h.z);
-        let mag_body = r_t * b;
-        self.gains.accel_weight(accel_norm_m_s2) * a.cross(&up_body)
-            + self.gains.k_m * m.cross(&mag_body)
+        let horizontal = (h.x * h.x + h.y * h.y).sqrt();
+        let heading_error = if horizontal > 1e-6 {
+            up_body * (h.x / horizontal)
+        } else {
+            Vector3::zeros() // a vertical field says nothing of heading
+        };
+        self.gains.accel_weight(accel_disturbance_m_s2) * a.cross(&up_body)
+            + self.gains.k_m * heading_error
     }
 }
 

@@ -83,3 +83,70 @@ fn gains_are_range_checked_by_key() {
     assert!(AhrsGains::default().validate().is_ok());
     assert!(AhrsGains::plain(0.5, 0.02, 1.0).validate().is_ok());
 }
+
+/// The still IMU of [`still`] (no bias) after a first sample whose field reading is
+/// turned `heading_rad` about the vertical: the filter starts that far off in heading.
+fn started_off_in_heading(gains: AhrsGains, heading_rad: f64) -> Ahrs {
+    let mut first = still(Vector3::zeros());
+    let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading_rad);
+    first.mag = r.inverse() * (turn * Vector3::new(0.0, 24.9, -39.9));
+    let mut ahrs = Ahrs::new(gains);
+    ahrs.update(&first, 0.01).unwrap();
+    ahrs
+}
+
+#[test]
+fn the_magnetometer_corrects_heading_without_tilting() {
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let up_truth = truth.inverse() * Vector3::z();
+    let gains = AhrsGains {
+        startup_s: 0.0,
+        ..AhrsGains::default()
+    };
+    let mut ahrs = started_off_in_heading(gains, 1.0);
+    let start = ahrs.orientation().unwrap().angle_to(&truth);
+    assert!((start - 1.0).abs() < 1e-9, "starts {start} rad off");
+    let mut worst_tilt: f64 = 0.0;
+    for _ in 0..1000 {
+        let q = ahrs.update(&still(Vector3::zeros()), 0.01).unwrap();
+        worst_tilt = worst_tilt.max((q.inverse() * Vector3::z()).angle(&up_truth));
+    }
+    // Mahony's m̂ × R̂ᵀb would tilt it by tenths of a radian on the way.
+    assert!(worst_tilt < 1e-6, "tilted by {worst_tilt} rad");
+    let off = ahrs.orientation().unwrap().angle_to(&truth);
+    // The full heading gain (k_p_rest · k_m = 2 rad/s once at rest, 0.5 before), not
+    // one weakened by cos²(dip).
+    assert!(off < 1e-3, "heading still {off} rad off after 10 s");
+}
+
+#[test]
+fn the_start_up_aligns_on_the_mean_reading() {
+    // A still IMU shaken sideways: its accelerometer reads ±5 m/s² along body x in
+    // turn, 0.47 rad of tilt either way, with no rotation for the gyro to see.
+    let shaken = |k: usize| {
+        let mut s = still(Vector3::zeros());
+        let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+        let sideways = if k % 2 == 0 { 5.0 } else { -5.0 };
+        s.accel = r.inverse() * Vector3::new(sideways, 0.0, 9.81);
+        s
+    };
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let mut aligned = Ahrs::new(AhrsGains::default());
+    let mut first_sample = Ahrs::new(AhrsGains {
+        startup_s: 0.0,
+        ..AhrsGains::default()
+    });
+    let steps = (AhrsGains::default().startup_s / 0.01).round() as usize;
+    for k in 0..=steps {
+        aligned.update(&shaken(k), 0.01).unwrap();
+        first_sample.update(&shaken(k), 0.01).unwrap();
+    }
+    let off = aligned.orientation().unwrap().angle_to(&truth);
+    assert!(off < 0.02, "aligned {off} rad off");
+    let off_first = first_sample.orientation().unwrap().angle_to(&truth);
+    assert!(
+        off_first > 0.2,
+        "the first sample alone is {off_first} rad off"
+    );
+}

@@ -1,17 +1,15 @@
 //! The third IMU (issue 12): the on-board hand filter and the operator's swivel
-//! (controller::operator_pose) against the synthetic operator's ground truth on five
-//! seeds. Noiseless, the hand stream integrates to the true orientation (< 0.01 rad)
-//! and a swivel step is seen to 0.02 rad. With the default IMU noise, a body that
-//! departs from the estimator's model and the default AHRS gains a swivel step is seen
-//! within 0.15 rad (measured ≤ 0.14). The noisy hand turn is an open finding, ignored
-//! until it is fixed: worst errors 0.14, 0.16 and 0.50 rad on seeds 1–3
-//! (`cargo test --test hand_imu -- --ignored --nocapture`). It is the tremor, not the
-//! IMU noise: with `ImuNoise::none()` and the 0.002 rad, 9 Hz tremor the errors are
-//! 0.13, 0.12 and 0.53 rad; with the default noise and no tremor ≤ 0.011 rad. The
-//! stream is consistent under tremor (pure gyro integration tracks the hand IMU's true
-//! orientation to < 0.001 rad over 10 s on seeds 1–3), so the AHRS's corrections are
-//! what goes wrong: the accelerometer reads the tremor's ~3 m/s² at 9 Hz at the end of
-//! the arm.
+//! (controller::operator_pose) against the synthetic operator's ground truth. Noiseless,
+//! the hand stream integrates to the true orientation (< 0.01 rad) and a swivel step is
+//! seen to 0.02 rad. With the default IMU noise, a body that departs from the
+//! estimator's model, the skill's 0.002 rad, 9 Hz tremor (0.6 g at the hand) and the
+//! default AHRS gains, a swivel step is seen within 0.15 rad (measured ≤ 0.10) and the
+//! hand's turn since t0 within 0.35 rad (measured 0.02–0.33 rad over seeds 1–40,
+//! median 0.06). This test used to be ignored: the tremor's tilted first sample and an
+//! accelerometer weight that followed ‖a‖ sample by sample made the filter drift by up
+//! to 0.5 rad (seed 3); `controller::ahrs`'s start-up alignment, smoothed
+//! accelerometer trust and heading-only magnetometer are the fix, and
+//! `a_tremor_does_not_tilt_the_hand_filter` holds the middle one.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use vinebench_controller::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
@@ -63,9 +61,8 @@ fn run(
 }
 
 #[test]
-#[ignore = "open: the default AHRS on the hand IMU drifts up to 0.8 rad (seed 3); see the module doc"]
 fn the_hands_turn_since_t0_matches_the_truth() {
-    for seed in 1..=5u64 {
+    for seed in 1..=8u64 {
         let mut op = person(seed);
         // Reach forward and up while turning the hand 0.6 rad about a tilted axis, hold,
         // turn back part way.
@@ -172,5 +169,49 @@ fn a_noiseless_swivel_step_is_seen_exactly() {
         });
         let seen = after.expect("bent") - before.expect("bent");
         assert!((seen - step_rad).abs() < 0.02, "{seen} for {step_rad}");
+    }
+}
+
+/// The hand at rest under the skill's tremor (0.6 g at the hand IMU, no sensor noise):
+/// the filter's tilt settles within 0.03 rad of the truth (measured 0.007–0.024 rad on
+/// seeds 1–3). An accelerometer weight that follows ‖a‖ sample by sample
+/// (`accel_trust_smoothing_s = 0`) biases it 4–7 times as much (0.03–0.17 rad): the
+/// tremor swings the hand on an arc, so ‖a‖ and the reading's tilt oscillate in phase
+/// and the weight averages the tilts unevenly.
+#[test]
+fn a_tremor_does_not_tilt_the_hand_filter() {
+    let mean_tilt = |gains: AhrsGains, seed: u64| {
+        let mut op = Operator::new(
+            HumanArm::default(),
+            ImuNoise::none(),
+            HandScript::default(),
+            seed,
+        )
+        .with_body(BodyMismatch::default(), 0.002, 9.0, seed);
+        let mut ahrs = vinebench_controller::imu_arm::Ahrs::new(gains);
+        let (mut sum, mut n) = (0.0, 0);
+        for k in 0..3000 {
+            let t = k as f64 * DT;
+            let estimate = ahrs.update(&op.sample(t, DT).hand, DT).unwrap();
+            if t >= 10.0 {
+                let up = |q: UnitQuaternion<f64>| q.inverse() * Vector3::z();
+                sum += up(estimate).angle(&up(op.hand_imu_orientation(t)));
+                n += 1;
+            }
+        }
+        sum / n as f64
+    };
+    for seed in 1..=3 {
+        let smoothed = mean_tilt(AhrsGains::default(), seed);
+        let per_sample = mean_tilt(
+            AhrsGains {
+                accel_trust_smoothing_s: 0.0,
+                ..AhrsGains::default()
+            },
+            seed,
+        );
+        eprintln!("seed {seed}: tilt {smoothed:.4} rad smoothed, {per_sample:.4} per sample");
+        assert!(smoothed < 0.03, "seed {seed}: {smoothed} rad");
+        assert!(per_sample > 3.0 * smoothed, "seed {seed}: {per_sample} rad");
     }
 }

@@ -52,8 +52,10 @@ pub struct TeleopSkill {
     pub endpoint_error_m: f64,
     /// Endpoint scatter growth with the distance moved, m/m (default 0.08).
     pub endpoint_error_per_m: f64,
-    /// Amplitude of physiological tremor of each arm segment, rad (default 0.002:
-    /// about a millimetre at the hand).
+    /// Amplitude of the tremor of each arm segment, rad (default 0.002: about a
+    /// millimetre at the hand, and 0.6 g at the hand IMU, far above normal postural
+    /// tremor's 0.0015–0.035 g, so the hand's unsteadiness and the estimators are
+    /// tried hard; the reference recordings use 1e-4).
     pub tremor_rad: f64,
     /// Tremor frequency, Hz (default 9).
     pub tremor_hz: f64,
