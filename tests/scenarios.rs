@@ -259,6 +259,98 @@ fn the_moving_head_finds_a_bunch_outside_its_first_view() {
     }
 }
 
+/// What a run of `look_around.toml` shows of the orientation teleoperation in T.
+struct LookAround {
+    summary: Summary,
+    /// Largest angle of the TCP from its orientation when T began, rad.
+    turned_rad: f64,
+    /// The commanded-vs-achieved TCP orientation error of every T tick that has one.
+    errors_rad: Vec<f64>,
+}
+
+fn look_around(path: &std::path::Path, seed: u64) -> LookAround {
+    let mut scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
+    scenario.meta.seed = seed;
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let (mut at_t, mut turned_rad, mut errors_rad) = (None, 0.0_f64, Vec::new());
+    let summary = sim
+        .run(|r| {
+            if r.mode != Mode::Teleoperation {
+                return;
+            }
+            let start = *at_t.get_or_insert(r.tcp_w.rotation);
+            turned_rad = turned_rad.max(r.tcp_w.rotation.angle_to(&start));
+            errors_rad.extend(r.orientation_error_rad);
+        })
+        .unwrap();
+    LookAround {
+        summary,
+        turned_rad,
+        errors_rad,
+    }
+}
+
+/// Orientation teleoperation (issue 12, the paper's sec. VI): in `look_around.toml`
+/// the operator turns the wrist camera up a stem that no view the camera centring
+/// allows shows; the TCP follows the hand's turn, and the robot takes control back
+/// after T alone. The same file without orientation teleoperation needs hand-guiding.
+#[test]
+fn turning_the_camera_by_hand_finds_a_stem_no_centred_view_shows() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/look_around.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let position_only = text
+        .replace("orientation = true", "orientation = false")
+        .replace("turn_camera = true", "turn_camera = false");
+    assert_eq!(position_only.matches("= false").count(), 2);
+    let position_only_path =
+        std::env::temp_dir().join(format!("vinebench-look-around-{}.toml", std::process::id()));
+    std::fs::write(&position_only_path, position_only).unwrap();
+    let mut jobs: Vec<Job<(u64, bool, LookAround)>> = Vec::new();
+    for seed in SEEDS {
+        for (orientation, file) in [(true, path.clone()), (false, position_only_path.clone())] {
+            jobs.push(Box::new(move || {
+                (seed, orientation, look_around(&file, seed))
+            }));
+        }
+    }
+    for (seed, orientation, run) in in_parallel(jobs) {
+        let modes = run.summary.mode_sequence();
+        let mut errors = run.errors_rad.clone();
+        errors.sort_by(f64::total_cmp);
+        let median = errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN);
+        eprintln!(
+            "seed {seed}, orientation {orientation}: {modes}, turned {:.3} rad, error median {median:.4} max {:.4} rad over {} ticks",
+            run.turned_rad,
+            errors.last().copied().unwrap_or(f64::NAN),
+            errors.len()
+        );
+        assert_eq!(
+            run.summary.in_container,
+            1,
+            "seed {seed}\n{}",
+            run.summary.table()
+        );
+        if !orientation {
+            assert_eq!(modes, "ATGA", "seed {seed}");
+            assert!(errors.is_empty(), "seed {seed}: no orientation command");
+            continue;
+        }
+        assert_eq!(modes, "ATA", "seed {seed}\n{}", run.summary.table());
+        // The camera turned by the hand, further than the centring turns it (measured
+        // 1.05–1.25 rad at seeds 1–5; without orientation teleoperation 0.2–0.6 rad).
+        assert!(
+            run.turned_rad > 0.8,
+            "seed {seed}: turned {}",
+            run.turned_rad
+        );
+        // The TCP tracks the commanded orientation (measured median 0.010–0.019 rad,
+        // largest 0.14–0.23 rad while the hand turns at 0.5 rad/s).
+        assert!(median < 0.04, "seed {seed}: median error {median} rad");
+        assert!(errors[errors.len() - 1] < 0.4, "seed {seed}: {errors:?}");
+    }
+    let _ = std::fs::remove_file(&position_only_path);
+}
+
 #[test]
 fn the_same_seed_gives_the_same_run() {
     let path = scenario_files().into_iter().next().unwrap();

@@ -481,9 +481,17 @@ impl GoalDirected {
             let radius = ring as f64 * s.search_step_m;
             let directions = if ring == 0 { 1 } else { 8 };
             // In the image plane, and stepped back (too close, the camera sees nothing).
-            for k in 0..2 * directions {
+            // A person who aims the camera also tries stepping in: close, turned up or
+            // aside, it can look under or past a leaf that hides the stem from afar.
+            let [in_plane, stepped_back, stepped_in] = [0.0, s.step_back_m, -s.step_back_m];
+            let steps: &[f64] = if s.turn_camera {
+                &[in_plane, stepped_back, stepped_in]
+            } else {
+                &[in_plane, stepped_back]
+            };
+            for k in 0..steps.len() * directions {
                 let angle = (k % directions) as f64 * std::f64::consts::TAU / directions as f64;
-                let step_back = if k < directions { 0.0 } else { s.step_back_m };
+                let step_back = steps[k / directions];
                 let p =
                     here + (right * angle.cos() + down * angle.sin()) * radius + back * step_back;
                 let radius = (p - here).norm();
