@@ -2,29 +2,22 @@
 //! any pose); a known 10 N force applied at the TCP reads back within 2 % after
 //! settling, with the documented sign convention.
 
-use nalgebra::{DVector, Isometry3, Vector3};
+use nalgebra::{DVector, Vector3};
 use rapier3d::prelude::*;
 use vinebench_controller::ft::{external_wrench_at_tcp, Payload};
 use vinebench_controller::spatial::Wrench;
 use vinebench_sim::adapter::to_vec;
 use vinebench_sim::sensors::ft::{FtNoise, FtSensor};
-use vinebench_sim::world::robot::{RobotConfig, SimRobot};
+use vinebench_sim::world::robot::SimRobot;
+
+mod common;
 
 const DT: f64 = 0.001;
 
 fn setup(initial: &[(&str, f64)]) -> (PhysicsWorld, SimRobot) {
-    let mut w = PhysicsWorld::new();
-    w.gravity = Vector::new(0.0, 0.0, -9.81);
-    w.integration_parameters.dt = DT as Real;
-    // As in a scene's default physics (one solver iteration per 1 ms step).
-    w.integration_parameters.num_solver_iterations =
-        vinebench_sim::scene::PhysicsSpec::default().solver_iterations;
-    let urdf = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../assets/robot/vinebench_dual_arm.urdf");
-    let mut config = RobotConfig::vinebench(urdf);
-    config.initial_positions = initial.iter().map(|(n, v)| (n.to_string(), *v)).collect();
-    let robot = SimRobot::build(&mut w, &config, &Isometry3::identity()).unwrap();
-    (w, robot)
+    common::robot_alone(DT, |config| {
+        config.initial_positions = initial.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    })
 }
 
 /// Runs `ticks` control ticks of 10 substeps, applying `force_w` at the TCP, and

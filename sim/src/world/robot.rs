@@ -10,7 +10,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-use nalgebra::{DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
@@ -22,6 +22,7 @@ use super::urdf_prep::{self, LinkMap};
 use crate::adapter::{from_pose, to_pose, to_vec};
 use crate::error::SimError;
 use crate::scene::Cameras;
+use crate::sensors::ft::FtSensor;
 
 /// A robot description (a profile, `assets/robots/<name>.toml`): which URDF, which
 /// chain is commanded, where the tool, its sensor and the cameras are, how the tool
@@ -54,6 +55,16 @@ pub struct RobotConfig {
     pub tool_root_link: Option<String>,
     /// The F/T sensor frame: the fixed joint holding the tool is anchored there.
     pub ft_sensor_frame: String,
+    /// The robot controller's own force limit (a cobot's power-and-force limiting and
+    /// collision reaction, ISO/TS 15066), N: once something outside pushes the tool
+    /// harder than this, the arm ignores its command and backs the tool's centre of
+    /// mass off along the push at `force_limit_retreat_m_s` until the push is below half
+    /// the limit. The arm is kinematic, so without it a command into a rigid wire or a
+    /// pinned bunch meets no give and the contact reaches kilonewtons. Default 150
+    /// (UR's default force limit); 0: none.
+    pub force_limit_n: f64,
+    /// Speed of the force limit's retreat, m/s (default 0.02).
+    pub force_limit_retreat_m_s: f64,
     /// Jaw and blade regions of the harvesting tool around the TCP.
     pub tool_regions: ToolRegions,
     /// How the tool meets a bunch, in the TCP frame.
@@ -95,6 +106,8 @@ impl RobotConfig {
             chain: ChainSpec::vinebench_right_arm(),
             tool_root_link: Some("right_tool_link".into()),
             ft_sensor_frame: "right_ft_sensor".into(),
+            force_limit_n: 150.0,
+            force_limit_retreat_m_s: 0.02,
             tool_regions: ToolRegions::default(),
             harvest: HarvestAxes::default(),
             cameras: Cameras::default(),
@@ -152,6 +165,8 @@ impl RobotConfig {
     /// Range checks; the error names the key.
     pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
         let mut c = vinebench_controller::params::Checker::new();
+        c.non_negative("force_limit_n", self.force_limit_n);
+        c.non_negative("force_limit_retreat_m_s", self.force_limit_retreat_m_s);
         c.nested("tool_regions", self.tool_regions.validate());
         c.nested("harvest", self.harvest.validate());
         c.nested("cameras.head", self.cameras.head.validate());
@@ -348,6 +363,15 @@ pub struct SimRobot {
     tool_members: Vec<String>,
     sensor_link: String,
     sensor_in_link: Isometry3<f64>,
+    /// The sensor link's index in `tree`.
+    sensor_index: usize,
+    /// `RobotConfig::force_limit_n` and `force_limit_retreat_m_s`.
+    force_limit_n: f64,
+    force_limit_retreat_m_s: f64,
+    /// The push the arm backs off from, W, N (None: it follows its command).
+    retreating_from: Option<Vector3<f64>>,
+    /// Physics steps the force limit overrode the command (for reports and tests).
+    force_limited_steps: u64,
     command: Vec<f64>,
     head_command: Vec<f64>,
 }
@@ -394,6 +418,16 @@ impl SimRobot {
             .iter()
             .map(|j| initial(&j.name).clamp(j.limits.position_min, j.limits.position_max))
             .collect();
+        let sensor_index = tree
+            .links
+            .iter()
+            .position(|l| *l == sensor_link)
+            .ok_or_else(|| {
+                urdf_error(
+                    path,
+                    format!("F/T sensor link `{sensor_link}` is fused away"),
+                )
+            })?;
         let mut robot = Self {
             tree_bodies: tree.links.iter().map(|l| link_bodies[l]).collect(),
             qdot: vec![0.0; tree.joints.len()],
@@ -411,6 +445,11 @@ impl SimRobot {
             tool_members: Vec::new(),
             sensor_link,
             sensor_in_link,
+            sensor_index,
+            force_limit_n: config.force_limit_n,
+            force_limit_retreat_m_s: config.force_limit_retreat_m_s,
+            retreating_from: None,
+            force_limited_steps: 0,
         };
         robot.pose_links(world, Placement::Teleport);
         if let Some(detached) = prepared.detached.first() {
@@ -576,11 +615,15 @@ impl SimRobot {
     }
 
     /// Integrates this physics step's joint motion and poses the links for it: the
-    /// command clamped by the velocity limits and by what keeps each joint inside its
-    /// range after `dt`.
+    /// command (or the force limit's retreat) clamped by the velocity limits and by what
+    /// keeps each joint inside its range after `dt`.
     pub fn actuate(&mut self, world: &mut PhysicsWorld, dt: f64) {
+        let retreat = self.force_limit_retreat(world);
         for k in 0..self.tree.joints.len() {
-            let wanted = self.wanted(k);
+            let wanted = match (&retreat, self.chain.iter().position(|&c| c == k)) {
+                (Some(qdot), Some(i)) => qdot[i],
+                _ => self.wanted(k),
+            };
             let l = &self.tree.joints[k].limits;
             let q = self.q[k];
             let allowed = wanted
@@ -590,6 +633,75 @@ impl SimRobot {
             self.q[k] = (q + allowed * dt).clamp(l.position_min, l.position_max);
         }
         self.pose_links(world, Placement::NextStep);
+    }
+
+    /// The push from outside on the tool, W, N: the F/T joint's last impulses less the
+    /// tool's weight.
+    fn push_on_tool(&self, world: &PhysicsWorld) -> Option<Vector3<f64>> {
+        let tool = self.tool.as_ref()?;
+        let x_ws = self.sensor_pose(world)?;
+        let on_wrist = x_ws.rotation * FtSensor::raw(world, tool).linear();
+        Some(on_wrist + Vector3::z() * (crate::operator::GRAVITY * tool.mass_kg))
+    }
+
+    /// The chain's joint velocities that back the tool off along the push while the
+    /// force limit is engaged (it engages over the limit and lets go under half of it).
+    fn force_limit_retreat(&mut self, world: &PhysicsWorld) -> Option<Vec<f64>> {
+        if self.force_limit_n <= 0.0 {
+            return None;
+        }
+        let push = self.push_on_tool(world)?;
+        let engage = push.norm() > self.force_limit_n;
+        let hold = self.retreating_from.is_some() && push.norm() > 0.5 * self.force_limit_n;
+        if !(engage || hold) {
+            self.retreating_from = None;
+            return None;
+        }
+        // While the push fades, keep backing off the way it pointed when it was strong.
+        let direction = match self.retreating_from {
+            Some(from) if !engage => from,
+            _ => push,
+        };
+        self.retreating_from = Some(direction);
+        self.force_limited_steps += 1;
+        let velocity = direction.normalize() * self.force_limit_retreat_m_s;
+        Some(self.joint_velocities_moving_the_tool(&velocity))
+    }
+
+    /// Chain joint velocities that move the tool's centre of mass at `velocity` (W):
+    /// damped least squares on the finite-difference Jacobian of the link tree.
+    fn joint_velocities_moving_the_tool(&self, velocity: &Vector3<f64>) -> Vec<f64> {
+        const STEP_RAD: f64 = 1e-6;
+        const DAMPING: f64 = 1e-3;
+        let com = Point3::from(
+            self.tool
+                .as_ref()
+                .map_or(Vector3::zeros(), |t| t.com_in_sensor),
+        );
+        let mut poses = Vec::new();
+        let mut com_at = |q: &[f64]| {
+            self.tree.poses_into(&self.x_w_root, q, &mut poses);
+            (poses[self.sensor_index] * self.sensor_in_link * com).coords
+        };
+        let here = com_at(&self.q);
+        let mut jacobian = nalgebra::Matrix3xX::zeros(self.chain.len());
+        let mut q = self.q.clone();
+        for (i, &k) in self.chain.iter().enumerate() {
+            q[k] += STEP_RAD;
+            jacobian.set_column(i, &((com_at(&q) - here) / STEP_RAD));
+            q[k] = self.q[k];
+        }
+        let jjt = &jacobian * jacobian.transpose() + Matrix3::identity() * DAMPING * DAMPING;
+        let qdot = jjt.try_inverse().map_or_else(
+            || nalgebra::DVector::zeros(self.chain.len()),
+            |inverse| jacobian.transpose() * (inverse * velocity),
+        );
+        qdot.iter().copied().collect()
+    }
+
+    /// Physics steps in which the force limit overrode the command.
+    pub fn force_limited_steps(&self) -> u64 {
+        self.force_limited_steps
     }
 
     /// Encoders: positions and velocities of the chain joints.

@@ -60,3 +60,27 @@ pub fn settle(w: &mut VineyardWorld, ticks: usize) {
         w.step_tick();
     }
 }
+
+/// A physics world with gravity, time step `dt_s` and a scene's default solver
+/// iterations, holding our robot configured by `configure` at base pose identity.
+pub fn robot_alone(
+    dt_s: f64,
+    configure: impl FnOnce(&mut vinebench_sim::world::robot::RobotConfig),
+) -> (
+    rapier3d::prelude::PhysicsWorld,
+    vinebench_sim::world::robot::SimRobot,
+) {
+    use rapier3d::prelude::*;
+    use vinebench_sim::world::robot::{RobotConfig, SimRobot};
+    let mut w = PhysicsWorld::new();
+    w.gravity = Vector::new(0.0, 0.0, -9.81);
+    w.integration_parameters.dt = dt_s as Real;
+    w.integration_parameters.num_solver_iterations =
+        vinebench_sim::scene::PhysicsSpec::default().solver_iterations;
+    let urdf = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../assets/robot/vinebench_dual_arm.urdf");
+    let mut config = RobotConfig::vinebench(urdf);
+    configure(&mut config);
+    let robot = SimRobot::build(&mut w, &config, &Isometry3::identity()).unwrap();
+    (w, robot)
+}
