@@ -47,6 +47,9 @@ pub struct TickRecord {
     pub tcp_speed_measured_m_s: f64,
     /// Compensated external wrench at E (B).
     pub wrench: Wrench,
+    /// Whether the robot's own force limit (`[robot] force_limit_n`) overrode the
+    /// command in this tick, backing the tool off a push.
+    pub force_limited: bool,
     /// Operator hand offset estimated on board (B), once calibrated.
     pub operator_offset: Option<Vector3<f64>>,
     /// Ground truth: the operator's hand displacement from rest, as the person means it
@@ -165,6 +168,7 @@ impl ClosedLoop {
             message: e.to_string(),
         })?;
         let decision = out.decision;
+        let force_limited_before = self.plant.force_limited_steps();
         self.plant.act(&Actuation {
             qdot: &out.qdot,
             head_qdot: &out.head_qdot,
@@ -181,6 +185,7 @@ impl ClosedLoop {
             .replace(tcp_w.translation.vector)
             .map_or(0.0, |p| (tcp_w.translation.vector - p).norm() / tick_s);
         Ok(TickRecord {
+            force_limited: self.plant.force_limited_steps() > force_limited_before,
             time_s: sensors.time_s,
             mode: decision.mode,
             phase: decision.phase,

@@ -172,6 +172,8 @@ pub struct Summary {
     pub peak_force_n: f64,
     /// Peak compensated force on the way to a bunch (before the pre-grasp pose), N.
     pub peak_approach_force_n: f64,
+    /// Ticks in which the robot's force limit overrode the command.
+    pub force_limited_ticks: usize,
     /// Ticks where an HQP level failed.
     pub hqp_failures: usize,
     /// Whether any number went NaN.
@@ -203,6 +205,7 @@ impl Summary {
             teleop_error_ticks: 0,
             peak_force_n: 0.0,
             peak_approach_force_n: 0.0,
+            force_limited_ticks: 0,
             hqp_failures: 0,
             saw_nan: false,
             events: Vec::new(),
@@ -259,6 +262,7 @@ impl Summary {
             self.peak_approach_force_n = self.peak_approach_force_n.max(force);
         }
         self.hqp_failures += usize::from(!r.hqp_ok);
+        self.force_limited_ticks += usize::from(r.force_limited);
         self.saw_nan |=
             r.q.iter()
                 .chain(r.qdot.iter())
@@ -504,6 +508,10 @@ impl Summary {
             (
                 "  on the way to a bunch",
                 format!("{:.1} N", self.peak_approach_force_n),
+            ),
+            (
+                "  force limit engaged",
+                format!("{} ticks", self.force_limited_ticks),
             ),
             ("HQP failures", self.hqp_failures.to_string()),
             (

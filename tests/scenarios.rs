@@ -333,6 +333,11 @@ fn turning_the_camera_by_hand_finds_a_stem_no_centred_view_shows() {
         if !orientation {
             assert_eq!(modes, "ATGA", "seed {seed}");
             assert!(errors.is_empty(), "seed {seed}: no orientation command");
+            assert!(
+                run.turned_rad < 0.8,
+                "seed {seed}: centring turned {}",
+                run.turned_rad
+            );
             continue;
         }
         assert_eq!(modes, "ATA", "seed {seed}\n{}", run.summary.table());

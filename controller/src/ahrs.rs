@@ -6,7 +6,7 @@
 //! û    = R̂ᵀ e_z                                    (estimated up, body frame)
 //! e    = w_a · â × û + k_m · sin(ψ̃) û                (measured vs. predicted directions, body frame)
 //! ḃ    = −k_i e                                      (gyro bias)
-//! q̇    = ½ q ⊗ (ω − b̂ + k_p(t) e)
+//! q̇    = ½ q ⊗ (ω − b̂ + k_p e)                      (k_p_rest at rest)
 //! ```
 //!
 //! with â, m̂ the normalised accelerometer and magnetometer readings and ψ̃ the angle
@@ -22,7 +22,9 @@
 //!   (and did, with a gain ramp), but a tremor tilts it: 0.6 rad for a 0.6 g tremor at
 //!   the hand, which the magnetometer's dip turns into a radian of heading that a
 //!   moving-arm gain takes many seconds to undo, learning a false gyro bias meanwhile.
-//!   The bias integral waits for the end of the alignment.
+//!   The bias integral waits for the end of the alignment, and the gyro is carried
+//!   with no bias removed (a 0.01 rad/s turn-on bias costs 5 mrad over 0.5 s, which
+//!   the corrections then remove).
 //! * **Bias learnt at rest.** A turn-on gyro bias of 0.5 °/s left to the integral
 //!   (time constant k_p/k_i = 25 s) costs degrees for half a minute. When the IMU
 //!   rests — its smoothed gyro steady, near the bias estimate, ‖a‖ ≈ g, for
@@ -72,6 +74,9 @@ pub struct AhrsGains {
     pub k_i: f64,
     /// Relative weight of the magnetometer error k_m (default 1).
     pub k_m: f64,
+    /// Whether the magnetometer corrects heading only (default true; false: Mahony's
+    /// m̂ × R̂ᵀb, the textbook filter's).
+    pub heading_only_magnetometer: bool,
     /// Length of the start-up alignment, s after the first sample (default 0.5; 0:
     /// the first sample's attitude).
     pub startup_s: f64,
@@ -113,6 +118,7 @@ impl Default for AhrsGains {
             k_p: 0.5,
             k_i: 0.02,
             k_m: 1.0,
+            heading_only_magnetometer: true,
             startup_s: 0.5,
             accel_gate_m_s2: 3.0,
             accel_trust_smoothing_s: 0.2,
@@ -131,12 +137,13 @@ impl Default for AhrsGains {
 
 impl AhrsGains {
     /// The textbook filter: constant gains from the first sample, the accelerometer
-    /// always trusted, no rest detection (its magnetometer is still heading-only).
+    /// always trusted, no rest detection, Mahony's magnetometer error.
     pub fn plain(k_p: f64, k_i: f64, k_m: f64) -> Self {
         Self {
             k_p,
             k_i,
             k_m,
+            heading_only_magnetometer: false,
             startup_s: 0.0,
             accel_gate_m_s2: 0.0,
             k_p_rest: k_p,
@@ -323,8 +330,14 @@ impl Ahrs {
             .mag
             .try_normalize(1e-12)
             .ok_or_else(|| invalid("magnetometer reads zero"))?;
-        if sample.gyro.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("non-finite gyro sample"));
+        for (what, v) in [
+            ("gyro", &sample.gyro),
+            ("accelerometer", &sample.accel),
+            ("magnetometer", &sample.mag),
+        ] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(invalid(&format!("non-finite {what} sample")));
+            }
         }
         let disturbance_m_s2 = (sample.accel.norm() - self.gains.gravity_m_s2).abs();
         let Some(q) = self.orientation else {
@@ -343,18 +356,22 @@ impl Ahrs {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(invalid("time step must be a finite number > 0"));
         }
-        let resting = self.rest.update(&self.gains, sample, &self.gyro_bias, dt_s);
         let smoothing = (dt_s / self.gains.accel_trust_smoothing_s.max(dt_s)).min(1.0);
         self.accel_disturbance_m_s2 += (disturbance_m_s2 - self.accel_disturbance_m_s2) * smoothing;
-        if let Some(alignment) = &mut self.alignment {
-            let now = alignment.add(sample, dt_s)?;
-            self.orientation = Some(now);
+        if let Some(mut alignment) = self.alignment.take() {
             self.elapsed_s += dt_s;
-            if self.elapsed_s >= self.gains.startup_s {
-                self.alignment = None;
+            let now = alignment.add(sample, dt_s);
+            // It ends on time even if this last sample's mean is degenerate.
+            if self.elapsed_s < self.gains.startup_s {
+                self.alignment = Some(alignment);
             }
+            let now = now?;
+            self.orientation = Some(now);
             return Ok(now);
         }
+        // The rest detector starts with the corrections (its time at rest would
+        // otherwise count the alignment, when no bias is learnt).
+        let resting = self.rest.update(&self.gains, sample, &self.gyro_bias, dt_s);
         let e = self.direction_error(&q, &a, &m, self.accel_disturbance_m_s2);
         let (k_p, k_i) = self.gains_now(resting);
         self.gyro_bias -= k_i * e * dt_s;
@@ -403,7 +420,9 @@ impl Ahrs {
         // its vertical part is scaled by cos²(dip), 0.28 at a 58° dip.
         let h = q * m;
         let horizontal = (h.x * h.x + h.y * h.y).sqrt();
-        let heading_error = if horizontal > 1e-6 {
+        let heading_error = if !self.gains.heading_only_magnetometer {
+            m.cross(&(q.inverse() * Vector3::new(0.0, horizontal, h.z)))
+        } else if horizontal > 1e-6 {
             up_body * (h.x / horizontal)
         } else {
             Vector3::zeros() // a vertical field says nothing of heading

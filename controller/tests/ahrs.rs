@@ -70,6 +70,18 @@ fn bad_samples_are_named() {
         err.to_string().contains("sample 1") && err.to_string().contains("accelerometer"),
         "{err}"
     );
+    // A NaN or an infinity in any of the three is refused, naming the sensor (it would
+    // otherwise poison the filter's state for good).
+    for (what, k) in [("gyro", 0), ("accelerometer", 1), ("magnetometer", 2)] {
+        for bad in [f64::NAN, f64::INFINITY] {
+            let mut sample = s;
+            [&mut sample.gyro, &mut sample.accel, &mut sample.mag][k].y = bad;
+            let err = replay(AhrsGains::default(), &[(0.0, s), (0.01, s), (0.02, sample)])
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("sample 2") && err.contains(what), "{err}");
+        }
+    }
 }
 
 #[test]
@@ -149,4 +161,34 @@ fn the_start_up_aligns_on_the_mean_reading() {
         off_first > 0.2,
         "the first sample alone is {off_first} rad off"
     );
+}
+
+#[test]
+fn the_alignment_follows_a_turn_it_averages_over() {
+    // The IMU turns at 0.4 rad/s about a tilted axis through the alignment and on:
+    // each reading is the still one of its own attitude, so the mean in the first
+    // sample's frame is exact only if the gyro carries every reading back correctly.
+    let axis = nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
+    let rate_rad_s = 0.4;
+    let start = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let attitude = |t: f64| start * UnitQuaternion::from_axis_angle(&axis, rate_rad_s * t);
+    let sample = |t: f64| {
+        let r = attitude(t);
+        ImuSample {
+            gyro: axis.into_inner() * rate_rad_s,
+            accel: r.inverse() * Vector3::new(0.0, 0.0, 9.81),
+            mag: r.inverse() * Vector3::new(0.0, 24.9, -39.9),
+        }
+    };
+    let mut ahrs = Ahrs::new(AhrsGains::default());
+    let steps = (AhrsGains::default().startup_s / 0.01).round() as usize;
+    for k in 0..=steps + 1 {
+        let t = k as f64 * 0.01;
+        let q = ahrs.update(&sample(t), 0.01).unwrap();
+        let off = q.angle_to(&attitude(t));
+        // Exact while aligning; then the corrections, computed against the previous
+        // sample's estimate, lag the turn by a few 1e-5 rad.
+        let bound = if k <= steps { 1e-9 } else { 1e-4 };
+        assert!(off < bound, "{off} rad off at t = {t} s");
+    }
 }

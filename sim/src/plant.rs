@@ -158,6 +158,11 @@ impl Plant {
             * self.hand_offset_true
     }
 
+    /// Physics steps so far in which the robot's force limit overrode its command.
+    pub fn force_limited_steps(&self) -> u64 {
+        self.world.force_limited_steps()
+    }
+
     /// Applies what the robot does and runs physics for one tick.
     pub fn act(&mut self, actuation: &Actuation) {
         let started = Instant::now();

@@ -3,13 +3,15 @@
 //! the hand stream integrates to the true orientation (< 0.01 rad) and a swivel step is
 //! seen to 0.02 rad. With the default IMU noise, a body that departs from the
 //! estimator's model, the skill's 0.002 rad, 9 Hz tremor (0.6 g at the hand) and the
-//! default AHRS gains, a swivel step is seen within 0.15 rad (measured ≤ 0.10) and the
-//! hand's turn since t0 within 0.35 rad (measured 0.02–0.33 rad over seeds 1–40,
-//! median 0.06). This test used to be ignored: the tremor's tilted first sample and an
+//! default AHRS gains, a swivel step is seen within 0.15 rad (measured ≤ 0.10), and the
+//! hand's turn since t0 within 0.35 rad (measured 0.02–0.31 rad over seeds 1–40, median
+//! 0.06; the test runs seeds 1–8 and also holds their median under 0.1).
+//!
+//! The turn test used to be ignored: the tremor's tilted first sample and an
 //! accelerometer weight that followed ‖a‖ sample by sample made the filter drift by up
-//! to 0.5 rad (seed 3); `controller::ahrs`'s start-up alignment, smoothed
-//! accelerometer trust and heading-only magnetometer are the fix, and
-//! `a_tremor_does_not_tilt_the_hand_filter` holds the middle one.
+//! to 0.5 rad (seed 3). `controller::ahrs`'s start-up alignment, smoothed accelerometer
+//! trust and heading-only magnetometer are the fix; `a_tremor_does_not_tilt_the_hand_
+//! filter` holds the middle one.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use vinebench_controller::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
@@ -19,8 +21,9 @@ use vinebench_sim::operator::body::BodyMismatch;
 use vinebench_sim::operator::{HandScript, ImuNoise, Operator};
 
 const DT: f64 = 0.01;
-/// t0: the filters have settled and the arm hangs.
-const T0_S: f64 = 0.5;
+/// t0: the filters have aligned (0.5 s) and corrected for half a second, and the arm
+/// hangs.
+const T0_S: f64 = 1.0;
 
 fn person(seed: u64) -> Operator {
     Operator::new(
@@ -62,6 +65,7 @@ fn run(
 
 #[test]
 fn the_hands_turn_since_t0_matches_the_truth() {
+    let mut worsts = Vec::new();
     for seed in 1..=8u64 {
         let mut op = person(seed);
         // Reach forward and up while turning the hand 0.6 rad about a tilted axis, hold,
@@ -87,9 +91,16 @@ fn the_hands_turn_since_t0_matches_the_truth() {
                 worst = worst.max(estimate.angle_to(&truth));
             }
         });
-        eprintln!("seed {seed}: hand turn error ≤ {worst:.4} rad over 9.5 s");
+        eprintln!("seed {seed}: hand turn error ≤ {worst:.4} rad over 9 s");
         assert!(worst < 0.35, "seed {seed}: {worst} rad");
+        worsts.push(worst);
     }
+    worsts.sort_by(f64::total_cmp);
+    let median = worsts[worsts.len() / 2];
+    assert!(
+        median < 0.1,
+        "median of the seeds' worst errors {median} rad"
+    );
 }
 
 /// Without noise and with the filter's corrections off (pure gyro integration), the

@@ -166,7 +166,10 @@ impl RobotConfig {
     pub fn validate(&self) -> Result<(), vinebench_controller::params::ParamError> {
         let mut c = vinebench_controller::params::Checker::new();
         c.non_negative("force_limit_n", self.force_limit_n);
-        c.non_negative("force_limit_retreat_m_s", self.force_limit_retreat_m_s);
+        if self.force_limit_n > 0.0 {
+            // A limit that does not back off would hold the arm still for good.
+            c.positive("force_limit_retreat_m_s", self.force_limit_retreat_m_s);
+        }
         c.nested("tool_regions", self.tool_regions.validate());
         c.nested("harvest", self.harvest.validate());
         c.nested("cameras.head", self.cameras.head.validate());
@@ -669,10 +672,13 @@ impl SimRobot {
     }
 
     /// Chain joint velocities that move the tool's centre of mass at `velocity` (W):
-    /// damped least squares on the finite-difference Jacobian of the link tree.
+    /// damped least squares on the finite-difference Jacobian of the link tree, solved
+    /// again without the joints at a limit it would drive further out (their clamp
+    /// would otherwise bend the retreat's direction).
     fn joint_velocities_moving_the_tool(&self, velocity: &Vector3<f64>) -> Vec<f64> {
         const STEP_RAD: f64 = 1e-6;
-        const DAMPING: f64 = 1e-3;
+        // Caps joint speeds near a singularity at about v / DAMPING.
+        const DAMPING: f64 = 0.02;
         let com = Point3::from(
             self.tool
                 .as_ref()
@@ -691,11 +697,26 @@ impl SimRobot {
             jacobian.set_column(i, &((com_at(&q) - here) / STEP_RAD));
             q[k] = self.q[k];
         }
-        let jjt = &jacobian * jacobian.transpose() + Matrix3::identity() * DAMPING * DAMPING;
-        let qdot = jjt.try_inverse().map_or_else(
-            || nalgebra::DVector::zeros(self.chain.len()),
-            |inverse| jacobian.transpose() * (inverse * velocity),
-        );
+        let solve = |jacobian: &nalgebra::Matrix3xX<f64>| {
+            let jjt = jacobian * jacobian.transpose() + Matrix3::identity() * DAMPING * DAMPING;
+            jjt.try_inverse().map_or_else(
+                || DVector::zeros(self.chain.len()),
+                |inverse| jacobian.transpose() * (inverse * velocity),
+            )
+        };
+        let mut qdot = solve(&jacobian);
+        let mut blocked = false;
+        for (i, &k) in self.chain.iter().enumerate() {
+            let l = &self.tree.joints[k].limits;
+            let q = self.q[k];
+            if (q <= l.position_min && qdot[i] < 0.0) || (q >= l.position_max && qdot[i] > 0.0) {
+                jacobian.column_mut(i).fill(0.0);
+                blocked = true;
+            }
+        }
+        if blocked {
+            qdot = solve(&jacobian);
+        }
         qdot.iter().copied().collect()
     }
 

@@ -414,6 +414,11 @@ impl VineyardWorld {
         self.robot.joint_state()
     }
 
+    /// Physics steps so far in which the robot's force limit overrode its command.
+    pub fn force_limited_steps(&self) -> u64 {
+        self.robot.force_limited_steps()
+    }
+
     /// The F/T reading of the last tick (the wrench the tool side exerts on the wrist,
     /// at S, in S).
     pub fn ft_reading(&self) -> Wrench {
