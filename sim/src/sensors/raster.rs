@@ -264,18 +264,25 @@ struct Target<'a> {
 enum ClosedForm {
     Cylinder(Cylinder),
     Cuboid(Cuboid),
+    /// A capsule, its target's frame turned to the capsule's canonical one.
+    Capsule(ray_hits::CanonicalCapsule),
     /// Any other shape: Parry casts the ray.
     None,
 }
 
 impl ClosedForm {
-    fn of(shape: &dyn Shape) -> Self {
+    /// The closed form of `shape`, and the pose in the shape's frame of the frame its
+    /// rays must be cast in (identity but for capsules).
+    fn of(shape: &dyn Shape) -> (Self, Option<Pose>) {
         if let Some(c) = shape.as_cylinder() {
-            Self::Cylinder(*c)
+            (Self::Cylinder(*c), None)
         } else if let Some(c) = shape.as_cuboid() {
-            Self::Cuboid(*c)
+            (Self::Cuboid(*c), None)
+        } else if let Some((c, frame)) = shape.as_capsule().and_then(ray_hits::CanonicalCapsule::of)
+        {
+            (Self::Capsule(c), Some(frame))
         } else {
-            Self::None
+            (Self::None, None)
         }
     }
 }
@@ -286,7 +293,9 @@ impl Target<'_> {
     fn cast(&self, ray: &Ray, max_toi: Real) -> Option<Real> {
         match &self.closed_form {
             ClosedForm::None => self.shape.cast_local_ray(ray, max_toi, true),
-            _ => self.cast_with_normal(ray, max_toi).map(|(toi, _)| toi),
+            ClosedForm::Capsule(c) => ray_hits::capsule_hit(c, ray, max_toi).map(|(toi, _)| toi),
+            ClosedForm::Cuboid(c) => ray_hits::cuboid_toi(c, ray, max_toi),
+            ClosedForm::Cylinder(c) => ray_hits::cylinder(c, ray, max_toi).map(|(toi, _)| toi),
         }
     }
 
@@ -295,6 +304,8 @@ impl Target<'_> {
         match &self.closed_form {
             ClosedForm::Cylinder(c) => ray_hits::cylinder(c, ray, max_toi),
             ClosedForm::Cuboid(c) => ray_hits::cuboid(c, ray, max_toi),
+            ClosedForm::Capsule(c) => ray_hits::capsule_hit(c, ray, max_toi)
+                .map(|(toi, part)| (toi, ray_hits::capsule_normal(ray, toi, part))),
             ClosedForm::None => self
                 .shape
                 .cast_local_ray_and_get_normal(ray, max_toi, true)
@@ -329,9 +340,11 @@ fn collect<'a>(
         return;
     }
     let nearest = rays.origin.clamp(aabb.mins, aabb.maxs);
+    let (closed_form, frame) = ClosedForm::of(shape);
+    let pose = frame.map_or(*pose, |frame| *pose * frame);
     targets.push(Target {
         shape,
-        closed_form: ClosedForm::of(shape),
+        closed_form,
         segmentation,
         aabb,
         covered,
