@@ -94,6 +94,81 @@ fn gains_are_range_checked_by_key() {
     assert!(err.to_string().contains("rest_gyro_rad_s"), "{err}");
     assert!(AhrsGains::default().validate().is_ok());
     assert!(AhrsGains::plain(0.5, 0.02, 1.0).validate().is_ok());
+    // The time to rest may be infinite (never at rest), not NaN or negative.
+    for bad in [f64::NAN, -1.0] {
+        let gains = AhrsGains {
+            rest_min_s: bad,
+            ..AhrsGains::default()
+        };
+        let err = gains.validate().unwrap_err().to_string();
+        assert!(err.contains("rest_min_s"), "{err}");
+    }
+    for fine in [0.0, f64::INFINITY] {
+        let gains = AhrsGains {
+            rest_min_s: fine,
+            ..AhrsGains::default()
+        };
+        assert!(gains.validate().is_ok(), "rest_min_s = {fine}");
+    }
+}
+
+#[test]
+fn a_time_step_that_is_not_a_positive_number_is_refused() {
+    let s = still(Vector3::zeros());
+    let mut ahrs = Ahrs::new(AhrsGains::default());
+    ahrs.update(&s, 0.0).unwrap(); // the first sample's step is ignored
+    for bad in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+        let err = ahrs.update(&s, bad).unwrap_err().to_string();
+        assert!(err.contains("time step"), "dt = {bad}: {err}");
+    }
+    assert!(ahrs.update(&s, 0.01).is_ok());
+}
+
+#[test]
+fn plain_gains_are_the_textbook_filter() {
+    let plain = AhrsGains::plain(0.7, 0.03, 0.8);
+    assert_eq!((plain.k_p, plain.k_i, plain.k_m), (0.7, 0.03, 0.8));
+    assert_eq!(plain.k_p_rest, plain.k_p, "no rest gain");
+    assert_eq!(plain.startup_s, 0.0, "no alignment");
+    assert_eq!(plain.accel_gate_m_s2, 0.0, "accelerometer always trusted");
+    assert!(
+        !plain.heading_only_magnetometer,
+        "Mahony's magnetometer error"
+    );
+    assert!(plain.rest_min_s.is_infinite(), "never at rest");
+    assert!(AhrsGains::default().heading_only_magnetometer);
+}
+
+#[test]
+fn a_slow_turn_after_the_bias_is_learnt_is_not_taken_for_it() {
+    // 6 s still with a turn-on bias (learnt, as in the test above), then 5 s of a slow
+    // turn about the vertical at 0.03 rad/s: steady, ‖a‖ = g, below the rate a first
+    // rest accepts (0.05 rad/s) but above the learnt one (0.01 rad/s).
+    let bias = Vector3::new(0.012, -0.008, 0.015);
+    let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let mut ahrs = Ahrs::new(AhrsGains::default());
+    for _ in 0..600 {
+        ahrs.update(&still(bias), 0.01).unwrap();
+    }
+    assert!((ahrs.gyro_bias() - bias).norm() < 5e-4);
+    let rate = 0.03;
+    let mut rested = false;
+    for k in 1..=500 {
+        let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rate * k as f64 * 0.01);
+        let r = turned * tilt;
+        let sample = ImuSample {
+            gyro: r.inverse() * Vector3::new(0.0, 0.0, rate) + bias,
+            accel: r.inverse() * Vector3::new(0.0, 0.0, 9.81),
+            mag: r.inverse() * Vector3::new(0.0, 24.9, -39.9),
+        };
+        ahrs.update(&sample, 0.01).unwrap();
+        // (The rest's smoothed gyro needs a few tenths of a second to see the turn.)
+        rested |= k > 50 && ahrs.at_rest();
+    }
+    let drift = (ahrs.gyro_bias() - bias).norm();
+    eprintln!("bias estimate moved {drift:.5} rad/s over the turn");
+    assert!(!rested, "the slow turn was taken for a rest");
+    assert!(drift < 5e-3, "bias estimate moved {drift} rad/s");
 }
 
 /// The still IMU of [`still`] (no bias) after a first sample whose field reading is
@@ -191,4 +266,75 @@ fn the_alignment_follows_a_turn_it_averages_over() {
         let bound = if k <= steps { 1e-9 } else { 1e-4 };
         assert!(off < bound, "{off} rad off at t = {t} s");
     }
+}
+
+/// The tilt error of a filter fed `samples` (at 100 Hz) of an IMU held still at
+/// [`still`]'s attitude, after the last one.
+fn tilt_after(gains: AhrsGains, samples: impl Iterator<Item = ImuSample>) -> f64 {
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let mut ahrs = Ahrs::new(gains);
+    let mut q = UnitQuaternion::identity();
+    for s in samples {
+        q = ahrs.update(&s, 0.01).unwrap();
+    }
+    (q.inverse() * Vector3::z()).angle(&(truth.inverse() * Vector3::z()))
+}
+
+/// [`still`] with the specific force `f_earth` (earth frame) in place of gravity's.
+fn still_with(f_earth: Vector3<f64>) -> ImuSample {
+    let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    ImuSample {
+        accel: r.inverse() * f_earth,
+        ..still(Vector3::zeros())
+    }
+}
+
+#[test]
+fn a_sustained_acceleration_is_not_taken_for_gravity() {
+    // 2 s still, then 1 s of 8 m/s² along earth x (‖a‖ − g = 2.9 m/s²).
+    let run = |gains: AhrsGains| {
+        let g = Vector3::new(0.0, 0.0, 9.81);
+        let samples = (0..300).map(move |k| {
+            still_with(if k < 200 {
+                g
+            } else {
+                g + Vector3::new(8.0, 0.0, 0.0)
+            })
+        });
+        tilt_after(gains, samples)
+    };
+    let gated = run(AhrsGains::default());
+    let trusted = run(AhrsGains {
+        accel_gate_m_s2: 0.0,
+        ..AhrsGains::default()
+    });
+    eprintln!("tilt after 1 s of 8 m/s²: {gated:.4} rad gated, {trusted:.4} rad trusted");
+    // Measured 0.072 and 0.264 rad: the gate closes as the smoothed ‖a‖ − g rises, so
+    // the first tenths of a second still tilt it.
+    assert!(gated < 0.1, "gated: {gated} rad");
+    assert!(trusted > 3.0 * gated, "always trusted: {trusted} rad");
+}
+
+#[test]
+fn a_vibration_on_an_arc_does_not_bias_the_tilt() {
+    // ±3 m/s² sideways with ∓1 m/s² up, alternating sample by sample, as a hand
+    // swinging on an arc: ‖a‖ − g is +0.5 one way and −1.4 the other, so a weight that
+    // follows it sample by sample trusts one side more.
+    let run = |gains: AhrsGains| {
+        let samples = (0..1000).map(|k| {
+            let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+            still_with(Vector3::new(3.0 * s, 0.0, 9.81 - s))
+        });
+        tilt_after(gains, samples)
+    };
+    let smoothed = run(AhrsGains::default());
+    let per_sample = run(AhrsGains {
+        accel_trust_smoothing_s: 0.0,
+        ..AhrsGains::default()
+    });
+    eprintln!("tilt bias: {smoothed:.4} rad smoothed, {per_sample:.4} rad per sample");
+    // Measured 0.031 and 0.101 rad. What is left smoothed is the mean of the two
+    // unit readings, which leans 0.027 rad to the +3 side (it is the shorter one).
+    assert!(smoothed < 0.04, "smoothed: {smoothed} rad");
+    assert!(per_sample > 2.5 * smoothed, "per sample: {per_sample} rad");
 }
