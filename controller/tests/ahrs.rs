@@ -139,18 +139,19 @@ fn plain_gains_are_the_textbook_filter() {
     assert!(AhrsGains::default().heading_only_magnetometer);
 }
 
-#[test]
-fn a_slow_turn_after_the_bias_is_learnt_is_not_taken_for_it() {
-    // 6 s still with a turn-on bias (learnt, as in the test above), then 5 s of a slow
-    // turn about the vertical at 0.03 rad/s: steady, ‖a‖ = g, below the rate a first
-    // rest accepts (0.05 rad/s) but above the learnt one (0.01 rad/s).
+/// A filter fed `still_s` of [`still`] with a turn-on bias, then 5 s of a slow turn
+/// about the vertical at 0.03 rad/s (steady, ‖a‖ = g: below the rate a first rest
+/// accepts, 0.05 rad/s, above the learnt one, 0.01 rad/s). Returns whether it was at
+/// rest in the turn after its first half second (the smoothed gyro needs a few tenths
+/// to see it), and how far the bias estimate moved over the turn.
+fn slow_turn_after(still_s: f64) -> (bool, f64) {
     let bias = Vector3::new(0.012, -0.008, 0.015);
     let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
     let mut ahrs = Ahrs::new(AhrsGains::default());
-    for _ in 0..600 {
+    for _ in 0..(still_s / 0.01).round() as usize {
         ahrs.update(&still(bias), 0.01).unwrap();
     }
-    assert!((ahrs.gyro_bias() - bias).norm() < 5e-4);
+    let before = ahrs.gyro_bias();
     let rate = 0.03;
     let mut rested = false;
     for k in 1..=500 {
@@ -162,13 +163,57 @@ fn a_slow_turn_after_the_bias_is_learnt_is_not_taken_for_it() {
             mag: r.inverse() * Vector3::new(0.0, 24.9, -39.9),
         };
         ahrs.update(&sample, 0.01).unwrap();
-        // (The rest's smoothed gyro needs a few tenths of a second to see the turn.)
         rested |= k > 50 && ahrs.at_rest();
     }
-    let drift = (ahrs.gyro_bias() - bias).norm();
-    eprintln!("bias estimate moved {drift:.5} rad/s over the turn");
+    (rested, (ahrs.gyro_bias() - before).norm())
+}
+
+#[test]
+fn a_slow_turn_after_the_bias_is_learnt_is_not_taken_for_it() {
+    // Rest starts 0.8 s in (0.5 s of alignment, then `rest_min_s`); the bias counts as
+    // learnt after 3 `bias_rest_s` of it, so at 4.3 s, not yet at 2.8 s.
+    let (rested, moved) = slow_turn_after(6.0);
+    eprintln!("after 6 s still: bias estimate moved {moved:.5} rad/s over the turn");
     assert!(!rested, "the slow turn was taken for a rest");
-    assert!(drift < 5e-3, "bias estimate moved {drift} rad/s");
+    assert!(moved < 5e-3, "bias estimate moved {moved} rad/s");
+    assert!(!slow_turn_after(4.3).0, "3.5 s at rest: learnt");
+    // Not yet learnt, a steady 0.03 rad/s may be a bias: it is taken for a rest.
+    let (rested, moved) = slow_turn_after(2.8);
+    assert!(
+        rested && moved > 0.01,
+        "2 s at rest: not learnt ({moved} rad/s)"
+    );
+}
+
+#[test]
+fn a_rest_after_a_turn_is_found_and_its_bias_learnt() {
+    // 1 s still, 1 s turning at 0.5 rad/s about the vertical, then still: the smoothed
+    // gyro must follow the turn and come back for the rest to be found.
+    let bias = Vector3::new(0.012, -0.008, 0.015);
+    let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let mut ahrs = Ahrs::new(AhrsGains::default());
+    let mut heading = 0.0;
+    let mut rested_while_turning = false;
+    for k in 0..700 {
+        let turning = (100..200).contains(&k);
+        let rate = if turning { 0.5 } else { 0.0 };
+        heading += rate * 0.01;
+        let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading) * tilt;
+        let sample = ImuSample {
+            gyro: r.inverse() * Vector3::new(0.0, 0.0, rate) + bias,
+            accel: r.inverse() * Vector3::new(0.0, 0.0, 9.81),
+            mag: r.inverse() * Vector3::new(0.0, 24.9, -39.9),
+        };
+        ahrs.update(&sample, 0.01).unwrap();
+        rested_while_turning |= turning && k > 110 && ahrs.at_rest();
+    }
+    assert!(
+        !rested_while_turning,
+        "a 0.5 rad/s turn was taken for a rest"
+    );
+    assert!(ahrs.at_rest(), "not at rest 5 s after the turn");
+    let learnt = (ahrs.gyro_bias() - bias).norm();
+    assert!(learnt < 1e-3, "bias error {learnt} rad/s");
 }
 
 /// The still IMU of [`still`] (no bias) after a first sample whose field reading is
@@ -194,17 +239,57 @@ fn the_magnetometer_corrects_heading_without_tilting() {
     let mut ahrs = started_off_in_heading(gains, 1.0);
     let start = ahrs.orientation().unwrap().angle_to(&truth);
     assert!((start - 1.0).abs() < 1e-9, "starts {start} rad off");
-    let mut worst_tilt: f64 = 0.0;
-    for _ in 0..1000 {
+    let (mut worst_tilt, mut off_after_2_s) = (0.0_f64, f64::NAN);
+    for k in 0..1000 {
         let q = ahrs.update(&still(Vector3::zeros()), 0.01).unwrap();
         worst_tilt = worst_tilt.max((q.inverse() * Vector3::z()).angle(&up_truth));
+        if k == 199 {
+            off_after_2_s = q.angle_to(&truth);
+        }
     }
+    eprintln!("heading-only: {off_after_2_s:.4} rad off after 2 s");
     // Mahony's m̂ × R̂ᵀb would tilt it by tenths of a radian on the way.
     assert!(worst_tilt < 1e-6, "tilted by {worst_tilt} rad");
+    assert!(
+        off_after_2_s < 0.05,
+        "heading {off_after_2_s} rad off after 2 s"
+    );
     let off = ahrs.orientation().unwrap().angle_to(&truth);
     // The full heading gain (k_p_rest · k_m = 2 rad/s once at rest, 0.5 before), not
     // one weakened by cos²(dip).
     assert!(off < 1e-3, "heading still {off} rad off after 10 s");
+}
+
+#[test]
+fn the_textbook_filter_tilts_on_the_way_and_learns_a_bias_by_its_integral() {
+    // Mahony's magnetometer error, started a radian off in heading: it tilts the
+    // estimate while the heading comes back (what the heading-only error avoids).
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let up_truth = truth.inverse() * Vector3::z();
+    let mut ahrs = started_off_in_heading(AhrsGains::plain(0.5, 0.0, 1.0), 1.0);
+    let mut worst_tilt: f64 = 0.0;
+    for _ in 0..3000 {
+        let q = ahrs.update(&still(Vector3::zeros()), 0.01).unwrap();
+        worst_tilt = worst_tilt.max((q.inverse() * Vector3::z()).angle(&up_truth));
+    }
+    let off = ahrs.orientation().unwrap().angle_to(&truth);
+    eprintln!("textbook: tilted up to {worst_tilt:.4} rad, {off:.4} rad off after 30 s");
+    assert!(worst_tilt > 0.02, "tilted only {worst_tilt} rad");
+    // It comes back, slowly: its heading gain is weakened by cos²(dip) (measured
+    // 0.12 rad left after 30 s, where the heading-only error leaves 1e-3 after 10 s).
+    assert!(off < 0.3, "still {off} rad off after 30 s");
+    // Its integral learns a constant gyro bias, slowly (k_p / k_i = 10 s).
+    let bias = Vector3::new(0.012, -0.008, 0.015);
+    let mut plain = Ahrs::new(AhrsGains::plain(0.5, 0.05, 1.0));
+    for _ in 0..6000 {
+        plain.update(&still(bias), 0.01).unwrap();
+    }
+    let left = (plain.gyro_bias() - bias).norm() / bias.norm();
+    assert!(
+        left < 0.2,
+        "{:.0} % of the bias left after 60 s",
+        100.0 * left
+    );
 }
 
 #[test]
@@ -291,14 +376,15 @@ fn still_with(f_earth: Vector3<f64>) -> ImuSample {
 
 #[test]
 fn a_sustained_acceleration_is_not_taken_for_gravity() {
-    // 2 s still, then 1 s of 8 m/s² along earth x (‖a‖ − g = 2.9 m/s²).
+    // 2 s still, then 1 s of 10 m/s² along earth x (‖a‖ − g = 4.2 m/s², past the
+    // 3 m/s² gate).
     let run = |gains: AhrsGains| {
         let g = Vector3::new(0.0, 0.0, 9.81);
         let samples = (0..300).map(move |k| {
             still_with(if k < 200 {
                 g
             } else {
-                g + Vector3::new(8.0, 0.0, 0.0)
+                g + Vector3::new(10.0, 0.0, 0.0)
             })
         });
         tilt_after(gains, samples)
@@ -308,9 +394,9 @@ fn a_sustained_acceleration_is_not_taken_for_gravity() {
         accel_gate_m_s2: 0.0,
         ..AhrsGains::default()
     });
-    eprintln!("tilt after 1 s of 8 m/s²: {gated:.4} rad gated, {trusted:.4} rad trusted");
-    // Measured 0.072 and 0.264 rad: the gate closes as the smoothed ‖a‖ − g rises, so
-    // the first tenths of a second still tilt it.
+    eprintln!("tilt after 1 s of 10 m/s²: {gated:.4} rad gated, {trusted:.4} rad trusted");
+    // The gate closes as the smoothed ‖a‖ − g rises, so the first tenths of a second
+    // still tilt it.
     assert!(gated < 0.1, "gated: {gated} rad");
     assert!(trusted > 3.0 * gated, "always trusted: {trusted} rad");
 }

@@ -653,7 +653,10 @@ impl SimRobot {
         if self.force_limit_n <= 0.0 {
             return None;
         }
-        let push = self.push_on_tool(world)?;
+        // (A solver that blew up gives no direction to back off along.)
+        let push = self
+            .push_on_tool(world)
+            .filter(|p| p.iter().all(|x| x.is_finite()))?;
         let engage = push.norm() > self.force_limit_n;
         let hold = self.retreating_from.is_some() && push.norm() > 0.5 * self.force_limit_n;
         if !(engage || hold) {
