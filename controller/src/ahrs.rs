@@ -199,7 +199,7 @@ pub struct Ahrs {
     gains: AhrsGains,
     orientation: Option<UnitQuaternion<f64>>,
     gyro_bias: Vector3<f64>,
-    /// Time since the first sample, s.
+    /// Time since the first sample while the alignment runs, s.
     elapsed_s: f64,
     /// |‖a‖ − g|, smoothed (sets the accelerometer's weight), m/s².
     accel_disturbance_m_s2: f64,
@@ -382,7 +382,6 @@ impl Ahrs {
         let omega = sample.gyro - self.gyro_bias + k_p * e;
         let next = q * UnitQuaternion::from_scaled_axis(omega * dt_s);
         self.orientation = Some(next);
-        self.elapsed_s += dt_s;
         Ok(next)
     }
 
