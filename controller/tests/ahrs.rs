@@ -404,7 +404,7 @@ fn a_sustained_acceleration_is_not_taken_for_gravity() {
 #[test]
 fn a_vibration_on_an_arc_does_not_bias_the_tilt() {
     // ±3 m/s² sideways with ∓1 m/s² up, alternating sample by sample, as a hand
-    // swinging on an arc: ‖a‖ − g is +0.5 one way and −1.4 the other, so a weight that
+    // swinging on an arc: ‖a‖ − g is −0.5 one way and +1.4 the other, so a weight that
     // follows it sample by sample trusts one side more.
     let run = |gains: AhrsGains| {
         let samples = (0..1000).map(|k| {
