@@ -1,4 +1,4 @@
-//! Ray hits on cylinders and boxes in closed form, for the renderer.
+//! Ray hits on cylinders, boxes and capsules in closed form, for the renderer.
 //!
 //! Parry casts rays on a cylinder by GJK on its support map, iteratively: for the
 //! robot's links, cylinders all, that was a quarter of a camera frame, and off by

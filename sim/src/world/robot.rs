@@ -364,9 +364,8 @@ pub struct SimRobot {
     tool: Option<ToolBody>,
     /// The original links and frames of the tool's subtree.
     tool_members: Vec<String>,
-    sensor_link: String,
     sensor_in_link: Isometry3<f64>,
-    /// The sensor link's index in `tree`.
+    /// The sensor link's index in `tree` (and `tree_bodies`).
     sensor_index: usize,
     /// `RobotConfig::force_limit_n` and `force_limit_retreat_m_s`.
     force_limit_n: f64,
@@ -446,7 +445,6 @@ impl SimRobot {
             link_map: prepared.link_map.clone(),
             tool: None,
             tool_members: Vec::new(),
-            sensor_link,
             sensor_in_link,
             sensor_index,
             force_limit_n: config.force_limit_n,
@@ -623,10 +621,10 @@ impl SimRobot {
     pub fn actuate(&mut self, world: &mut PhysicsWorld, dt: f64) {
         let retreat = self.force_limit_retreat(world);
         for k in 0..self.tree.joints.len() {
-            let wanted = match (&retreat, self.chain.iter().position(|&c| c == k)) {
-                (Some(qdot), Some(i)) => qdot[i],
-                _ => self.wanted(k),
-            };
+            let retreating = retreat
+                .as_ref()
+                .and_then(|qdot| Some(qdot[self.chain.iter().position(|&c| c == k)?]));
+            let wanted = retreating.unwrap_or_else(|| self.wanted(k));
             let l = &self.tree.joints[k].limits;
             let q = self.q[k];
             let allowed = wanted
@@ -638,10 +636,9 @@ impl SimRobot {
         self.pose_links(world, Placement::NextStep);
     }
 
-    /// The push from outside on the tool, W, N: the F/T joint's last impulses less the
+    /// The push from outside on `tool`, W, N: the F/T joint's last impulses less the
     /// tool's weight.
-    fn push_on_tool(&self, world: &PhysicsWorld) -> Option<Vector3<f64>> {
-        let tool = self.tool.as_ref()?;
+    fn push_on_tool(&self, world: &PhysicsWorld, tool: &ToolBody) -> Option<Vector3<f64>> {
         let x_ws = self.sensor_pose(world)?;
         let on_wrist = x_ws.rotation * FtSensor::raw(world, tool).linear();
         Some(on_wrist + Vector3::z() * (crate::operator::GRAVITY * tool.mass_kg))
@@ -650,13 +647,12 @@ impl SimRobot {
     /// The chain's joint velocities that back the tool off along the push while the
     /// force limit is engaged (it engages over the limit and lets go under half of it).
     fn force_limit_retreat(&mut self, world: &PhysicsWorld) -> Option<Vec<f64>> {
-        if self.force_limit_n <= 0.0 {
-            return None;
-        }
+        let tool = self.tool.as_ref().filter(|_| self.force_limit_n > 0.0)?;
         // (A solver that blew up gives no direction to back off along.)
         let push = self
-            .push_on_tool(world)
+            .push_on_tool(world, tool)
             .filter(|p| p.iter().all(|x| x.is_finite()))?;
+        let com_in_sensor = tool.com_in_sensor;
         let engage = push.norm() > self.force_limit_n;
         let hold = self.retreating_from.is_some() && push.norm() > 0.5 * self.force_limit_n;
         if !(engage || hold) {
@@ -671,22 +667,22 @@ impl SimRobot {
         self.retreating_from = Some(direction);
         self.force_limited_steps += 1;
         let velocity = direction.normalize() * self.force_limit_retreat_m_s;
-        Some(self.joint_velocities_moving_the_tool(&velocity))
+        Some(self.joint_velocities_moving(&com_in_sensor, &velocity))
     }
 
-    /// Chain joint velocities that move the tool's centre of mass at `velocity` (W):
-    /// damped least squares on the finite-difference Jacobian of the link tree, solved
-    /// again without the joints at a limit it would drive further out (their clamp
-    /// would otherwise bend the retreat's direction).
-    fn joint_velocities_moving_the_tool(&self, velocity: &Vector3<f64>) -> Vec<f64> {
+    /// Chain joint velocities that move the point `point_in_sensor` (the tool's centre
+    /// of mass) at `velocity` (W): damped least squares on the finite-difference
+    /// Jacobian of the link tree, solved again without the joints at a limit it would
+    /// drive further out (their clamp would otherwise bend the retreat's direction).
+    fn joint_velocities_moving(
+        &self,
+        point_in_sensor: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+    ) -> Vec<f64> {
         const STEP_RAD: f64 = 1e-6;
         // Caps joint speeds near a singularity at about v / DAMPING.
         const DAMPING: f64 = 0.02;
-        let com = Point3::from(
-            self.tool
-                .as_ref()
-                .map_or(Vector3::zeros(), |t| t.com_in_sensor),
-        );
+        let com = Point3::from(*point_in_sensor);
         let mut poses = Vec::new();
         let mut com_at = |q: &[f64]| {
             self.tree.poses_into(&self.x_w_root, q, &mut poses);
@@ -771,8 +767,8 @@ impl SimRobot {
 
     /// Pose in W of the F/T sensor frame (on the wrist side).
     pub fn sensor_pose(&self, world: &PhysicsWorld) -> Option<Isometry3<f64>> {
-        let body = self.link_bodies.get(&self.sensor_link)?;
-        Some(from_pose(world.bodies.get(*body)?.position()) * self.sensor_in_link)
+        let body = self.tree_bodies[self.sensor_index];
+        Some(from_pose(world.bodies.get(body)?.position()) * self.sensor_in_link)
     }
 
     /// The tool body, if the robot has one.
