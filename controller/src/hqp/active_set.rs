@@ -24,6 +24,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::row_major::{dot, RowMajor};
 use super::working_set::{Member, ProjectionCache, Side, WorkingSet};
 use crate::linalg::basic_least_squares_in_place;
 
@@ -55,11 +56,15 @@ pub(crate) struct DenseProblem {
     /// Objective target c.
     pub c: DVector<f64>,
     /// Fixed equality rows E.
-    pub equality: DMatrix<f64>,
+    pub equality: RowMajor,
     /// Their targets t.
     pub equality_target: DVector<f64>,
-    /// Bound rows G.
-    pub bounds: DMatrix<f64>,
+    /// Bound rows G. The first `variable_bounds` of them bound one variable each: row
+    /// j is the unit row e_j (a joint of the box), which the working set holds as a
+    /// fixed variable.
+    pub bounds: RowMajor,
+    /// How many of the first bound rows are unit rows (see `bounds`).
+    pub variable_bounds: usize,
     /// Lower bounds (may be −∞).
     pub lower: DVector<f64>,
     /// Upper bounds (may be +∞).
@@ -139,6 +144,8 @@ struct Buffers {
     skip: Vec<usize>,
     /// Members to hold again after a release.
     tail: Vec<Member>,
+    /// ‖G_r‖ of every bound row (the problem's, computed once per solve).
+    row_norms: Vec<f64>,
     /// A projected on the free directions of each prefix of the working set.
     projections: ProjectionCache,
 }
@@ -163,6 +170,7 @@ impl Buffers {
             permutation: Vec::with_capacity(dim),
             skip: Vec::new(),
             tail: Vec::with_capacity(dim),
+            row_norms: Vec::new(),
             projections: ProjectionCache::default(),
         }
     }
@@ -209,16 +217,6 @@ pub(crate) struct Solved {
     pub warm: bool,
 }
 
-/// The entries of row `r` of `m`, read straight from its column-major storage (the
-/// same values as `m.row(r).iter()`, whose strided iterator costs several times more).
-fn row_entries(m: &DMatrix<f64>, r: usize) -> impl Iterator<Item = f64> + '_ {
-    m.as_slice()
-        .iter()
-        .skip(r)
-        .step_by(m.nrows().max(1))
-        .copied()
-}
-
 /// `v` ← a copy of `from`, reallocating only if the lengths differ.
 fn assign(v: &mut DVector<f64>, from: &DVector<f64>) {
     if v.len() != from.len() {
@@ -236,8 +234,9 @@ impl DenseProblem {
     /// Holds `member` if its row is independent of the held ones.
     fn hold(&self, working: &mut WorkingSet, member: Member) -> bool {
         match member.id {
-            Constraint::Equality(r) => working.add_from(member, row_entries(&self.equality, r)),
-            Constraint::Bound(r) => working.add_from(member, row_entries(&self.bounds, r)),
+            Constraint::Equality(r) => working.add_from(member, self.equality.row(r)),
+            Constraint::Bound(r) if r < self.variable_bounds => working.add_unit(member, r),
+            Constraint::Bound(r) => working.add_from(member, self.bounds.row(r)),
         }
     }
 
@@ -295,6 +294,10 @@ impl DenseProblem {
         let cap = self.iteration_cap();
         scratch.buf.fit(self);
         scratch.buf.projections.clear(); // a new A
+        scratch.buf.row_norms.clear();
+        let rows = (0..self.bounds.nrows()).map(|r| self.bounds.row(r));
+        let norms = rows.map(|row| row.iter().fold(0.0, |s, x| s + x * x).sqrt());
+        scratch.buf.row_norms.extend(norms);
         let Scratch {
             buf,
             working,
@@ -326,7 +329,7 @@ impl DenseProblem {
             }),
             Err((ActiveSetFailure::IterationLimit, its)) => {
                 used += its;
-                self.initial_working_set(working);
+                self.initial_working_set(working, std::iter::empty);
                 assign(z, start);
                 let its = self
                     .iterate(working, z, false, Rule::Bland, cap, buf, active)
@@ -340,10 +343,22 @@ impl DenseProblem {
         }
     }
 
-    /// The fixed equalities and the single-valued bound rows (redundant ones dropped),
-    /// into `working` (emptied first).
-    fn initial_working_set(&self, working: &mut WorkingSet) {
+    /// The fixed equalities, the single-valued bound rows and the members `guessed`
+    /// yields (redundant ones dropped), into `working` (emptied first). Rows that bound
+    /// one variable are held first: the working set puts them before the other rows
+    /// anyway, and holding one behind those would hold them all again.
+    fn initial_working_set<I: Iterator<Item = Member>>(
+        &self,
+        working: &mut WorkingSet,
+        guessed: impl Fn() -> I,
+    ) {
         working.reset(self.dim());
+        let variables = self.variable_bounds.min(self.bounds.nrows());
+        let is_variable = |m: &Member| matches!(m.id, Constraint::Bound(r) if r < variables);
+        self.hold_single_valued(working, 0..variables);
+        for member in guessed().filter(is_variable) {
+            self.hold(working, member);
+        }
         for r in 0..self.equality.nrows() {
             let member = Member {
                 id: Constraint::Equality(r),
@@ -352,7 +367,15 @@ impl DenseProblem {
             };
             self.hold(working, member);
         }
-        for r in 0..self.bounds.nrows() {
+        self.hold_single_valued(working, variables..self.bounds.nrows());
+        for member in guessed().filter(|m| !is_variable(m)) {
+            self.hold(working, member);
+        }
+    }
+
+    /// Holds the bound rows in `rows` whose two sides coincide.
+    fn hold_single_valued(&self, working: &mut WorkingSet, rows: std::ops::Range<usize>) {
+        for r in rows {
             if self.lower[r] == self.upper[r] {
                 let member = Member {
                     id: Constraint::Bound(r),
@@ -401,16 +424,18 @@ impl DenseProblem {
         guess: &[(usize, Side)],
         working: &mut WorkingSet,
     ) {
-        self.initial_working_set(working);
-        for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
+        let on_start = |member: &Member| {
             let Constraint::Bound(r) = member.id else {
-                continue;
+                return false;
             };
-            let y = self.bounds.row(r).tr_dot(start);
-            if Self::within(y, member.value, true) && Self::within(y, member.value, false) {
-                self.hold(working, member);
-            }
-        }
+            let y = self.bounds.dot(r, start);
+            Self::within(y, member.value, true) && Self::within(y, member.value, false)
+        };
+        self.initial_working_set(working, || {
+            (guess.iter())
+                .filter_map(|&g| self.guessed_member(g))
+                .filter(on_start)
+        });
     }
 
     /// The initial working set plus the guessed bounds, repaired until its optimum is
@@ -424,10 +449,9 @@ impl DenseProblem {
         working: &mut WorkingSet,
         buf: &mut Buffers,
     ) -> Option<u32> {
-        self.initial_working_set(working);
-        for member in guess.iter().filter_map(|&g| self.guessed_member(g)) {
-            self.hold(working, member);
-        }
+        self.initial_working_set(working, || {
+            guess.iter().filter_map(|&g| self.guessed_member(g))
+        });
         for solved in 1..=self.dim() as u32 + 1 {
             self.working_optimum(working, buf);
             match self.most_violated(working, &buf.target) {
@@ -446,7 +470,7 @@ impl DenseProblem {
         let held = working.held_bounds();
         let mut worst: Option<(f64, Member)> = None;
         for r in 0..self.bounds.nrows() {
-            let y = self.bounds.row(r).tr_dot(z);
+            let y = self.bounds.dot(r, z);
             let (bound, side) = if !Self::within(y, self.lower[r], true) {
                 (self.lower[r], Side::Lower)
             } else if !Self::within(y, self.upper[r], false) {
@@ -510,6 +534,7 @@ impl DenseProblem {
         z: &DVector<f64>,
         step: &DVector<f64>,
         skip: &[usize],
+        row_norms: &[f64],
     ) -> Option<(f64, Member)> {
         let step_norm = step.norm();
         let held = working.held_bounds();
@@ -519,8 +544,8 @@ impl DenseProblem {
                 continue;
             }
             let row = self.bounds.row(r);
-            let along = row.tr_dot(step);
-            let threshold = BLOCKING_TOL * row.norm() * step_norm;
+            let along = dot(row, step.as_slice());
+            let threshold = BLOCKING_TOL * row_norms[r] * step_norm;
             let (bound, side) = if along > threshold {
                 (self.upper[r], Side::Upper)
             } else if along < -threshold {
@@ -531,7 +556,7 @@ impl DenseProblem {
             if !bound.is_finite() {
                 continue;
             }
-            let fraction = ((bound - row.tr_dot(z)) / along).max(0.0);
+            let fraction = ((bound - dot(row, z.as_slice())) / along).max(0.0);
             if fraction < 1.0 && best.is_none_or(|(f, _)| fraction < f) {
                 let member = Member {
                     id: Constraint::Bound(r),
@@ -606,7 +631,8 @@ impl DenseProblem {
             }
             buf.step.copy_from(&buf.target);
             buf.step -= &*z;
-            if let Some((fraction, member)) = self.ratio_test(working, z, &buf.step, &buf.skip) {
+            let blocking = self.ratio_test(working, z, &buf.step, &buf.skip, &buf.row_norms);
+            if let Some((fraction, member)) = blocking {
                 if self.hold(working, member) {
                     z.axpy(fraction, &buf.step, 1.0);
                     zero_steps = if fraction == 0.0 { zero_steps + 1 } else { 0 };
@@ -669,9 +695,10 @@ mod tests {
         DenseProblem {
             a,
             c: DVector::from_column_slice(c),
-            equality: DMatrix::zeros(0, dim),
+            equality: RowMajor::zeros(0, dim),
             equality_target: DVector::zeros(0),
-            bounds: g,
+            bounds: RowMajor::from_dmatrix(&g),
+            variable_bounds: 0,
             lower: DVector::from_column_slice(lower),
             upper: DVector::from_column_slice(upper),
             least_norm: false,
@@ -682,6 +709,13 @@ mod tests {
     fn corner() -> DenseProblem {
         let i = DMatrix::identity(2, 2);
         problem(i.clone(), &[2.0, 2.0], i, &[-1.0, -1.0], &[1.0, 1.0])
+    }
+
+    /// ‖G_r‖ of every bound row of `p`.
+    fn row_norms(p: &DenseProblem) -> Vec<f64> {
+        (0..p.bounds.nrows())
+            .map(|r| p.bounds.row(r).iter().map(|x| x * x).sum::<f64>().sqrt())
+            .collect()
     }
 
     fn v(x: &[f64]) -> DVector<f64> {
@@ -881,18 +915,18 @@ mod tests {
     fn the_ratio_test_takes_the_first_row_crossed() {
         let p = corner();
         let w = WorkingSet::new(2);
-        let first = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 4.0]), &[]);
+        let first = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 4.0]), &[], &row_norms(&p));
         assert_eq!(first, Some((0.25, upper(1, 1.0))));
-        let tie = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[]);
+        let tie = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[], &row_norms(&p));
         assert_eq!(tie, Some((0.5, upper(0, 1.0))));
-        let skipped = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[0]);
+        let skipped = p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[2.0, 2.0]), &[0], &row_norms(&p));
         assert_eq!(skipped, Some((0.5, upper(1, 1.0))));
         assert_eq!(
-            p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[1.0, 0.5]), &[]),
+            p.ratio_test(&w, &v(&[0.0, 0.0]), &v(&[1.0, 0.5]), &[], &row_norms(&p)),
             None
         );
         assert_eq!(
-            p.ratio_test(&w, &v(&[1.0, 0.0]), &v(&[0.0, 0.0]), &[]),
+            p.ratio_test(&w, &v(&[1.0, 0.0]), &v(&[0.0, 0.0]), &[], &row_norms(&p)),
             None
         );
         // Row (2, 0) with upper 0.5, a hair from it; the step moves along the row by
@@ -900,7 +934,7 @@ mod tests {
         let g = DMatrix::from_row_slice(1, 2, &[2.0, 0.0]);
         let slanted = problem(DMatrix::identity(2, 2), &[0.0, 0.0], g, &[-1.0], &[0.5]);
         let z = v(&[0.25 - 1e-12, 0.0]);
-        assert_eq!(slanted.ratio_test(&w, &z, &v(&[2e-11, 4.0]), &[]), None);
+        assert_eq!(slanted.ratio_test(&w, &z, &v(&[2e-11, 4.0]), &[], &row_norms(&slanted)), None);
     }
 
     /// Dantzig releases the most wrong multiplier (the first on a tie), Bland the lowest

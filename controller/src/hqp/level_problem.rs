@@ -14,6 +14,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::active_set::DenseProblem;
 use super::assembly::HigherLevels;
+use super::row_major::RowMajor;
 use super::{JointBox, Rows};
 
 /// A level's dense problem and how to read its solution. Kept by the solver from one
@@ -71,14 +72,14 @@ fn zeroed_vector(v: &mut DVector<f64>, len: usize) {
 impl LevelProblem {
     /// An empty problem, for [`Self::set_task`] or [`Self::set_minimum_norm`] to fill.
     pub fn new() -> Self {
-        let empty = DMatrix::zeros(0, 0);
         Self {
             dense: DenseProblem {
-                a: empty.clone(),
+                a: DMatrix::zeros(0, 0),
                 c: DVector::zeros(0),
-                equality: empty.clone(),
+                equality: RowMajor::default(),
                 equality_target: DVector::zeros(0),
-                bounds: empty,
+                bounds: RowMajor::default(),
+                variable_bounds: 0,
                 lower: DVector::zeros(0),
                 upper: DVector::zeros(0),
                 least_norm: false,
@@ -102,26 +103,23 @@ impl LevelProblem {
         let h = higher.inequalities();
         let rows = n + h + extra;
         let d = &mut self.dense;
-        zeroed(&mut d.bounds, rows, dim);
+        d.bounds.zero(rows, dim);
+        d.variable_bounds = n;
         zeroed_vector(&mut d.lower, rows);
         zeroed_vector(&mut d.upper, rows);
         for j in 0..n {
-            d.bounds[(j, j)] = 1.0;
+            d.bounds.row_mut(j)[j] = 1.0;
             d.lower[j] = joint_box.lower[j];
             d.upper[j] = joint_box.upper[j];
         }
         for r in 0..h {
-            for (j, &v) in higher.inequality_row(r).iter().enumerate() {
-                d.bounds[(n + r, j)] = v;
-            }
+            d.bounds.row_mut(n + r)[..n].copy_from_slice(higher.inequality_row(r));
             (d.lower[n + r], d.upper[n + r]) = higher.inequality_bounds(r);
         }
         let k = higher.equalities();
-        zeroed(&mut d.equality, k, dim);
+        d.equality.zero(k, dim);
         for r in 0..k {
-            for (j, &v) in higher.equality_row(r).iter().enumerate() {
-                d.equality[(r, j)] = v;
-            }
+            d.equality.row_mut(r)[..n].copy_from_slice(higher.equality_row(r));
         }
         zeroed_vector(&mut d.equality_target, k);
         d.equality_target
@@ -165,10 +163,11 @@ impl LevelProblem {
         }
         let first = n + higher.inequalities();
         for (s, &r) in self.slack_rows.iter().enumerate() {
-            for j in 0..n {
-                d.bounds[(first + s, j)] = rows.jacobian[(r, j)];
+            let row = d.bounds.row_mut(first + s);
+            for (j, x) in row[..n].iter_mut().enumerate() {
+                *x = rows.jacobian[(r, j)];
             }
-            d.bounds[(first + s, n + s)] = 1.0;
+            row[n + s] = 1.0;
             d.lower[first + s] = rows.lower[r];
             d.upper[first + s] = rows.upper[r];
         }

@@ -31,6 +31,7 @@
 mod active_set;
 pub mod assembly;
 mod level_problem;
+mod row_major;
 pub mod solver;
 mod working_set;
 

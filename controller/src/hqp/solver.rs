@@ -602,7 +602,7 @@ fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
             side: Side::Fixed,
             value: higher.anchor()[j],
         };
-        working.add_from(member, (0..n).map(|i| if i == j { 1.0 } else { 0.0 }));
+        working.add_unit(member, j);
     }
     for r in 0..higher.equalities() {
         let member = Member {
@@ -610,7 +610,7 @@ fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
             side: Side::Fixed,
             value: higher.equality_target()[r],
         };
-        working.add_from(member, higher.equality_row(r).iter().copied());
+        working.add_from(member, higher.equality_row(r));
     }
     if out.point.len() != n {
         out.point = DVector::zeros(n);

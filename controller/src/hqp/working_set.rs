@@ -57,14 +57,28 @@ impl HeldBounds<'_> {
 
 /// Held constraints C_W z = d_W as C_W = L B with B's rows orthonormal and L lower
 /// triangular with a positive diagonal. Storage is allocated once, for `dim` rows.
+///
+/// Members that hold a single variable (a unit row e_j: a joint at its bound) come
+/// first, whatever the order they were held in. Their basis rows are exactly e_j, so
+/// Gram–Schmidt against them, projections and least-norm points take O(1) per unit
+/// instead of a pass over the row, and every other basis row is exactly zero at
+/// their variables: holding a joint is a bit of bookkeeping, not a factorisation.
 #[derive(Debug, Clone)]
 pub(crate) struct WorkingSet {
     dim: usize,
     members: Vec<Member>,
+    /// The first `units` members hold a variable each.
+    units: usize,
+    /// The variable of unit member i (for i < `units`).
+    unit_var: Vec<usize>,
     /// Column i is the orthonormal row b_i (the first k columns are in use).
     basis: DMatrix<f64>,
     /// L (k×k in use): row i holds the coefficients of constraint i on b_0..b_i.
     factor: DMatrix<f64>,
+    /// Column i is member i's row as given (to hold it again behind a new unit).
+    rows: DMatrix<f64>,
+    /// Scratch: the members moved out while a unit is put before them.
+    moved: Vec<Member>,
 }
 
 impl WorkingSet {
@@ -73,8 +87,12 @@ impl WorkingSet {
         Self {
             dim,
             members: Vec::with_capacity(dim),
+            units: 0,
+            unit_var: vec![0; dim],
             basis: DMatrix::zeros(dim, dim),
             factor: DMatrix::zeros(dim, dim),
+            rows: DMatrix::zeros(dim, dim),
+            moved: Vec::with_capacity(dim),
         }
     }
 
@@ -83,12 +101,14 @@ impl WorkingSet {
     pub fn reset(&mut self, dim: usize) {
         if dim == self.dim {
             self.members.clear();
+            self.units = 0;
         } else {
             *self = Self::new(dim);
         }
     }
 
-    /// The held constraints, in the order they were added.
+    /// The held constraints: those holding one variable first, each group in the
+    /// order it was held.
     pub fn members(&self) -> &[Member] {
         &self.members
     }
@@ -100,6 +120,11 @@ impl WorkingSet {
 
     fn k(&self) -> usize {
         self.members.len()
+    }
+
+    /// The variable basis row i is the unit row of, if it is one.
+    pub fn unit_of(&self, i: usize) -> Option<usize> {
+        (i < self.units).then(|| self.unit_var[i])
     }
 
     /// The bound rows held, for loops that test every bound row ([`Self::holds`]
@@ -119,19 +144,89 @@ impl WorkingSet {
         }
     }
 
-    /// Adds `member`, whose row's `dim` entries `row` yields, if the row is independent
-    /// of those held; returns whether it was added.
-    pub fn add_from(&mut self, member: Member, row: impl Iterator<Item = f64>) -> bool {
-        let (k, dim) = (self.k(), self.dim);
+    /// Adds `member`, whose row is `row` (`dim` entries), if the row is independent of
+    /// those held; returns whether it was added.
+    pub fn add_from(&mut self, member: Member, row: &[f64]) -> bool {
+        let k = self.k();
+        if k == self.dim {
+            return false;
+        }
+        self.rows.column_mut(k).copy_from_slice(row);
+        self.add_stored(member)
+    }
+
+    /// Adds `member`, whose row is the unit row e_j (it holds variable j), if it is
+    /// independent of those held; returns whether it was added. It goes after the
+    /// other units: the members after them are held again behind it.
+    pub fn add_unit(&mut self, member: Member, j: usize) -> bool {
+        let k = self.k();
+        if k == self.dim || self.unit_var[..self.units].contains(&j) {
+            return false;
+        }
+        if self.units == k {
+            self.push_unit(member, j);
+            return true;
+        }
+        // Move the other members out, their rows one column up, put the unit in, and
+        // hold them again. If one of them no longer fits (e_j lies in their span, up
+        // to round-off), undo: holding them again without the unit gives back the
+        // same set, bit for bit.
+        let units = self.units;
+        self.moved.clear();
+        self.moved.extend(self.members.drain(units..));
+        let dim = self.dim;
+        (self.rows.as_mut_slice()).copy_within(units * dim..k * dim, (units + 1) * dim);
+        self.push_unit(member, j);
+        if self.hold_moved(units + 1) {
+            return true;
+        }
+        self.members.truncate(units);
+        self.units = units;
+        (self.rows.as_mut_slice()).copy_within((units + 1) * dim..(k + 1) * dim, units * dim);
+        let restored = self.hold_moved(units);
+        debug_assert!(restored, "the same rows in the same order are independent again");
+        false
+    }
+
+    /// Holds the `moved` members again, their rows stored from column `first` on;
+    /// whether all of them fitted.
+    fn hold_moved(&mut self, first: usize) -> bool {
+        for t in 0..self.moved.len() {
+            debug_assert_eq!(self.k(), first + t);
+            if !self.add_stored(self.moved[t]) {
+                self.members.truncate(first);
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Appends unit member `member` (variable j) when every held member is a unit.
+    fn push_unit(&mut self, member: Member, j: usize) {
+        let k = self.k();
+        debug_assert_eq!(k, self.units);
+        self.basis.column_mut(k).fill(0.0);
+        self.basis[(j, k)] = 1.0;
+        self.rows.column_mut(k).copy_from(&self.basis.column(k));
+        for i in 0..k {
+            self.factor[(k, i)] = 0.0;
+        }
+        self.factor[(k, k)] = 1.0;
+        self.unit_var[k] = j;
+        self.units += 1;
+        self.members.push(member);
+    }
+
+    /// Adds `member`, whose row is stored in column k of `rows`, after the held ones.
+    fn add_stored(&mut self, member: Member) -> bool {
+        let (k, dim, units) = (self.k(), self.dim, self.units);
         if k == dim {
             return false;
         }
         // The new basis column is built in place in column k (unused until pushed).
         let (done, rest) = self.basis.as_mut_slice().split_at_mut(k * dim);
         let residual = &mut rest[..dim];
-        for (r, v) in residual.iter_mut().zip(row) {
-            *r = v;
-        }
+        residual.copy_from_slice(self.rows.column(k).as_slice());
         let row_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
         if row_norm.is_nan() || row_norm <= 0.0 {
             return false;
@@ -139,14 +234,25 @@ impl WorkingSet {
         for i in 0..k {
             self.factor[(k, i)] = 0.0;
         }
-        // Classical Gram–Schmidt, repeated once when the first pass cancelled much of
-        // the row (the Kahan–Parlett / DGKS criterion): "twice is enough" for
-        // orthogonality to round-off even when the row is nearly dependent, and a row
-        // that kept most of its norm is already orthogonal to round-off after one pass.
-        let mut rest_norm = row_norm;
+        // A unit basis row e_j takes the row's entry j out, exactly; the other basis
+        // rows are zero there, so a second pass finds nothing more along the units.
+        for (i, &j) in self.unit_var[..units].iter().enumerate() {
+            self.factor[(k, i)] = residual[j];
+            residual[j] = 0.0;
+        }
+        // Classical Gram–Schmidt against the other rows, repeated once when the first
+        // pass cancelled much of the row (the Kahan–Parlett / DGKS criterion): "twice
+        // is enough" for orthogonality to round-off even when the row is nearly
+        // dependent, and a row that kept most of its norm is already orthogonal to
+        // round-off after one pass.
+        let mut rest_norm = if units > 0 {
+            residual.iter().map(|x| x * x).sum::<f64>().sqrt()
+        } else {
+            row_norm
+        };
         for _pass in 0..2 {
             let before = rest_norm;
-            for i in 0..k {
+            for i in units..k {
                 let b = &done[i * dim..(i + 1) * dim];
                 let c: f64 = b.iter().zip(residual.iter()).map(|(x, y)| x * y).sum();
                 self.factor[(k, i)] += c;
@@ -155,7 +261,7 @@ impl WorkingSet {
                 }
             }
             rest_norm = residual.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if k == 0 || rest_norm >= REORTHOGONALISE * before {
+            if k == units || rest_norm >= REORTHOGONALISE * before {
                 break;
             }
         }
@@ -179,6 +285,7 @@ impl WorkingSet {
         tail.clear();
         tail.extend(self.members.drain(index + 1..));
         self.members.truncate(index);
+        self.units = self.units.min(index);
     }
 
     /// The point of least norm satisfying every held constraint: Bᵀ L⁻¹ d_W.
@@ -194,7 +301,12 @@ impl WorkingSet {
         let k = self.k();
         z.fill(0.0);
         v.clear();
-        for i in 0..k {
+        // A unit's row of L is (0, …, 0, 1): it holds its variable at its value.
+        for (i, &j) in self.unit_var[..self.units].iter().enumerate() {
+            v.push(self.members[i].value);
+            z[j] = v[i];
+        }
+        for i in self.units..k {
             let head: f64 = (0..i).map(|j| self.factor[(i, j)] * v[j]).sum();
             v.push((self.members[i].value - head) / self.factor[(i, i)]);
             z.axpy(v[i], &self.basis.column(i), 1.0);
@@ -212,9 +324,11 @@ impl WorkingSet {
         coefficients: &mut Vec<f64>,
     ) {
         out.copy_from(m);
-        let dim = self.dim;
-        for b in self.basis.as_slice()[..self.k() * dim].chunks_exact(dim) {
-            subtract_projection(m, b, out.as_mut_slice(), coefficients);
+        for i in 0..self.k() {
+            match self.unit_of(i) {
+                Some(j) => out.column_mut(j).fill(0.0),
+                None => subtract_projection(m, self.basis_row(i), out.as_mut_slice(), coefficients),
+            }
         }
     }
 
@@ -227,7 +341,10 @@ impl WorkingSet {
     pub fn project_in_place(&self, u: &mut DVector<f64>) {
         let dim = self.dim;
         let u = u.as_mut_slice();
-        for b in self.basis.as_slice()[..self.k() * dim].chunks_exact(dim) {
+        for &j in &self.unit_var[..self.units] {
+            u[j] = 0.0;
+        }
+        for b in self.basis.as_slice()[self.units * dim..self.k() * dim].chunks_exact(dim) {
             let c: f64 = b.iter().zip(u.iter()).map(|(x, y)| x * y).sum();
             for (y, x) in u.iter_mut().zip(b) {
                 *y -= c * x;
@@ -242,7 +359,10 @@ impl WorkingSet {
         lambda.clear();
         lambda.resize(k, 0.0);
         for i in (0..k).rev() {
-            let rhs = -self.basis.column(i).dot(g);
+            let rhs = match self.unit_of(i) {
+                Some(j) => -g[j],
+                None => -self.basis.column(i).dot(g),
+            };
             let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
             lambda[i] = (rhs - tail) / self.factor[(i, i)];
         }
@@ -310,12 +430,17 @@ impl ProjectionCache {
             } else {
                 self.snapshots.extend_from_within(from - size..from);
             }
-            subtract_projection(
-                m,
-                working.basis_row(i),
-                &mut self.snapshots[from..],
-                &mut self.coefficients,
-            );
+            let snapshot = &mut self.snapshots[from..];
+            match working.unit_of(i) {
+                // Column j of M, column-major.
+                Some(j) => snapshot[j * m.nrows()..(j + 1) * m.nrows()].fill(0.0),
+                None => subtract_projection(
+                    m,
+                    working.basis_row(i),
+                    snapshot,
+                    &mut self.coefficients,
+                ),
+            }
             self.ids.push(member.id);
         }
         match members.len() {
@@ -344,17 +469,17 @@ mod tests {
     #[test]
     fn dependence_is_relative_to_the_rows_norm() {
         let mut w = WorkingSet::new(2);
-        assert!(w.add_from(bound(0, 0.0), [1.0, 0.0].into_iter()));
-        assert!(!w.add_from(bound(1, 0.0), [100.0, 0.5e-8].into_iter()));
-        assert!(w.add_from(bound(1, 0.0), [1.0, 2e-10].into_iter()));
-        assert!(!w.add_from(bound(2, 0.0), [0.3, 0.7].into_iter()), "full");
+        assert!(w.add_from(bound(0, 0.0), &[1.0, 0.0]));
+        assert!(!w.add_from(bound(1, 0.0), &[100.0, 0.5e-8]));
+        assert!(w.add_from(bound(1, 0.0), &[1.0, 2e-10]));
+        assert!(!w.add_from(bound(2, 0.0), &[0.3, 0.7]), "full");
         let mut w = WorkingSet::new(2);
         assert!(
-            !w.add_from(bound(0, 0.0), [0.0, 0.0].into_iter()),
+            !w.add_from(bound(0, 0.0), &[0.0, 0.0]),
             "zero row"
         );
         assert!(
-            !w.add_from(bound(0, 0.0), [f64::NAN, 1.0].into_iter()),
+            !w.add_from(bound(0, 0.0), &[f64::NAN, 1.0]),
             "NaN row"
         );
         assert!(w.members().is_empty());
@@ -367,7 +492,7 @@ mod tests {
         let rows = [[1.0, 2.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 3.0]];
         let mut w = WorkingSet::new(3);
         for (r, row) in rows.iter().enumerate() {
-            assert!(w.add_from(bound(r, r as f64 + 1.0), row.iter().copied()));
+            assert!(w.add_from(bound(r, r as f64 + 1.0), row));
         }
         let mut tail = Vec::new();
         w.release(1, &mut tail);
@@ -377,11 +502,11 @@ mod tests {
             let Constraint::Bound(r) = m.id else {
                 unreachable!()
             };
-            assert!(w.add_from(m, rows[r].iter().copied()));
+            assert!(w.add_from(m, &rows[r]));
         }
         let mut fresh = WorkingSet::new(3);
         for r in [0, 2] {
-            assert!(fresh.add_from(bound(r, r as f64 + 1.0), rows[r].iter().copied()));
+            assert!(fresh.add_from(bound(r, r as f64 + 1.0), &rows[r]));
         }
         assert_eq!(
             w.least_norm_point().as_slice(),
@@ -395,8 +520,8 @@ mod tests {
     #[test]
     fn least_norm_point_projections_and_multipliers() {
         let mut w = WorkingSet::new(3);
-        assert!(w.add_from(bound(0, 2.0), [1.0, 1.0, 0.0].into_iter()));
-        assert!(w.add_from(bound(1, 1.0), [0.0, 1.0, 1.0].into_iter()));
+        assert!(w.add_from(bound(0, 2.0), &[1.0, 1.0, 0.0]));
+        assert!(w.add_from(bound(1, 1.0), &[0.0, 1.0, 1.0]));
         let z = w.least_norm_point();
         assert!((z[0] + z[1] - 2.0).abs() < 1e-15 && (z[1] + z[2] - 1.0).abs() < 1e-15);
         // The free direction is (1, −1, 1): z has no part along it.
