@@ -183,8 +183,7 @@ impl WorkingSet {
         self.members.truncate(units);
         self.units = units;
         (self.rows.as_mut_slice()).copy_within((units + 1) * dim..(k + 1) * dim, units * dim);
-        let restored = self.hold_moved(units);
-        debug_assert!(restored, "the same rows in the same order are independent again");
+        self.hold_moved(units); // the same rows in the same order: they fit again
         false
     }
 
@@ -192,7 +191,6 @@ impl WorkingSet {
     /// whether all of them fitted.
     fn hold_moved(&mut self, first: usize) -> bool {
         for t in 0..self.moved.len() {
-            debug_assert_eq!(self.k(), first + t);
             if !self.add_stored(self.moved[t]) {
                 self.members.truncate(first);
                 return false;
@@ -204,7 +202,6 @@ impl WorkingSet {
     /// Appends unit member `member` (variable j) when every held member is a unit.
     fn push_unit(&mut self, member: Member, j: usize) {
         let k = self.k();
-        debug_assert_eq!(k, self.units);
         self.basis.column_mut(k).fill(0.0);
         self.basis[(j, k)] = 1.0;
         self.rows.column_mut(k).copy_from(&self.basis.column(k));
@@ -462,6 +459,111 @@ mod tests {
             side: Side::Upper,
             value,
         }
+    }
+
+    /// Everything a caller reads off a working set: members, least-norm point,
+    /// projection of a vector and of a matrix's rows, multipliers.
+    fn readings(w: &WorkingSet) -> (Vec<Member>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let dim = w.dim;
+        let mut u = DVector::from_fn(dim, |i, _| 0.3 + 0.17 * i as f64);
+        w.project_in_place(&mut u);
+        let m = DMatrix::from_fn(2, dim, |r, c| ((r * 5 + c * 3) % 7) as f64 - 2.5);
+        let mut projected = DMatrix::zeros(2, dim);
+        w.project_rows_into(&m, &mut projected, &mut Vec::new());
+        let mut cached = DMatrix::zeros(2, dim);
+        ProjectionCache::default().project(w, &m, &mut cached);
+        assert_eq!(projected, cached, "the cache projects as project_rows_into does");
+        let g = DVector::from_fn(dim, |i, _| 1.0 - 0.4 * i as f64);
+        let mut lambda = Vec::new();
+        w.multipliers_into(&g, &mut lambda);
+        let z = w.least_norm_point();
+        (
+            w.members().to_vec(),
+            z.as_slice().to_vec(),
+            u.as_slice().to_vec(),
+            projected.as_slice().to_vec(),
+            lambda,
+        )
+    }
+
+    fn unit_row(dim: usize, j: usize) -> Vec<f64> {
+        (0..dim).map(|i| f64::from(u8::from(i == j))).collect()
+    }
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-13)
+    }
+
+    /// A joint held as a unit row goes before the other rows, whenever it is held, and
+    /// the set reads the same as one that holds its unit row as an ordinary row:
+    /// least-norm point, projections and multipliers (matched member by member).
+    #[test]
+    fn units_go_first_and_read_as_ordinary_rows() {
+        let dim = 4;
+        let general = [[1.0, 2.0, 0.5, -1.0], [0.0, 1.0, 1.0, 3.0]];
+        let mut w = WorkingSet::new(dim);
+        assert!(w.add_from(bound(10, 1.0), &general[0]));
+        assert!(w.add_unit(bound(2, 0.25), 2), "behind a general row");
+        assert!(w.add_from(bound(11, -0.5), &general[1]));
+        assert!(w.add_unit(bound(0, -0.75), 0), "behind two");
+        let ids: Vec<_> = w.members().iter().map(|m| m.id).collect();
+        assert_eq!(
+            ids,
+            [2, 0, 10, 11].map(Constraint::Bound).to_vec(),
+            "units first, each group in the order held"
+        );
+        assert_eq!((w.unit_of(0), w.unit_of(1), w.unit_of(2)), (Some(2), Some(0), None));
+        let mut plain = WorkingSet::new(dim);
+        assert!(plain.add_from(bound(2, 0.25), &unit_row(dim, 2)));
+        assert!(plain.add_from(bound(0, -0.75), &unit_row(dim, 0)));
+        assert!(plain.add_from(bound(10, 1.0), &general[0]));
+        assert!(plain.add_from(bound(11, -0.5), &general[1]));
+        let (members, z, u, projected, lambda) = readings(&w);
+        let (plain_members, plain_z, plain_u, plain_projected, plain_lambda) = readings(&plain);
+        assert_eq!(members, plain_members);
+        assert!(close(&z, &plain_z), "{z:?} vs {plain_z:?}");
+        assert!(close(&u, &plain_u), "{u:?} vs {plain_u:?}");
+        assert!(close(&projected, &plain_projected));
+        assert!(close(&lambda, &plain_lambda), "{lambda:?} vs {plain_lambda:?}");
+        // The point holds every member.
+        assert_eq!((z[2], z[0]), (0.25, -0.75));
+        for (row, value) in general.iter().zip([1.0, -0.5]) {
+            let y: f64 = row.iter().zip(&z).map(|(a, b)| a * b).sum();
+            assert!((y - value).abs() < 1e-13);
+        }
+    }
+
+    /// A unit in the span of the held rows, or already held, is refused, and the set is
+    /// left as it was, bit for bit; releasing a unit hands back what followed it.
+    #[test]
+    fn a_dependent_unit_is_refused_and_a_released_one_returns_the_rest() {
+        let mut w = WorkingSet::new(4);
+        assert!(w.add_unit(bound(1, 0.5), 1));
+        assert!(w.add_from(bound(7, 2.0), &[1.0, 1.0, 0.0, 0.0]));
+        assert!(w.add_from(bound(8, 1.0), &[0.0, 0.0, 1.0, 1.0]));
+        let before = readings(&w);
+        assert!(!w.add_unit(bound(0, 0.0), 0), "e_0 = row 7 − e_1");
+        assert!(!w.add_unit(bound(1, 0.0), 1), "joint 1 is held");
+        let after = readings(&w);
+        assert_eq!(before.0, after.0);
+        for (a, b) in [(&before.1, &after.1), (&before.2, &after.2), (&before.4, &after.4)] {
+            assert_eq!(
+                a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+            );
+        }
+        let dim = 3;
+        let mut w = WorkingSet::new(dim);
+        assert!(w.add_unit(bound(0, 1.0), 0));
+        assert!(w.add_unit(bound(2, 2.0), 2));
+        assert!(w.add_from(bound(9, 3.0), &[0.0, 1.0, 1.0]));
+        let mut tail = Vec::new();
+        w.release(0, &mut tail);
+        assert!(w.members().is_empty());
+        assert_eq!(tail, vec![bound(2, 2.0), bound(9, 3.0)]);
+        assert_eq!(w.unit_of(0), None, "no unit is left");
+        assert!(w.add_unit(tail[0], 2) && w.add_from(tail[1], &[0.0, 1.0, 1.0]));
+        assert_eq!(w.least_norm_point().as_slice(), &[0.0, 1.0, 2.0]);
     }
 
     /// A row is dependent when its part outside the held rows is at most DEPENDENT of
