@@ -71,11 +71,14 @@ pub(crate) struct WorkingSet {
     units: usize,
     /// The variable of unit member i (for i < `units`).
     unit_var: Vec<usize>,
-    /// Column i is the orthonormal row b_i (the first k columns are in use).
+    /// Column i is the orthonormal row b_i (the first k columns are in use; a unit's
+    /// column is never written or read: its row is e_j, from `unit_var`).
     basis: DMatrix<f64>,
-    /// L (k×k in use): row i holds the coefficients of constraint i on b_0..b_i.
+    /// L (k×k in use): row i holds the coefficients of constraint i on b_0..b_i (a
+    /// unit's row, (0, …, 0, 1), is implied and not stored).
     factor: DMatrix<f64>,
-    /// Column i is member i's row as given (to hold it again behind a new unit).
+    /// Column i is member i's row as given, for the members that are not units (to
+    /// hold them again behind a new unit).
     rows: DMatrix<f64>,
     /// Scratch: the members moved out while a unit is put before them.
     moved: Vec<Member>,
@@ -202,13 +205,6 @@ impl WorkingSet {
     /// Appends unit member `member` (variable j) when every held member is a unit.
     fn push_unit(&mut self, member: Member, j: usize) {
         let k = self.k();
-        self.basis.column_mut(k).fill(0.0);
-        self.basis[(j, k)] = 1.0;
-        self.rows.column_mut(k).copy_from(&self.basis.column(k));
-        for i in 0..k {
-            self.factor[(k, i)] = 0.0;
-        }
-        self.factor[(k, k)] = 1.0;
         self.unit_var[k] = j;
         self.units += 1;
         self.members.push(member);
@@ -360,8 +356,14 @@ impl WorkingSet {
                 Some(j) => -g[j],
                 None => -self.basis.column(i).dot(g),
             };
-            let tail: f64 = (i + 1..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
-            lambda[i] = (rhs - tail) / self.factor[(i, i)];
+            // Only the other rows have coefficients on a unit (a unit's row of L is
+            // (0, …, 0, 1)).
+            let first = (i + 1).max(self.units);
+            let tail: f64 = (first..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
+            lambda[i] = match self.unit_of(i) {
+                Some(_) => rhs - tail,
+                None => (rhs - tail) / self.factor[(i, i)],
+            };
         }
     }
 }
