@@ -274,7 +274,7 @@ impl ClosedForm {
     /// The closed form of `shape`, and the pose in the shape's frame of the frame its
     /// rays must be cast in (identity but for capsules).
     fn of(shape: &dyn Shape) -> (Self, Option<Pose>) {
-        if let Some(c) = shape.as_cylinder() {
+        if let Some(c) = crate::world::cylinder::as_cylinder(shape) {
             (Self::Cylinder(*c), None)
         } else if let Some(c) = shape.as_cuboid() {
             (Self::Cuboid(*c), None)

@@ -2,6 +2,7 @@
 //!
 //! * [`urdf_prep`] — URDF resolution, mesh checks and fixed-link fusion.
 //! * [`link_tree`] — forward kinematics of the prepared URDF's link tree.
+//! * [`cylinder`] — the robot's cylinders, with a closed-form bounding box.
 //! * [`robot`] — the robot as kinematic link bodies driven by joint velocities, its
 //!   encoders, and the tool as a dynamic body on the F/T sensor's fixed joint.
 //! * [`rest`] — bunches and leaves at rest go to sleep.
@@ -11,6 +12,7 @@
 //! * [`truth`] — the read-only ground-truth view for the operator and perception
 //!   models and the judge.
 
+pub(crate) mod cylinder;
 mod link_tree;
 mod rest;
 pub mod robot;

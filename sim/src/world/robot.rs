@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use vinebench_controller::model::{read_urdf_with_frames, ChainSpec, FrameSpec, RobotModel};
 use vinebench_controller::ControllerError;
 
+use super::cylinder;
 use super::link_tree::LinkTree;
 use super::urdf_prep::{self, LinkMap};
 use crate::adapter::{from_pose, to_pose, to_vec};
@@ -827,6 +828,10 @@ fn tool_colliders(link: &urdf_rs::Link, path: &Path) -> Result<Vec<Collider>, Si
         .links
         .into_iter()
         .flat_map(|l| l.colliders.into_iter().map(|c| c.collider))
+        .map(|mut collider| {
+            cylinder::box_cylinder(&mut collider);
+            collider
+        })
         .collect())
 }
 
@@ -912,9 +917,11 @@ fn insert_link_bodies(
         body.set_body_type(kind, false);
         let handle = world.bodies.insert(body);
         for collider in link.colliders {
+            let mut collider = collider.collider;
+            cylinder::box_cylinder(&mut collider);
             world
                 .colliders
-                .insert_with_parent(collider.collider, handle, &mut world.bodies);
+                .insert_with_parent(collider, handle, &mut world.bodies);
         }
         bodies.insert(name, handle);
     }
