@@ -934,7 +934,10 @@ mod tests {
         let g = DMatrix::from_row_slice(1, 2, &[2.0, 0.0]);
         let slanted = problem(DMatrix::identity(2, 2), &[0.0, 0.0], g, &[-1.0], &[0.5]);
         let z = v(&[0.25 - 1e-12, 0.0]);
-        assert_eq!(slanted.ratio_test(&w, &z, &v(&[2e-11, 4.0]), &[], &row_norms(&slanted)), None);
+        assert_eq!(
+            slanted.ratio_test(&w, &z, &v(&[2e-11, 4.0]), &[], &row_norms(&slanted)),
+            None
+        );
     }
 
     /// Dantzig releases the most wrong multiplier (the first on a tie), Bland the lowest

@@ -433,12 +433,9 @@ impl ProjectionCache {
             match working.unit_of(i) {
                 // Column j of M, column-major.
                 Some(j) => snapshot[j * m.nrows()..(j + 1) * m.nrows()].fill(0.0),
-                None => subtract_projection(
-                    m,
-                    working.basis_row(i),
-                    snapshot,
-                    &mut self.coefficients,
-                ),
+                None => {
+                    subtract_projection(m, working.basis_row(i), snapshot, &mut self.coefficients)
+                }
             }
             self.ids.push(member.id);
         }
@@ -474,7 +471,10 @@ mod tests {
         w.project_rows_into(&m, &mut projected, &mut Vec::new());
         let mut cached = DMatrix::zeros(2, dim);
         ProjectionCache::default().project(w, &m, &mut cached);
-        assert_eq!(projected, cached, "the cache projects as project_rows_into does");
+        assert_eq!(
+            projected, cached,
+            "the cache projects as project_rows_into does"
+        );
         let g = DVector::from_fn(dim, |i, _| 1.0 - 0.4 * i as f64);
         let mut lambda = Vec::new();
         w.multipliers_into(&g, &mut lambda);
@@ -514,7 +514,10 @@ mod tests {
             [2, 0, 10, 11].map(Constraint::Bound).to_vec(),
             "units first, each group in the order held"
         );
-        assert_eq!((w.unit_of(0), w.unit_of(1), w.unit_of(2)), (Some(2), Some(0), None));
+        assert_eq!(
+            (w.unit_of(0), w.unit_of(1), w.unit_of(2)),
+            (Some(2), Some(0), None)
+        );
         let mut plain = WorkingSet::new(dim);
         assert!(plain.add_from(bound(2, 0.25), &unit_row(dim, 2)));
         assert!(plain.add_from(bound(0, -0.75), &unit_row(dim, 0)));
@@ -526,7 +529,10 @@ mod tests {
         assert!(close(&z, &plain_z), "{z:?} vs {plain_z:?}");
         assert!(close(&u, &plain_u), "{u:?} vs {plain_u:?}");
         assert!(close(&projected, &plain_projected));
-        assert!(close(&lambda, &plain_lambda), "{lambda:?} vs {plain_lambda:?}");
+        assert!(
+            close(&lambda, &plain_lambda),
+            "{lambda:?} vs {plain_lambda:?}"
+        );
         // The point holds every member.
         assert_eq!((z[2], z[0]), (0.25, -0.75));
         for (row, value) in general.iter().zip([1.0, -0.5]) {
@@ -548,7 +554,11 @@ mod tests {
         assert!(!w.add_unit(bound(1, 0.0), 1), "joint 1 is held");
         let after = readings(&w);
         assert_eq!(before.0, after.0);
-        for (a, b) in [(&before.1, &after.1), (&before.2, &after.2), (&before.4, &after.4)] {
+        for (a, b) in [
+            (&before.1, &after.1),
+            (&before.2, &after.2),
+            (&before.4, &after.4),
+        ] {
             assert_eq!(
                 a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
                 b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
@@ -578,14 +588,8 @@ mod tests {
         assert!(w.add_from(bound(1, 0.0), &[1.0, 2e-10]));
         assert!(!w.add_from(bound(2, 0.0), &[0.3, 0.7]), "full");
         let mut w = WorkingSet::new(2);
-        assert!(
-            !w.add_from(bound(0, 0.0), &[0.0, 0.0]),
-            "zero row"
-        );
-        assert!(
-            !w.add_from(bound(0, 0.0), &[f64::NAN, 1.0]),
-            "NaN row"
-        );
+        assert!(!w.add_from(bound(0, 0.0), &[0.0, 0.0]), "zero row");
+        assert!(!w.add_from(bound(0, 0.0), &[f64::NAN, 1.0]), "NaN row");
         assert!(w.members().is_empty());
     }
 
