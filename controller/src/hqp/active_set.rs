@@ -539,13 +539,13 @@ impl DenseProblem {
         let step_norm = step.norm();
         let held = working.held_bounds();
         let mut best: Option<(f64, Member)> = None;
-        for r in 0..self.bounds.nrows() {
+        for (r, &row_norm) in row_norms.iter().enumerate() {
             if skip.contains(&r) || held.contains(r) {
                 continue;
             }
             let row = self.bounds.row(r);
             let along = dot(row, step.as_slice());
-            let threshold = BLOCKING_TOL * row_norms[r] * step_norm;
+            let threshold = BLOCKING_TOL * row_norm * step_norm;
             let (bound, side) = if along > threshold {
                 (self.upper[r], Side::Upper)
             } else if along < -threshold {

@@ -462,7 +462,9 @@ mod tests {
 
     /// Everything a caller reads off a working set: members, least-norm point,
     /// projection of a vector and of a matrix's rows, multipliers.
-    fn readings(w: &WorkingSet) -> (Vec<Member>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    type Readings = (Vec<Member>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+    fn readings(w: &WorkingSet) -> Readings {
         let dim = w.dim;
         let mut u = DVector::from_fn(dim, |i, _| 0.3 + 0.17 * i as f64);
         w.project_in_place(&mut u);
