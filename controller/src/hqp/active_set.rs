@@ -767,6 +767,40 @@ mod tests {
         assert!(!opt.warm);
     }
 
+    /// Bound rows that are unit rows, held as variables (`variable_bounds`), give the
+    /// optimum and the active bounds they give as ordinary rows, cold and warm, with a
+    /// fixed equality among them (held after the units).
+    #[test]
+    fn a_box_held_as_variables_solves_as_rows() {
+        let g = DMatrix::from_row_slice(
+            4,
+            3,
+            &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0],
+        );
+        let a = DMatrix::from_row_slice(2, 3, &[1.0, 2.0, 0.0, 0.0, 1.0, -1.0]);
+        let mut rows = problem(
+            a,
+            &[3.0, 2.0],
+            g,
+            &[-1.0, -0.5, -1.0, -1.5],
+            &[1.0, 0.5, 1.0, 1.5],
+        );
+        rows.equality = RowMajor::from_dmatrix(&DMatrix::from_row_slice(1, 3, &[1.0, -1.0, 1.0]));
+        rows.equality_target = v(&[0.25]);
+        let mut variables = rows.clone();
+        variables.variable_bounds = 3;
+        let start = v(&[0.25, 0.0, 0.0]);
+        for guess in [None, Some(&[(1, Side::Upper), (0, Side::Upper)][..])] {
+            let (r, u) = (
+                rows.solve(&start, guess).unwrap(),
+                variables.solve(&start, guess).unwrap(),
+            );
+            assert_eq!(r.active, u.active, "guess {guess:?}");
+            assert!((&r.z - &u.z).amax() < 1e-14, "{} vs {}", r.z, u.z);
+            assert!(u.active.contains(&(1, Side::Upper)), "{:?}", u.active);
+        }
+    }
+
     /// A guess short of one bound is repaired (one more subproblem) and counted.
     #[test]
     fn a_repaired_warm_start_counts_its_repairs() {
