@@ -180,26 +180,21 @@ impl WorkingSet {
         let dim = self.dim;
         (self.rows.as_mut_slice()).copy_within(units * dim..k * dim, (units + 1) * dim);
         self.push_unit(member, j);
-        if self.hold_moved(units + 1) {
+        if self.hold_moved() {
             return true;
         }
         self.members.truncate(units);
         self.units = units;
         (self.rows.as_mut_slice()).copy_within((units + 1) * dim..(k + 1) * dim, units * dim);
-        self.hold_moved(units); // the same rows in the same order: they fit again
+        self.hold_moved(); // the same rows in the same order: they fit again
         false
     }
 
-    /// Holds the `moved` members again, their rows stored from column `first` on;
-    /// whether all of them fitted.
-    fn hold_moved(&mut self, first: usize) -> bool {
-        for t in 0..self.moved.len() {
-            if !self.add_stored(self.moved[t]) {
-                self.members.truncate(first);
-                return false;
-            }
-        }
-        true
+    /// Holds the `moved` members again after the held ones, their rows stored in the
+    /// columns that follow; whether all of them fitted (the first that does not ends
+    /// it).
+    fn hold_moved(&mut self) -> bool {
+        (0..self.moved.len()).all(|t| self.add_stored(self.moved[t]))
     }
 
     /// Appends unit member `member` (variable j) when every held member is a unit.
