@@ -177,6 +177,35 @@ mod tests {
             c.cast_local_ray(&ray, 10.0, true)
         );
         assert_eq!(boxed.mass_properties(2.0), c.mass_properties(2.0));
+        let point = Vector::new(0.1, 0.3, -0.02);
+        let projected = |p: PointProjection| (p.point, p.is_inside);
+        assert_eq!(
+            projected(boxed.project_local_point(point, true)),
+            projected(c.project_local_point(point, true))
+        );
+        let (ours, feature) = boxed.project_local_point_and_get_feature(point);
+        let (theirs, their_feature) = c.project_local_point_and_get_feature(point);
+        assert_eq!(
+            (projected(ours), feature),
+            (projected(theirs), their_feature)
+        );
+        assert_eq!(boxed.compute_local_aabb(), c.compute_local_aabb());
+        assert_eq!(
+            boxed.compute_local_bounding_sphere(),
+            c.compute_local_bounding_sphere()
+        );
+        assert_eq!(boxed.ccd_thickness(), c.ccd_thickness());
+        assert_eq!(boxed.ccd_angular_thickness(), c.ccd_angular_thickness());
+        assert!(boxed.is_convex() && boxed.shape_type() == ShapeType::Custom);
+        // Contacts go through the cylinder's own support and feature maps.
+        let direction = Vector::new(0.3, -1.0, 0.2);
+        assert_eq!(
+            boxed
+                .as_support_map()
+                .map(|s| s.local_support_point(direction)),
+            Some(c.local_support_point(direction))
+        );
+        assert_eq!(boxed.as_polygonal_feature_map().map(|(_, r)| r), Some(0.0));
         assert_eq!(as_cylinder(&boxed), Some(&c));
         assert_eq!(as_cylinder(&c), Some(&c));
     }
