@@ -146,6 +146,8 @@ struct Buffers {
     tail: Vec<Member>,
     /// ‖G_r‖ of every bound row (the problem's, computed once per solve).
     row_norms: Vec<f64>,
+    /// The largest column norm of A, the scale of the rank cut (once per solve).
+    objective_scale: f64,
     /// A projected on the free directions of each prefix of the working set.
     projections: ProjectionCache,
 }
@@ -153,7 +155,10 @@ struct Buffers {
 impl Buffers {
     fn new(problem: &DenseProblem) -> Self {
         let (rows, dim) = problem.a.shape();
-        Self::sized(rows, dim)
+        Self {
+            objective_scale: problem.objective_scale(),
+            ..Self::sized(rows, dim)
+        }
     }
 
     /// Buffers for `rows` objective rows over `dim` variables.
@@ -171,6 +176,7 @@ impl Buffers {
             skip: Vec::new(),
             tail: Vec::with_capacity(dim),
             row_norms: Vec::new(),
+            objective_scale: 0.0,
             projections: ProjectionCache::default(),
         }
     }
@@ -229,6 +235,13 @@ fn assign(v: &mut DVector<f64>, from: &DVector<f64>) {
 impl DenseProblem {
     fn dim(&self) -> usize {
         self.a.ncols()
+    }
+
+    /// The largest column norm of A: the scale of the least squares' rank cut.
+    fn objective_scale(&self) -> f64 {
+        (0..self.dim())
+            .map(|j| self.a.column(j).norm())
+            .fold(0.0, f64::max)
     }
 
     /// Holds `member` if its row is independent of the held ones.
@@ -298,6 +311,7 @@ impl DenseProblem {
         let rows = (0..self.bounds.nrows()).map(|r| self.bounds.row(r));
         let norms = rows.map(|row| row.iter().fold(0.0, |s, x| s + x * x).sqrt());
         scratch.buf.row_norms.extend(norms);
+        scratch.buf.objective_scale = self.objective_scale();
         let Scratch {
             buf,
             working,
@@ -510,9 +524,7 @@ impl DenseProblem {
         }
         buf.projections
             .project(working, &self.a, &mut buf.projected);
-        let scale = (0..self.dim())
-            .map(|j| self.a.column(j).norm())
-            .fold(0.0, f64::max);
+        let scale = buf.objective_scale;
         buf.rhs.copy_from(&self.c);
         buf.rhs.gemv(-1.0, &self.a, &buf.target, 1.0);
         basic_least_squares_in_place(

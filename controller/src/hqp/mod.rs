@@ -13,7 +13,10 @@
 //!      lower_i ≤ J_i q̇ + w_i ≤ upper_i
 //! ```
 //!
-//! with a diagonal Q_w,i and a tiny ε (so every level is strictly convex). Fixing w_k*
+//! with a diagonal Q_w,i and a tiny ε (so every level is strictly convex) on the
+//! Clarabel reference path. The exact path has no ε: on each working set it takes a
+//! basic minimiser, and its final minimum-norm level picks the smallest command among
+//! the last level's optima, which is the ε → 0 limit of the same cascade. Fixing w_k*
 //! is implemented with the solution q̇_k* of level k — the same set in exact arithmetic,
 //! but one that stays feasible under round-off and has no redundant equalities (see
 //! [`assembly::HigherLevels`]). A lower level therefore never changes the residual of a

@@ -1,6 +1,6 @@
 //! The working set of the active-set method: the constraints held with equality, as an
-//! orthonormal basis of their rows (Gram–Schmidt, twice) and the triangular factor that
-//! maps it back to them. No SVD: a row is added only when it is independent of the
+//! orthonormal basis of their rows (Gram–Schmidt, twice; a joint held at a bound is its
+//! unit row, kept implicitly) and the triangular factor that maps it back to them. No SVD: a row is added only when it is independent of the
 //! rows already in, so the factor stays invertible.
 
 use nalgebra::{DMatrix, DVector};
@@ -59,10 +59,11 @@ impl HeldBounds<'_> {
 /// triangular with a positive diagonal. Storage is allocated once, for `dim` rows.
 ///
 /// Members that hold a single variable (a unit row e_j: a joint at its bound) come
-/// first, whatever the order they were held in. Their basis rows are exactly e_j, so
-/// Gram–Schmidt against them, projections and least-norm points take O(1) per unit
-/// instead of a pass over the row, and every other basis row is exactly zero at
-/// their variables: holding a joint is a bit of bookkeeping, not a factorisation.
+/// first, whatever the order they were held in. Their basis rows are e_j, implied by
+/// `unit_var` and not stored, so Gram–Schmidt against them, projections, least-norm
+/// points and multipliers take O(1) per unit instead of a pass over the row, and every
+/// other basis row is exactly zero at their variables: holding a joint is a bit of
+/// bookkeeping, not a factorisation.
 #[derive(Debug, Clone)]
 pub(crate) struct WorkingSet {
     dim: usize,

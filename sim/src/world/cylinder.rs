@@ -2,11 +2,11 @@
 //!
 //! Parry bounds a cylinder by six support-point queries (one per axis and sign, each
 //! turning the direction into the cylinder's frame and back). The robot's links are
-//! mostly cylinders, every moving link's box is recomputed at every physics step (twice:
-//! at the step's start and end poses), and those queries were an eighth of a whole
-//! closed-loop run. The box of a cylinder of half-height h and radius r whose axis is
-//! the unit vector a reaches h·|a_i| + r·√(1 − a_i²) from its centre along axis i: a
-//! handful of operations. Everything else (contacts, rays, point queries, mass) is the
+//! mostly cylinders, every moving link's box is recomputed at every physics step
+//! (twice: at the step's start and end poses), and those queries were an eighth of a
+//! whole closed-loop run of `look_around` (perf). The box of a cylinder of half-height
+//! h and radius r whose axis is the unit vector a reaches h·|a_i| + r·√(1 − a_i²) from
+//! its centre along axis i: a handful of operations. Everything else (contacts, rays, point queries, mass) is the
 //! wrapped cylinder's own, so contacts are generated as before.
 
 use rapier3d::parry::bounding_volume::{Aabb, BoundingSphere};
