@@ -233,7 +233,12 @@ pub fn basic_least_squares_in_place(
                 }
             };
             for j in k + 1..cols {
-                reflect(&mut rest[(j - k - 1) * rows + k..(j - k) * rows]);
+                let column = &mut rest[(j - k - 1) * rows..(j - k) * rows];
+                // A zero column stays zero (the projected objective has one for every
+                // variable held at a bound).
+                if column.iter().any(|&x| x != 0.0) {
+                    reflect(&mut column[k..]);
+                }
             }
             reflect(&mut rhs[k..]);
         }

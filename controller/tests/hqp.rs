@@ -360,7 +360,7 @@ fn equality_stack(seed: u64) -> Stack {
 #[test]
 fn active_set_cases_are_exercised() {
     let (mut free, mut pinned, mut qp) = (0, 0, 0);
-    let (mut closed_form, mut min_norm_active_set, mut warm) = (0, 0, 0);
+    let (mut closed_form, mut min_norm_active_set, mut unique, mut warm) = (0, 0, 0, 0);
     let mut solver = HqpSolver::new(HqpSettings::default());
     for seed in 0..600 {
         let stack = match seed % 3 {
@@ -382,16 +382,18 @@ fn active_set_cases_are_exercised() {
         match solution.min_norm {
             MinimumNorm::ClosedForm => closed_form += 1,
             MinimumNorm::ActiveSet => min_norm_active_set += 1,
+            MinimumNorm::Unique => unique += 1,
             _ => qp += 1,
         }
     }
     eprintln!(
         "levels: {free} without pinned joints, {pinned} with, {warm} warm-started, {qp} not by \
-         the active set; minimum norm: {closed_form} closed form, {min_norm_active_set} active set"
+         the active set; minimum norm: {closed_form} closed form, {min_norm_active_set} active set, \
+         {unique} not needed (one minimiser)"
     );
     assert_eq!(qp, 0);
     assert!(free > 100 && pinned > 100, "free {free}, pinned {pinned}");
-    assert!(closed_form > 50 && min_norm_active_set > 50);
+    assert!(closed_form > 25 && min_norm_active_set > 25 && unique > 100);
     assert!(warm > (free + pinned) / 2, "{warm} warm starts");
 }
 

@@ -86,6 +86,8 @@ pub(crate) struct Optimum {
     pub iterations: u32,
     /// Whether the warm start was taken.
     pub warm: bool,
+    /// Whether it is the only minimiser (see [`Solved::unique`]).
+    pub unique: bool,
 }
 
 /// Why the method gave up.
@@ -150,6 +152,16 @@ struct Buffers {
     objective_scale: f64,
     /// A projected on the free directions of each prefix of the working set.
     projections: ProjectionCache,
+    /// The numerical rank of A on the free directions, found by the last
+    /// working-set optimum.
+    rank: usize,
+    /// Whether the optimum found is the problem's only minimiser: A determines every
+    /// free direction of the working set (rank = dim − held), and every held bound has
+    /// a multiplier clear of zero. Every optimum keeps the bounds whose multipliers are
+    /// not zero (complementary slackness) and the value of A z (the objective is
+    /// strictly convex in it), so it differs from this one by a direction that A and
+    /// the working set both annihilate: none.
+    unique: bool,
 }
 
 impl Buffers {
@@ -178,6 +190,8 @@ impl Buffers {
             row_norms: Vec::new(),
             objective_scale: 0.0,
             projections: ProjectionCache::default(),
+            rank: 0,
+            unique: false,
         }
     }
 
@@ -221,6 +235,8 @@ pub(crate) struct Solved {
     pub iterations: u32,
     /// Whether the warm start was taken.
     pub warm: bool,
+    /// Whether the minimiser is the problem's only one (see [`Buffers::unique`]).
+    pub unique: bool,
 }
 
 /// `v` ← a copy of `from`, reallocating only if the lengths differ.
@@ -284,6 +300,7 @@ impl DenseProblem {
             active: scratch.active,
             iterations: solved.iterations,
             warm: solved.warm,
+            unique: solved.unique,
         })
     }
 
@@ -328,6 +345,7 @@ impl DenseProblem {
                         return Ok(Solved {
                             iterations: its + used,
                             warm: true,
+                            unique: buf.unique,
                         })
                     }
                     Err((_, its)) => used += its,
@@ -340,6 +358,7 @@ impl DenseProblem {
             Ok(its) => Ok(Solved {
                 iterations: its + used,
                 warm: false,
+                unique: buf.unique,
             }),
             Err((ActiveSetFailure::IterationLimit, its)) => {
                 used += its;
@@ -351,6 +370,7 @@ impl DenseProblem {
                 Ok(Solved {
                     iterations: its + used,
                     warm: false,
+                    unique: buf.unique,
                 })
             }
             Err((why, _)) => Err(why),
@@ -527,7 +547,7 @@ impl DenseProblem {
         let scale = buf.objective_scale;
         buf.rhs.copy_from(&self.c);
         buf.rhs.gemv(-1.0, &self.a, &buf.target, 1.0);
-        basic_least_squares_in_place(
+        buf.rank = basic_least_squares_in_place(
             &mut buf.projected,
             &mut buf.rhs,
             RANK_TOL * scale,
@@ -612,7 +632,20 @@ impl DenseProblem {
                 pick = Some((i, wrong, member.id));
             }
         }
+        buf.unique = pick.is_none() && self.determined(working, tol, buf);
         pick.map(|(i, _, _)| i)
+    }
+
+    /// At a working-set optimum whose multipliers are in `buf.coefficients`: whether
+    /// it is the only minimiser (see [`Buffers::unique`]; multipliers within `tol` of
+    /// zero count as zero).
+    fn determined(&self, working: &WorkingSet, tol: f64, buf: &Buffers) -> bool {
+        let free = self.dim() - working.members().len();
+        let spanned = self.least_norm || buf.rank == free;
+        let strict = (working.members().iter())
+            .zip(&buf.coefficients)
+            .all(|(m, &l)| m.side == Side::Fixed || l.abs() > tol);
+        spanned && strict
     }
 
     /// The active-set loop from a working set and a point z satisfying it (`known`:
@@ -811,6 +844,34 @@ mod tests {
             assert!((&r.z - &u.z).amax() < 1e-14, "{} vs {}", r.z, u.z);
             assert!(u.active.contains(&(1, Side::Upper)), "{:?}", u.active);
         }
+    }
+
+    /// The optimum is certified unique when the objective fixes every free direction of
+    /// the working set and no held bound is degenerate, and only then.
+    #[test]
+    fn uniqueness_needs_a_spanning_objective_and_strict_multipliers() {
+        // A = I: one minimiser, the corner, both bounds held with multipliers −1.
+        let at_corner = corner().solve(&v(&[0.0, 0.0]), None).unwrap();
+        assert_eq!(at_corner.z.as_slice(), &[1.0, 1.0]);
+        assert!(at_corner.unique);
+        // ½(z₀ + z₁ − 1)²: the segment z₀ + z₁ = 1 in the box minimises it.
+        let i = DMatrix::identity(2, 2);
+        let sum = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+        let segment = problem(sum, &[1.0], i.clone(), &[-1.0, -1.0], &[1.0, 1.0]);
+        let on_segment = segment.solve(&v(&[0.0, 0.0]), None).unwrap();
+        assert!((on_segment.z.sum() - 1.0).abs() < 1e-12);
+        assert!(!on_segment.unique, "a line of minimisers");
+        // ½(z₁ − 0.5)², z₀ held at its upper bound by the guess: A spans the one free
+        // direction, but the held bound's multiplier is zero (z₀ is free to move), so
+        // the minimisers are z₀ ∈ [−1, 1].
+        let z1 = DMatrix::from_row_slice(1, 2, &[0.0, 1.0]);
+        let flat = problem(z1, &[0.5], i, &[-1.0, -1.0], &[1.0, 1.0]);
+        let held = flat
+            .solve(&v(&[1.0, 0.0]), Some(&[(0, Side::Upper)]))
+            .unwrap();
+        assert_eq!(held.active, vec![(0, Side::Upper)]);
+        assert_eq!(held.z.as_slice(), &[1.0, 0.5]);
+        assert!(!held.unique, "a degenerate bound: z₀ may move");
     }
 
     /// A guess short of one bound is repaired (one more subproblem) and counted.

@@ -27,7 +27,8 @@
 //! levels and the level's rows) solved exactly by a primal active-set method
 //! (`active_set`, on a Gram–Schmidt `working_set`), warm-started from the bounds the
 //! level held at the previous tick; a minimum-norm level then picks the command among
-//! the last level's optima. [`assembly`] builds the same levels as Clarabel QPs: the
+//! the last level's optima, unless the last level certified that it has one only.
+//! [`assembly`] builds the same levels as Clarabel QPs: the
 //! reference path (`hqp.active_set = false`) the tests compare against, never taken
 //! in the 100 Hz tick.
 

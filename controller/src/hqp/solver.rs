@@ -157,6 +157,10 @@ pub enum MinimumNorm {
     Qp,
     /// Solved by the exact active-set method.
     ActiveSet,
+    /// Not needed: the last level has one minimiser only (the objective and the
+    /// constraints it holds fix every joint, and no held bound is degenerate), so it
+    /// is the command.
+    Unique,
     /// The QP failed; the last level's own solution is used.
     Failed(LevelFailure),
     /// Not run (a level failed, or there are no levels).
@@ -179,7 +183,7 @@ impl HqpSolution {
                 .all(|l| matches!(l.status, LevelStatus::ActiveSet { .. }))
             && matches!(
                 self.min_norm,
-                MinimumNorm::ClosedForm | MinimumNorm::ActiveSet
+                MinimumNorm::ClosedForm | MinimumNorm::ActiveSet | MinimumNorm::Unique
             )
     }
 }
@@ -268,6 +272,8 @@ impl HqpSolver {
         higher.reset(box1);
         let mut reports = Vec::with_capacity(stack.levels.len());
         let mut failed_level = None;
+        // Whether the last level solved has one minimiser only.
+        let mut last_unique = false;
         // One slot per level, plus one for the minimum-norm level.
         let slots = stack.levels.len() + 1;
         if self.cache.len() < slots {
@@ -302,12 +308,13 @@ impl HqpSolver {
                     LevelStatus::Failed(why) => Err((why, iterations)),
                     status => {
                         reference_x = DVector::from_column_slice(&x[..n]);
-                        Ok((status, iterations, false))
+                        Ok((status, iterations, false, false))
                     }
                 }
             };
             match solved {
-                Ok((status, iterations, warm_started)) => {
+                Ok((status, iterations, warm_started, unique)) => {
+                    last_unique = unique;
                     // The level's minimiser: the active set's (left in its storage) or
                     // Clarabel's.
                     let x = if self.settings.active_set {
@@ -343,6 +350,9 @@ impl HqpSolver {
             }
         }
         let min_norm = match failed_level {
+            // The last level's optima are the minimum-norm level's feasible set: one
+            // point, the command already.
+            None if last_unique => MinimumNorm::Unique,
             None if !stack.levels.is_empty() => {
                 self.minimum_norm(stack.levels.len(), box1, &higher, &mut qdot)
             }
@@ -358,8 +368,8 @@ impl HqpSolver {
     }
 
     /// Level `slot` by the active set, warm-started from its last active bounds:
-    /// (status, iterations, warm-started), the minimiser left in the slot's storage,
-    /// or why it failed.
+    /// (status, iterations, warm-started, whether the minimiser is the level's only
+    /// one), the minimiser left in the slot's storage, or why it failed.
     fn exact_level(
         &mut self,
         slot: usize,
@@ -367,7 +377,7 @@ impl HqpSolver {
         higher: &HigherLevels,
         rows: &Rows,
         qdot: &DVector<f64>,
-    ) -> std::result::Result<(LevelStatus, u32, bool), (LevelFailure, u32)> {
+    ) -> std::result::Result<(LevelStatus, u32, bool, bool), (LevelFailure, u32)> {
         let exact = &mut self.exact[slot];
         exact.problem.set_task(joint_box, higher, rows);
         exact.problem.start_into(Some(rows), qdot, &mut exact.start);
@@ -380,6 +390,7 @@ impl HqpSolver {
                     LevelStatus::ActiveSet { pinned_joints },
                     solved.iterations,
                     solved.warm,
+                    solved.unique,
                 ))
             }
             Err(why) => Err((LevelFailure::ActiveSet(why), 0)),

@@ -374,14 +374,20 @@ fn subtract_projection(m: &DMatrix<f64>, b: &[f64], data: &mut [f64], coefficien
     // Column-major: column j of M is source[j·rows .. (j+1)·rows].
     coefficients.clear();
     coefficients.resize(rows, 0.0);
+    // A basis row is exactly zero at every variable held at a bound: those columns
+    // add nothing and lose nothing.
     for (column, &bj) in m.as_slice().chunks_exact(rows).zip(b) {
-        for (c, &x) in coefficients.iter_mut().zip(column) {
-            *c += x * bj;
+        if bj != 0.0 {
+            for (c, &x) in coefficients.iter_mut().zip(column) {
+                *c += x * bj;
+            }
         }
     }
     for (column, &bj) in data.chunks_exact_mut(rows).zip(b) {
-        for (x, &c) in column.iter_mut().zip(coefficients.iter()) {
-            *x -= c * bj;
+        if bj != 0.0 {
+            for (x, &c) in column.iter_mut().zip(coefficients.iter()) {
+                *x -= c * bj;
+            }
         }
     }
 }
