@@ -167,8 +167,10 @@ pub struct SupervisorConfig {
     /// A bunch is given up after this many grasps or cuts that missed (default 2).
     pub max_tool_misses: u32,
     /// After a grasp closed on nothing, the wrist camera is told not to take a stem
-    /// whose cut point lies this close to the missed one for the peduncle, m (default
-    /// 0.02: the gripper's reach; a real detector would suppress that detection).
+    /// whose cut point lies this close to the missed one horizontally, at any height,
+    /// for the peduncle, m (default 0.02: the gripper's reach; a real detector would
+    /// suppress that stem, and stems hang: from another viewpoint the same stem's cut
+    /// point is estimated higher or lower on it).
     pub missed_radius_m: f64,
     /// Whether the autonomous wrist query counts toward `max_queries` (default true:
     /// the paper's experiment 2 reaches four with one autonomous and three operator

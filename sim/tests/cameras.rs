@@ -308,8 +308,12 @@ fn a_tendril_beside_a_hidden_stem_is_taken_for_the_peduncle() {
         panic!("the tendril was never taken");
     };
     let truth = w.truth();
-    for _ in 0..50 {
-        let e = p.wrist_query_excluding(&truth, &cam, 0, &[missed], 0.02);
+    // The same stem seen from elsewhere gives a cut point higher or lower on it: a
+    // missed point 6 cm above the estimate excludes the tendril just as well.
+    let above = missed + Vector3::new(0.0, 0.0, 0.06);
+    for k in 0..50 {
+        let excluded = if k % 2 == 0 { missed } else { above };
+        let e = p.wrist_query_excluding(&truth, &cam, 0, &[excluded], 0.02);
         assert!(
             !matches!(
                 e,
@@ -321,7 +325,8 @@ fn a_tendril_beside_a_hidden_stem_is_taken_for_the_peduncle() {
             "the excluded tendril taken again"
         );
     }
-    let far = missed + Vector3::new(0.0, 0.0, 0.5);
+    // Horizontally far from every stem (the exclusion is a vertical cylinder).
+    let far = missed + Vector3::new(0.0, 0.5, 0.0);
     let (mut plain, mut excluding_far) = (
         Perception::new(PerceptionSpec::default(), 9),
         Perception::new(PerceptionSpec::default(), 9),

@@ -183,7 +183,8 @@ fn the_hand_pushes_with_a_bounded_force_the_sensor_feels() {
     common::settle(&mut w, 10);
     // The robot holds still (kinematic); the hand pulls toward a point 20 cm away.
     let target = tcp + Vector3::new(0.0, 0.2, 0.0);
-    w.set_hand(Some(Hand::new(target, &HandParams::default())));
+    let up = w.tool_up_axis();
+    w.set_hand(Some(Hand::new(target, &HandParams::default(), up)));
     let payload = w.tool_payload();
     let mut felt = Vector3::zeros();
     for _ in 0..100 {

@@ -90,12 +90,15 @@ pub struct OperatorConfig {
     /// Moves done one after the other while the robot asks for teleoperation (policy
     /// "script").
     pub teleop: Vec<TeleopMove>,
-    /// In hand-guiding: take the tool to the cut point, hold it there this long, let
-    /// go, s (default 1).
+    /// In hand-guiding: take the tool to the cut point, upright, hold it there this
+    /// long, let go, s (default 1).
     pub guide_hold_s: f64,
     /// Distance from the cut point at which the operator considers the tool there, m
     /// (default 0.004).
     pub guide_reach_tolerance_m: f64,
+    /// Tilt of the tool's up axis from the vertical at which the operator considers the
+    /// blades across the stem, rad (default 0.05, 3°).
+    pub guide_tilt_tolerance_rad: f64,
     /// Script: time from the end of a move to the button press, s (default 0.1).
     pub press_delay_s: f64,
     /// Script: time the operator leaves the robot to answer a press before the next
@@ -121,6 +124,7 @@ impl Default for OperatorConfig {
             teleop: Vec::new(),
             guide_hold_s: 1.0,
             guide_reach_tolerance_m: 0.004,
+            guide_tilt_tolerance_rad: 0.05,
             press_delay_s: 0.1,
             answer_wait_s: 0.5,
             heading_rad: std::f64::consts::FRAC_PI_2,
@@ -153,6 +157,7 @@ impl OperatorConfig {
         }
         c.non_negative("guide_hold_s", self.guide_hold_s);
         c.positive("guide_reach_tolerance_m", self.guide_reach_tolerance_m);
+        c.positive("guide_tilt_tolerance_rad", self.guide_tilt_tolerance_rad);
         c.non_negative("press_delay_s", self.press_delay_s);
         c.non_negative("answer_wait_s", self.answer_wait_s);
         c.finite("heading_rad", &[self.heading_rad]);
@@ -290,7 +295,8 @@ impl Behaviour {
     }
 
     /// Hand-guiding: pull the tool to the cut point of the bunch the robot asked about
-    /// (or, if it named none, the first still on its cane), hold, let go.
+    /// (or, if it named none, the first still on its cane) and turn it upright, hold,
+    /// let go.
     fn guide(&mut self, said: &Announcement, t: f64, world: &mut VineyardWorld) {
         if said.mode != Mode::HandGuiding {
             world.set_hand(None);
@@ -306,12 +312,16 @@ impl Behaviour {
         let (Some(target), Some(tcp)) = (target, truth.tcp_pose()) else {
             return;
         };
-        let there = (tcp.translation.vector - target).norm() < self.config.guide_reach_tolerance_m;
+        let near = (tcp.translation.vector - target).norm() < self.config.guide_reach_tolerance_m;
+        let upright = world.hand().is_some_and(|hand| {
+            hand.tilt_rad(&tcp.rotation) < self.config.guide_tilt_tolerance_rad
+        });
         match self.guide_reached_s {
             Some(since) if t - since >= self.config.guide_hold_s => world.set_hand(None),
-            None if there => self.guide_reached_s = Some(t),
+            None if near && upright => self.guide_reached_s = Some(t),
             None if world.hand().is_none() => {
-                world.set_hand(Some(Hand::new(target, &self.config.hand)))
+                let hand = Hand::new(target, &self.config.hand, world.tool_up_axis());
+                world.set_hand(Some(hand))
             }
             _ => {}
         }

@@ -216,7 +216,7 @@ impl Perception {
     }
 
     /// A wrist query that does not take a stem whose cut point lies within `radius_m`
-    /// of one of `excluded_w` (W) for the peduncle.
+    /// of one of `excluded_w` (W) horizontally, at any height, for the peduncle.
     pub fn wrist_query_excluding(
         &mut self,
         truth: &Truth,

@@ -148,8 +148,8 @@ pub struct StemQuery<'a> {
     /// Fraction of the peduncle in sight (the detector's confidence grows with it).
     pub visible: f64,
     /// Where the peduncle is known not to be (W): a group whose cut point lies within
-    /// `excluded_radius_m` of one of these is not taken (the robot grasped there and
-    /// closed on nothing).
+    /// `excluded_radius_m` of one of these horizontally, at any height, is not taken
+    /// (the robot grasped there and closed on nothing; stems hang).
     pub excluded_w: &'a [Vector3<f64>],
     /// See `excluded_w`, m.
     pub excluded_radius_m: f64,
@@ -201,10 +201,14 @@ pub fn estimate(
         })
         .filter(|(confidence, _)| *confidence >= model.confidence_threshold)
         .collect();
+    // A vertical cylinder around each missed point: stems hang, and seen from another
+    // viewpoint the same stem's estimated cut point slides along it (another part of
+    // it is in sight), so a ball around the missed point would let the same tendril be
+    // taken again a few centimetres higher or lower.
     let excluded = |p_w: &Vector3<f64>| {
         excluded_w
             .iter()
-            .any(|q| (q - p_w).norm() <= excluded_radius_m)
+            .any(|q| (q - p_w).xy().norm() <= excluded_radius_m)
     };
     let (confidence, group, cut_point_w) = candidates
         .into_iter()

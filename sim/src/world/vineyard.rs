@@ -313,6 +313,11 @@ impl VineyardWorld {
         ))
     }
 
+    /// The tool's up axis in the grip (TCP) frame: along the stem while harvesting.
+    pub fn tool_up_axis(&self) -> Vector3<f64> {
+        Vector3::from(self.scene.robot.harvest.up_axis)
+    }
+
     /// The operator's hand on the tool, if any.
     pub fn hand(&self) -> Option<&Hand> {
         self.hand.as_ref()
@@ -376,6 +381,8 @@ impl VineyardWorld {
                     let velocity = from_vec(rb.velocity_at_point(to_vec(&point)));
                     let force = hand.force(&point, &velocity, dt);
                     rb.add_force_at_point(to_vec(&force), to_vec(&point), true);
+                    let torque = hand.torque(&grip.rotation, &from_vec(rb.angvel()), dt);
+                    rb.add_torque(to_vec(&torque), true);
                 }
             }
             self.physics.step();
