@@ -477,6 +477,49 @@ fn a_failed_level_falls_back_to_the_safest_box_command() {
         .iter()
         .all(|l| l.status == LevelStatus::Skipped));
     assert_eq!(s.qdot, stack.joint_box.safest());
+    assert_eq!(
+        s.levels[0].iterations, 1,
+        "Clarabel's one iteration is reported"
+    );
+    assert!(!s.solved_exactly());
+}
+
+/// `solved_exactly` (what the 100 Hz path asserts) holds only when every level and the
+/// minimum-norm selection were solved without a QP.
+#[test]
+fn solved_exactly_means_no_qp_anywhere() {
+    let stack = random_stack(3);
+    let exact = solve(&stack);
+    assert!(
+        exact.solved_exactly(),
+        "{:?} {:?}",
+        exact.levels,
+        exact.min_norm
+    );
+    let qp = reference(&stack);
+    assert!(qp.ok() && !qp.solved_exactly(), "Clarabel's levels are QPs");
+    for min_norm in [
+        MinimumNorm::Qp,
+        MinimumNorm::NotRun,
+        MinimumNorm::Failed(LevelFailure::NonFinite),
+    ] {
+        let s = HqpSolution {
+            min_norm,
+            ..exact.clone()
+        };
+        assert!(!s.solved_exactly(), "{:?}", s.min_norm);
+    }
+    for min_norm in [
+        MinimumNorm::ClosedForm,
+        MinimumNorm::ActiveSet,
+        MinimumNorm::Unique,
+    ] {
+        let s = HqpSolution {
+            min_norm,
+            ..exact.clone()
+        };
+        assert!(s.solved_exactly(), "{:?}", s.min_norm);
+    }
 }
 
 /// Malformed stacks (NaN, empty bounds, wrong sizes, non-positive weights) are errors.
