@@ -198,11 +198,27 @@ pub fn basic_least_squares_in_place(
     let data = m.as_mut_slice();
     perm.clear();
     perm.extend(0..cols);
+    // Columns that are exactly zero go to the back, the others keeping their order: a
+    // zero column stays zero under the reflections and is never a pivot before a
+    // non-zero one (the active set's projected objective has one for every variable
+    // held at a bound), so the loops below leave them out.
+    let mut live = 0;
+    for j in 0..cols {
+        if data[j * rows..(j + 1) * rows].iter().any(|&x| x != 0.0) {
+            if j != live {
+                for i in 0..rows {
+                    data.swap(live * rows + i, j * rows + i);
+                }
+                perm.swap(live, j);
+            }
+            live += 1;
+        }
+    }
     let mut rank = 0;
-    for k in 0..rows.min(cols) {
+    for k in 0..rows.min(live) {
         let tail_norm2 = |col: &[f64]| col[k..].iter().map(|x| x * x).sum::<f64>();
         let (mut best, mut best_norm2) = (k, -1.0);
-        for j in k..cols {
+        for j in k..live {
             let norm2 = tail_norm2(&data[j * rows..(j + 1) * rows]);
             if norm2 > best_norm2 {
                 (best, best_norm2) = (j, norm2);
@@ -232,13 +248,8 @@ pub fn basic_least_squares_in_place(
                     *c -= f * x;
                 }
             };
-            for j in k + 1..cols {
-                let column = &mut rest[(j - k - 1) * rows..(j - k) * rows];
-                // A zero column stays zero (the projected objective has one for every
-                // variable held at a bound).
-                if column.iter().any(|&x| x != 0.0) {
-                    reflect(&mut column[k..]);
-                }
+            for j in k + 1..live {
+                reflect(&mut rest[(j - k - 1) * rows + k..(j - k) * rows]);
             }
             reflect(&mut rhs[k..]);
         }

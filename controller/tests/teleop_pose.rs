@@ -235,7 +235,7 @@ fn the_swivel_level_changes_neither_the_joint_box_nor_level_two() {
             stack_with(Some(phi + rng.uniform(-1.0, 1.0))),
             stack_with(None),
         );
-        let names: Vec<_> = with.levels.iter().map(|l| l.name.as_str()).collect();
+        let names: Vec<_> = with.levels.iter().map(|l| &*l.name).collect();
         assert_eq!(names, ["teleoperation", "swivel", "camera centering"]);
         let solve = |stack: &Stack| {
             let s = HqpSolver::new(HqpSettings::default()).solve(stack).unwrap();
@@ -294,7 +294,7 @@ fn the_camera_centring_yields_as_configured() {
         tasks
             .levels(&model, &k, rows(3), Some(rows(2)), &pose)
             .into_iter()
-            .map(|l| (l.name, l.rows.dim()))
+            .map(|l| (l.name.into_owned(), l.rows.dim()))
             .collect::<Vec<_>>()
     };
     let named = |v: &[(&str, usize)]| {

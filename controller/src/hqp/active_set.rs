@@ -260,6 +260,15 @@ impl DenseProblem {
             .fold(0.0, f64::max)
     }
 
+    /// G_r x: entry r of x for a row that bounds one variable (a unit row).
+    fn row_value(&self, r: usize, x: &[f64]) -> f64 {
+        if r < self.variable_bounds {
+            x[r]
+        } else {
+            dot(self.bounds.row(r), x)
+        }
+    }
+
     /// Holds `member` if its row is independent of the held ones.
     fn hold(&self, working: &mut WorkingSet, member: Member) -> bool {
         match member.id {
@@ -325,7 +334,9 @@ impl DenseProblem {
         scratch.buf.fit(self);
         scratch.buf.projections.clear(); // a new A
         scratch.buf.row_norms.clear();
-        let rows = (0..self.bounds.nrows()).map(|r| self.bounds.row(r));
+        let units = self.variable_bounds.min(self.bounds.nrows());
+        scratch.buf.row_norms.resize(units, 1.0);
+        let rows = (units..self.bounds.nrows()).map(|r| self.bounds.row(r));
         let norms = rows.map(|row| row.iter().fold(0.0, |s, x| s + x * x).sqrt());
         scratch.buf.row_norms.extend(norms);
         scratch.buf.objective_scale = self.objective_scale();
@@ -462,7 +473,7 @@ impl DenseProblem {
             let Constraint::Bound(r) = member.id else {
                 return false;
             };
-            let y = self.bounds.dot(r, start);
+            let y = self.row_value(r, start.as_slice());
             Self::within(y, member.value, true) && Self::within(y, member.value, false)
         };
         self.initial_working_set(working, || {
@@ -504,7 +515,7 @@ impl DenseProblem {
         let held = working.held_bounds();
         let mut worst: Option<(f64, Member)> = None;
         for r in 0..self.bounds.nrows() {
-            let y = self.bounds.dot(r, z);
+            let y = self.row_value(r, z.as_slice());
             let (bound, side) = if !Self::within(y, self.lower[r], true) {
                 (self.lower[r], Side::Lower)
             } else if !Self::within(y, self.upper[r], false) {
@@ -575,8 +586,7 @@ impl DenseProblem {
             if skip.contains(&r) || held.contains(r) {
                 continue;
             }
-            let row = self.bounds.row(r);
-            let along = dot(row, step.as_slice());
+            let along = self.row_value(r, step.as_slice());
             let threshold = BLOCKING_TOL * row_norm * step_norm;
             let (bound, side) = if along > threshold {
                 (self.upper[r], Side::Upper)
@@ -588,7 +598,7 @@ impl DenseProblem {
             if !bound.is_finite() {
                 continue;
             }
-            let fraction = ((bound - dot(row, z.as_slice())) / along).max(0.0);
+            let fraction = ((bound - self.row_value(r, z.as_slice())) / along).max(0.0);
             if fraction < 1.0 && best.is_none_or(|(f, _)| fraction < f) {
                 let member = Member {
                     id: Constraint::Bound(r),

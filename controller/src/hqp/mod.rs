@@ -39,6 +39,8 @@ mod row_major;
 pub mod solver;
 mod working_set;
 
+use std::borrow::Cow;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{ControllerError, Result};
@@ -238,15 +240,16 @@ impl JointBox {
 /// One priority level: a name for reports and its rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Level {
-    /// Human-readable name ("admittance", "posture"…).
-    pub name: String,
+    /// Human-readable name ("admittance", "posture"…; borrowed when it is a literal,
+    /// so that the solver's report of it allocates nothing).
+    pub name: Cow<'static, str>,
     /// The level's task rows.
     pub rows: Rows,
 }
 
 impl Level {
     /// A named level.
-    pub fn new(name: impl Into<String>, rows: Rows) -> Self {
+    pub fn new(name: impl Into<Cow<'static, str>>, rows: Rows) -> Self {
         Self {
             name: name.into(),
             rows,

@@ -2,6 +2,7 @@
 //! takes one row at a time (dot products with the iterate and the step, a row into the
 //! working set), which a column-major `DMatrix` serves with a strided walk.
 
+#[cfg(test)]
 use nalgebra::DVector;
 
 /// rows × cols, row-major.
@@ -61,6 +62,7 @@ impl RowMajor {
 
     /// Row `r` · x, summed in index order from +0 (what `DMatrix::row(r).tr_dot(x)`
     /// computes, bit for bit).
+    #[cfg(test)]
     pub fn dot(&self, r: usize, x: &DVector<f64>) -> f64 {
         dot(self.row(r), x.as_slice())
     }

@@ -120,7 +120,7 @@ impl std::fmt::Display for LevelFailure {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LevelReport {
     /// The level's name.
-    pub name: String,
+    pub name: std::borrow::Cow<'static, str>,
     /// How it ended.
     pub status: LevelStatus,
     /// Optimal slack w_i* (empty unless solved).

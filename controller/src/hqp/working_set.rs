@@ -75,9 +75,10 @@ pub(crate) struct WorkingSet {
     /// Column i is the orthonormal row b_i (the first k columns are in use; a unit's
     /// column is never written or read: its row is e_j, from `unit_var`).
     basis: DMatrix<f64>,
-    /// L (k×k in use): row i holds the coefficients of constraint i on b_0..b_i (a
-    /// unit's row, (0, …, 0, 1), is implied and not stored).
-    factor: DMatrix<f64>,
+    /// L (k×k in use), row after row (row i from i·dim): row i holds the coefficients
+    /// of constraint i on b_0..b_i (a unit's row, (0, …, 0, 1), is implied and not
+    /// stored).
+    factor: Vec<f64>,
     /// Column i is member i's row as given, for the members that are not units (to
     /// hold them again behind a new unit).
     rows: DMatrix<f64>,
@@ -94,7 +95,7 @@ impl WorkingSet {
             units: 0,
             unit_var: vec![0; dim],
             basis: DMatrix::zeros(dim, dim),
-            factor: DMatrix::zeros(dim, dim),
+            factor: vec![0.0; dim * dim],
             rows: DMatrix::zeros(dim, dim),
             moved: Vec::with_capacity(dim),
         }
@@ -220,13 +221,12 @@ impl WorkingSet {
         if row_norm.is_nan() || row_norm <= 0.0 {
             return false;
         }
-        for i in 0..k {
-            self.factor[(k, i)] = 0.0;
-        }
+        let factor = &mut self.factor[k * dim..(k + 1) * dim];
+        factor[..k].fill(0.0);
         // A unit basis row e_j takes the row's entry j out, exactly; the other basis
         // rows are zero there, so a second pass finds nothing more along the units.
         for (i, &j) in self.unit_var[..units].iter().enumerate() {
-            self.factor[(k, i)] = residual[j];
+            factor[i] = residual[j];
             residual[j] = 0.0;
         }
         // Classical Gram–Schmidt against the other rows, repeated once when the first
@@ -244,7 +244,7 @@ impl WorkingSet {
             for i in units..k {
                 let b = &done[i * dim..(i + 1) * dim];
                 let c: f64 = b.iter().zip(residual.iter()).map(|(x, y)| x * y).sum();
-                self.factor[(k, i)] += c;
+                factor[i] += c;
                 for (r, x) in residual.iter_mut().zip(b) {
                     *r -= c * x;
                 }
@@ -257,7 +257,7 @@ impl WorkingSet {
         if rest_norm.is_nan() || rest_norm <= DEPENDENT * row_norm {
             return false;
         }
-        self.factor[(k, k)] = rest_norm;
+        factor[k] = rest_norm;
         for r in residual.iter_mut() {
             *r /= rest_norm;
         }
@@ -296,8 +296,9 @@ impl WorkingSet {
             z[j] = v[i];
         }
         for i in self.units..k {
-            let head: f64 = (0..i).map(|j| self.factor[(i, j)] * v[j]).sum();
-            v.push((self.members[i].value - head) / self.factor[(i, i)]);
+            let row = &self.factor[i * self.dim..(i + 1) * self.dim];
+            let head: f64 = row[..i].iter().zip(v.iter()).map(|(l, x)| l * x).sum();
+            v.push((self.members[i].value - head) / row[i]);
             z.axpy(v[i], &self.basis.column(i), 1.0);
         }
     }
@@ -355,10 +356,12 @@ impl WorkingSet {
             // Only the other rows have coefficients on a unit (a unit's row of L is
             // (0, …, 0, 1)).
             let first = (i + 1).max(self.units);
-            let tail: f64 = (first..k).map(|j| self.factor[(j, i)] * lambda[j]).sum();
+            let tail: f64 = (first..k)
+                .map(|j| self.factor[j * self.dim + i] * lambda[j])
+                .sum();
             lambda[i] = match self.unit_of(i) {
                 Some(_) => rhs - tail,
-                None => (rhs - tail) / self.factor[(i, i)],
+                None => (rhs - tail) / self.factor[i * self.dim + i],
             };
         }
     }
