@@ -395,16 +395,23 @@ fn subtract_projection(m: &DMatrix<f64>, b: &[f64], data: &mut [f64], coefficien
     }
 }
 
-/// M (I − BᵀB) for the working sets of one solve, kept for every prefix of the held
-/// rows: after a hold only the new row's part is taken out, after a release the
-/// result for the rows before it is reused. Each result is the one of
-/// `project_rows_into` bit for bit (the same updates in the same order). Valid for one
-/// M: [`Self::clear`] before a solve.
+/// M (I − BᵀB) for the working sets of one solve: M with the columns of the held
+/// variables zeroed (one snapshot for the units, whose order does not matter), then
+/// one snapshot per other held row, in order. After a hold only the new row's part is
+/// taken out, after a release the result for the rows before it is reused (a unit
+/// released or added redoes the units' snapshot and the rows after it). Each result is
+/// the one of `project_rows_into` bit for bit (the same updates in the same order).
+/// Valid for one M: [`Self::clear`] before a solve.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct ProjectionCache {
-    /// The held constraints the snapshots were computed for, in order.
+    /// Whether the first snapshot (the units') is computed.
+    has_units: bool,
+    /// The variables the units' snapshot zeroed, in order.
+    unit_vars: Vec<usize>,
+    /// The other held constraints the following snapshots were computed for, in order.
     ids: Vec<Constraint>,
-    /// Snapshot j (M projected on the first j + 1 basis rows), M's shape, back to back.
+    /// The units' snapshot, then snapshot j (after the j + 1 first other rows), M's
+    /// shape, back to back.
     snapshots: Vec<f64>,
     coefficients: Vec<f64>,
 }
@@ -412,44 +419,46 @@ pub(crate) struct ProjectionCache {
 impl ProjectionCache {
     /// Forgets every snapshot (M changed).
     pub fn clear(&mut self) {
+        self.has_units = false;
+        self.unit_vars.clear();
         self.ids.clear();
         self.snapshots.clear();
     }
 
     /// M (I − BᵀB) for `working`'s basis B into `out` (the shape of `m`).
     pub fn project(&mut self, working: &WorkingSet, m: &DMatrix<f64>, out: &mut DMatrix<f64>) {
-        let size = m.len();
-        let members = working.members();
-        // The basis rows depend only on the held rows before them: the prefix held in
-        // the same order has the same basis.
-        let reused = (self.ids.iter().zip(members))
+        let (size, rows) = (m.len(), m.nrows());
+        let units = working.units;
+        let held_vars = &working.unit_var[..units];
+        if !self.has_units || self.unit_vars != held_vars {
+            self.snapshots.clear();
+            self.snapshots.extend_from_slice(m.as_slice());
+            for &j in held_vars {
+                // Column j of M, column-major.
+                self.snapshots[j * rows..(j + 1) * rows].fill(0.0);
+            }
+            self.unit_vars.clear();
+            self.unit_vars.extend_from_slice(held_vars);
+            self.ids.clear();
+            self.has_units = true;
+        }
+        // The other basis rows depend only on the units and the rows held before them:
+        // the prefix held in the same order has the same basis.
+        let others = &working.members()[units..];
+        let reused = (self.ids.iter().zip(others))
             .take_while(|(id, member)| **id == member.id)
             .count();
         self.ids.truncate(reused);
-        self.snapshots.truncate(reused * size);
-        for (i, member) in members.iter().enumerate().skip(reused) {
+        self.snapshots.truncate((1 + reused) * size);
+        for (i, member) in others.iter().enumerate().skip(reused) {
             let from = self.snapshots.len();
-            if i == 0 {
-                self.snapshots.extend_from_slice(m.as_slice());
-            } else {
-                self.snapshots.extend_from_within(from - size..from);
-            }
-            let snapshot = &mut self.snapshots[from..];
-            match working.unit_of(i) {
-                // Column j of M, column-major.
-                Some(j) => snapshot[j * m.nrows()..(j + 1) * m.nrows()].fill(0.0),
-                None => {
-                    subtract_projection(m, working.basis_row(i), snapshot, &mut self.coefficients)
-                }
-            }
+            self.snapshots.extend_from_within(from - size..from);
+            let b = working.basis_row(units + i);
+            subtract_projection(m, b, &mut self.snapshots[from..], &mut self.coefficients);
             self.ids.push(member.id);
         }
-        match members.len() {
-            0 => out.copy_from(m),
-            k => out
-                .as_mut_slice()
-                .copy_from_slice(&self.snapshots[(k - 1) * size..k * size]),
-        }
+        let last = self.snapshots.len() - size;
+        out.as_mut_slice().copy_from_slice(&self.snapshots[last..]);
     }
 }
 
