@@ -314,7 +314,7 @@ impl Behaviour {
         };
         let near = (tcp.translation.vector - target).norm() < self.config.guide_reach_tolerance_m;
         let upright = world.hand().is_some_and(|hand| {
-            hand.tilt_rad(&tcp.rotation) < self.config.guide_tilt_tolerance_rad
+            !hand.turns() || hand.tilt_rad(&tcp.rotation) < self.config.guide_tilt_tolerance_rad
         });
         match self.guide_reached_s {
             Some(since) if t - since >= self.config.guide_hold_s => world.set_hand(None),

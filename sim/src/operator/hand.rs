@@ -23,7 +23,8 @@ pub struct HandParams {
     pub max_force_n: f64,
     /// Reaction lag of the applied force and torque, s (default 0.1).
     pub lag_s: f64,
-    /// Spring turning the tool's up axis to the vertical, N·m/rad (default 6).
+    /// Spring turning the tool's up axis to the vertical, N·m/rad (default 6; 0: the
+    /// hand does not turn the tool, and lets go of it whatever its tilt).
     pub turn_stiffness_nm_rad: f64,
     /// Damping of the tool's turning, N·m·s/rad (default 0.5).
     pub turn_damping_nms_rad: f64,
@@ -104,6 +105,11 @@ impl Hand {
         } else {
             1.0
         }
+    }
+
+    /// Whether the hand turns the tool upright (and waits for it to be).
+    pub fn turns(&self) -> bool {
+        self.params.turn_stiffness_nm_rad > 0.0
     }
 
     /// The angle between the tool's up axis and the vertical, for the grip frame's
@@ -187,5 +193,14 @@ mod tests {
         // Turning toward upright is damped.
         let damped = hand.torque(&tilted, &Vector3::new(-1.0, 0.0, 0.0), 0.01);
         assert!((damped.x - (expected + 0.5)).abs() < 1e-12, "{damped}");
+        assert!(hand.turns());
+        // No turning spring: no torque at rest, and the operator does not wait for it.
+        let still = HandParams {
+            turn_stiffness_nm_rad: 0.0,
+            ..params
+        };
+        let mut hand = Hand::new(Vector3::zeros(), &still, Vector3::y());
+        assert!(!hand.turns());
+        assert!(hand.torque(&far, &Vector3::zeros(), 0.01).norm() < 1e-12);
     }
 }
