@@ -453,6 +453,44 @@ fn conflicting_levels_are_relaxed_by_slack() {
     assert!((s.levels[0].slack[0] - 2.0).abs() < 1e-6);
 }
 
+/// A level's report counts the joints it pinned at their box bounds, not the higher
+/// levels' inequality rows it holds (the bound rows after the box's).
+#[test]
+fn pinned_joints_count_box_bounds_only() {
+    let n = 2;
+    let joint_box = JointBox {
+        lower: DVector::from_element(n, -1.0),
+        upper: DVector::from_element(n, 1.0),
+    };
+    // Level 2: q̇₀ + q̇₁ ≤ 0.5, met at the start; level 3 asks q̇₀ + q̇₁ = 1 and can only
+    // reach the higher inequality's bound, inside the box.
+    let sum = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let at_most = Rows::inequality(
+        sum.clone(),
+        DVector::from_element(1, f64::NEG_INFINITY),
+        DVector::from_element(1, 0.5),
+        DVector::from_element(1, 1.0),
+    );
+    let wants = Rows::equality(
+        sum,
+        DVector::from_element(1, 1.0),
+        DVector::from_element(1, 1.0),
+    );
+    let stack = Stack {
+        joint_box,
+        levels: vec![Level::new("at most", at_most), Level::new("wants", wants)],
+    };
+    let s = solve(&stack);
+    assert!(s.solved_exactly(), "{:?}", s.levels);
+    assert!((s.qdot.sum() - 0.5).abs() < 1e-9, "{}", s.qdot);
+    assert!(s.qdot.amax() < 1.0 - 1e-9, "inside the box: {}", s.qdot);
+    assert_eq!(
+        s.levels[1].status,
+        LevelStatus::ActiveSet { pinned_joints: 0 },
+        "the held row is level 2's inequality, not a joint"
+    );
+}
+
 /// A level the solver cannot finish is a value: its status says why, the levels below
 /// are skipped, and the command is the safest one the box allows.
 #[test]
