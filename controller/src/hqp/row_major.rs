@@ -2,9 +2,6 @@
 //! takes one row at a time (dot products with the iterate and the step, a row into the
 //! working set), which a column-major `DMatrix` serves with a strided walk.
 
-#[cfg(test)]
-use nalgebra::DVector;
-
 /// rows × cols, row-major.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(crate) struct RowMajor {
@@ -59,13 +56,6 @@ impl RowMajor {
     pub fn row_mut(&mut self, r: usize) -> &mut [f64] {
         &mut self.data[r * self.cols..(r + 1) * self.cols]
     }
-
-    /// Row `r` · x, summed in index order from +0 (what `DMatrix::row(r).tr_dot(x)`
-    /// computes, bit for bit).
-    #[cfg(test)]
-    pub fn dot(&self, r: usize, x: &DVector<f64>) -> f64 {
-        dot(self.row(r), x.as_slice())
-    }
 }
 
 /// a · b summed in index order from +0.
@@ -76,7 +66,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
+    use nalgebra::{DMatrix, DVector};
 
     #[test]
     fn rows_and_products_are_those_of_the_column_major_matrix() {
@@ -87,7 +77,8 @@ mod tests {
         for r in 0..3 {
             let expected: Vec<f64> = m.row(r).iter().copied().collect();
             assert_eq!(rm.row(r), expected.as_slice());
-            assert_eq!(rm.dot(r, &x).to_bits(), m.row(r).tr_dot(&x).to_bits());
+            let product = dot(rm.row(r), x.as_slice());
+            assert_eq!(product.to_bits(), m.row(r).tr_dot(&x).to_bits());
         }
         let mut z = rm.clone();
         z.zero(2, 3);

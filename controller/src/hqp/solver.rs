@@ -188,6 +188,18 @@ impl HqpSolution {
     }
 }
 
+/// How one level was solved (by either path), before its report is written.
+struct LevelSolved {
+    status: LevelStatus,
+    /// Interior-point iterations or working sets solved.
+    iterations: u32,
+    /// Whether the active set started from last tick's bounds.
+    warm_started: bool,
+    /// Whether the minimiser is the level's only one (the active set certifies it;
+    /// Clarabel's path never claims it).
+    unique: bool,
+}
+
 struct CachedLevel {
     qp: LevelQp,
     solver: DefaultSolver<f64>,
@@ -308,12 +320,22 @@ impl HqpSolver {
                     LevelStatus::Failed(why) => Err((why, iterations)),
                     status => {
                         reference_x = DVector::from_column_slice(&x[..n]);
-                        Ok((status, iterations, false, false))
+                        Ok(LevelSolved {
+                            status,
+                            iterations,
+                            warm_started: false,
+                            unique: false,
+                        })
                     }
                 }
             };
             match solved {
-                Ok((status, iterations, warm_started, unique)) => {
+                Ok(LevelSolved {
+                    status,
+                    iterations,
+                    warm_started,
+                    unique,
+                }) => {
                     last_unique = unique;
                     // The level's minimiser: the active set's (left in its storage) or
                     // Clarabel's.
@@ -367,9 +389,8 @@ impl HqpSolver {
         })
     }
 
-    /// Level `slot` by the active set, warm-started from its last active bounds:
-    /// (status, iterations, warm-started, whether the minimiser is the level's only
-    /// one), the minimiser left in the slot's storage, or why it failed.
+    /// Level `slot` by the active set, warm-started from its last active bounds: how it
+    /// went (the minimiser left in the slot's storage), or why it failed.
     fn exact_level(
         &mut self,
         slot: usize,
@@ -377,7 +398,7 @@ impl HqpSolver {
         higher: &HigherLevels,
         rows: &Rows,
         qdot: &DVector<f64>,
-    ) -> std::result::Result<(LevelStatus, u32, bool, bool), (LevelFailure, u32)> {
+    ) -> std::result::Result<LevelSolved, (LevelFailure, u32)> {
         let exact = &mut self.exact[slot];
         exact.problem.set_task(joint_box, higher, rows);
         exact.problem.start_into(Some(rows), qdot, &mut exact.start);
@@ -386,12 +407,12 @@ impl HqpSolver {
                 let n = joint_box.dim();
                 let active = &self.exact[slot].scratch.active;
                 let pinned_joints = active.iter().filter(|&&(r, _)| r < n).count();
-                Ok((
-                    LevelStatus::ActiveSet { pinned_joints },
-                    solved.iterations,
-                    solved.warm,
-                    solved.unique,
-                ))
+                Ok(LevelSolved {
+                    status: LevelStatus::ActiveSet { pinned_joints },
+                    iterations: solved.iterations,
+                    warm_started: solved.warm,
+                    unique: solved.unique,
+                })
             }
             Err(why) => Err((LevelFailure::ActiveSet(why), 0)),
         }

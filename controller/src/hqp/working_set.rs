@@ -1,7 +1,8 @@
 //! The working set of the active-set method: the constraints held with equality, as an
 //! orthonormal basis of their rows (Gram–Schmidt, twice; a joint held at a bound is its
-//! unit row, kept implicitly) and the triangular factor that maps it back to them. No SVD: a row is added only when it is independent of the
-//! rows already in, so the factor stays invertible.
+//! unit row, kept implicitly) and the triangular factor that maps it back to them. No
+//! SVD: a row is added only when it is independent of the rows already in, so the
+//! factor stays invertible.
 
 use nalgebra::{DMatrix, DVector};
 

@@ -75,14 +75,26 @@ pub struct Hand {
     applied_torque: Vector3<f64>,
 }
 
-/// Saturates `v` at norm `max`.
-fn saturated(v: Vector3<f64>, max: f64) -> Vector3<f64> {
-    let n = v.norm();
+/// What a spring-damper wants, bounded: sat(k e − c rate, max).
+fn pull(error: Vector3<f64>, rate: &Vector3<f64>, k: f64, c: f64, max: f64) -> Vector3<f64> {
+    let wanted = error * k - rate * c;
+    let n = wanted.norm();
     if n > max {
-        v * (max / n)
+        wanted * (max / n)
     } else {
-        v
+        wanted
     }
+}
+
+/// `applied` moved toward `wanted` with a first-order lag `lag_s` over a step of `dt_s`.
+fn lagged(lag_s: f64, applied: &mut Vector3<f64>, wanted: Vector3<f64>, dt_s: f64) -> Vector3<f64> {
+    let alpha = if lag_s > 0.0 {
+        (dt_s / lag_s).min(1.0)
+    } else {
+        1.0
+    };
+    *applied += (wanted - *applied) * alpha;
+    *applied
 }
 
 impl Hand {
@@ -95,15 +107,6 @@ impl Hand {
             up_e: up_e.normalize(),
             applied: Vector3::zeros(),
             applied_torque: Vector3::zeros(),
-        }
-    }
-
-    /// The lag's blend factor for a step of `dt_s`.
-    fn blend(&self, dt_s: f64) -> f64 {
-        if self.params.lag_s > 0.0 {
-            (dt_s / self.params.lag_s).min(1.0)
-        } else {
-            1.0
         }
     }
 
@@ -127,13 +130,15 @@ impl Hand {
         dt_s: f64,
     ) -> Vector3<f64> {
         let p = &self.params;
-        let up_w = r_we * self.up_e;
-        let wanted = up_w.cross(&Vector3::z()) * p.turn_stiffness_nm_rad
-            - angular_velocity_w * p.turn_damping_nms_rad;
-        let wanted = saturated(wanted, p.max_torque_nm);
-        let alpha = self.blend(dt_s);
-        self.applied_torque += (wanted - self.applied_torque) * alpha;
-        self.applied_torque
+        let tilt = (r_we * self.up_e).cross(&Vector3::z());
+        let wanted = pull(
+            tilt,
+            angular_velocity_w,
+            p.turn_stiffness_nm_rad,
+            p.turn_damping_nms_rad,
+            p.max_torque_nm,
+        );
+        lagged(p.lag_s, &mut self.applied_torque, wanted, dt_s)
     }
 
     /// The force applied this step, given the grip point's position and velocity.
@@ -144,11 +149,15 @@ impl Hand {
         dt_s: f64,
     ) -> Vector3<f64> {
         let p = &self.params;
-        let wanted = (self.target_w - point_w) * p.stiffness_n_m - velocity_w * p.damping_ns_m;
-        let wanted = saturated(wanted, p.max_force_n);
-        let alpha = self.blend(dt_s);
-        self.applied += (wanted - self.applied) * alpha;
-        self.applied
+        let error = self.target_w - point_w;
+        let wanted = pull(
+            error,
+            velocity_w,
+            p.stiffness_n_m,
+            p.damping_ns_m,
+            p.max_force_n,
+        );
+        lagged(p.lag_s, &mut self.applied, wanted, dt_s)
     }
 
     /// The force being applied now.
