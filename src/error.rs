@@ -25,6 +25,10 @@ pub enum BenchError {
         /// What went wrong.
         message: String,
     },
+    /// Several errors found in one pass (every error of a scenario file, not only the
+    /// first), each on its own.
+    #[error("{}", .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))]
+    Several(Vec<BenchError>),
     /// An output (recording, table) could not be written.
     #[error("{path}: {message}")]
     Output {
@@ -41,6 +45,15 @@ impl BenchError {
         Self::Scenario {
             path: path.into(),
             message: message.to_string(),
+        }
+    }
+
+    /// None for no errors, the error itself for one, [`BenchError::Several`] for more.
+    pub fn from_several(mut errors: Vec<BenchError>) -> Option<Self> {
+        match errors.len() {
+            0 => None,
+            1 => errors.pop(),
+            _ => Some(Self::Several(errors)),
         }
     }
 

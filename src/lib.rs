@@ -24,6 +24,7 @@
 //! * [`defaults`] — the annotated default scenario (`vinebench defaults`).
 //! * [`imu_data`] — IMU sample and orientation files: `imu-replay`, `imu-synth`,
 //!   `imu-error`.
+//! * [`cli`] — the command line's verbs and flags (clap), for `src/main.rs`.
 //! * [`error`] — the bench's error type.
 
 #![warn(missing_docs)]
@@ -31,6 +32,7 @@
 pub mod atomic;
 mod camera_frames;
 pub mod campaign;
+pub mod cli;
 pub mod closed_loop;
 pub mod csv_export;
 pub mod defaults;

@@ -1,167 +1,138 @@
-//! `vinebench` command line: `run` a scenario end to end, `check` scenario files
-//! (everything `run` does before the first tick), print the annotated `defaults`,
-//! `demo` the on-board controller alone, or replay, synthesise and score IMU data
-//! (`imu-replay`, `imu-synth`, `imu-error`).
+//! `vinebench`: the command line (declared in [`vinebench::cli`]). This file only
+//! dispatches each verb to the library and reports errors in one format: `error:`,
+//! the message, its causes, and the backtrace only with `--debug` or
+//! `VINEBENCH_BACKTRACE=1`.
 
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
+use clap::{CommandFactory, Parser};
 use nalgebra::{DVector, Isometry3, Translation3, Vector3};
+use vinebench::cli::{
+    CampaignArgs, CampaignCommand, CampaignMerge, Cli, Command, ImuChoice, ImuReplayArgs,
+    ImuSynthArgs, RunArgs,
+};
 use vinebench::closed_loop::ClosedLoop;
 use vinebench::outputs::{OutputPaths, RunOutputs};
 use vinebench::progress::RunProgress;
 use vinebench::scenario::Scenario;
+use vinebench::BenchError;
 use vinebench_controller::hqp::solver::LevelStatus;
 use vinebench_controller::kinematics::Kinematics;
 use vinebench_controller::model::{ChainSpec, RobotModel};
 use vinebench_controller::spatial::{Twist, Wrench};
-use vinebench_controller::tasks::admittance::Reference;
 use vinebench_controller::tick::{ArmController, ControllerConfig, ModeCommand};
+use vinebench_controller::trajectory::Segment;
 
-const USAGE: &str =
-    "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH] [--figures DIR] [--csv PATH]
-       vinebench figures RUN.rrd... --out DIR
-       vinebench campaign CAMPAIGN.toml [--trials N] [--jobs J] [--shard K/N] [--out DIR]
-       vinebench campaign CAMPAIGN.toml --materialize K
-       vinebench campaign merge DIR... --out DIR
-       vinebench check SCENARIO.toml...
-       vinebench defaults
-       vinebench demo [--urdf PATH]
-       vinebench imu-replay RAW.csv [--k-p X] [--k-i X] [--k-m X] [--plain] > OUT.csv
-       vinebench imu-synth --raw RAW.csv --truth TRUTH.csv [--seed N] [--duration-s S]
-                           [--imu fore|upper] [--dt-jitter F]
-       vinebench imu-error TRUTH.csv ESTIMATE.csv
-
-  run       simulate a scenario end to end (supervisor, perception, HQP controller,
-            physics), print its summary; exit status 1 if its [expect] is not met.
-            --rrd PATH      record it (Rerun .rrd)
-            --figures DIR   the paper's Fig. 5/6 of the run: DIR/<scenario>.png and .svg
-            --csv PATH      the per-tick series (columns: docs/OUTPUTS.md)
-  figures   the same figures from recordings: DIR/<recording name>.png and .svg
-  campaign  randomised trials of a base scenario on every core (--jobs to limit),
-            --trials per grid cell; results in DIR (default campaign-out/<name>):
-            trials.csv, timings.csv, report.md, figures. --shard K/N (or Slurm's
-            SLURM_ARRAY_TASK_ID/COUNT) runs trials K, K+N, ...; merge joins shards.
-            --materialize K prints trial K as a scenario file
-  check     validate scenario files: everything `run` does before the first tick
-            (parameters, URDF and meshes, chain and frames, the world)
-  defaults  print a scenario with every key at its default, each with a comment
-  demo      the HQP controller alone on the right-arm chain: an autonomous reach, then
-            hand-guiding under a 10 N push
-  imu-replay  the on-board AHRS over raw 9-axis samples: t_s,q_w,q_x,q_y,q_z (body →
-            earth, Hamilton; earth x east, y north, z up) on stdout; --k-p/--k-i/--k-m
-            override its gains, --plain runs the textbook filter (formats:
-            docs/OUTPUTS.md)
-  imu-synth   a reference recording: 60 s (default) of seeded arm motion seen by one
-            of the operator's IMUs (default the forearm's) with the documented MEMS
-            noise model, and its true orientations
-  imu-error   RMS and largest orientation error of an estimate against a truth file,
-            after removing the best constant heading offset";
-
-fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
-        Some("demo") => {
-            let urdf = match args.get(1).map(String::as_str) {
-                Some("--urdf") => args.get(2).context("--urdf needs a path")?.clone(),
-                Some(other) => bail!("unknown argument `{other}`\n{USAGE}"),
-                None => concat!(
-                    env!("CARGO_MANIFEST_DIR"),
-                    "/assets/robot/vinebench_dual_arm.urdf"
-                )
-                .to_string(),
-            };
-            demo(&urdf)
+fn main() -> ExitCode {
+    // A closed pipe (`vinebench defaults | head`) ends the program as it ends any Unix
+    // tool, instead of a panic in print!.
+    #[cfg(unix)]
+    // SAFETY: called first, before any other thread exists; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let cli = Cli::parse();
+    let debug = cli.debug || std::env::var_os("VINEBENCH_BACKTRACE").is_some_and(|v| v == "1");
+    // anyhow captures a backtrace when RUST_BACKTRACE is set; it is shown only on request.
+    if debug && std::env::var_os("RUST_BACKTRACE").is_none() {
+        // SAFETY: still single-threaded; nothing reads the environment concurrently.
+        unsafe { std::env::set_var("RUST_LIB_BACKTRACE", "1") };
+    }
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(e) => {
+            report(&e, debug);
+            ExitCode::FAILURE
         }
-        Some("run") => {
-            let path = args
-                .get(1)
-                .filter(|a| !a.starts_with("--"))
-                .context(format!("run needs a scenario file\n{USAGE}"))?;
-            let options = RunOptions::parse(&args[2..])?;
-            run(Path::new(path), &options)
-        }
-        Some("figures") => figures(&args[1..]),
-        Some("campaign") => campaign(&args[1..]),
-        Some("check") => {
-            if args.len() < 2 {
-                bail!("check needs scenario files\n{USAGE}");
-            }
-            check(&args[1..])
-        }
-        Some("defaults") => {
-            print!("{}", vinebench::defaults::annotated_defaults());
-            Ok(())
-        }
-        Some("imu-replay") => imu_replay(&args[1..]),
-        Some("imu-synth") => imu_synth(&args[1..]),
-        Some("imu-error") => imu_error(&args[1..]),
-        Some("-h" | "--help") | None => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        Some(other) => bail!("unknown command `{other}`\n{USAGE}"),
     }
 }
 
-/// Loads and builds each file as `run` would, without running it.
-fn check(paths: &[String]) -> Result<()> {
+/// Prints an error, each of several errors of one file, and their causes.
+fn report(e: &anyhow::Error, debug: bool) {
+    match e.downcast_ref::<BenchError>() {
+        Some(BenchError::Several(errors)) => {
+            for inner in errors {
+                eprintln!("error: {inner}");
+            }
+        }
+        _ => eprintln!("error: {e}"),
+    }
+    for cause in e.chain().skip(1) {
+        eprintln!("  caused by: {cause}");
+    }
+    if debug {
+        eprintln!("\nbacktrace:\n{}", e.backtrace());
+    }
+}
+
+fn dispatch(command: Command) -> Result<ExitCode> {
+    match command {
+        Command::Run(args) => run(&args),
+        Command::Check { files } => check(&files),
+        Command::Defaults => {
+            print!("{}", vinebench::defaults::annotated_defaults());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Figures { recordings, out } => figures(&recordings, &out),
+        Command::Campaign(c) => campaign(c),
+        Command::Demo { urdf } => {
+            let urdf = urdf.unwrap_or_else(|| {
+                PathBuf::from(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/assets/robot/vinebench_dual_arm.urdf"
+                ))
+            });
+            demo(&urdf).map(|()| ExitCode::SUCCESS)
+        }
+        Command::ImuReplay(args) => imu_replay(&args),
+        Command::ImuSynth(args) => imu_synth(&args),
+        Command::ImuError { truth, estimate } => imu_error(&truth, &estimate),
+        Command::Completions { shell } => {
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "vinebench",
+                &mut std::io::stdout(),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// Loads and builds each file as `run` would, without running it; lists every error.
+fn check(paths: &[PathBuf]) -> Result<ExitCode> {
     let mut bad = 0;
     for path in paths {
-        let built = Scenario::load(Path::new(path)).and_then(|s| ClosedLoop::new(&s).map(|_| s));
-        match built {
-            Ok(s) => println!("ok    {path}: {}", s.meta.name),
+        match Scenario::load(path).and_then(|s| ClosedLoop::new(&s).map(|_| s)) {
+            Ok(s) => println!("ok: {}: {}", path.display(), s.meta.name),
             Err(e) => {
                 bad += 1;
-                eprintln!("error {e}");
+                report(&e.into(), false);
             }
         }
     }
     if bad > 0 {
-        std::process::exit(1);
+        eprintln!("{bad} of {} file(s) have errors", paths.len());
+        return Ok(ExitCode::FAILURE);
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
-/// `run`'s flags.
-#[derive(Debug, Default)]
-struct RunOptions {
-    seed: Option<u64>,
-    outputs: OutputPaths,
-}
-
-impl RunOptions {
-    fn parse(args: &[String]) -> Result<Self> {
-        let mut options = Self::default();
-        let mut rest = args.iter();
-        while let Some(flag) = rest.next() {
-            let mut value = || {
-                rest.next()
-                    .map(String::as_str)
-                    .with_context(|| format!("{flag} needs a value\n{USAGE}"))
-            };
-            match flag.as_str() {
-                "--seed" => {
-                    options.seed = Some(value()?.parse::<u64>().context("--seed needs an integer")?)
-                }
-                "--rrd" => options.outputs.rrd = Some(PathBuf::from(value()?)),
-                "--csv" => options.outputs.csv = Some(PathBuf::from(value()?)),
-                "--figures" => options.outputs.figures = Some(PathBuf::from(value()?)),
-                other => bail!("unknown argument `{other}`\n{USAGE}"),
-            }
-        }
-        Ok(options)
-    }
-}
-
-fn run(path: &Path, options: &RunOptions) -> Result<()> {
-    let mut scenario = Scenario::load(path)?;
-    if let Some(seed) = options.seed {
+fn run(args: &RunArgs) -> Result<ExitCode> {
+    let outputs_asked = OutputPaths {
+        rrd: args.rrd.clone(),
+        csv: args.csv.clone(),
+        figures: args.figures.clone(),
+    };
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(seed) = args.seed {
         scenario.meta.seed = seed;
     }
     let mut sim = ClosedLoop::new(&scenario)?;
-    let mut outputs = RunOutputs::create(&options.outputs, &sim, &scenario, path)?;
+    let mut outputs = RunOutputs::create(&outputs_asked, &sim, &scenario, &args.scenario)?;
     let mut progress = RunProgress::new(scenario.meta.duration_s);
     let result = sim.run_with(|sim, r| {
         outputs.tick(sim, r);
@@ -183,97 +154,54 @@ fn run(path: &Path, options: &RunOptions) -> Result<()> {
     let failures = summary.failures(&scenario.expect, &scenario.judge);
     if failures.is_empty() {
         println!("\nexpect: met");
-        Ok(())
+        Ok(ExitCode::SUCCESS)
     } else {
         println!("\nexpect: NOT met");
         for f in &failures {
             println!("  - {f}");
         }
-        std::process::exit(1);
+        Ok(ExitCode::FAILURE)
     }
-}
-
-/// The input paths and the `--out DIR` of `figures` and `campaign merge`.
-fn inputs_and_out(args: &[String], command: &str) -> Result<(Vec<PathBuf>, PathBuf)> {
-    let mut inputs = Vec::new();
-    let mut out = None;
-    let mut rest = args.iter();
-    while let Some(a) = rest.next() {
-        match a.as_str() {
-            "--out" => {
-                out = Some(PathBuf::from(
-                    rest.next().context("--out needs a directory")?,
-                ))
-            }
-            flag if flag.starts_with("--") => bail!("unknown argument `{flag}`\n{USAGE}"),
-            path => inputs.push(PathBuf::from(path)),
-        }
-    }
-    let out = out.context(format!("{command} needs --out DIR\n{USAGE}"))?;
-    Ok((inputs, out))
-}
-
-/// `campaign merge DIR... --out DIR`: shards joined into what one run writes.
-fn campaign_merge(args: &[String]) -> Result<()> {
-    use vinebench::campaign::run as campaign_run;
-    let (dirs, out) = inputs_and_out(args, "campaign merge")?;
-    let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
-    print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
-    eprintln!("merged {} trials into {}", rows.len(), out.display());
-    Ok(())
 }
 
 /// `campaign FILE …`: run (or materialise) a campaign; `campaign merge …` joins shards.
-fn campaign(args: &[String]) -> Result<()> {
+fn campaign(command: CampaignCommand) -> Result<ExitCode> {
+    use vinebench::campaign::run as campaign_run;
+    if let Some(CampaignMerge::Merge { shards, out }) = command.merge {
+        let (campaign, rows) = campaign_run::merge(&shards, &out)?;
+        print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
+        eprintln!("merged {} trials into {}", rows.len(), out.display());
+        return Ok(ExitCode::SUCCESS);
+    }
+    campaign_file(command.run)
+}
+
+fn campaign_file(args: CampaignArgs) -> Result<ExitCode> {
     use vinebench::campaign::run::{self as campaign_run, RunOptions as CampaignOptions, Shard};
     use vinebench::campaign::Campaign;
-    if args.first().map(String::as_str) == Some("merge") {
-        return campaign_merge(&args[1..]);
+    let path = args.file.context("campaign needs a campaign file")?;
+    let mut campaign = Campaign::load(&path)?;
+    if let Some(trials) = args.trials {
+        campaign = campaign.with_trials(trials);
     }
-    let path = args
-        .first()
-        .filter(|a| !a.starts_with("--"))
-        .context(format!("campaign needs a campaign file\n{USAGE}"))?;
-    let mut campaign = Campaign::load(Path::new(path))?;
-    let (mut jobs, mut shard, mut out, mut materialize) = (None, None, None, None);
-    let mut rest = args[1..].iter();
-    while let Some(flag) = rest.next() {
-        let mut value = || {
-            rest.next()
-                .map(String::as_str)
-                .with_context(|| format!("{flag} needs a value\n{USAGE}"))
-        };
-        let whole = |v: &str, what: &str| {
-            v.parse::<usize>()
-                .with_context(|| format!("{what} needs a whole number"))
-        };
-        match flag.as_str() {
-            "--trials" => campaign = campaign.with_trials(whole(value()?, "--trials")?),
-            "--jobs" => jobs = Some(whole(value()?, "--jobs")?.max(1)),
-            "--shard" => shard = Some(Shard::parse(value()?).map_err(anyhow::Error::msg)?),
-            "--out" => out = Some(PathBuf::from(value()?)),
-            "--materialize" => materialize = Some(whole(value()?, "--materialize")?),
-            other => bail!("unknown argument `{other}`\n{USAGE}"),
-        }
-    }
-    if let Some(k) = materialize {
+    if let Some(k) = args.materialize {
         if k >= campaign.total() {
-            bail!(
+            anyhow::bail!(
                 "--materialize {k}: the campaign has {} trials",
                 campaign.total()
             );
         }
         print!("{}", campaign.materialize(k)?);
-        return Ok(());
+        return Ok(ExitCode::SUCCESS);
     }
-    let shard = match shard {
-        Some(s) => s,
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s).map_err(|e| anyhow::anyhow!("--shard: {e}"))?,
         None => Shard::from_env()
             .map_err(anyhow::Error::msg)?
             .unwrap_or(Shard::ALL),
     };
-    let out = out.unwrap_or_else(|| {
-        let name = Path::new(path).file_stem().unwrap_or_default();
+    let out = args.out.unwrap_or_else(|| {
+        let name = path.file_stem().unwrap_or_default();
         let dir = PathBuf::from("campaign-out").join(name);
         if shard == Shard::ALL {
             dir
@@ -281,6 +209,7 @@ fn campaign(args: &[String]) -> Result<()> {
             dir.join(format!("shard-{}", shard.index))
         }
     });
+    let jobs = args.jobs.map(|j| j as usize);
     let options = CampaignOptions {
         jobs,
         shard,
@@ -310,121 +239,71 @@ fn campaign(args: &[String]) -> Result<()> {
         "{}",
         vinebench::campaign::report::summary_text(&cells, &all)
     );
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `figures RUN.rrd... --out DIR`: the paper's figures of recorded runs.
-fn figures(args: &[String]) -> Result<()> {
-    let (inputs, out) = inputs_and_out(args, "figures")?;
-    if inputs.is_empty() {
-        bail!("figures needs recordings\n{USAGE}");
-    }
-    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
-    for input in &inputs {
+fn figures(inputs: &[PathBuf], out: &Path) -> Result<ExitCode> {
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    for input in inputs {
         let figure = vinebench::rrd_read::figure_data(input)?;
         let stem = out.join(input.file_stem().unwrap_or_default());
         for written in figure.write(&stem)? {
             eprintln!("written: {}", written.display());
         }
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `imu-replay RAW.csv [gains]`: the on-board AHRS's orientations on stdout.
-fn imu_replay(args: &[String]) -> Result<()> {
+fn imu_replay(args: &ImuReplayArgs) -> Result<ExitCode> {
     use vinebench_controller::ahrs::AhrsGains;
-    let path = args
-        .first()
-        .filter(|a| !a.starts_with("--"))
-        .context(format!("imu-replay needs a raw sample file\n{USAGE}"))?;
     let mut gains = AhrsGains::default();
-    let mut rest = args[1..].iter();
-    while let Some(flag) = rest.next() {
-        let mut number = || -> Result<f64> {
-            let v = rest
-                .next()
-                .with_context(|| format!("{flag} needs a value\n{USAGE}"))?;
-            v.parse::<f64>()
-                .with_context(|| format!("{flag}: `{v}` is not a number"))
-        };
-        match flag.as_str() {
-            "--k-p" => gains.k_p = number()?,
-            "--k-i" => gains.k_i = number()?,
-            "--k-m" => gains.k_m = number()?,
-            "--plain" => gains = AhrsGains::plain(gains.k_p, gains.k_i, gains.k_m),
-            other => bail!("unknown argument `{other}`\n{USAGE}"),
-        }
+    gains.k_p = args.k_p.unwrap_or(gains.k_p);
+    gains.k_i = args.k_i.unwrap_or(gains.k_i);
+    gains.k_m = args.k_m.unwrap_or(gains.k_m);
+    if args.plain {
+        gains = AhrsGains::plain(gains.k_p, gains.k_i, gains.k_m);
     }
     gains
         .validate()
         .map_err(|e| anyhow::anyhow!("imu-replay gains: {e}"))?;
-    print!(
-        "{}",
-        vinebench::imu_data::replay_file(Path::new(path), gains)?
-    );
-    Ok(())
+    print!("{}", vinebench::imu_data::replay_file(&args.raw, gains)?);
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `imu-synth --raw RAW.csv --truth TRUTH.csv [...]`: a reference recording.
-fn imu_synth(args: &[String]) -> Result<()> {
-    use vinebench_sim::operator::reference::{self, ReferenceSpec, Segment};
-    let (mut spec, mut seed) = (ReferenceSpec::default(), 1u64);
-    let (mut raw, mut truth) = (None, None);
-    let mut rest = args.iter();
-    while let Some(flag) = rest.next() {
-        let mut value = || {
-            rest.next()
-                .map(String::as_str)
-                .with_context(|| format!("{flag} needs a value\n{USAGE}"))
-        };
-        let number = |v: &str| {
-            v.parse::<f64>()
-                .with_context(|| format!("{flag}: `{v}` is not a number"))
-        };
-        match flag.as_str() {
-            "--raw" => raw = Some(PathBuf::from(value()?)),
-            "--truth" => truth = Some(PathBuf::from(value()?)),
-            "--seed" => seed = value()?.parse().context("--seed needs an integer")?,
-            "--duration-s" => spec.duration_s = number(value()?)?,
-            "--dt-jitter" => spec.dt_jitter = number(value()?)?,
-            "--imu" => {
-                spec.segment = match value()? {
-                    "fore" => Segment::Fore,
-                    "upper" => Segment::Upper,
-                    other => bail!("--imu: `{other}` is neither `fore` nor `upper`"),
-                }
-            }
-            other => bail!("unknown argument `{other}`\n{USAGE}"),
-        }
-    }
-    let (raw, truth) = (
-        raw.context(format!("imu-synth needs --raw PATH\n{USAGE}"))?,
-        truth.context(format!("imu-synth needs --truth PATH\n{USAGE}"))?,
-    );
+fn imu_synth(args: &ImuSynthArgs) -> Result<ExitCode> {
+    use vinebench::imu_data::{orientations_csv, raw_csv, write};
+    use vinebench_sim::operator::reference::{self, ReferenceSpec, Segment as ImuSegment};
+    let mut spec = ReferenceSpec::default();
+    spec.duration_s = args.duration_s.unwrap_or(spec.duration_s);
+    spec.dt_jitter = args.dt_jitter.unwrap_or(spec.dt_jitter);
+    spec.segment = match args.imu {
+        ImuChoice::Fore => ImuSegment::Fore,
+        ImuChoice::Upper => ImuSegment::Upper,
+    };
     spec.validate()
         .map_err(|e| anyhow::anyhow!("imu-synth: {e}"))?;
-    let samples = reference::generate(&spec, seed);
-    use vinebench::imu_data::{orientations_csv, raw_csv, write};
-    write(&raw, &raw_csv(&samples))?;
+    let samples = reference::generate(&spec, args.seed);
+    write(&args.raw, &raw_csv(&samples))?;
     write(
-        &truth,
+        &args.truth,
         &orientations_csv(samples.iter().map(|s| (s.t_s, s.truth))),
     )?;
     eprintln!(
-        "written: {} and {} ({} samples, seed {seed})",
-        raw.display(),
-        truth.display(),
-        samples.len()
+        "written: {} and {} ({} samples, seed {})",
+        args.raw.display(),
+        args.truth.display(),
+        samples.len(),
+        args.seed
     );
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `imu-error TRUTH.csv ESTIMATE.csv`: the estimate's orientation error.
-fn imu_error(args: &[String]) -> Result<()> {
-    let [truth, estimate] = args else {
-        bail!("imu-error needs a truth file and an estimate file\n{USAGE}");
-    };
-    let e = vinebench::imu_data::compare_files(Path::new(truth), Path::new(estimate))?;
+fn imu_error(truth: &Path, estimate: &Path) -> Result<ExitCode> {
+    let e = vinebench::imu_data::compare_files(truth, estimate)?;
     println!(
         "samples {}\nrms_deg {:.4}\nmax_deg {:.4}\nheading_offset_deg {:.4}",
         e.samples,
@@ -432,23 +311,14 @@ fn imu_error(args: &[String]) -> Result<()> {
         e.max_rad.to_degrees(),
         e.heading_offset_rad.to_degrees()
     );
-    Ok(())
-}
-
-/// Quintic (minimum-jerk) blend s(τ), ṡ, s̈ for τ = t/T ∈ [0, 1].
-fn min_jerk(t: f64, duration: f64) -> (f64, f64, f64) {
-    let tau = (t / duration).clamp(0.0, 1.0);
-    let s = tau.powi(3) * (10.0 - 15.0 * tau + 6.0 * tau * tau);
-    let ds = 30.0 * tau * tau * (1.0 - tau).powi(2) / duration;
-    let dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration);
-    (s, ds, dds)
+    Ok(ExitCode::SUCCESS)
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
-fn demo(urdf: &str) -> Result<()> {
+fn demo(urdf: &Path) -> Result<()> {
     let ts = 0.01;
     let model = RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm())?;
     let limits = model.limits().to_vec();
@@ -457,7 +327,14 @@ fn demo(urdf: &str) -> Result<()> {
     let start = *Kinematics::new(&model, &q)?.x_be();
     let reach = Vector3::new(0.25, -0.05, 0.20); // toward a bunch: forward and up
     let duration = 2.5;
-
+    let segment = Segment {
+        from: start,
+        to: Isometry3::from_parts(
+            Translation3::from(start.translation.vector + reach),
+            start.rotation,
+        ),
+        duration_s: duration,
+    };
     println!(
         "vinebench controller demo — {} ({} DoF chain {} → {})",
         model.robot_name(),
@@ -474,16 +351,8 @@ fn demo(urdf: &str) -> Result<()> {
     let zero = Wrench::zeros();
     let mut last = (start, Twist::zeros());
     for k in 0..=((duration + 0.5) / ts) as usize {
-        let (s, ds, dds) = min_jerk(k as f64 * ts, duration);
-        let pose = Isometry3::from_parts(
-            Translation3::from(start.translation.vector + reach * s),
-            start.rotation,
-        );
-        let mut twist = Twist::zeros();
-        let mut accel = Twist::zeros();
-        twist.fixed_rows_mut::<3>(0).copy_from(&(reach * ds));
-        accel.fixed_rows_mut::<3>(0).copy_from(&(reach * dds));
-        let reference = Reference { pose, twist, accel };
+        let reference = segment.sample(k as f64 * ts);
+        let twist = reference.twist;
         let t0 = Instant::now();
         let out = ctl.tick(
             &q,

@@ -21,6 +21,35 @@ pub struct OutputPaths {
     pub figures: Option<PathBuf>,
 }
 
+impl OutputPaths {
+    /// Creates the folder of every output (the figures' folder, the recording's and
+    /// the CSV's parent), or says which flag's path cannot be written, before anything
+    /// runs.
+    pub fn prepare(&self) -> Result<(), BenchError> {
+        let files = [("--rrd", &self.rrd), ("--csv", &self.csv)];
+        for (flag, path) in files.iter().filter_map(|(f, p)| p.as_ref().map(|p| (f, p))) {
+            if path.is_dir() {
+                return Err(BenchError::output(
+                    path,
+                    format!("{flag}: is a folder, not a file"),
+                ));
+            }
+            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                create_folder(parent, flag)?;
+            }
+        }
+        if let Some(dir) = &self.figures {
+            create_folder(dir, "--figures")?;
+        }
+        Ok(())
+    }
+}
+
+fn create_folder(dir: &Path, flag: &str) -> Result<(), BenchError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| BenchError::output(dir, format!("{flag}: cannot create the folder: {e}")))
+}
+
 /// The outputs of one run, fed tick by tick.
 pub struct RunOutputs {
     recorder: Option<Recorder>,
@@ -38,6 +67,7 @@ impl RunOutputs {
         scenario: &Scenario,
         scenario_path: &Path,
     ) -> Result<Self, BenchError> {
+        paths.prepare()?;
         let csv = match &paths.csv {
             Some(p) => Some(TickCsv::create(
                 p,
@@ -48,11 +78,15 @@ impl RunOutputs {
         };
         let figure = match &paths.figures {
             Some(dir) => {
-                std::fs::create_dir_all(dir)
-                    .map_err(|e| BenchError::output(dir, format!("cannot create: {e}")))?;
-                let stem = scenario_path
-                    .file_stem()
-                    .map_or_else(|| "run".into(), |s| s.to_os_string());
+                // The scenario file and the robot: runs of one scenario file on two
+                // robots, or of two files of one name, do not overwrite each other.
+                let stem = format!(
+                    "{}-{}",
+                    scenario_path
+                        .file_stem()
+                        .map_or_else(|| "run".into(), |s| s.to_string_lossy()),
+                    sim.model().robot_name()
+                );
                 Some((
                     FigureData::new(
                         scenario.meta.name.clone(),

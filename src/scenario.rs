@@ -200,17 +200,15 @@ impl Scenario {
     /// Parses and validates scenario text; `path` names it in errors and anchors
     /// relative paths.
     pub fn parse(text: &str, path: &Path) -> Result<Self, BenchError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| BenchError::scenario(path, e))?;
+        let file: ScenarioFile =
+            toml::from_str(text).map_err(|e| every_parse_error(text, path, e))?;
         Self::from_file(file, path)
     }
 
     /// Validates a parsed file; `path` names it in errors and anchors relative paths.
     pub fn from_file(file: ScenarioFile, path: &Path) -> Result<Self, BenchError> {
-        let in_file = |e: ParamError| BenchError::scenario(path, e);
         let scene = scene_of(&file, path)?;
-        scene
-            .validate()
-            .map_err(|e| BenchError::scenario(path, e))?;
+        let scene_error = scene.validate().err();
         let mut controller = file.controller;
         controller.gains.ts_s = scene.tick_s();
         controller.camera_frame = Some(scene.robot.cameras.wrist.frame.clone());
@@ -228,7 +226,20 @@ impl Scenario {
         c.nested("recording", file.recording.validate());
         c.nested("judge", file.judge.validate());
         c.nested("expect", file.expect.validate());
-        c.finish().map_err(in_file)?;
+        let errors: Vec<BenchError> = scene_error
+            .map(|e| BenchError::scenario(path, e))
+            .into_iter()
+            .chain(
+                c.finish()
+                    .err()
+                    .into_iter()
+                    .flat_map(ParamError::each)
+                    .map(|e| BenchError::scenario(path, e)),
+            )
+            .collect();
+        if let Some(e) = BenchError::from_several(errors) {
+            return Err(e);
+        }
         Ok(Self {
             path: path.into(),
             meta: file.scenario,
@@ -248,6 +259,56 @@ impl Scenario {
     pub fn tick_s(&self) -> f64 {
         self.scene.tick_s()
     }
+}
+
+/// Every deserialisation error of a file that does not parse as a whole. Serde stops at
+/// the first error, so each top-level entry (and each table of an array of tables) is
+/// read again on its own as a whole file: one bad section does not hide the errors of
+/// another. A syntax error stops the reading at once and is the only error.
+fn every_parse_error(text: &str, path: &Path, whole: toml::de::Error) -> BenchError {
+    use toml::de::{DeArray, DeTable, DeValue, Deserializer};
+    use toml::Spanned;
+    let Ok(root) = DeTable::parse(text) else {
+        return BenchError::scenario(path, whole);
+    };
+    let document = root.span();
+    // The error of a file holding only `key = value`; every key but `scenario` has a
+    // default, so its absence is no error of this entry.
+    let alone = |key: &Spanned<toml::de::DeString<'_>>, value: Spanned<DeValue<'_>>| {
+        let mut table = DeTable::new();
+        table.insert(key.clone(), value);
+        ScenarioFile::deserialize(Deserializer::from(Spanned::new(document.clone(), table)))
+            .err()
+            .filter(|e| e.message() != "missing field `scenario`")
+    };
+    let mut found = vec![whole];
+    for (key, value) in root.get_ref() {
+        match value.get_ref() {
+            DeValue::Array(items) if items.len() > 1 => {
+                for item in items {
+                    let one: DeArray<'_> = std::iter::once(item.clone()).collect();
+                    found.extend(alone(key, Spanned::new(value.span(), DeValue::Array(one))));
+                }
+            }
+            _ => found.extend(alone(key, value.clone())),
+        }
+    }
+    let mut seen = Vec::new();
+    found.retain(|e| {
+        let id = (e.message().to_string(), e.span());
+        let new = !seen.contains(&id);
+        seen.push(id);
+        new
+    });
+    found.sort_by_key(|e| e.span().map_or(0, |s| s.start));
+    let errors = found
+        .into_iter()
+        .map(|mut e| {
+            e.set_input(Some(text));
+            BenchError::scenario(path, e)
+        })
+        .collect();
+    BenchError::from_several(errors).unwrap_or_else(|| BenchError::scenario(path, "cannot parse"))
 }
 
 fn validate_meta(meta: &ScenarioMeta) -> Result<(), ParamError> {

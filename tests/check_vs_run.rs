@@ -153,7 +153,7 @@ fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).to_string()
 }
 
-/// The error message after the verb's prefix ("error " for check, "Error: " for run).
+/// The error message after the prefix every verb writes ("error: ").
 fn message<'a>(text: &'a str, prefix: &str) -> &'a str {
     text.lines()
         .find_map(|l| l.strip_prefix(prefix))
@@ -174,8 +174,8 @@ fn check_fails_exactly_when_run_fails_before_the_first_tick() {
         assert!(!check.status.success(), "{name}: check accepted it");
         assert!(!run.status.success(), "{name}: run accepted it");
         for (verb, text, prefix) in [
-            ("check", &check_err, "error "),
-            ("run", &run_err, "Error: "),
+            ("check", &check_err, "error: "),
+            ("run", &run_err, "error: "),
         ] {
             assert!(
                 !text.contains("panicked"),
@@ -197,7 +197,15 @@ fn check_fails_exactly_when_run_fails_before_the_first_tick() {
             "{name}: run failed while running: {run_err}"
         );
         assert!(run.stdout.is_empty(), "{name}: run printed a summary");
-        eprintln!("{name}: {}", message(&check_err, "error "));
+        // One error format: run's errors are check's, word for word.
+        let errors = |text: &str| -> Vec<String> {
+            text.lines()
+                .filter(|l| l.starts_with("error: "))
+                .map(String::from)
+                .collect()
+        };
+        assert_eq!(errors(&check_err), errors(&run_err), "{name}");
+        eprintln!("{name}: {}", message(&check_err, "error: "));
     }
     let good = dir.join("good.toml");
     std::fs::write(&good, header(0.3)).unwrap();

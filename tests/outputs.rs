@@ -82,6 +82,9 @@ fn check_figures(file: &str, modes: &str) {
         .unwrap()
         .to_string_lossy()
         .to_string();
+    // Named after the scenario file and the robot, so that runs on two robots of one
+    // scenario file keep both figures.
+    let stem = format!("{stem}-vinebench_dual_arm");
     let png = std::fs::read(dir.join("figures").join(format!("{stem}.png"))).unwrap();
     assert_eq!(png_size(&png), SIZE_PX);
     let svg = std::fs::read_to_string(dir.join("figures").join(format!("{stem}.svg"))).unwrap();

@@ -1,10 +1,12 @@
 //! Range checks of parameter structs, naming the offending key.
 //!
 //! Every parameter struct that a scenario file can set has a `validate()` that runs a
-//! [`Checker`] over its fields and returns the first problem as a [`ParamError`] whose
-//! `key` is the field's path inside the struct (`gains.k_d[1]`, `hqp.tolerance`). The
-//! caller prefixes the path of the struct in the file (`controller.`), so a message
-//! reads `key `controller.gains.k_d[1]`: -1 must be a finite number ≥ 0`.
+//! [`Checker`] over its fields and returns its problems as a [`ParamError`] whose
+//! `key` is the field's path inside the struct (`gains.k_d[1]`, `hqp.tolerance`); the
+//! first problem leads and the others follow in [`ParamError::more`], so a file with
+//! three bad values hears of all three. The caller prefixes the path of the struct in
+//! the file (`controller.`), so a message reads `key `controller.gains.k_d[1]`: -1
+//! must be a finite number ≥ 0`.
 
 use std::fmt;
 
@@ -15,46 +17,67 @@ pub struct ParamError {
     pub key: String,
     /// What is wrong with its value.
     pub problem: String,
+    /// The further problems the same check found, each with its own key (none: this
+    /// one only).
+    pub more: Vec<ParamError>,
 }
 
 impl ParamError {
-    /// The same error with `prefix.` in front of the key.
+    /// One problem of `key`.
+    pub fn new(key: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            problem: problem.into(),
+            more: Vec::new(),
+        }
+    }
+
+    /// The same errors with `prefix.` in front of each key.
     pub fn within(mut self, prefix: &str) -> Self {
         self.key = match (prefix.is_empty(), self.key.is_empty()) {
             (true, _) => self.key,
             (false, true) => prefix.to_string(),
             (false, false) => format!("{prefix}.{}", self.key),
         };
+        self.more = self.more.into_iter().map(|e| e.within(prefix)).collect();
         self
+    }
+
+    /// This problem and each further one on its own (none has `more`).
+    pub fn each(mut self) -> Vec<ParamError> {
+        let more = std::mem::take(&mut self.more);
+        std::iter::once(self)
+            .chain(more.into_iter().flat_map(ParamError::each))
+            .collect()
     }
 
     /// A controller error as a parameter error: an invalid parameter keeps its name as
     /// the key; anything else keeps its message under an empty key.
     pub fn from_controller(e: crate::ControllerError) -> Self {
         match e {
-            crate::ControllerError::InvalidParameter { name, problem } => {
-                Self { key: name, problem }
-            }
-            other => Self {
-                key: String::new(),
-                problem: other.to_string(),
-            },
+            crate::ControllerError::InvalidParameter { name, problem } => Self::new(name, problem),
+            other => Self::new("", other.to_string()),
         }
     }
 }
 
 impl fmt::Display for ParamError {
+    /// The first problem; each further one on a line of its own.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "key `{}`: {}", self.key, self.problem)
+        write!(f, "key `{}`: {}", self.key, self.problem)?;
+        for e in &self.more {
+            write!(f, "\n{e}")?;
+        }
+        Ok(())
     }
 }
 
 impl std::error::Error for ParamError {}
 
-/// Collects range checks and keeps the first failure.
+/// Collects range checks and keeps every failure, in the order checked.
 #[derive(Debug, Default)]
 pub struct Checker {
-    first: Option<ParamError>,
+    failures: Vec<ParamError>,
 }
 
 impl Checker {
@@ -63,14 +86,9 @@ impl Checker {
         Self::default()
     }
 
-    /// Records a failure of `key` (only the first one is kept).
+    /// Records a failure of `key`.
     pub fn fail(&mut self, key: impl Into<String>, problem: impl Into<String>) {
-        if self.first.is_none() {
-            self.first = Some(ParamError {
-                key: key.into(),
-                problem: problem.into(),
-            });
-        }
+        self.failures.push(ParamError::new(key, problem));
     }
 
     /// Every value finite.
@@ -123,17 +141,53 @@ impl Checker {
     /// Runs a nested struct's checks under `prefix`.
     pub fn nested(&mut self, prefix: &str, result: Result<(), ParamError>) {
         if let Err(e) = result {
-            if self.first.is_none() {
-                self.first = Some(e.within(prefix));
-            }
+            self.failures.extend(e.within(prefix).each());
         }
     }
 
-    /// The first failure, if any.
+    /// Every failure, the first leading, if any.
     pub fn finish(self) -> Result<(), ParamError> {
-        match self.first {
-            Some(e) => Err(e),
+        let mut failures = self.failures.into_iter();
+        match failures.next() {
+            Some(mut first) => {
+                first.more = failures.collect();
+                Err(first)
+            }
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checker keeps every failure in the order checked, nested ones under their
+    /// prefix, and `each` gives them one by one.
+    #[test]
+    fn every_failure_is_kept_in_order_with_its_full_key() {
+        let mut inner = Checker::new();
+        inner.positive("a_s", -1.0);
+        inner.within("b", 2.0, 0.0, 1.0);
+        let mut outer = Checker::new();
+        outer.non_negative("x", f64::NAN);
+        outer.nested("inner", inner.finish());
+        outer.positive("fine", 1.0);
+        outer.at_least("n", 0, 1);
+        let keys: Vec<String> = outer
+            .finish()
+            .expect_err("four failures")
+            .within("top")
+            .each()
+            .into_iter()
+            .map(|e| e.key)
+            .collect();
+        assert_eq!(keys, ["top.x", "top.inner.a_s", "top.inner.b", "top.n"]);
+        assert!(Checker::new().finish().is_ok());
+        let two = ParamError {
+            more: vec![ParamError::new("b", "too big")],
+            ..ParamError::new("a", "too small")
+        };
+        assert_eq!(two.to_string(), "key `a`: too small\nkey `b`: too big");
     }
 }

@@ -49,7 +49,7 @@ impl Segment {
     /// The reference at time `t` from the segment's start (held at the ends).
     pub fn sample(&self, t: f64) -> Reference {
         let tau = (t / self.duration_s).clamp(0.0, 1.0);
-        let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+        let s = min_jerk(tau);
         let (ds, dds) = if (0.0..1.0).contains(&tau) {
             let ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / self.duration_s;
             let dds =
@@ -78,6 +78,12 @@ impl Segment {
     pub fn finished(&self, t: f64) -> bool {
         t >= self.duration_s
     }
+}
+
+/// The minimum-jerk blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1] (clamped outside).
+pub fn min_jerk(tau: f64) -> f64 {
+    let tau = tau.clamp(0.0, 1.0);
+    tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 }
 
 fn stack(linear: &Vector3<f64>, angular: &Vector3<f64>) -> Twist {

@@ -171,11 +171,8 @@ impl HandScript {
 /// keyframe times strictly increase (s).
 pub const KEYFRAME_GAP_S: f64 = 1e-3;
 
-/// Minimum-jerk blend 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1].
-pub(crate) fn min_jerk(tau: f64) -> f64 {
-    let t = tau.clamp(0.0, 1.0);
-    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
-}
+/// The operator's reaches blend with the robot's own minimum-jerk law.
+pub(crate) use vinebench_controller::trajectory::min_jerk;
 
 /// The state of one simulated IMU: biases, calibration errors and noise stream.
 #[derive(Debug, Clone)]

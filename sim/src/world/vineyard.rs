@@ -890,10 +890,10 @@ fn check_clear_of_robot(
             other.shape(),
         );
         if hit.is_ok_and(|h| h.intersecting) {
-            return Err(SimError::Param(ParamError {
-                key: field.into(),
-                problem: "the bunch is inside the robot".into(),
-            }));
+            return Err(SimError::Param(ParamError::new(
+                field,
+                "the bunch is inside the robot",
+            )));
         }
     }
     Ok(())
