@@ -84,10 +84,10 @@ fn check_figures(file: &str, modes: &str) {
         .to_string();
     // Named after the scenario file and the robot, so that runs on two robots of one
     // scenario file keep both figures.
-    let stem = format!("{stem}-vinebench_dual_arm");
-    let png = std::fs::read(dir.join("figures").join(format!("{stem}.png"))).unwrap();
+    let figure = format!("{stem}-vinebench_dual_arm");
+    let png = std::fs::read(dir.join("figures").join(format!("{figure}.png"))).unwrap();
     assert_eq!(png_size(&png), SIZE_PX);
-    let svg = std::fs::read_to_string(dir.join("figures").join(format!("{stem}.svg"))).unwrap();
+    let svg = std::fs::read_to_string(dir.join("figures").join(format!("{figure}.svg"))).unwrap();
     assert!(svg.starts_with("<svg"), "an SVG document");
     assert!(
         svg.contains(&format!("width=\"{}\"", SIZE_PX.0))
