@@ -23,7 +23,7 @@ const USAGE: &str =
     "usage: vinebench run SCENARIO.toml [--seed N] [--rrd PATH] [--figures DIR] [--csv PATH]
        vinebench figures RUN.rrd... --out DIR
        vinebench campaign CAMPAIGN.toml [--trials N] [--jobs J] [--shard K/N] [--out DIR]
-       vinebench campaign CAMPAIGN.toml --materialize K
+       vinebench campaign CAMPAIGN.toml --materialize K [--from DIR | --trials N]
        vinebench campaign merge DIR... --out DIR
        vinebench check SCENARIO.toml...
        vinebench defaults
@@ -43,7 +43,9 @@ const USAGE: &str =
             --trials per grid cell; results in DIR (default campaign-out/<name>):
             trials.csv, timings.csv, report.md, figures. --shard K/N (or Slurm's
             SLURM_ARRAY_TASK_ID/COUNT) runs trials K, K+N, ...; merge joins shards.
-            --materialize K prints trial K as a scenario file
+            Exit status 1 if a trial errored or broke an invariant.
+            --materialize K prints trial K as a scenario file; its grid cell needs
+            the run's trials per cell: --from DIR (the run's results) or --trials N
   check     validate scenario files: everything `run` does before the first tick
             (parameters, URDF and meshes, chain and frames, the world)
   defaults  print a scenario with every key at its default, each with a comment
@@ -220,6 +222,9 @@ fn campaign_merge(args: &[String]) -> Result<()> {
     let (campaign, rows) = campaign_run::merge(&dirs, &out)?;
     print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
     eprintln!("merged {} trials into {}", rows.len(), out.display());
+    if vinebench::campaign::report::Problems::of(&rows).any() {
+        std::process::exit(1);
+    }
     Ok(())
 }
 
@@ -236,6 +241,7 @@ fn campaign(args: &[String]) -> Result<()> {
         .context(format!("campaign needs a campaign file\n{USAGE}"))?;
     let mut campaign = Campaign::load(Path::new(path))?;
     let (mut jobs, mut shard, mut out, mut materialize) = (None, None, None, None);
+    let (mut trials, mut from) = (None, None);
     let mut rest = args[1..].iter();
     while let Some(flag) = rest.next() {
         let mut value = || {
@@ -248,7 +254,8 @@ fn campaign(args: &[String]) -> Result<()> {
                 .with_context(|| format!("{what} needs a whole number"))
         };
         match flag.as_str() {
-            "--trials" => campaign = campaign.with_trials(whole(value()?, "--trials")?),
+            "--trials" => trials = Some(whole(value()?, "--trials")?),
+            "--from" => from = Some(PathBuf::from(value()?)),
             "--jobs" => jobs = Some(whole(value()?, "--jobs")?.max(1)),
             "--shard" => shard = Some(Shard::parse(value()?).map_err(anyhow::Error::msg)?),
             "--out" => out = Some(PathBuf::from(value()?)),
@@ -257,14 +264,17 @@ fn campaign(args: &[String]) -> Result<()> {
         }
     }
     if let Some(k) = materialize {
-        if k >= campaign.total() {
-            bail!(
-                "--materialize {k}: the campaign has {} trials",
-                campaign.total()
-            );
-        }
-        print!("{}", campaign.materialize(k)?);
+        print!(
+            "{}",
+            campaign_run::materialize(campaign, k, trials, from.as_deref())?
+        );
         return Ok(());
+    }
+    if from.is_some() {
+        bail!("--from DIR goes with --materialize K\n{USAGE}");
+    }
+    if let Some(t) = trials {
+        campaign = campaign.with_trials(t);
     }
     let shard = match shard {
         Some(s) => s,
@@ -305,11 +315,13 @@ fn campaign(args: &[String]) -> Result<()> {
         rows.len() as f64 / wall_s * 60.0,
         jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
     );
-    let (cells, all) = vinebench::campaign::report::stats(&campaign, &rows);
-    print!(
-        "{}",
-        vinebench::campaign::report::summary_text(&cells, &all)
-    );
+    use vinebench::campaign::report::{self, Problems};
+    let (cells, all) = report::stats(&campaign, &rows);
+    let problems = Problems::of(&rows);
+    print!("{}", report::summary_text(&cells, &all, &problems));
+    if problems.any() {
+        std::process::exit(1);
+    }
     Ok(())
 }
 

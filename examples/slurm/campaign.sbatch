@@ -5,9 +5,11 @@
 #
 # Each array task runs one shard (vinebench reads SLURM_ARRAY_TASK_ID and
 # SLURM_ARRAY_TASK_COUNT) on the CPUs Slurm gave it, into OUT/shard-<task>; the first
-# task submits `vinebench campaign merge`, which waits for the whole array
-# (afterok) and writes OUT/merged: the same trials.csv, report.md and figures one
-# machine running the whole campaign would. Extra arguments go to `vinebench campaign`
+# task submits `vinebench campaign merge`, which waits for the whole array to end
+# (afterany) and writes OUT/merged: the same trials.csv, report.md and figures one
+# machine running the whole campaign would. A shard whose trials errored or broke an
+# invariant still writes its results and exits 1, and so does the merge of it; a
+# shard that wrote nothing makes the merge fail, naming the missing trials. Extra arguments go to `vinebench campaign`
 # (e.g. --trials 20). The binary is $VINEBENCH, or `vinebench` on the PATH; OUT must be
 # on a filesystem every node sees.
 #SBATCH --job-name=vinebench-campaign
@@ -20,15 +22,16 @@ out="$2"
 shift 2
 bin="${VINEBENCH:-vinebench}"
 
-"$bin" campaign "$campaign" "$@" --jobs "${SLURM_CPUS_PER_TASK:-1}" \
-  --out "$out/shard-$SLURM_ARRAY_TASK_ID"
-
+# Submitted before this task's shard runs, so that its exit status cannot stop it.
 if [ "$SLURM_ARRAY_TASK_ID" = "${SLURM_ARRAY_TASK_MIN:-0}" ]; then
   shards=""
   for k in $(seq "${SLURM_ARRAY_TASK_MIN:-0}" "${SLURM_ARRAY_TASK_MAX}"); do
     shards="$shards $out/shard-$k"
   done
-  sbatch --job-name=vinebench-merge --dependency="afterok:$SLURM_ARRAY_JOB_ID" \
+  sbatch --job-name=vinebench-merge --dependency="afterany:$SLURM_ARRAY_JOB_ID" \
     --output="$out/merge.out" \
     --wrap "$bin campaign merge $shards --out $out/merged"
 fi
+
+exec "$bin" campaign "$campaign" "$@" --jobs "${SLURM_CPUS_PER_TASK:-1}" \
+  --out "$out/shard-$SLURM_ARRAY_TASK_ID"

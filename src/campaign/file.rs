@@ -153,8 +153,13 @@ impl CampaignFile {
     pub fn load(path: &Path) -> Result<Self, BenchError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| BenchError::scenario(path, format!("cannot read: {e}")))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and checks campaign text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, BenchError> {
         let file: CampaignFile =
-            toml::from_str(&text).map_err(|e| BenchError::scenario(path, e))?;
+            toml::from_str(text).map_err(|e| BenchError::scenario(path, e))?;
         file.check().map_err(|m| BenchError::scenario(path, m))?;
         Ok(file)
     }

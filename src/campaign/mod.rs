@@ -2,13 +2,16 @@
 //!
 //! A campaign file ([`file`]) names a base scenario, random parameters and grid axes
 //! over scenario key paths ([`keys`]). Trial k's concrete scenario is a pure function
-//! of (campaign, k) ([`sample`]): its grid cell is k / trials, its draws come from a
-//! generator seeded by (seed, k) alone. Trials run in parallel ([`run`]), each a row of
+//! of the campaign file, its base scenario, the trials per grid cell and k
+//! ([`sample`]): its grid cell is k / trials per cell, its draws come from a generator
+//! seeded by (seed, k) alone. Before any trial, every key and value is tried against the
+//! scenario format ([`check`]): a typo is an error at its line in the campaign file. Trials run in parallel ([`run`]), each a row of
 //! `trials.csv` ([`row`]); [`report`] turns rows into statistics per grid cell (success
 //! with a Wilson 95 % interval, the mode mix, human time, queries, failure reasons) and
 //! [`plots`] into figures. Shards (`--shard K/N`, Slurm job arrays) run trials K, K+N,
 //! …; `campaign merge` joins them into the same files a single run writes.
 
+pub mod check;
 pub mod file;
 pub mod keys;
 pub mod plots;
@@ -39,6 +42,18 @@ pub struct Campaign {
     base: Table,
     random_keys: Vec<KeyPath>,
     grid_keys: Vec<KeyPath>,
+    campaign_hash: String,
+    base_hash: String,
+}
+
+/// FNV-1a (64 bits) of `text`, as `fnv1a64:` and 16 hex digits.
+fn content_hash(text: &str) -> String {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for byte in text.bytes() {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("fnv1a64:{hash:016x}")
 }
 
 /// One trial's concrete parameters.
@@ -55,34 +70,46 @@ pub struct Trial {
 }
 
 impl Campaign {
-    /// Loads `path` and its base scenario; every key path must apply to the base.
+    /// Loads `path` and its base scenario; every key path and value must be one the
+    /// scenario format takes ([`check`]), else an error at its line in `path`.
     pub fn load(path: &Path) -> Result<Self, BenchError> {
-        let file = CampaignFile::load(path)?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| BenchError::scenario(path, format!("cannot read: {e}")))?;
+        let file = CampaignFile::parse(&text, path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let base_path = dir.join(&file.campaign.base);
-        let text = std::fs::read_to_string(&base_path).map_err(|e| {
+        let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
             BenchError::scenario(path, format!("campaign.base: {}: {e}", base_path.display()))
         })?;
-        let base: Table = toml::from_str(&text).map_err(|e| BenchError::scenario(&base_path, e))?;
+        let base: Table =
+            toml::from_str(&base_text).map_err(|e| BenchError::scenario(&base_path, e))?;
         // The base itself must be a valid scenario.
-        Scenario::parse(&text, &base_path)?;
-        let parse = |key: &str| KeyPath::parse(key).expect("checked by CampaignFile::load");
+        Scenario::parse(&base_text, &base_path)?;
+        let parse = |key: &str| KeyPath::parse(key).map_err(|e| BenchError::scenario(path, e));
         let campaign = Self {
             path: path.to_path_buf(),
-            random_keys: file.random.iter().map(|r| parse(&r.key)).collect(),
-            grid_keys: file.grid.iter().map(|g| parse(&g.key)).collect(),
+            random_keys: file.random.iter().map(|r| parse(&r.key)).collect::<Result<_, _>>()?,
+            grid_keys: file.grid.iter().map(|g| parse(&g.key)).collect::<Result<_, _>>()?,
             file,
             base_path,
             base,
+            campaign_hash: content_hash(&text),
+            base_hash: content_hash(&base_text),
         };
-        // Every key must land somewhere in the base (an array element it lacks, a
-        // value where a table is, … is named here, not in a trial).
-        for k in 0..campaign.cells() {
-            campaign
-                .table(&campaign.trial(k * campaign.file.campaign.trials))
-                .map_err(|m| BenchError::scenario(path, m))?;
-        }
+        check::against_scenario_format(&campaign, &text)?;
         Ok(campaign)
+    }
+
+    /// A hash of the campaign file's content (FNV-1a, 64 bits, as hex): with
+    /// [`Campaign::base_hash`] and the trials per cell it identifies every trial's
+    /// scenario; results directories record it.
+    pub fn campaign_hash(&self) -> String {
+        self.campaign_hash.clone()
+    }
+
+    /// A hash of the base scenario file's content, like [`Campaign::campaign_hash`].
+    pub fn base_hash(&self) -> String {
+        self.base_hash.clone()
     }
 
     /// Grid cells (1 without a grid).
@@ -149,14 +176,22 @@ impl Campaign {
 
     /// The trial's scenario as a TOML table (the base with the trial's values).
     pub fn table(&self, trial: &Trial) -> Result<Table, String> {
+        self.table_or_key(trial).map_err(|(_, m)| m)
+    }
+
+    /// [`Campaign::table`], its error with the index of the key that failed (grid
+    /// keys, then random keys, as in [`Trial::params`]).
+    fn table_or_key(&self, trial: &Trial) -> Result<Table, (usize, String)> {
         let mut table = self.base.clone();
         let keys = self.grid_keys.iter().chain(&self.random_keys);
-        for (key, (_, value)) in keys.zip(&trial.params) {
-            key.set(&mut table, value.clone())?;
+        for (i, (key, (_, value))) in keys.zip(&trial.params).enumerate() {
+            key.set(&mut table, value.clone()).map_err(|m| (i, m))?;
         }
-        KeyPath::parse("scenario.seed")
-            .expect("a valid path")
-            .set(&mut table, Value::Integer(trial.seed as i64))?;
+        let seed = Value::Integer(trial.seed as i64);
+        // `scenario` is a table of every valid base: the seed always lands.
+        if let Some(Value::Table(meta)) = table.get_mut("scenario") {
+            meta.insert("seed".into(), seed);
+        }
         Ok(table)
     }
 
@@ -168,11 +203,20 @@ impl Campaign {
             .table(&trial)
             .map_err(|m| BenchError::scenario(&self.path, m))?;
         let body = toml::to_string(&table).map_err(|e| BenchError::scenario(&self.path, e))?;
+        let cells = if self.cells() > 1 {
+            format!(
+                "grid cell {} of {} ({} trial(s) per cell)",
+                trial.cell,
+                self.cells(),
+                self.file.campaign.trials
+            )
+        } else {
+            "one grid cell".into()
+        };
         let mut header = format!(
-            "# Trial {index} of campaign {} ({}), grid cell {}, from {}.\n",
+            "# Trial {index} of campaign {} ({}), {cells}, from {}.\n",
             self.file.campaign.name,
             self.path.display(),
-            trial.cell,
             self.base_path.display()
         );
         for (k, v) in &trial.params {

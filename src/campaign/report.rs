@@ -61,8 +61,105 @@ pub struct CellStats {
     pub human_p90_s: f64,
     /// Trials per number of wrist queries.
     pub queries: BTreeMap<u32, usize>,
-    /// Failure reasons (numbers replaced by `#`), most frequent first.
-    pub reasons: Vec<(String, usize)>,
+    /// Failure reasons grouped by their text with numbers masked, most frequent
+    /// first.
+    pub reasons: Vec<ReasonGroup>,
+}
+
+/// Failure reasons that differ only in their numbers, and the first of them as it was.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReasonGroup {
+    /// The reason with every number replaced by `#` (what groups).
+    pub pattern: String,
+    /// Trials with a reason of this pattern.
+    pub count: usize,
+    /// The lowest-numbered such trial.
+    pub example_trial: usize,
+    /// Its reason, numbers kept.
+    pub example: String,
+}
+
+impl ReasonGroup {
+    /// `k× pattern — e.g. trial t: example` (the pattern alone when it is the example).
+    pub fn text(&self) -> String {
+        if self.pattern == self.example {
+            format!("{}× {} (e.g. trial {})", self.count, self.example, self.example_trial)
+        } else {
+            format!(
+                "{}× {} — e.g. trial {}: {}",
+                self.count, self.pattern, self.example_trial, self.example
+            )
+        }
+    }
+}
+
+/// Groups the reasons of `rows` (in trial order) by [`generalise`], most frequent
+/// first, each with its first trial's reason as the example.
+fn group_reasons(rows: &[&TrialRow]) -> Vec<ReasonGroup> {
+    let mut groups: BTreeMap<String, ReasonGroup> = BTreeMap::new();
+    for r in rows.iter().filter(|r| !r.reason.is_empty()) {
+        let pattern = generalise(&r.reason);
+        let group = groups.entry(pattern.clone()).or_insert_with(|| ReasonGroup {
+            pattern,
+            count: 0,
+            example_trial: r.trial,
+            example: r.reason.clone(),
+        });
+        group.count += 1;
+        // Rows come in trial order from a run and from a merge; keep the lowest anyway.
+        if r.trial < group.example_trial {
+            group.example_trial = r.trial;
+            group.example = r.reason.clone();
+        }
+    }
+    let mut groups: Vec<ReasonGroup> = groups.into_values().collect();
+    groups.sort_by(|a, b| b.count.cmp(&a.count).then_with(|| a.pattern.cmp(&b.pattern)));
+    groups
+}
+
+/// The trials whose results are not to be trusted as outcomes: they errored (could not
+/// run, or panicked) or broke one of the judge's invariants. A trial that ran clean
+/// but did not harvest (given up, missed) is an outcome, counted in the statistics,
+/// not a problem; campaigns do not evaluate the base scenario's `[expect]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Problems {
+    /// Trials looked at.
+    pub trials: usize,
+    /// Trials that errored or panicked.
+    pub errored: usize,
+    /// Trials that ran but broke at least one invariant.
+    pub broke_invariants: usize,
+}
+
+impl Problems {
+    /// The problems among `rows`.
+    pub fn of(rows: &[TrialRow]) -> Self {
+        Self {
+            trials: rows.len(),
+            errored: rows.iter().filter(|r| r.errored()).count(),
+            broke_invariants: rows.iter().filter(|r| r.invariant_breaks > 0).count(),
+        }
+    }
+
+    /// Whether any trial errored or broke an invariant (the campaign then exits 1).
+    pub fn any(&self) -> bool {
+        self.errored + self.broke_invariants > 0
+    }
+
+    /// One line: how many trials errored and how many broke invariants.
+    pub fn line(&self) -> String {
+        if self.any() {
+            format!(
+                "problems: {} of {} trial(s) errored, {} broke an invariant",
+                self.errored, self.trials, self.broke_invariants
+            )
+        } else {
+            format!(
+                "problems: none (of {} trial(s), none errored or broke an invariant)",
+                self.trials
+            )
+        }
+    }
 }
 
 impl CellStats {
@@ -80,12 +177,7 @@ impl CellStats {
         for r in rows {
             *queries.entry(r.queries).or_insert(0) += 1;
         }
-        let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
-        for r in rows.iter().filter(|r| !r.reason.is_empty()) {
-            *reasons.entry(generalise(&r.reason)).or_insert(0) += 1;
-        }
-        let mut reasons: Vec<(String, usize)> = reasons.into_iter().collect();
-        reasons.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+        let reasons = group_reasons(rows);
         Self {
             cell,
             label,
@@ -173,6 +265,12 @@ pub fn cell_label(campaign: &Campaign, cell: usize) -> (String, Option<f64>) {
     (label, x)
 }
 
+/// `text` with its first letter upper-case.
+fn capitalised(text: &str) -> String {
+    let mut chars = text.chars();
+    chars.next().map_or_else(String::new, |c| c.to_uppercase().chain(chars).collect())
+}
+
 /// `k` of `n` in percent (0 when n = 0).
 pub fn percent(k: usize, n: usize) -> f64 {
     if n == 0 {
@@ -182,8 +280,9 @@ pub fn percent(k: usize, n: usize) -> f64 {
     }
 }
 
-/// The short text printed at the end of a campaign: one line per cell and the total.
-pub fn summary_text(cells: &[CellStats], all: &CellStats) -> String {
+/// The short text printed at the end of a campaign: one line per cell, the total, the
+/// most frequent failure and the [`Problems`] line.
+pub fn summary_text(cells: &[CellStats], all: &CellStats, problems: &Problems) -> String {
     let mut out = String::new();
     let line = |s: &CellStats| {
         let [success, lo, hi, a, at, atg, failed] = s.percentages();
@@ -198,14 +297,20 @@ pub fn summary_text(cells: &[CellStats], all: &CellStats) -> String {
         }
     }
     let _ = writeln!(out, "{}", line(all));
-    if let Some((reason, k)) = all.reasons.first() {
-        let _ = writeln!(out, "most frequent failure ({k}×): {reason}");
+    if let Some(group) = all.reasons.first() {
+        let _ = writeln!(out, "most frequent failure: {}", group.text());
     }
+    let _ = writeln!(out, "{}", problems.line());
     out
 }
 
 /// `report.md`.
-pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> String {
+pub fn markdown(
+    campaign: &Campaign,
+    cells: &[CellStats],
+    all: &CellStats,
+    problems: &Problems,
+) -> String {
     let c = &campaign.file.campaign;
     let mut out = String::new();
     let _ = writeln!(out, "# Campaign: {}\n", c.name);
@@ -225,6 +330,7 @@ pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> St
         out,
         "A trial succeeds when every bunch is harvested and every invariant holds. Intervals are Wilson 95 %. Human time is T + G per trial.\n"
     );
+    let _ = writeln!(out, "{}\n", capitalised(&problems.line()));
     let _ = writeln!(
         out,
         "| cell | n | success | 95 % interval | A only | A+T | A+T+G | failed | human median (s) | human p90 (s) |"
@@ -259,16 +365,25 @@ pub fn markdown(campaign: &Campaign, cells: &[CellStats], all: &CellStats) -> St
             .map(|(q, k)| format!("{q}: {k}"))
             .collect::<Vec<_>>()
             .join(", ");
+        let hist = if hist.is_empty() { "none".into() } else { hist };
         let _ = writeln!(out, "| {} | {hist} |", s.label);
     }
     let _ = writeln!(out, "\n## Failure reasons, most frequent first\n");
+    if all.reasons.is_empty() {
+        let _ = writeln!(out, "None: every trial succeeded.\n");
+    } else {
+        let _ = writeln!(
+            out,
+            "Reasons that differ only in their numbers are one group (numbers shown as `#`), with its first trial's reason as it was.\n"
+        );
+    }
     for s in per_cell.iter().chain(std::iter::once(all)) {
         if s.reasons.is_empty() {
             continue;
         }
         let _ = writeln!(out, "**{}**\n", s.label);
-        for (reason, k) in &s.reasons {
-            let _ = writeln!(out, "- {k}× {reason}");
+        for group in &s.reasons {
+            let _ = writeln!(out, "- {}", group.text());
         }
         let _ = writeln!(out);
     }
@@ -318,5 +433,31 @@ mod tests {
             generalise("given up: the TCP stopped 0.061 m short, 2 times"),
             "given up: the TCP stopped # m short, # times"
         );
+    }
+
+    #[test]
+    fn a_reason_group_shows_its_first_trial_with_its_numbers() {
+        let row = |trial: usize, reason: &str| {
+            TrialRow::failed(trial, 0, 1, Vec::new(), reason.to_string())
+        };
+        let rows = [
+            row(4, "given up: stopped 0.061 m short"),
+            row(2, "given up: stopped 0.125 m short"),
+            row(7, "error: bad key"),
+        ];
+        let refs: Vec<&TrialRow> = rows.iter().collect();
+        let groups = group_reasons(&refs);
+        assert_eq!(groups.len(), 2);
+        assert_eq!(groups[0].pattern, "given up: stopped # m short");
+        assert_eq!((groups[0].count, groups[0].example_trial), (2, 2));
+        assert_eq!(
+            groups[0].text(),
+            "2× given up: stopped # m short — e.g. trial 2: given up: stopped 0.125 m short"
+        );
+        assert_eq!(groups[1].text(), "1× error: bad key (e.g. trial 7)");
+        let problems = Problems::of(&rows);
+        assert_eq!((problems.errored, problems.broke_invariants), (1, 0));
+        assert!(problems.any());
+        assert!(problems.line().contains("1 of 3 trial(s) errored"), "{}", problems.line());
     }
 }

@@ -194,6 +194,13 @@ impl TrialRow {
         }
     }
 
+    /// Whether the trial errored: it could not run or it panicked (its reason starts
+    /// `error:` or `panic:`, as [`TrialRow::failed`] rows' do), as opposed to a run
+    /// that ended without a harvest.
+    pub fn errored(&self) -> bool {
+        self.reason.starts_with("error:") || self.reason.starts_with("panic:")
+    }
+
     /// Time in T and G, s.
     pub fn human_s(&self) -> f64 {
         self.time_s[1] + self.time_s[2]

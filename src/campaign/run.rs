@@ -108,17 +108,132 @@ pub struct RunOptions {
 }
 
 /// What a results directory holds besides the rows: the campaign and the shard, so
-/// `merge` can check its inputs belong together and rebuild the report.
+/// `merge` can check its inputs belong together and rebuild the report, and
+/// `--materialize K --from DIR` can rebuild trial K exactly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     /// The campaign file (absolute).
     pub campaign: PathBuf,
+    /// The campaign's name (empty in directories written before it was recorded).
+    #[serde(default)]
+    pub name: String,
+    /// [`Campaign::campaign_hash`] of the file it ran (absent in older directories).
+    #[serde(default)]
+    pub campaign_hash: Option<String>,
+    /// [`Campaign::base_hash`] of the base scenario it ran (absent in older directories).
+    #[serde(default)]
+    pub base_hash: Option<String>,
     /// Trials per cell it ran with.
     pub trials_per_cell: usize,
     /// Trials in the whole campaign.
     pub total: usize,
     /// The shard this directory holds (0/1 for a whole or merged run).
     pub shard: Shard,
+}
+
+impl Manifest {
+    /// The manifest of a run of `campaign` (as loaded, `--trials` applied) over `shard`.
+    pub fn of(campaign: &Campaign, shard: Shard) -> Self {
+        Self {
+            campaign: std::fs::canonicalize(&campaign.path)
+                .unwrap_or_else(|_| campaign.path.clone()),
+            name: campaign.file.campaign.name.clone(),
+            campaign_hash: Some(campaign.campaign_hash()),
+            base_hash: Some(campaign.base_hash()),
+            trials_per_cell: campaign.file.campaign.trials,
+            total: campaign.total(),
+            shard,
+        }
+    }
+
+    /// Whether the directory's run was of `campaign` as it is now: the same campaign
+    /// file and base scenario content (the file's path alone in directories without
+    /// hashes). `dir` names the directory in the error.
+    pub fn check_campaign(&self, campaign: &Campaign, dir: &Path) -> Result<(), BenchError> {
+        let now = Self::of(campaign, self.shard);
+        let same = match (&self.campaign_hash, &self.base_hash) {
+            (Some(c), Some(b)) => Some(c) == now.campaign_hash.as_ref() && Some(b) == now.base_hash.as_ref(),
+            _ => self.campaign == now.campaign,
+        };
+        if same {
+            return Ok(());
+        }
+        let what = |m: &Manifest| {
+            format!(
+                "{} (campaign {}, base scenario {})",
+                m.campaign.display(),
+                m.campaign_hash.as_deref().unwrap_or("unrecorded"),
+                m.base_hash.as_deref().unwrap_or("unrecorded")
+            )
+        };
+        Err(BenchError::output(
+            dir.join("manifest.toml"),
+            format!(
+                "this run was of campaign `{}` {}, not of {} as it is now: its trials' scenarios differ",
+                self.name,
+                what(self),
+                what(&now)
+            ),
+        ))
+    }
+}
+
+/// `--materialize K`: trial `index`'s scenario file. Its grid cell is
+/// index / trials per cell, so with several cells the trials per cell must be known:
+/// from `from` (a results directory: its manifest, checked to be of this campaign),
+/// or `trials` (`--trials`, as the run was given); with neither it is an error that
+/// names both flags. With one cell the trials per cell do not matter.
+pub fn materialize(
+    campaign: Campaign,
+    index: usize,
+    trials: Option<usize>,
+    from: Option<&Path>,
+) -> Result<String, BenchError> {
+    let path = campaign.path.clone();
+    let at = |m: String| BenchError::scenario(&path, format!("--materialize {index}: {m}"));
+    let campaign = match (from, trials) {
+        (Some(dir), _) => {
+            let manifest = read_manifest(dir)?;
+            manifest.check_campaign(&campaign, dir)?;
+            if let Some(t) = trials.filter(|&t| t != manifest.trials_per_cell) {
+                return Err(at(format!(
+                    "--trials {t}, but {} says the run had trials_per_cell = {}",
+                    dir.join("manifest.toml").display(),
+                    manifest.trials_per_cell
+                )));
+            }
+            let campaign = campaign.with_trials(manifest.trials_per_cell);
+            if index >= manifest.total {
+                return Err(at(format!(
+                    "the run in {} has {} trials",
+                    dir.display(),
+                    manifest.total
+                )));
+            }
+            campaign
+        }
+        (None, Some(t)) => {
+            let campaign = campaign.with_trials(t);
+            if index >= campaign.total() {
+                return Err(at(format!(
+                    "with --trials {t} the campaign has {} trials",
+                    campaign.total()
+                )));
+            }
+            campaign
+        }
+        (None, None) if campaign.cells() > 1 => {
+            return Err(at(format!(
+                "a trial's grid cell is its index / the trials per cell, and this campaign has {} cells: \
+                 give --from DIR (the run's results directory, whose manifest.toml records them) \
+                 or --trials N (as the run was given; the file says {})",
+                campaign.cells(),
+                campaign.file.campaign.trials
+            )));
+        }
+        (None, None) => campaign,
+    };
+    campaign.materialize(index)
 }
 
 /// One trial, start to end: its row and its wall time, s.
@@ -190,13 +305,7 @@ pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, B
     progress.finish();
     trials.commit()?;
     timings.commit()?;
-    let manifest = Manifest {
-        campaign: std::fs::canonicalize(&campaign.path).unwrap_or_else(|_| campaign.path.clone()),
-        trials_per_cell: campaign.file.campaign.trials,
-        total: campaign.total(),
-        shard: options.shard,
-    };
-    write_manifest(out, &manifest)?;
+    write_manifest(out, &Manifest::of(campaign, options.shard))?;
     write_report(campaign, out, &rows)?;
     Ok(rows)
 }
@@ -214,7 +323,8 @@ pub fn write_report(
     rows: &[TrialRow],
 ) -> Result<String, BenchError> {
     let (cells, all) = report::stats(campaign, rows);
-    let md = report::markdown(campaign, &cells, &all);
+    let problems = report::Problems::of(rows);
+    let md = report::markdown(campaign, &cells, &all, &problems);
     AtomicFile::write_all(&out.join("report.md"), md.as_bytes())?.commit()?;
     let x_desc = campaign
         .file
@@ -222,7 +332,7 @@ pub fn write_report(
         .first()
         .map_or_else(|| "cell".to_string(), |g| g.key.clone());
     plots::write(out, &campaign.file.campaign.name, &x_desc, &cells, rows)?;
-    Ok(report::summary_text(&cells, &all))
+    Ok(report::summary_text(&cells, &all, &problems))
 }
 
 /// Joins the results of shards (`dirs`) into `out`: the same `trials.csv`,
@@ -234,19 +344,24 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
         .ok_or_else(|| BenchError::output(out, "merge needs shard directories"))?;
     let manifest = read_manifest(first)?;
     let campaign = Campaign::load(&manifest.campaign)?.with_trials(manifest.trials_per_cell);
+    // The report is rebuilt from the campaign file: it must be the one the shards ran.
+    manifest.check_campaign(&campaign, first)?;
     let params = campaign.param_names().len();
     let header = TrialRow::header(&campaign.param_names());
     let mut rows: Vec<TrialRow> = Vec::new();
     let mut timings: Vec<(usize, String)> = Vec::new();
     for dir in dirs {
         let m = read_manifest(dir)?;
-        if (m.campaign.as_path(), m.trials_per_cell, m.total)
-            != (
-                manifest.campaign.as_path(),
-                manifest.trials_per_cell,
-                manifest.total,
+        let identity = |m: &Manifest| {
+            (
+                m.campaign.clone(),
+                m.campaign_hash.clone(),
+                m.base_hash.clone(),
+                m.trials_per_cell,
+                m.total,
             )
-        {
+        };
+        if identity(&m) != identity(&manifest) {
             return Err(BenchError::output(
                 dir,
                 format!("from another campaign than {}", first.display()),
