@@ -268,7 +268,11 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
         run::materialize(fresh(), 3, Some(2), None).unwrap(),
         "--trials 2 says the same"
     );
-    assert_ne!(text, fresh().materialize(3).unwrap(), "the file's 6 per cell differ");
+    assert_ne!(
+        text,
+        fresh().materialize(3).unwrap(),
+        "the file's 6 per cell differ"
+    );
     let path = root()
         .join("scenarios")
         .join(format!(".materialized-{}-from.toml", std::process::id()));
@@ -277,7 +281,10 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
     let _ = std::fs::remove_file(&path);
     let scenario = scenario.unwrap();
     assert_eq!(scenario.meta.seed, row.seed);
-    assert_eq!(format!("{}", scenario.supervisor.max_speed_m_s), row.params[0]);
+    assert_eq!(
+        format!("{}", scenario.supervisor.max_speed_m_s),
+        row.params[0]
+    );
     let attachment = scenario.scene.bunch[0].attachment_m.map(|v| format!("{v}"));
     assert_eq!(attachment.join(" "), row.params[1]);
     let summary = ClosedLoop::new(&scenario).unwrap().run(|_| {}).unwrap();
@@ -289,23 +296,39 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
         &summary,
         &scenario.judge,
     );
-    assert_eq!(alone.line(), format!("{line}\n"), "modes, outcome, every number");
+    assert_eq!(
+        alone.line(),
+        format!("{line}\n"),
+        "modes, outcome, every number"
+    );
 
     // Neither the manifest nor --trials: an error naming both flags.
-    let e = run::materialize(fresh(), 3, None, None).unwrap_err().to_string();
+    let e = run::materialize(fresh(), 3, None, None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("--from DIR") && e.contains("--trials N"), "{e}");
     let file_arg = file.display().to_string();
     let (code, stdout, stderr) = vinebench(&["campaign", &file_arg, "--materialize", "3"]);
     assert_eq!(code, Some(1), "{stdout}{stderr}");
     assert!(stderr.contains("--from DIR"), "{stderr}");
     let out_arg = out.display().to_string();
-    let (code, stdout, _) =
-        vinebench(&["campaign", &file_arg, "--materialize", "3", "--from", &out_arg]);
+    let (code, stdout, _) = vinebench(&[
+        "campaign",
+        &file_arg,
+        "--materialize",
+        "3",
+        "--from",
+        &out_arg,
+    ]);
     assert_eq!((code, stdout), (Some(0), text.clone()));
     // --trials contradicting the manifest, or a trial the run did not have.
-    let e = run::materialize(fresh(), 3, Some(6), Some(&out)).unwrap_err().to_string();
+    let e = run::materialize(fresh(), 3, Some(6), Some(&out))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("trials_per_cell = 2"), "{e}");
-    let e = run::materialize(fresh(), 4, None, Some(&out)).unwrap_err().to_string();
+    let e = run::materialize(fresh(), 4, None, Some(&out))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("has 4 trials"), "{e}");
 
     // A manifest of another campaign (here: another seed) is refused.
@@ -315,9 +338,10 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
     let base = root().join("scenarios/clear_view.toml");
     std::fs::write(
         &other,
-        read(&file)
-            .replace("seed = 11", "seed = 12")
-            .replace("\"../../scenarios/clear_view.toml\"", &format!("{:?}", base.display().to_string())),
+        read(&file).replace("seed = 11", "seed = 12").replace(
+            "\"../../scenarios/clear_view.toml\"",
+            &format!("{:?}", base.display().to_string()),
+        ),
     )
     .unwrap();
     let e = run::materialize(Campaign::load(&other).unwrap(), 3, None, Some(&out))
@@ -363,7 +387,10 @@ fn a_campaign_key_typo_is_rejected_before_any_trial_at_its_line() {
     let out_arg = out.display().to_string();
     let (code, stdout, stderr) = vinebench(&["campaign", &name, "--out", &out_arg]);
     assert_eq!(code, Some(1), "{stdout}{stderr}");
-    assert!(stderr.contains("line 8") && stderr.contains("attachement_m"), "{stderr}");
+    assert!(
+        stderr.contains("line 8") && stderr.contains("attachement_m"),
+        "{stderr}"
+    );
     assert!(!out.exists(), "nothing written");
 
     // A grid value the key's type refuses: the value's line and column.
@@ -373,14 +400,20 @@ fn a_campaign_key_typo_is_rejected_before_any_trial_at_its_line() {
     );
     let e = Campaign::load(&path2).unwrap_err().to_string();
     assert!(e.contains("line 10, column 3"), "the value's line: {e}");
-    assert!(e.contains("supervisor.max_speed_m_s") && e.contains("invalid type"), "{e}");
+    assert!(
+        e.contains("supervisor.max_speed_m_s") && e.contains("invalid type"),
+        "{e}"
+    );
     // A choice of a string for an integer key.
     let (dir3, path3) = campaign_file(
         "choice",
         "\n[[random]]\nkey = \"supervisor.max_queries\"\ndist = \"choice\"\nvalues = [2, \"three\"]\n",
     );
     let e = Campaign::load(&path3).unwrap_err().to_string();
-    assert!(e.contains("line 10, column 14") && e.contains("max_queries"), "{e}");
+    assert!(
+        e.contains("line 10, column 14") && e.contains("max_queries"),
+        "{e}"
+    );
     for d in [dir, dir2, dir3] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -400,7 +433,18 @@ fn a_campaign_with_errored_trials_exits_1_with_a_summary_line() {
     let line = "problems: 2 of 4 trial(s) errored, 0 broke an invariant";
     assert_eq!(code, Some(1), "{stdout}{stderr}");
     assert!(stdout.contains(line), "{stdout}");
-    assert!(read(&whole.join("report.md")).contains("2 of 4 trial(s) errored"));
+    let report = read(&whole.join("report.md"));
+    assert!(report.contains("2 of 4 trial(s) errored"), "{report}");
+    // The reason as trial 2's row has it, numbers and all, is in the report.
+    let csv = read(&whole.join("trials.csv"));
+    let reason = TrialRow::parse(csv.lines().nth(3).unwrap(), 1)
+        .unwrap()
+        .reason;
+    assert!(reason.contains("0 must be ≥ 1"), "{reason}");
+    assert!(
+        report.contains(&format!("e.g. trial 2: {reason}")),
+        "{report}"
+    );
     let shards: Vec<PathBuf> = (0..2)
         .map(|k| {
             let dir = out_dir(&format!("exit-shard{k}"));
@@ -409,7 +453,10 @@ fn a_campaign_with_errored_trials_exits_1_with_a_summary_line() {
             let (code, stdout, _) =
                 vinebench(&["campaign", &file, "--shard", &shard, "--out", &arg]);
             assert_eq!(code, Some(1), "shard {k}: {stdout}");
-            assert!(stdout.contains("problems: 1 of 2 trial(s) errored"), "{stdout}");
+            assert!(
+                stdout.contains("problems: 1 of 2 trial(s) errored"),
+                "{stdout}"
+            );
             dir
         })
         .collect();
@@ -421,7 +468,10 @@ fn a_campaign_with_errored_trials_exits_1_with_a_summary_line() {
     let (code, stdout, stderr) = vinebench(&args);
     assert_eq!(code, Some(1), "{stdout}{stderr}");
     assert!(stdout.contains(line), "{stdout}");
-    assert_eq!(read(&merged.join("report.md")), read(&whole.join("report.md")));
+    assert_eq!(
+        read(&merged.join("report.md")),
+        read(&whole.join("report.md"))
+    );
 
     let (dir, clean) = campaign_file(
         "clean",
@@ -460,7 +510,11 @@ fn report_reasons_keep_their_numbers_and_no_section_is_empty() {
     let row = |trial: usize, reason: &str| {
         let mut r = TrialRow::failed(trial, trial / 2, 7, vec!["4".into()], reason.into());
         r.success = reason.is_empty();
-        r.mix = if r.success { Mix::Autonomous } else { Mix::Failed };
+        r.mix = if r.success {
+            Mix::Autonomous
+        } else {
+            Mix::Failed
+        };
         r
     };
     let rows = vec![
@@ -476,7 +530,10 @@ fn report_reasons_keep_their_numbers_and_no_section_is_empty() {
         md.contains("2× given up: the TCP stopped # m short — e.g. trial 1: given up: the TCP stopped 0.061 m short"),
         "{md}"
     );
-    assert!(md.contains("e.g. trial 3: invariant: peak force 31.5 N > 30 N"), "{md}");
+    assert!(
+        md.contains("e.g. trial 3: invariant: peak force 31.5 N > 30 N"),
+        "{md}"
+    );
     assert_no_empty_section(&md);
 
     let clean: Vec<TrialRow> = (0..4).map(|k| row(k, "")).collect();

@@ -50,8 +50,7 @@ enum Fault {
 /// Tries every key and value of `campaign` (whose file's text is `text`) against the
 /// scenario format.
 pub(super) fn against_scenario_format(campaign: &Campaign, text: &str) -> Result<(), BenchError> {
-    let spans: Spans =
-        toml::from_str(text).map_err(|e| BenchError::scenario(&campaign.path, e))?;
+    let spans: Spans = toml::from_str(text).map_err(|e| BenchError::scenario(&campaign.path, e))?;
     let error = |span: Range<usize>, message: String| {
         BenchError::scenario(&campaign.path, at_span(text, span, &message))
     };
@@ -146,7 +145,12 @@ fn set_first(
 }
 
 /// Whether the scenario format takes `table` with `key` set to `value`.
-fn try_value(campaign: &Campaign, table: &Table, key: &KeyPath, value: &Value) -> Result<(), Fault> {
+fn try_value(
+    campaign: &Campaign,
+    table: &Table,
+    key: &KeyPath,
+    value: &Value,
+) -> Result<(), Fault> {
     let named = |m: &str| format!("key `{}`: {m}", key.text);
     let mut table = table.clone();
     key.set(&mut table, value.clone())

@@ -158,8 +158,7 @@ impl CampaignFile {
 
     /// Parses and checks campaign text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, BenchError> {
-        let file: CampaignFile =
-            toml::from_str(text).map_err(|e| BenchError::scenario(path, e))?;
+        let file: CampaignFile = toml::from_str(text).map_err(|e| BenchError::scenario(path, e))?;
         file.check().map_err(|m| BenchError::scenario(path, m))?;
         Ok(file)
     }

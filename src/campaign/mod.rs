@@ -88,8 +88,16 @@ impl Campaign {
         let parse = |key: &str| KeyPath::parse(key).map_err(|e| BenchError::scenario(path, e));
         let campaign = Self {
             path: path.to_path_buf(),
-            random_keys: file.random.iter().map(|r| parse(&r.key)).collect::<Result<_, _>>()?,
-            grid_keys: file.grid.iter().map(|g| parse(&g.key)).collect::<Result<_, _>>()?,
+            random_keys: file
+                .random
+                .iter()
+                .map(|r| parse(&r.key))
+                .collect::<Result<_, _>>()?,
+            grid_keys: file
+                .grid
+                .iter()
+                .map(|g| parse(&g.key))
+                .collect::<Result<_, _>>()?,
             file,
             base_path,
             base,

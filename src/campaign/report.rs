@@ -83,7 +83,10 @@ impl ReasonGroup {
     /// `k× pattern — e.g. trial t: example` (the pattern alone when it is the example).
     pub fn text(&self) -> String {
         if self.pattern == self.example {
-            format!("{}× {} (e.g. trial {})", self.count, self.example, self.example_trial)
+            format!(
+                "{}× {} (e.g. trial {})",
+                self.count, self.example, self.example_trial
+            )
         } else {
             format!(
                 "{}× {} — e.g. trial {}: {}",
@@ -99,12 +102,14 @@ fn group_reasons(rows: &[&TrialRow]) -> Vec<ReasonGroup> {
     let mut groups: BTreeMap<String, ReasonGroup> = BTreeMap::new();
     for r in rows.iter().filter(|r| !r.reason.is_empty()) {
         let pattern = generalise(&r.reason);
-        let group = groups.entry(pattern.clone()).or_insert_with(|| ReasonGroup {
-            pattern,
-            count: 0,
-            example_trial: r.trial,
-            example: r.reason.clone(),
-        });
+        let group = groups
+            .entry(pattern.clone())
+            .or_insert_with(|| ReasonGroup {
+                pattern,
+                count: 0,
+                example_trial: r.trial,
+                example: r.reason.clone(),
+            });
         group.count += 1;
         // Rows come in trial order from a run and from a merge; keep the lowest anyway.
         if r.trial < group.example_trial {
@@ -113,7 +118,11 @@ fn group_reasons(rows: &[&TrialRow]) -> Vec<ReasonGroup> {
         }
     }
     let mut groups: Vec<ReasonGroup> = groups.into_values().collect();
-    groups.sort_by(|a, b| b.count.cmp(&a.count).then_with(|| a.pattern.cmp(&b.pattern)));
+    groups.sort_by(|a, b| {
+        b.count
+            .cmp(&a.count)
+            .then_with(|| a.pattern.cmp(&b.pattern))
+    });
     groups
 }
 
@@ -268,7 +277,9 @@ pub fn cell_label(campaign: &Campaign, cell: usize) -> (String, Option<f64>) {
 /// `text` with its first letter upper-case.
 fn capitalised(text: &str) -> String {
     let mut chars = text.chars();
-    chars.next().map_or_else(String::new, |c| c.to_uppercase().chain(chars).collect())
+    chars
+        .next()
+        .map_or_else(String::new, |c| c.to_uppercase().chain(chars).collect())
 }
 
 /// `k` of `n` in percent (0 when n = 0).
@@ -458,6 +469,10 @@ mod tests {
         let problems = Problems::of(&rows);
         assert_eq!((problems.errored, problems.broke_invariants), (1, 0));
         assert!(problems.any());
-        assert!(problems.line().contains("1 of 3 trial(s) errored"), "{}", problems.line());
+        assert!(
+            problems.line().contains("1 of 3 trial(s) errored"),
+            "{}",
+            problems.line()
+        );
     }
 }

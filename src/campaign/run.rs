@@ -152,7 +152,9 @@ impl Manifest {
     pub fn check_campaign(&self, campaign: &Campaign, dir: &Path) -> Result<(), BenchError> {
         let now = Self::of(campaign, self.shard);
         let same = match (&self.campaign_hash, &self.base_hash) {
-            (Some(c), Some(b)) => Some(c) == now.campaign_hash.as_ref() && Some(b) == now.base_hash.as_ref(),
+            (Some(c), Some(b)) => {
+                Some(c) == now.campaign_hash.as_ref() && Some(b) == now.base_hash.as_ref()
+            }
             _ => self.campaign == now.campaign,
         };
         if same {
