@@ -414,7 +414,17 @@ fn a_campaign_key_typo_is_rejected_before_any_trial_at_its_line() {
         e.contains("line 10, column 14") && e.contains("max_queries"),
         "{e}"
     );
-    for d in [dir, dir2, dir3] {
+    // Floats drawn for a whole-number key the base leaves unset: at the key, with a hint.
+    let (dir4, path4) = campaign_file(
+        "float",
+        "\n[[random]]\nkey = \"supervisor.max_queries\"\ndist = \"uniform\"\nlow = 2.0\nhigh = 4.0\n",
+    );
+    let e = Campaign::load(&path4).unwrap_err().to_string();
+    assert!(
+        e.contains("line 8, column 7") && e.contains("integer = true"),
+        "{e}"
+    );
+    for d in [dir, dir2, dir3, dir4] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

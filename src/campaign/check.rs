@@ -102,6 +102,13 @@ pub(super) fn against_scenario_format(campaign: &Campaign, text: &str) -> Result
                         format!("{:?}", param.dist).to_lowercase(),
                         cell_text(value)
                     );
+                    // A whole-number key the base leaves unset draws floats.
+                    let hint = if m.contains("invalid type: floating point") && !param.integer {
+                        "; `integer = true` rounds the draws"
+                    } else {
+                        ""
+                    };
+                    let m = format!("{m}{hint}");
                     return Err(error(at.key.span(), m));
                 }
             }
