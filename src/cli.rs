@@ -4,7 +4,8 @@
 //! dispatches.
 //!
 //! Exit status: 0 done, 1 an error or a run that did not meet its `[expect]` (a `check`
-//! that found errors, a campaign with failed trials), 2 a usage error.
+//! that found errors, a campaign with a trial that errored or broke an invariant), 2 a
+//! usage error.
 
 use std::path::PathBuf;
 
@@ -156,9 +157,15 @@ pub struct CampaignArgs {
     /// campaign-out/<file name>).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Print trial K as a scenario file instead of running the campaign.
+    /// Print trial K as a scenario file instead of running the campaign. Its grid cell
+    /// depends on the trials per cell of the run it belongs to: give that run's
+    /// results (--from) or its --trials.
     #[arg(long, value_name = "K")]
     pub materialize: Option<usize>,
+    /// With --materialize: the results folder of the run the trial belongs to (its
+    /// manifest.toml gives the trials per cell and names the campaign file).
+    #[arg(long, value_name = "DIR", requires = "materialize")]
+    pub from: Option<PathBuf>,
 }
 
 /// `imu-replay`'s arguments.

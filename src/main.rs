@@ -10,6 +10,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{CommandFactory, Parser};
 use nalgebra::{DVector, Isometry3, Translation3, Vector3};
+use vinebench::campaign::report::{self, Problems};
 use vinebench::cli::{
     CampaignArgs, CampaignCommand, CampaignMerge, Cli, Command, ImuChoice, ImuReplayArgs,
     ImuSynthArgs, RunArgs,
@@ -171,7 +172,7 @@ fn campaign(command: CampaignCommand) -> Result<ExitCode> {
         let (campaign, rows) = campaign_run::merge(&shards, &out)?;
         print!("{}", campaign_run::write_report(&campaign, &out, &rows)?);
         eprintln!("merged {} trials into {}", rows.len(), out.display());
-        return Ok(ExitCode::SUCCESS);
+        return Ok(problems_status(&rows));
     }
     campaign_file(command.run)
 }
@@ -181,18 +182,15 @@ fn campaign_file(args: CampaignArgs) -> Result<ExitCode> {
     use vinebench::campaign::Campaign;
     let path = args.file.context("campaign needs a campaign file")?;
     let mut campaign = Campaign::load(&path)?;
+    if let Some(k) = args.materialize {
+        print!(
+            "{}",
+            campaign_run::materialize(campaign, k, args.trials, args.from.as_deref())?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(trials) = args.trials {
         campaign = campaign.with_trials(trials);
-    }
-    if let Some(k) = args.materialize {
-        if k >= campaign.total() {
-            anyhow::bail!(
-                "--materialize {k}: the campaign has {} trials",
-                campaign.total()
-            );
-        }
-        print!("{}", campaign.materialize(k)?);
-        return Ok(ExitCode::SUCCESS);
     }
     let shard = match &args.shard {
         Some(s) => Shard::parse(s).map_err(|e| anyhow::anyhow!("--shard: {e}"))?,
@@ -234,12 +232,22 @@ fn campaign_file(args: CampaignArgs) -> Result<ExitCode> {
         rows.len() as f64 / wall_s * 60.0,
         jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
     );
-    let (cells, all) = vinebench::campaign::report::stats(&campaign, &rows);
+    let (cells, all) = report::stats(&campaign, &rows);
     print!(
         "{}",
-        vinebench::campaign::report::summary_text(&cells, &all)
+        report::summary_text(&cells, &all, &Problems::of(&rows))
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(problems_status(&rows))
+}
+
+/// Exit status 1 when a trial errored or broke an invariant (the rows are written all
+/// the same).
+fn problems_status(rows: &[vinebench::campaign::row::TrialRow]) -> ExitCode {
+    if Problems::of(rows).any() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 /// `figures RUN.rrd... --out DIR`: the paper's figures of recorded runs.
