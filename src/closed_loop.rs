@@ -19,7 +19,7 @@ use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
 
 use crate::error::BenchError;
-use crate::judge::Summary;
+use crate::judge::{RunEnd, Summary};
 use crate::scenario::Scenario;
 
 #[doc(no_inline)]
@@ -218,6 +218,26 @@ impl ClosedLoop {
         })
     }
 
+    /// How the run stands (at its end: how it ended), for the bunches' outcomes.
+    pub fn end(&self) -> RunEnd {
+        let supervisor = self.onboard.supervisor();
+        let truth = self.truth();
+        let bunches = 0..truth.bunch_count();
+        RunEnd {
+            duration_s: self.duration_s,
+            mode: supervisor.mode(),
+            phase: supervisor.phase(),
+            target: supervisor.target_bunch(),
+            pending: supervisor.pending(),
+            known: supervisor.known_bunches(),
+            attached: bunches
+                .clone()
+                .map(|i| truth.bunch(i).is_none_or(|b| b.attached()))
+                .collect(),
+            in_container: bunches.map(|i| truth.in_container(i)).collect(),
+        }
+    }
+
     /// Runs to the end, calling `on_tick` after every tick (progress).
     pub fn run(&mut self, mut on_tick: impl FnMut(&TickRecord)) -> Result<Summary, BenchError> {
         self.run_with(|_, r| on_tick(r))
@@ -230,16 +250,17 @@ impl ClosedLoop {
     ) -> Result<Summary, BenchError> {
         let start = std::time::Instant::now();
         let bunches = self.truth().bunch_count();
-        let mut summary = Summary::new("", bunches);
-        let limits = self.model().limits().to_vec();
+        let model = self.model();
+        let mut summary = Summary::new("", bunches)
+            .with_joints(model.joint_names(), &model.coordinate_kinds());
+        let limits = model.limits().to_vec();
         let tick_s = self.plant.scene().tick_s();
         while !self.finished() {
             let record = self.step()?;
             summary.add(&record, &limits, tick_s, &self.judge);
             on_tick(self, &record);
         }
-        let truth = self.truth();
-        summary.in_container = (0..bunches).filter(|&i| truth.in_container(i)).count();
+        summary.finish(&self.end());
         summary.wall_time_s = start.elapsed().as_secs_f64();
         Ok(summary)
     }

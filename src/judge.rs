@@ -6,9 +6,9 @@
 use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
-use vinebench_controller::model::JointLimits;
+use vinebench_controller::model::{JointKind, JointLimits};
 use vinebench_controller::params::{Checker, ParamError};
-use vinebench_controller::supervisor::{Event, EventKind, Mode, Phase};
+use vinebench_controller::supervisor::{BunchId, Event, EventKind, Mode, Phase};
 
 use crate::closed_loop::TickRecord;
 
@@ -106,15 +106,70 @@ impl Expect {
     }
 }
 
-/// What became of a bunch.
+/// What became of a bunch, and why: every outcome carries its reason, taken from what
+/// the run recorded (the supervisor's events, where it was when the run ended and what
+/// it waited for, and the world's truth of where the bunch is).
 #[derive(Debug, Clone, PartialEq)]
 pub enum BunchOutcome {
-    /// Placed in the container (at this time, s).
+    /// Released over the container at this time, s, and found in it.
     Harvested(f64),
-    /// Given up (at this time, s).
-    GaveUp(f64),
-    /// Never finished.
-    Untouched,
+    /// Given up at `time_s` for the supervisor's `reason`.
+    GaveUp {
+        /// When, s.
+        time_s: f64,
+        /// The supervisor's reason.
+        reason: String,
+    },
+    /// Cut, but not in the container at the end (`reason` says what the run saw).
+    Dropped(String),
+    /// Not finished when the run ended, and why (until [`Summary::finish`]: that the
+    /// run has not ended yet).
+    Unfinished(String),
+}
+
+impl BunchOutcome {
+    /// The short outcome of the summary's table ("harvested at 12.30 s").
+    pub fn label(&self) -> String {
+        match self {
+            BunchOutcome::Harvested(t) => format!("harvested at {t:.2} s"),
+            BunchOutcome::GaveUp { time_s, .. } => format!("given up at {time_s:.2} s"),
+            BunchOutcome::Dropped(_) => "dropped".into(),
+            BunchOutcome::Unfinished(_) => "not finished".into(),
+        }
+    }
+
+    /// Why.
+    pub fn reason(&self) -> String {
+        match self {
+            BunchOutcome::Harvested(t) => {
+                format!("released over the container at {t:.2} s, found in it")
+            }
+            BunchOutcome::GaveUp { reason, .. } => format!("given up: {reason}"),
+            BunchOutcome::Dropped(reason) | BunchOutcome::Unfinished(reason) => reason.clone(),
+        }
+    }
+}
+
+/// How a run ended, as the supervisor and the world left it: what the bunches'
+/// outcomes are explained from ([`Summary::finish`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunEnd {
+    /// The scenario's duration, s.
+    pub duration_s: f64,
+    /// The supervisor's mode and phase at the end.
+    pub mode: Mode,
+    /// See `mode`.
+    pub phase: Phase,
+    /// The bunch it worked on at the end.
+    pub target: Option<BunchId>,
+    /// What it waited for at the end, in words.
+    pub pending: Option<String>,
+    /// Every bunch its head camera detected.
+    pub known: Vec<BunchId>,
+    /// Per bunch (world truth): still on its cane.
+    pub attached: Vec<bool>,
+    /// Per bunch (world truth): in the container.
+    pub in_container: Vec<bool>,
 }
 
 /// What happened while the robot worked on one bunch.
@@ -128,6 +183,80 @@ pub struct BunchReport {
     pub human_s: f64,
     /// Time worked on it, s.
     pub time_s: f64,
+}
+
+/// A joint counts as at its position limit within this of it, rad or m: twice the
+/// margin the controller keeps off the limits by default (`controller.limit_margin`,
+/// 1e-3), so a joint the controller holds at its bound counts.
+pub const AT_LIMIT_RAD_OR_M: f64 = 2e-3;
+
+/// A commanded joint speed counts as at its limit from this fraction of it on.
+pub const AT_SPEED_LIMIT: f64 = 0.99;
+
+/// One joint over the run: how close to its limits it came, how long it stayed at
+/// them, how fast it was commanded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointRecord {
+    /// URDF name (`q[i]` when the summary was not told the names).
+    pub name: String,
+    /// "rad" or "m" ("rad|m" when not told).
+    pub unit: &'static str,
+    /// Smallest distance to a position limit (negative: past it), rad or m.
+    pub closest_margin: f64,
+    /// Whether that was the upper limit.
+    pub closest_upper: bool,
+    /// When, s.
+    pub closest_at_s: f64,
+    /// Time within [`AT_LIMIT_RAD_OR_M`] of the lower and of the upper limit, s.
+    pub at_limit_s: [f64; 2],
+    /// Largest commanded |q̇| over the velocity limit, and when (s).
+    pub peak_speed_ratio: f64,
+    /// See `peak_speed_ratio`.
+    pub peak_speed_at_s: f64,
+    /// Time commanded at ≥ [`AT_SPEED_LIMIT`] of the velocity limit, s.
+    pub at_speed_limit_s: f64,
+}
+
+impl JointRecord {
+    fn new(name: String, unit: &'static str) -> Self {
+        Self {
+            name,
+            unit,
+            closest_margin: f64::INFINITY,
+            closest_upper: false,
+            closest_at_s: 0.0,
+            at_limit_s: [0.0; 2],
+            peak_speed_ratio: 0.0,
+            peak_speed_at_s: 0.0,
+            at_speed_limit_s: 0.0,
+        }
+    }
+
+    fn add(&mut self, q: f64, qdot: f64, l: &JointLimits, time_s: f64, tick_s: f64) {
+        let (lower, upper) = (q - l.position_min, l.position_max - q);
+        let (margin, is_upper) = if upper < lower {
+            (upper, true)
+        } else {
+            (lower, false)
+        };
+        if margin < self.closest_margin {
+            (self.closest_margin, self.closest_upper, self.closest_at_s) = (margin, is_upper, time_s);
+        }
+        for (side, m) in [lower, upper].into_iter().enumerate() {
+            if m <= AT_LIMIT_RAD_OR_M {
+                self.at_limit_s[side] += tick_s;
+            }
+        }
+        if l.velocity_max.is_finite() {
+            let ratio = qdot.abs() / l.velocity_max;
+            if ratio > self.peak_speed_ratio {
+                (self.peak_speed_ratio, self.peak_speed_at_s) = (ratio, time_s);
+            }
+            if ratio >= AT_SPEED_LIMIT {
+                self.at_speed_limit_s += tick_s;
+            }
+        }
+    }
 }
 
 /// Accumulates tick records into a summary.
@@ -157,6 +286,12 @@ pub struct Summary {
     pub worst_commanded_margin: f64,
     /// Largest commanded joint speed over its limit (≤ 1 when respected).
     pub worst_speed_ratio: f64,
+    /// Per joint of q: limits and speeds ([`Summary::with_joints`] names them).
+    pub joints: Vec<JointRecord>,
+    /// Time with at least one joint at a position limit, s.
+    pub at_a_limit_s: f64,
+    /// Time with at least one joint commanded at its speed limit, s.
+    pub at_a_speed_limit_s: f64,
     /// Peak commanded TCP linear speed ‖J q̇‖, m/s.
     pub peak_tcp_speed_m_s: f64,
     /// Peak measured TCP linear speed (from the TCP's motion in the world), m/s.
@@ -189,7 +324,7 @@ impl Summary {
             name: name.into(),
             sim_time_s: 0.0,
             wall_time_s: 0.0,
-            bunches: vec![BunchOutcome::Untouched; bunches],
+            bunches: vec![BunchOutcome::Unfinished("the run has not ended".into()); bunches],
             reports: vec![BunchReport::default(); bunches],
             in_container: 0,
             timeline: Vec::new(),
@@ -197,6 +332,9 @@ impl Summary {
             worst_limit_margin: f64::INFINITY,
             worst_commanded_margin: f64::INFINITY,
             worst_speed_ratio: 0.0,
+            joints: Vec::new(),
+            at_a_limit_s: 0.0,
+            at_a_speed_limit_s: 0.0,
             peak_tcp_speed_m_s: 0.0,
             peak_tcp_speed_measured_m_s: 0.0,
             teleop_offset_error_rms_m: 0.0,
@@ -212,6 +350,22 @@ impl Summary {
         }
     }
 
+    /// The same summary, its joints named (`names` and `kinds` in the order of q).
+    pub fn with_joints(mut self, names: &[String], kinds: &[JointKind]) -> Self {
+        self.joints = names
+            .iter()
+            .zip(kinds)
+            .map(|(name, kind)| {
+                let unit = match kind {
+                    JointKind::Revolute => "rad",
+                    JointKind::Prismatic => "m",
+                };
+                JointRecord::new(name.clone(), unit)
+            })
+            .collect();
+        self
+    }
+
     /// Adds one tick.
     pub fn add(
         &mut self,
@@ -225,7 +379,17 @@ impl Summary {
             Some((mode, _, until)) if *mode == r.mode => *until = end,
             _ => self.timeline.push((r.mode, r.time_s, end)),
         }
+        while self.joints.len() < limits.len() {
+            let name = format!("q[{}]", self.joints.len());
+            self.joints.push(JointRecord::new(name, "rad|m"));
+        }
+        let (mut at_limit, mut at_speed_limit) = (false, false);
         for (i, l) in limits.iter().enumerate() {
+            let j = &mut self.joints[i];
+            j.add(r.q[i], r.qdot[i], l, r.time_s, tick_s);
+            at_limit |= r.q[i] - l.position_min <= AT_LIMIT_RAD_OR_M
+                || l.position_max - r.q[i] <= AT_LIMIT_RAD_OR_M;
+            at_speed_limit |= r.qdot[i].abs() >= AT_SPEED_LIMIT * l.velocity_max;
             self.worst_limit_margin = self
                 .worst_limit_margin
                 .min(r.q[i] - l.position_min)
@@ -240,6 +404,8 @@ impl Summary {
                     self.worst_speed_ratio.max(r.qdot[i].abs() / l.velocity_max);
             }
         }
+        self.at_a_limit_s += if at_limit { tick_s } else { 0.0 };
+        self.at_a_speed_limit_s += if at_speed_limit { tick_s } else { 0.0 };
         self.peak_tcp_speed_m_s = self
             .peak_tcp_speed_m_s
             .max(r.tcp_twist.fixed_rows::<3>(0).norm());
@@ -288,7 +454,10 @@ impl Summary {
                     self.bunches[b.0] = BunchOutcome::Harvested(e.time_s)
                 }
                 EventKind::GaveUp(b) if b.0 < self.bunches.len() => {
-                    self.bunches[b.0] = BunchOutcome::GaveUp(e.time_s)
+                    self.bunches[b.0] = BunchOutcome::GaveUp {
+                        time_s: e.time_s,
+                        reason: e.reason.clone(),
+                    }
                 }
                 EventKind::Query { .. } => self.queries += 1,
                 _ => {}
@@ -296,6 +465,56 @@ impl Summary {
         }
         self.events.extend(r.events.iter().cloned());
         self.sim_time_s = end;
+    }
+
+    /// The run is over: the bunches in the container counted and every outcome
+    /// explained from how the run ended (`end`) and its events.
+    pub fn finish(&mut self, end: &RunEnd) {
+        self.in_container = end.in_container.iter().filter(|&&c| c).count();
+        let finished = self
+            .events
+            .iter()
+            .rev()
+            .find(|e| matches!(e.kind, EventKind::Phase { to: Phase::Done, .. }))
+            .map(|e| e.reason.clone());
+        let at_end = match &finished {
+            Some(reason) => format!("the robot finished ({reason})"),
+            None => format!("the time limit of {:.0} s was reached", end.duration_s),
+        };
+        for (i, outcome) in self.bunches.iter_mut().enumerate() {
+            let in_container = end.in_container.get(i).copied().unwrap_or(false);
+            let attached = end.attached.get(i).copied().unwrap_or(true);
+            let bunch = BunchId(i);
+            *outcome = match outcome.clone() {
+                BunchOutcome::Harvested(t) if !in_container => BunchOutcome::Dropped(format!(
+                    "released over the container at {t:.2} s, but not in it at the end"
+                )),
+                BunchOutcome::Unfinished(_) if end.target == Some(bunch) => {
+                    let pending = end.pending.as_deref().unwrap_or("nothing");
+                    BunchOutcome::Unfinished(format!(
+                        "{at_end} in phase {:?}, mode {} (pending: {pending})",
+                        end.phase,
+                        end.mode.letter()
+                    ))
+                }
+                BunchOutcome::Unfinished(_) if !attached && !in_container => {
+                    BunchOutcome::Dropped(format!("cut, but not in the container when {at_end}"))
+                }
+                BunchOutcome::Unfinished(_) if !end.known.contains(&bunch) => {
+                    BunchOutcome::Unfinished(format!("never seen by the head camera; {at_end}"))
+                }
+                BunchOutcome::Unfinished(_) => {
+                    let busy = match end.target {
+                        Some(b) => format!(" while the robot worked on bunch {b}"),
+                        None => String::new(),
+                    };
+                    BunchOutcome::Unfinished(format!(
+                        "seen by the head camera, not begun: {at_end}{busy}"
+                    ))
+                }
+                done => done,
+            };
+        }
     }
 
     /// Time spent in a mode, s.
@@ -369,7 +588,7 @@ impl Summary {
             let given_up = self
                 .bunches
                 .iter()
-                .filter(|b| matches!(b, BunchOutcome::GaveUp(_)))
+                .filter(|b| matches!(b, BunchOutcome::GaveUp { .. }))
                 .count();
             if n != given_up {
                 out.push(format!("given_up: expected {n}, got {given_up}"));
@@ -433,6 +652,77 @@ impl Summary {
         out
     }
 
+    /// Which joint came closest to a position limit, which limit, how close, when.
+    fn closest_limit_text(&self) -> String {
+        let closest = self
+            .joints
+            .iter()
+            .filter(|j| j.closest_margin.is_finite())
+            .min_by(|a, b| a.closest_margin.total_cmp(&b.closest_margin));
+        match closest {
+            Some(j) => format!(
+                "{:.4} {} from the {} limit of {}, at {:.2} s",
+                j.closest_margin,
+                j.unit,
+                if j.closest_upper { "upper" } else { "lower" },
+                j.name,
+                j.closest_at_s
+            ),
+            None => "no joint has a position limit".into(),
+        }
+    }
+
+    /// How long some joint was at a position limit, and which joints (longest first).
+    fn time_at_limits_text(&self) -> String {
+        let mut at: Vec<(String, f64)> = Vec::new();
+        for j in &self.joints {
+            for (side, &t) in ["lower", "upper"].iter().zip(&j.at_limit_s) {
+                if t > 0.0 {
+                    at.push((format!("{} {side}", j.name), t));
+                }
+            }
+        }
+        let what = format!(
+            "{:.2} s of {:.2} s within {} mm|mrad",
+            self.at_a_limit_s,
+            self.sim_time_s,
+            AT_LIMIT_RAD_OR_M * 1e3
+        );
+        with_longest(what, at)
+    }
+
+    /// The joint commanded fastest relative to its velocity limit, and when.
+    fn fastest_joint_text(&self) -> String {
+        let fastest = self
+            .joints
+            .iter()
+            .filter(|j| j.peak_speed_ratio > 0.0)
+            .max_by(|a, b| a.peak_speed_ratio.total_cmp(&b.peak_speed_ratio));
+        match fastest {
+            Some(j) => format!(
+                "{:.3} × its velocity limit: {}, at {:.2} s",
+                j.peak_speed_ratio, j.name, j.peak_speed_at_s
+            ),
+            None => "no joint commanded".into(),
+        }
+    }
+
+    /// How long some joint was commanded at its velocity limit, and which joints.
+    fn time_at_speed_limits_text(&self) -> String {
+        let at: Vec<(String, f64)> = self
+            .joints
+            .iter()
+            .filter(|j| j.at_speed_limit_s > 0.0)
+            .map(|j| (j.name.clone(), j.at_speed_limit_s))
+            .collect();
+        let what = format!(
+            "{:.2} s at ≥ {:.0} % of a velocity limit",
+            self.at_a_speed_limit_s,
+            AT_SPEED_LIMIT * 100.0
+        );
+        with_longest(what, at)
+    }
+
     /// The human-readable table.
     pub fn table(&self) -> String {
         let mut s = String::new();
@@ -442,17 +732,17 @@ impl Summary {
             "\n bunch | outcome               | modes | queries | worked  | human"
         );
         for (i, b) in self.bunches.iter().enumerate() {
-            let what = match b {
-                BunchOutcome::Harvested(t) => format!("harvested at {t:.2} s"),
-                BunchOutcome::GaveUp(t) => format!("given up at {t:.2} s"),
-                BunchOutcome::Untouched => "not finished".into(),
-            };
             let r = &self.reports[i];
             let _ = writeln!(
                 s,
-                " {i:5} | {what:21} | {:5} | {:7} | {:5.1} s | {:4.1} s",
-                r.modes, r.queries, r.time_s, r.human_s
+                " {i:5} | {:21} | {:5} | {:7} | {:5.1} s | {:4.1} s",
+                b.label(),
+                r.modes,
+                r.queries,
+                r.time_s,
+                r.human_s
             );
+            let _ = writeln!(s, "       why: {}", b.reason());
         }
         let _ = writeln!(s, "\nmode timeline:");
         for (m, a, b) in &self.timeline {
@@ -473,18 +763,14 @@ impl Summary {
             ("human intervention", format!("{human:.2} s")),
             ("wrist queries", self.queries.to_string()),
             ("bunches in the container", self.in_container.to_string()),
-            (
-                "worst joint-limit margin",
-                format!("{:.4} rad|m", self.worst_limit_margin),
-            ),
+            ("closest to a joint limit", self.closest_limit_text()),
+            ("time at a joint limit", self.time_at_limits_text()),
             (
                 "worst commanded margin",
-                format!("{:.4} rad|m", self.worst_commanded_margin),
+                format!("{:.4} rad|m (q + Ts q̇)", self.worst_commanded_margin),
             ),
-            (
-                "worst speed / limit",
-                format!("{:.3}", self.worst_speed_ratio),
-            ),
+            ("fastest joint command", self.fastest_joint_text()),
+            ("time at a speed limit", self.time_at_speed_limits_text()),
             (
                 "peak TCP speed, measured",
                 format!("{:.1} cm/s", self.peak_tcp_speed_measured_m_s * 100.0),
@@ -529,6 +815,20 @@ impl Summary {
         }
         s
     }
+}
+
+/// `what`, then the (at most four) longest of `times` ("name 1.20 s"), longest first.
+fn with_longest(what: String, mut times: Vec<(String, f64)>) -> String {
+    times.sort_by(|a, b| b.1.total_cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    let mut out = what;
+    for (k, (name, t)) in times.iter().take(4).enumerate() {
+        out += if k == 0 { ": " } else { ", " };
+        out += &format!("{name} {t:.2} s");
+    }
+    if times.len() > 4 {
+        out += &format!(" and {} more", times.len() - 4);
+    }
+    out
 }
 
 /// Bunch ids as a list ("bunches 0, 2"; "no bunch").

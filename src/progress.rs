@@ -91,17 +91,17 @@ impl RunProgress {
         lines
     }
 
-    /// The line that ends a plain display when the run stopped before its duration
-    /// (the supervisor was done).
+    /// The line that ends a plain display when the last tenth was not reported: the
+    /// supervisor was done early, or the time limit came within the last tick (whose
+    /// start is the last time seen).
     pub fn final_line(&self) -> Option<String> {
         let (time_s, mode, phase) = self.last?;
-        (self.next_tenth <= 10).then(|| {
-            format!(
-                "done   t = {time_s:6.1} s  mode {}  {phase:?} (before the scenario's {:.0} s)",
-                mode.letter(),
-                self.duration_s
-            )
-        })
+        let why = if phase == Phase::Done {
+            format!("done   t = {time_s:6.1} s  mode {}  {phase:?} (before the scenario's", mode.letter())
+        } else {
+            format!("ended  t = {time_s:6.1} s  mode {}  {phase:?} (the time limit: the scenario's", mode.letter())
+        };
+        (self.next_tenth <= 10).then(|| format!("{why} {:.0} s)", self.duration_s))
     }
 
     /// Ends the display: the bar is cleared; plain lines end with the final one.
@@ -145,5 +145,14 @@ mod tests {
             p.final_line().is_none(),
             "a run to its end needs no final line"
         );
+        // A run stopped by its time limit, the last tick starting just before it, says
+        // so (not that it ended before it).
+        let mut p = RunProgress::with_terminal(50.0, false);
+        for k in 0..5000 {
+            p.due_lines(f64::from(k) * 0.01, Mode::HandGuiding, Phase::HandGuide);
+            p.last = Some((f64::from(k) * 0.01, Mode::HandGuiding, Phase::HandGuide));
+        }
+        let last = p.final_line().expect("the 100 % line was not due");
+        assert!(last.starts_with("ended") && last.contains("time limit"), "{last}");
     }
 }

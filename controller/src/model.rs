@@ -289,6 +289,19 @@ impl RobotModel {
         &self.limits
     }
 
+    /// How each coordinate of q moves (rad for a revolute joint, m for a prismatic
+    /// one), in order: the kind of the first joint it drives.
+    pub fn coordinate_kinds(&self) -> Vec<JointKind> {
+        (0..self.dof())
+            .map(|i| {
+                self.segments
+                    .iter()
+                    .find(|s| s.coordinate == i)
+                    .map_or(JointKind::Revolute, |s| s.kind)
+            })
+            .collect()
+    }
+
     /// The URDF's `<robot name>`.
     pub fn robot_name(&self) -> &str {
         &self.robot_name

@@ -14,7 +14,8 @@
 //! `max_queries` failures, hand-guiding; once the wrench stays below threshold for
 //! `release_s`, A resumes at "close gripper". What the paper leaves open: no bunch
 //! seen (done, with the reason), no button press for `teleop_timeout_s` or no guidance
-//! for `guide_timeout_s` (the bunch is given up), a grasp or a cut that misses (the
+//! for `guide_timeout_s` (the bunch is given up), a hand-guiding contact that does not
+//! move the tool for `guide_stall_s` (the bunch is given up), a grasp or a cut that misses (the
 //! gripper opens and the operator is asked to help; after `max_tool_misses` the bunch
 //! is given up), several bunches in a row (a bunch given up sends the arm home and the
 //! harvest goes on with the next), a bunch the arm cannot reach (checked against the
@@ -139,6 +140,19 @@ pub struct SupervisorConfig {
     pub teleop_timeout_s: f64,
     /// Give up a bunch after this long in G without contact, s (default 60).
     pub guide_timeout_s: f64,
+    /// Give up a bunch when, in G, the wrench has stayed above the contact threshold
+    /// (gaps shorter than `release_s` included) this long while the TCP stayed within
+    /// `guide_stall_m` and `guide_stall_rad` of where it was: someone pushes and the
+    /// arm does not follow (a joint limit, a collision), s (default 8: longer than a
+    /// person pushes one way before trying another, the operator model's
+    /// `hand.stuck_s`, so the robot speaks before they give up).
+    pub guide_stall_s: f64,
+    /// ... the distance the TCP must move to count as following, m (default 0.01: a
+    /// free push of `contact_force_n` moves it that far in under a second).
+    pub guide_stall_m: f64,
+    /// ... and the angle it must turn, rad (default 0.05: turning the tool upright
+    /// counts as following).
+    pub guide_stall_rad: f64,
     /// A waypoint is reached when the TCP is this close to it, m (default 0.01).
     pub arrival_tolerance_m: f64,
     /// The view pose is reached when the TCP is this close to it, m (default 0.05: the
@@ -194,6 +208,9 @@ impl SupervisorConfig {
             ("min_segment_s", self.min_segment_s),
             ("teleop_timeout_s", self.teleop_timeout_s),
             ("guide_timeout_s", self.guide_timeout_s),
+            ("guide_stall_s", self.guide_stall_s),
+            ("guide_stall_m", self.guide_stall_m),
+            ("guide_stall_rad", self.guide_stall_rad),
             ("arrival_tolerance_m", self.arrival_tolerance_m),
             ("arrival_tolerance_rad", self.arrival_tolerance_rad),
             ("drop_tolerance_m", self.drop_tolerance_m),
@@ -248,6 +265,9 @@ impl Default for SupervisorConfig {
             min_segment_s: 0.5,
             teleop_timeout_s: 60.0,
             guide_timeout_s: 60.0,
+            guide_stall_s: 8.0,
+            guide_stall_m: 0.01,
+            guide_stall_rad: 0.05,
             arrival_tolerance_m: 0.01,
             arrival_tolerance_rad: 0.05,
             drop_tolerance_m: 0.2,
@@ -513,6 +533,11 @@ pub struct Supervisor {
     offset_origin: Vector3<f64>,
     /// Hand-guiding: last time a contact was felt, and whether one was at all.
     last_contact_s: Option<f64>,
+    /// Hand-guiding: the contact since the tool last moved (none before the first
+    /// contact of the phase).
+    stall: Option<StallWindow>,
+    /// The TCP pose of the last tick (what is pending, in words).
+    last_x_be: Option<Isometry3<f64>>,
     events: Vec<Event>,
     now: f64,
     /// The TCP pose at the first tick: where the arm retreats between bunches.
@@ -520,6 +545,30 @@ pub struct Supervisor {
     /// Open the gripper with this tick's decision (a bunch given up while the gripper
     /// may hold).
     release_tool: bool,
+}
+
+/// A hand-guiding contact since the tool last moved: when it began, where the TCP was,
+/// and the force felt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StallWindow {
+    since_s: f64,
+    at: Isometry3<f64>,
+    force_sum_n: f64,
+    ticks: u32,
+    /// Farthest the TCP has been from `at`, m.
+    moved_m: f64,
+}
+
+impl StallWindow {
+    fn new(now: f64, at: Isometry3<f64>) -> Self {
+        Self {
+            since_s: now,
+            at,
+            force_sum_n: 0.0,
+            ticks: 0,
+            moved_m: 0.0,
+        }
+    }
 }
 
 /// How far the TCP is on its way to the current waypoint.
@@ -559,6 +608,8 @@ impl Supervisor {
             anchor: Vector3::zeros(),
             offset_origin: Vector3::zeros(),
             last_contact_s: None,
+            stall: None,
+            last_x_be: None,
             events: Vec::new(),
             now: 0.0,
             home: None,
@@ -586,6 +637,65 @@ impl Supervisor {
         &self.done_bunches
     }
 
+    /// Every bunch the head camera has detected so far.
+    pub fn known_bunches(&self) -> Vec<BunchId> {
+        self.known.iter().map(|d| d.bunch).collect()
+    }
+
+    /// What the supervisor waits for now, in words (none when it is done): an answer,
+    /// a tool's feedback, the TCP on its way to a waypoint, the operator.
+    pub fn pending(&self) -> Option<String> {
+        let c = &self.config;
+        let left = |timeout_s: f64| (timeout_s - (self.now - self.since_s)).max(0.0);
+        let waypoint = || match (&self.segment, &self.last_x_be) {
+            (Some((segment, _)), Some(x_be)) => format!(
+                "the TCP to reach its waypoint, {:.3} m away",
+                (segment.to.translation.vector - x_be.translation.vector).norm()
+            ),
+            _ => "the TCP to reach its waypoint".to_string(),
+        };
+        Some(match self.phase {
+            Phase::Done => return None,
+            Phase::Detect if self.waiting => "a head-camera answer".into(),
+            Phase::Detect => "the next head-camera query".into(),
+            Phase::QueryWrist if self.waiting => "a wrist-camera answer".into(),
+            Phase::QueryWrist => "a wrist query to be sent".into(),
+            Phase::Teleoperate if self.waiting => {
+                "the wrist-camera answer to the operator's press".into()
+            }
+            Phase::Teleoperate => format!(
+                "a button press (teleoperation timeout in {:.1} s)",
+                left(c.teleop_timeout_s)
+            ),
+            Phase::HandGuide => match (self.last_contact_s, &self.stall) {
+                (None, _) => format!(
+                    "the operator's hand on the tool (hand-guiding timeout in {:.1} s)",
+                    left(c.guide_timeout_s)
+                ),
+                (Some(_), Some(w)) => format!(
+                    "the operator to let go (in contact; the tool within {:.0} mm of where \
+                     it was {:.1} s ago)",
+                    w.moved_m * 1e3,
+                    self.now - w.since_s
+                ),
+                (Some(_), None) => "the operator to let go".into(),
+            },
+            Phase::CloseGripper if self.waiting => "the gripper's feedback".into(),
+            Phase::CloseScissors if self.waiting => "the scissors' feedback".into(),
+            Phase::CloseGripper | Phase::CloseScissors => "a tool command to be sent".into(),
+            Phase::Release => format!(
+                "the open gripper's wait ({:.1} s left)",
+                left(c.open_gripper_wait_s)
+            ),
+            Phase::ApproachView
+            | Phase::PreGrasp
+            | Phase::Grasp
+            | Phase::Lift
+            | Phase::Place
+            | Phase::Retreat => waypoint(),
+        })
+    }
+
     fn event(&mut self, kind: EventKind, reason: impl Into<String>) {
         self.events.push(Event {
             time_s: self.now,
@@ -611,6 +721,8 @@ impl Supervisor {
             let from = self.phase;
             self.phase = phase;
             self.since_s = self.now;
+            // A stall is counted within one hand-guiding phase.
+            self.stall = None;
             self.event(EventKind::Phase { from, to: phase }, reason);
         }
     }
@@ -775,6 +887,7 @@ impl Supervisor {
     /// heading for it.
     pub fn step_in(&mut self, obs: &Observation, workspace: &dyn Workspace) -> Decision {
         self.now = obs.time_s;
+        self.last_x_be = Some(obs.x_be);
         if self.home.is_none() {
             self.home = Some(obs.x_be);
         }
@@ -1045,14 +1158,21 @@ impl Supervisor {
     }
 
     /// Hand-guide: once the wrench has stayed below threshold for `release_s` after a
-    /// contact, A resumes at "close gripper"; no contact for `guide_timeout_s` gives up.
+    /// contact, A resumes at "close gripper"; no contact for `guide_timeout_s` gives up,
+    /// and so does a contact that has not moved the tool for `guide_stall_s`.
     fn hand_guide(&mut self, obs: &Observation) {
         let c = &self.config;
-        let contact = obs.wrench.fixed_rows::<3>(0).norm() > c.contact_force_n
-            || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
+        let force_n = obs.wrench.fixed_rows::<3>(0).norm();
+        let contact =
+            force_n > c.contact_force_n || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
         let (release_s, guide_timeout_s) = (c.release_s, c.guide_timeout_s);
         if contact {
             self.last_contact_s = Some(self.now);
+            if let Some(reason) = self.stalled(&obs.x_be, force_n) {
+                self.say("I cannot be guided there; I leave this bunch.", &reason);
+                self.give_up(&obs.x_be, &reason);
+                return;
+            }
         }
         match self.last_contact_s {
             Some(t) if self.now - t >= release_s => {
@@ -1074,6 +1194,34 @@ impl Supervisor {
             }
             _ => {}
         }
+    }
+
+    /// A contact this tick (with `force_n`): the reason, once the wrench has stayed
+    /// above threshold for `guide_stall_s` while the TCP at `x_be` stayed within
+    /// `guide_stall_m` and `guide_stall_rad` of where it was. Moving farther starts the
+    /// count again from there; gaps in the contact shorter than `release_s` (longer ones
+    /// end G) do not.
+    fn stalled(&mut self, x_be: &Isometry3<f64>, force_n: f64) -> Option<String> {
+        let c = &self.config;
+        let now = self.now;
+        let w = self.stall.get_or_insert_with(|| StallWindow::new(now, *x_be));
+        let moved_m = (x_be.translation.vector - w.at.translation.vector).norm();
+        let turned_rad = w.at.rotation.angle_to(&x_be.rotation);
+        if moved_m > c.guide_stall_m || turned_rad > c.guide_stall_rad {
+            *w = StallWindow::new(now, *x_be);
+        } else {
+            w.moved_m = w.moved_m.max(moved_m);
+        }
+        w.force_sum_n += force_n;
+        w.ticks += 1;
+        let held_s = now - w.since_s;
+        (held_s >= c.guide_stall_s).then(|| {
+            format!(
+                "hand-guiding stalled: {:.0} N of contact for {held_s:.0} s, the tool moved {:.0} mm",
+                w.force_sum_n / f64::from(w.ticks),
+                w.moved_m * 1e3
+            )
+        })
     }
 
     /// Close gripper: command it (once); holding → scissors, nothing → ask for help.

@@ -23,6 +23,9 @@ struct World {
     /// Operator: button presses (times), hand offset, and a hand-guiding script.
     presses: Vec<f64>,
     guide: Option<(f64, f64)>, // contact from..to (s) moving the TCP to the true cut point
+    /// In contact, the TCP moves at this velocity (B, m/s) instead of toward the cut
+    /// point: zero for an arm that does not follow the push.
+    guide_velocity: Option<Vector3<f64>>,
     /// Error of the wrist camera's cut-point estimate (a wrong estimate misses).
     estimate_error: Vector3<f64>,
     /// The arm reaches poses up to this far forward (x in B), m.
@@ -145,7 +148,9 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
                 world.x_be.translation.vector = input.position;
             }
             Command::HandGuide => {
-                if guiding {
+                if let (true, Some(v)) = (guiding, world.guide_velocity) {
+                    world.x_be.translation.vector += v * TS;
+                } else if guiding {
                     // The operator drags the tool onto the target bunch's cut point.
                     let goal = world.cut_points[0];
                     let p = world.x_be.translation.vector;
@@ -236,6 +241,7 @@ fn world(cut_points: Vec<Vector3<f64>>, wrist: impl Fn(usize, u32) -> bool + 'st
         queries: vec![0; n],
         presses: vec![],
         guide: None,
+        guide_velocity: None,
         estimate_error: Vector3::zeros(),
         reach_x_m: f64::INFINITY,
         held_back_x_m: f64::INFINITY,
@@ -408,6 +414,150 @@ fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
         "gave up {} s after G",
         gave_up - g
     );
+    assert!(!trace.events.iter().any(|e| e.reason.contains("stalled")));
+}
+
+/// The trace of experiment 2's setup (four failed queries, then G from 20 s) with the
+/// operator in contact from 30 s to `until_s`, the TCP moving at `velocity` (B) meanwhile.
+fn guided(velocity: Vector3<f64>, until_s: f64, config: SupervisorConfig) -> Trace {
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| false);
+    w.presses = vec![10.0, 15.0, 20.0];
+    w.guide = Some((30.0, until_s));
+    w.guide_velocity = Some(velocity);
+    run(&mut w, config, 120.0)
+}
+
+/// Contact without motion: 8 N on a tool that does not move gives the bunch up after
+/// `guide_stall_s`, said and with the reason, and the arm goes back to A (and home);
+/// the teleoperation and hand-guiding timeouts are not what ends it.
+#[test]
+fn a_push_that_does_not_move_the_tool_gives_the_bunch_up() {
+    let trace = guided(Vector3::zeros(), 100.0, SupervisorConfig::default());
+    assert_eq!(
+        trace.modes,
+        vec![
+            Mode::Autonomous,
+            Mode::Teleoperation,
+            Mode::HandGuiding,
+            Mode::Autonomous
+        ]
+    );
+    let gave_up = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .expect("the bunch is given up");
+    assert!(
+        (gave_up.time_s - 38.0).abs() < 2.0 * TS,
+        "gave up at {} s, 8 s after the contact began at 30 s",
+        gave_up.time_s
+    );
+    assert_eq!(
+        gave_up.reason,
+        "hand-guiding stalled: 8 N of contact for 8 s, the tool moved 0 mm"
+    );
+    assert!(trace.events.iter().any(|e| e.time_s == gave_up.time_s
+        && matches!(&e.kind, EventKind::Say(t) if t.contains("cannot be guided"))));
+    assert!(trace.events.iter().any(|e| e.time_s == gave_up.time_s
+        && e.kind
+            == EventKind::Phase {
+                from: Phase::HandGuide,
+                to: Phase::Retreat
+            }));
+    // A creep of 0.5 mm/s is no progress either: 4 mm in the 8 s.
+    let creep = guided(
+        Vector3::new(5e-4, 0.0, 0.0),
+        100.0,
+        SupervisorConfig::default(),
+    );
+    let stalled = creep
+        .events
+        .iter()
+        .find(|e| e.reason.starts_with("hand-guiding stalled"))
+        .expect("a creep stalls");
+    assert!(stalled.reason.ends_with("the tool moved 4 mm"), "{}", stalled.reason);
+}
+
+/// Contact with motion does not stall: the tool dragged at 2 cm/s for 20 s (much longer
+/// than `guide_stall_s`) stays in G until the operator lets go, and A resumes at
+/// "close gripper" as before; a shorter stall time than the push does not fire either
+/// while the tool moves.
+#[test]
+fn a_push_that_moves_the_tool_or_no_push_does_not_stall() {
+    for stall_s in [8.0, 1.0] {
+        let config = SupervisorConfig {
+            guide_stall_s: stall_s,
+            ..SupervisorConfig::default()
+        };
+        let trace = guided(Vector3::new(0.02, 0.0, 0.0), 50.0, config);
+        assert!(
+            !trace.events.iter().any(|e| e.reason.contains("stalled")),
+            "stall {stall_s} s: {:?}",
+            trace.events
+        );
+        let resumed = trace
+            .events
+            .iter()
+            .find(|e| {
+                e.kind
+                    == EventKind::Phase {
+                        from: Phase::HandGuide,
+                        to: Phase::CloseGripper,
+                    }
+            })
+            .expect("A resumes at close gripper");
+        assert!((resumed.time_s - 52.0).abs() < 2.0 * TS, "{}", resumed.time_s);
+    }
+    // No contact at all, however short the stall time: only the guide timeout ends G.
+    let config = SupervisorConfig {
+        guide_stall_s: 0.5,
+        guide_timeout_s: 10.0,
+        ..SupervisorConfig::default()
+    };
+    let mut w = world(vec![Vector3::new(0.4, -0.3, 1.59)], |_, _| false);
+    w.presses = vec![10.0, 15.0, 20.0];
+    let trace = run(&mut w, config, 60.0);
+    assert!(!trace.events.iter().any(|e| e.reason.contains("stalled")));
+    let gave_up = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .expect("given up");
+    assert_eq!(gave_up.reason, "no contact within the hand-guiding timeout");
+}
+
+/// What the supervisor waits for is said in words, and a bad stall parameter is an
+/// error naming its key.
+#[test]
+fn pending_in_words_and_stall_parameters_checked() {
+    let sup = Supervisor::new(SupervisorConfig::default());
+    assert_eq!(sup.pending().as_deref(), Some("the next head-camera query"));
+    for (key, config) in [
+        (
+            "guide_stall_s",
+            SupervisorConfig {
+                guide_stall_s: 0.0,
+                ..SupervisorConfig::default()
+            },
+        ),
+        (
+            "guide_stall_m",
+            SupervisorConfig {
+                guide_stall_m: -0.01,
+                ..SupervisorConfig::default()
+            },
+        ),
+        (
+            "guide_stall_rad",
+            SupervisorConfig {
+                guide_stall_rad: f64::NAN,
+                ..SupervisorConfig::default()
+            },
+        ),
+    ] {
+        let e = config.validate().expect_err(key).to_string();
+        assert!(e.contains(key), "{e}");
+    }
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //!
 //! `trials.csv` columns: `trial`, `cell`, `seed`, one column per grid key then per
 //! random key (the value; vectors space-separated), `outcomes` (per bunch, `;`-joined:
-//! `harvested`, `given up` or `missed`), `modes` (the run's mode sequence, e.g. `ATA`),
+//! `harvested`, `given up`, `dropped` or `missed`: not finished), `modes` (the run's mode sequence, e.g. `ATA`),
 //! `mix` (`A`, `AT`, `ATG` or `failed`), `success` (1 when every bunch was harvested
 //! and every invariant kept), `queries`, `time_a_s`, `time_t_s`, `time_g_s`, `human_s`
 //! (T + G), `peak_force_n`, `worst_margin` (rad or m), `hqp_failures`,
@@ -71,7 +71,7 @@ pub struct TrialRow {
     pub seed: u64,
     /// Parameter values as CSV text (grid keys, then random keys).
     pub params: Vec<String>,
-    /// Per bunch: `harvested`, `given up` or `missed`.
+    /// Per bunch: `harvested`, `given up`, `dropped` or `missed` (not finished).
     pub outcomes: Vec<String>,
     /// Mode sequence.
     pub modes: String,
@@ -111,8 +111,9 @@ impl TrialRow {
             .iter()
             .map(|b| match b {
                 BunchOutcome::Harvested(_) => "harvested",
-                BunchOutcome::GaveUp(_) => "given up",
-                BunchOutcome::Untouched => "missed",
+                BunchOutcome::GaveUp { .. } => "given up",
+                BunchOutcome::Dropped(_) => "dropped",
+                BunchOutcome::Unfinished(_) => "missed",
             })
             .map(String::from)
             .collect();
@@ -139,8 +140,13 @@ impl TrialRow {
             .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
         {
             format!("given up: {}", e.reason)
-        } else if !all_harvested {
-            "not harvested before the scenario's end".into()
+        } else if let Some((i, b)) = summary
+            .bunches
+            .iter()
+            .enumerate()
+            .find(|(_, b)| !matches!(b, BunchOutcome::Harvested(_)))
+        {
+            format!("bunch {i} {}: {}", b.label(), b.reason())
         } else {
             String::new()
         };

@@ -4,7 +4,8 @@
 //! * `goal` (the default): a person with a goal ([`super::goal`]) — in teleoperation they
 //!   look for a viewpoint that shows the peduncle and move the camera there with human
 //!   imperfection; in hand-guiding they pull the tool to the cut point of the bunch the
-//!   robot asked about, hold it, and let go.
+//!   robot asked about, hold it, and let go (a tool that does not follow: another way,
+//!   then they let go, [`super::hand::GuideEffort`]).
 //! * `script`: the paper's experiments replayed exactly — whenever the robot asks for
 //!   teleoperation and the previous move is over, the next move of `teleop` is done; in
 //!   hand-guiding the same pull as `goal`.
@@ -21,7 +22,7 @@ use vinebench_controller::supervisor::{BunchId, Mode};
 use super::arm::HumanArm;
 use super::body::BodyMismatch;
 use super::goal::{GoalDirected, Look, TeleopSkill};
-use super::hand::{Hand, HandParams};
+use super::hand::{GuideEffort, Hand, HandParams};
 use super::Operator;
 use crate::rng::{Rng, Stream};
 use crate::world::VineyardWorld;
@@ -190,6 +191,9 @@ pub struct Behaviour {
     next_move: usize,
     busy_until_s: f64,
     guide_reached_s: Option<f64>,
+    /// Hand-guiding: whether the tool follows, and what the person does if not.
+    /// and where they aim (W).
+    effort: Option<(GuideEffort, Vector3<f64>)>,
     last_mode: Mode,
 }
 
@@ -203,6 +207,7 @@ impl Behaviour {
             next_move: 0,
             busy_until_s: 0.0,
             guide_reached_s: None,
+            effort: None,
             last_mode: Mode::Autonomous,
         }
     }
@@ -226,6 +231,7 @@ impl Behaviour {
         if said.mode != self.last_mode {
             if said.mode == Mode::HandGuiding {
                 self.guide_reached_s = None;
+                self.effort = None;
             }
             if self.last_mode == Mode::Teleoperation && self.config.policy == PolicyKind::Goal {
                 self.goal.end_episode();
@@ -296,7 +302,7 @@ impl Behaviour {
 
     /// Hand-guiding: pull the tool to the cut point of the bunch the robot asked about
     /// (or, if it named none, the first still on its cane) and turn it upright, hold,
-    /// let go.
+    /// let go; a tool that does not follow is pulled another way, then let go.
     fn guide(&mut self, said: &Announcement, t: f64, world: &mut VineyardWorld) {
         if said.mode != Mode::HandGuiding {
             world.set_hand(None);
@@ -319,11 +325,34 @@ impl Behaviour {
         match self.guide_reached_s {
             Some(since) if t - since >= self.config.guide_hold_s => world.set_hand(None),
             None if near && upright => self.guide_reached_s = Some(t),
-            None if world.hand().is_none() => {
-                let hand = Hand::new(target, &self.config.hand, world.tool_up_axis());
-                world.set_hand(Some(hand))
-            }
+            None => self.pull(t, &tcp, target, world),
             _ => {}
+        }
+    }
+
+    /// Puts the hand on the tool (once an episode) and pulls it where the person's
+    /// persistence says; takes it off when they give up.
+    fn pull(
+        &mut self,
+        t: f64,
+        tcp: &nalgebra::Isometry3<f64>,
+        target: Vector3<f64>,
+        world: &mut VineyardWorld,
+    ) {
+        let params = &self.config.hand;
+        // The person aims at where the cut point was when they took hold.
+        let (effort, goal_w) = self
+            .effort
+            .get_or_insert_with(|| (GuideEffort::new(t, tcp, params), target));
+        match effort.update(t, tcp, goal_w) {
+            None => world.set_hand(None),
+            Some(toward) => match world.hand_mut() {
+                Some(hand) => hand.target_w = toward,
+                None => {
+                    let hand = Hand::new(toward, params, world.tool_up_axis());
+                    world.set_hand(Some(hand))
+                }
+            },
         }
     }
 }

@@ -7,8 +7,14 @@
 //! `τ_wanted = sat(k_r (u × ẑ) − c_r ω, τ_max)` for the tool's up axis u and the
 //! vertical ẑ (the heading about the vertical is left as it is); both follow with a
 //! first-order lag τ (human neuromuscular bandwidth ≈ 1.5 Hz for τ = 0.1 s).
+//!
+//! A person does not push a tool that does not move for ever ([`GuideEffort`]): after
+//! `stuck_s` without it moving `stuck_m` (or turning `stuck_rad`) they pull it toward a
+//! via point `detour_m` aside instead (up, or sideways when the pull is vertical), and
+//! back toward the target once it got there or stopped; when the detour does not move
+//! it either, or the target stalls again after `max_detours` detours, they let go.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 /// How the operator's hand pulls (human-like defaults).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -31,6 +37,18 @@ pub struct HandParams {
     /// Largest torque of the wrist, N·m (default 4: a comfortable grip, well under
     /// the 8–10 N·m a wrist can give).
     pub max_torque_nm: f64,
+    /// A person stops pushing one way after this long without the tool moving, s
+    /// (default 5: a few seconds of a firm push, then they conclude it is stuck).
+    pub stuck_s: f64,
+    /// The tool counts as moving once it is this far from where it was, m (default
+    /// 0.01: what a person sees of a tool in their hand).
+    pub stuck_m: f64,
+    /// ... or turned this much, rad (default 0.05).
+    pub stuck_rad: f64,
+    /// How far aside the via point of another try lies, m (default 0.10).
+    pub detour_m: f64,
+    /// Other tries per hand-guiding episode before the person lets go (default 1).
+    pub max_detours: u32,
 }
 
 impl Default for HandParams {
@@ -43,6 +61,11 @@ impl Default for HandParams {
             turn_stiffness_nm_rad: 6.0,
             turn_damping_nms_rad: 0.5,
             max_torque_nm: 4.0,
+            stuck_s: 5.0,
+            stuck_m: 0.01,
+            stuck_rad: 0.05,
+            detour_m: 0.10,
+            max_detours: 1,
         }
     }
 }
@@ -58,6 +81,10 @@ impl HandParams {
         c.non_negative("turn_stiffness_nm_rad", self.turn_stiffness_nm_rad);
         c.non_negative("turn_damping_nms_rad", self.turn_damping_nms_rad);
         c.non_negative("max_torque_nm", self.max_torque_nm);
+        c.positive("stuck_s", self.stuck_s);
+        c.positive("stuck_m", self.stuck_m);
+        c.positive("stuck_rad", self.stuck_rad);
+        c.positive("detour_m", self.detour_m);
         c.finish()
     }
 }
@@ -166,9 +193,183 @@ impl Hand {
     }
 }
 
+/// Where the person pulls the tool.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pull {
+    /// Toward the target.
+    Target,
+    /// Toward a via point (W, m): another direction.
+    Via(Vector3<f64>),
+    /// Nowhere: they let go.
+    LetGo,
+}
+
+/// A person's persistence in one hand-guiding episode: whether the tool follows, and
+/// what they do when it does not (see the module documentation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuideEffort {
+    params: HandParams,
+    pull: Pull,
+    /// When the tool last moved, and where it was then (W).
+    since_s: f64,
+    at: Isometry3<f64>,
+    /// Whether the tool moved since the current pull began.
+    moved: bool,
+    detours: u32,
+}
+
+impl GuideEffort {
+    /// The start of an episode at `t`, with the tool at `tcp` (W).
+    pub fn new(t: f64, tcp: &Isometry3<f64>, params: &HandParams) -> Self {
+        Self {
+            params: *params,
+            pull: Pull::Target,
+            since_s: t,
+            at: *tcp,
+            moved: false,
+            detours: 0,
+        }
+    }
+
+    /// What the person pulls toward now.
+    pub fn pull(&self) -> Pull {
+        self.pull
+    }
+
+    /// Detours tried so far.
+    pub fn detours(&self) -> u32 {
+        self.detours
+    }
+
+    /// One look at the tool at `t` (its pose `tcp`, W) while pulling toward `target_w`:
+    /// the point the hand pulls toward now, or none once the person has let go.
+    pub fn update(
+        &mut self,
+        t: f64,
+        tcp: &Isometry3<f64>,
+        target_w: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
+        let p = self.params;
+        let here = tcp.translation.vector;
+        let moved_m = (here - self.at.translation.vector).norm();
+        if moved_m > p.stuck_m || self.at.rotation.angle_to(&tcp.rotation) > p.stuck_rad {
+            self.still_from(t, tcp);
+            self.moved = true;
+        }
+        if let Pull::Via(via) = self.pull {
+            if (via - here).norm() <= p.stuck_m {
+                // There: back toward the target from here.
+                self.begin(Pull::Target, t, tcp);
+            }
+        }
+        if t - self.since_s >= p.stuck_s {
+            let next = match self.pull {
+                Pull::Target if self.detours < p.max_detours => {
+                    self.detours += 1;
+                    Pull::Via(here + detour_direction(&(target_w - here)) * p.detour_m)
+                }
+                // The detour moved the tool, then it stopped short: try the target
+                // from where it is.
+                Pull::Via(_) if self.moved => Pull::Target,
+                _ => Pull::LetGo,
+            };
+            self.begin(next, t, tcp);
+        }
+        match self.pull {
+            Pull::Target => Some(*target_w),
+            Pull::Via(via) => Some(via),
+            Pull::LetGo => None,
+        }
+    }
+
+    fn still_from(&mut self, t: f64, tcp: &Isometry3<f64>) {
+        self.since_s = t;
+        self.at = *tcp;
+    }
+
+    fn begin(&mut self, pull: Pull, t: f64, tcp: &Isometry3<f64>) {
+        self.pull = pull;
+        self.moved = false;
+        self.still_from(t, tcp);
+    }
+}
+
+/// Another way for a pull along `toward` (W): up, across it; sideways (horizontal,
+/// across it) when the pull is nearly vertical.
+fn detour_direction(toward: &Vector3<f64>) -> Vector3<f64> {
+    let up = Vector3::z();
+    let Some(d) = toward.try_normalize(1e-9) else {
+        return up;
+    };
+    if d.dot(&up).abs() > 0.9 {
+        up.cross(&d).try_normalize(1e-9).unwrap_or_else(Vector3::x)
+    } else {
+        (up - d * d.dot(&up)).normalize()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A tool that does not move: after `stuck_s` the person pulls toward a via point
+    /// 10 cm up; when that does not move it either, after `stuck_s` more, they let go.
+    /// A tool that follows is pulled to the target all along; a detour that moves the
+    /// tool ends at the via point, and the target is pulled again.
+    #[test]
+    fn a_person_tries_another_way_then_lets_go_of_a_tool_that_does_not_move() {
+        let params = HandParams::default();
+        let target = Vector3::new(1.0, 0.0, 1.0);
+        let stuck = Isometry3::translation(0.5, 0.0, 1.0);
+        let mut effort = GuideEffort::new(0.0, &stuck, &params);
+        let mut pulls = Vec::new();
+        for k in 0..1200 {
+            let t = k as f64 * 0.01;
+            pulls.push((t, effort.update(t, &stuck, &target)));
+        }
+        let at = |t: f64| pulls[(t / 0.01).round() as usize].1;
+        assert_eq!(at(4.9), Some(target), "pushes for 5 s");
+        let via = Vector3::new(0.5, 0.0, 1.1);
+        assert!(at(5.1).is_some_and(|p| (p - via).norm() < 1e-12), "{:?}", at(5.1));
+        assert!(at(9.9).is_some_and(|p| (p - via).norm() < 1e-12));
+        assert_eq!(at(10.1), None, "lets go after the detour did not move it");
+        assert_eq!(at(11.9), None, "and does not take hold again");
+        assert_eq!(effort.pull(), Pull::LetGo);
+
+        // A tool that follows (1 cm every 0.2 s) is pulled to the target throughout.
+        let mut effort = GuideEffort::new(0.0, &stuck, &params);
+        for k in 0..2000 {
+            let t = k as f64 * 0.01;
+            let tcp = Isometry3::translation(0.5 + 0.05 * t, 0.0, 1.0);
+            assert_eq!(effort.update(t, &tcp, &target), Some(target), "at {t} s");
+        }
+
+        // Stuck toward the target, free upward: the detour reaches the via point and
+        // the person pulls to the target again; stuck once more with no detour left,
+        // they let go 5 s later.
+        let mut effort = GuideEffort::new(0.0, &stuck, &params);
+        let mut tcp = stuck;
+        let mut let_go_s = None;
+        for k in 0..3000 {
+            let t = k as f64 * 0.01;
+            match effort.update(t, &tcp, &target) {
+                Some(p) if p != target => {
+                    // Only the upward pull moves it, 5 cm/s.
+                    let step = (p - tcp.translation.vector).cap_magnitude(0.0005);
+                    tcp.translation.vector += step;
+                }
+                Some(_) => {}
+                None => {
+                    let_go_s.get_or_insert(t);
+                }
+            }
+        }
+        assert_eq!(effort.detours(), 1);
+        assert!((tcp.translation.z - 1.09).abs() < 0.002, "{}", tcp.translation);
+        // 5 s stuck, ≈ 1.8 s up to within 1 cm of the via point, 5 s stuck again.
+        let let_go_s = let_go_s.expect("lets go");
+        assert!((let_go_s - 11.8).abs() < 0.05, "let go at {let_go_s} s");
+    }
 
     /// The wrist turns a tilted tool back upright, with a bounded torque, and leaves an
     /// upright one (and its heading about the vertical) alone.

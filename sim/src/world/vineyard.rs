@@ -323,6 +323,11 @@ impl VineyardWorld {
         self.hand.as_ref()
     }
 
+    /// The operator's hand on the tool, to pull elsewhere.
+    pub fn hand_mut(&mut self) -> Option<&mut Hand> {
+        self.hand.as_mut()
+    }
+
     /// Read-only ground truth, for the operator model, the perception model and the
     /// judge (never for the on-board side, which gets [`Self::joint_state`],
     /// [`Self::ft_reading`] and [`Self::payload`] through its `Sensors`).
