@@ -1,8 +1,11 @@
 //! The paper's experiment 1 with the bunch (and the leaf that hangs with it) moved 40 cm
-//! to the left: at some seeds hand-guiding pins the arm at joint limits and the
-//! person's push does not move the tool. The supervisor notices the contact without
-//! motion and gives the bunch up with that reason, long before the time limit, and the
-//! summary says why.
+//! to the left, hand-guiding asked for after the first failed query, and an arm that
+//! barely yields to a push in G (translational damping 1e5 N·s/m: 30 N move the tool
+//! 0.3 mm/s, as an arm pinned at its joint limits does not follow either). The person
+//! pushes, tries another way, and the supervisor notices the contact without motion: it
+//! gives the bunch up with that reason, long before the time limit, and the summary
+//! says why. (With the arm's own damping this scene does not stall at seeds 1–20: the
+//! arm follows and the bunch is harvested.)
 
 use std::path::{Path, PathBuf};
 
@@ -11,8 +14,9 @@ use vinebench::judge::BunchOutcome;
 use vinebench::scenario::Scenario;
 use vinebench_controller::supervisor::EventKind;
 
-/// `scenarios/teleoperation.toml` with the bunch at y = +0.10 and its leaf with it.
-pub fn moved_left() -> (String, PathBuf) {
+/// `scenarios/teleoperation.toml` with the bunch at y = +0.10 and its leaf with it, G
+/// after one failed query, and the stiff arm.
+fn stalling_scene() -> (String, PathBuf) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/teleoperation.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     assert_eq!(
@@ -20,16 +24,19 @@ pub fn moved_left() -> (String, PathBuf) {
         2,
         "the bunch's and the leaf's y"
     );
-    (text.replace("-0.30,", "0.10,"), path)
+    let moved = text.replace("-0.30,", "0.10,");
+    let stiff = "\n[supervisor]\nmax_queries = 1\n\n[controller.gains]\n\
+                 k_d = [1e5, 1e5, 1e5, 27.0, 27.0, 27.0]\n";
+    (moved + stiff, path)
 }
 
-/// Seeds at which the scene stalls in G (measured: see docs/ARCHITECTURE.md, the FSM).
-const STALLING_SEEDS: [u64; 3] = [7, 8, 0];
+/// A few seeds (it stalls at every seed of 1–20).
+const SEEDS: [u64; 3] = [1, 7, 8];
 
 #[test]
 fn a_stalled_hand_guiding_gives_the_bunch_up_with_the_reason_before_the_time_limit() {
-    let (text, path) = moved_left();
-    for seed in STALLING_SEEDS {
+    let (text, path) = stalling_scene();
+    for seed in SEEDS {
         let mut scenario = Scenario::parse(&text, &path).unwrap();
         scenario.meta.seed = seed;
         let mut sim = ClosedLoop::new(&scenario).unwrap();
@@ -63,5 +70,10 @@ fn a_stalled_hand_guiding_gives_the_bunch_up_with_the_reason_before_the_time_lim
             "seed {seed}: {table}"
         );
         assert!(!table.contains("not finished"), "{table}");
+        assert!(
+            summary.events.iter().any(|e| e.time_s == stalled.time_s
+                && matches!(&e.kind, EventKind::Say(t) if t.contains("cannot be guided"))),
+            "seed {seed}: the robot says so"
+        );
     }
 }

@@ -68,3 +68,41 @@ fn a_failed_hqp_level_fails_the_run_unless_allowed() {
     };
     assert!(judge(&records, &limits, tick_s, &tolerant).is_empty());
 }
+
+/// A run stopped by its time limit says, for the bunch it worked on, where it was and
+/// what it waited for; the joint lines of the summary name a joint of the chain.
+#[test]
+fn an_unfinished_bunch_says_where_the_run_stopped_and_what_was_pending() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/clear_view.toml");
+    let mut scenario = Scenario::load(&path).unwrap();
+    scenario.meta.duration_s = 5.0;
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let names = sim.model().joint_names().to_vec();
+    let summary = sim.run(|_| {}).unwrap();
+    match &summary.bunches[0] {
+        vinebench::judge::BunchOutcome::Unfinished(reason) => {
+            assert!(
+                reason.starts_with("the time limit of 5 s was reached in phase ApproachView")
+                    && reason.contains("(pending: the TCP to reach its waypoint, "),
+                "{reason}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let table = summary.table();
+    let line = |key: &str| {
+        table
+            .lines()
+            .find(|l| l.trim_start().starts_with(key))
+            .unwrap_or_else(|| panic!("no `{key}` line in\n{table}"))
+            .to_string()
+    };
+    for key in ["closest to a joint limit", "fastest joint command"] {
+        let l = line(key);
+        assert!(names.iter().any(|n| l.contains(n.as_str())), "{l}");
+        assert!(l.contains(" at ") && l.ends_with(" s"), "{l}");
+    }
+    let at_limits = line("time at a joint limit");
+    assert!(at_limits.contains("limit      0.00 s of 5.0"), "{at_limits}");
+    assert!(line("why:").contains("the time limit of 5 s"), "{table}");
+}
