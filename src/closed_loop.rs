@@ -251,8 +251,8 @@ impl ClosedLoop {
         let start = std::time::Instant::now();
         let bunches = self.truth().bunch_count();
         let model = self.model();
-        let mut summary = Summary::new("", bunches)
-            .with_joints(model.joint_names(), &model.coordinate_kinds());
+        let mut summary =
+            Summary::new("", bunches).with_joints(model.joint_names(), &model.coordinate_kinds());
         let limits = model.limits().to_vec();
         let tick_s = self.plant.scene().tick_s();
         while !self.finished() {

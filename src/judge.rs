@@ -240,7 +240,8 @@ impl JointRecord {
             (lower, false)
         };
         if margin < self.closest_margin {
-            (self.closest_margin, self.closest_upper, self.closest_at_s) = (margin, is_upper, time_s);
+            (self.closest_margin, self.closest_upper, self.closest_at_s) =
+                (margin, is_upper, time_s);
         }
         for (side, m) in [lower, upper].into_iter().enumerate() {
             if m <= AT_LIMIT_RAD_OR_M {
@@ -475,7 +476,15 @@ impl Summary {
             .events
             .iter()
             .rev()
-            .find(|e| matches!(e.kind, EventKind::Phase { to: Phase::Done, .. }))
+            .find(|e| {
+                matches!(
+                    e.kind,
+                    EventKind::Phase {
+                        to: Phase::Done,
+                        ..
+                    }
+                )
+            })
             .map(|e| e.reason.clone());
         let at_end = match &finished {
             Some(reason) => format!("the robot finished ({reason})"),

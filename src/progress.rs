@@ -97,9 +97,15 @@ impl RunProgress {
     pub fn final_line(&self) -> Option<String> {
         let (time_s, mode, phase) = self.last?;
         let why = if phase == Phase::Done {
-            format!("done   t = {time_s:6.1} s  mode {}  {phase:?} (before the scenario's", mode.letter())
+            format!(
+                "done   t = {time_s:6.1} s  mode {}  {phase:?} (before the scenario's",
+                mode.letter()
+            )
         } else {
-            format!("ended  t = {time_s:6.1} s  mode {}  {phase:?} (the time limit: the scenario's", mode.letter())
+            format!(
+                "ended  t = {time_s:6.1} s  mode {}  {phase:?} (the time limit: the scenario's",
+                mode.letter()
+            )
         };
         (self.next_tenth <= 10).then(|| format!("{why} {:.0} s)", self.duration_s))
     }
@@ -153,6 +159,9 @@ mod tests {
             p.last = Some((f64::from(k) * 0.01, Mode::HandGuiding, Phase::HandGuide));
         }
         let last = p.final_line().expect("the 100 % line was not due");
-        assert!(last.starts_with("ended") && last.contains("time limit"), "{last}");
+        assert!(
+            last.starts_with("ended") && last.contains("time limit"),
+            "{last}"
+        );
     }
 }

@@ -51,7 +51,9 @@ fn a_stalled_hand_guiding_gives_the_bunch_up_with_the_reason_before_the_time_lim
             .unwrap_or_else(|| panic!("seed {seed}: no stall\n{}", summary.table()));
         // 8 s of contact (the default guide_stall_s), the tool within 1 cm.
         assert!(
-            stalled.reason.contains("of contact for 8 s, the tool moved "),
+            stalled
+                .reason
+                .contains("of contact for 8 s, the tool moved "),
             "seed {seed}: {}",
             stalled.reason
         );

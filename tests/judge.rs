@@ -103,6 +103,9 @@ fn an_unfinished_bunch_says_where_the_run_stopped_and_what_was_pending() {
         assert!(l.contains(" at ") && l.ends_with(" s"), "{l}");
     }
     let at_limits = line("time at a joint limit");
-    assert!(at_limits.contains("limit      0.00 s of 5.0"), "{at_limits}");
+    assert!(
+        at_limits.contains("limit      0.00 s of 5.0"),
+        "{at_limits}"
+    );
     assert!(line("why:").contains("the time limit of 5 s"), "{table}");
 }

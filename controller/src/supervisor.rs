@@ -1163,8 +1163,8 @@ impl Supervisor {
     fn hand_guide(&mut self, obs: &Observation) {
         let c = &self.config;
         let force_n = obs.wrench.fixed_rows::<3>(0).norm();
-        let contact =
-            force_n > c.contact_force_n || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
+        let contact = force_n > c.contact_force_n
+            || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
         let (release_s, guide_timeout_s) = (c.release_s, c.guide_timeout_s);
         if contact {
             self.last_contact_s = Some(self.now);
@@ -1204,7 +1204,9 @@ impl Supervisor {
     fn stalled(&mut self, x_be: &Isometry3<f64>, force_n: f64) -> Option<String> {
         let c = &self.config;
         let now = self.now;
-        let w = self.stall.get_or_insert_with(|| StallWindow::new(now, *x_be));
+        let w = self
+            .stall
+            .get_or_insert_with(|| StallWindow::new(now, *x_be));
         let moved_m = (x_be.translation.vector - w.at.translation.vector).norm();
         let turned_rad = w.at.rotation.angle_to(&x_be.rotation);
         if moved_m > c.guide_stall_m || turned_rad > c.guide_stall_rad {

@@ -475,7 +475,11 @@ fn a_push_that_does_not_move_the_tool_gives_the_bunch_up() {
         .iter()
         .find(|e| e.reason.starts_with("hand-guiding stalled"))
         .expect("a creep stalls");
-    assert!(stalled.reason.ends_with("the tool moved 4 mm"), "{}", stalled.reason);
+    assert!(
+        stalled.reason.ends_with("the tool moved 4 mm"),
+        "{}",
+        stalled.reason
+    );
 }
 
 /// Contact with motion does not stall: the tool dragged at 2 cm/s for 20 s (much longer
@@ -506,7 +510,11 @@ fn a_push_that_moves_the_tool_or_no_push_does_not_stall() {
                     }
             })
             .expect("A resumes at close gripper");
-        assert!((resumed.time_s - 52.0).abs() < 2.0 * TS, "{}", resumed.time_s);
+        assert!(
+            (resumed.time_s - 52.0).abs() < 2.0 * TS,
+            "{}",
+            resumed.time_s
+        );
     }
     // No contact at all, however short the stall time: only the guide timeout ends G.
     let config = SupervisorConfig {

@@ -330,7 +330,11 @@ mod tests {
         let at = |t: f64| pulls[(t / 0.01).round() as usize].1;
         assert_eq!(at(4.9), Some(target), "pushes for 5 s");
         let via = Vector3::new(0.5, 0.0, 1.1);
-        assert!(at(5.1).is_some_and(|p| (p - via).norm() < 1e-12), "{:?}", at(5.1));
+        assert!(
+            at(5.1).is_some_and(|p| (p - via).norm() < 1e-12),
+            "{:?}",
+            at(5.1)
+        );
         assert!(at(9.9).is_some_and(|p| (p - via).norm() < 1e-12));
         assert_eq!(at(10.1), None, "lets go after the detour did not move it");
         assert_eq!(at(11.9), None, "and does not take hold again");
@@ -365,7 +369,11 @@ mod tests {
             }
         }
         assert_eq!(effort.detours(), 1);
-        assert!((tcp.translation.z - 1.09).abs() < 0.002, "{}", tcp.translation);
+        assert!(
+            (tcp.translation.z - 1.09).abs() < 0.002,
+            "{}",
+            tcp.translation
+        );
         // 5 s stuck, ≈ 1.8 s up to within 1 cm of the via point, 5 s stuck again.
         let let_go_s = let_go_s.expect("lets go");
         assert!((let_go_s - 11.8).abs() < 0.05, "let go at {let_go_s} s");
