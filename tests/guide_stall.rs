@@ -4,7 +4,7 @@
 //! 0.3 mm/s, as an arm pinned at its joint limits does not follow either). The person
 //! pushes, tries another way, and the supervisor notices the contact without motion: it
 //! gives the bunch up with that reason, long before the time limit, and the summary
-//! says why. (With the arm's own damping this scene does not stall at seeds 1–20: the
+//! says why. (With the arm's own damping this scene does not stall at seeds 1–10: the
 //! arm follows and the bunch is harvested.)
 
 use std::path::{Path, PathBuf};
