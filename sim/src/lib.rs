@@ -8,8 +8,9 @@
 //! [`vinebench_controller::onboard::Sensors`] value per tick.
 //!
 //! * [`plant`] — one tick of the plant: sense, then act.
-//! * [`scene`] — the serde scene description (robot, pergola, bunches, leaves,
-//!   container, cameras, sensor noise, physics) with key-naming validation.
+//! * [`spec`] — the configuration leaf: the serde scene description (robot profile,
+//!   pergola, bunches, leaves, container, cameras, sensor noise, physics) with
+//!   key-naming validation; [`scene`] is its scene part, at its old path.
 //! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
 //!   the F/T sensor, bunches, leaves; and [`world::Truth`], the read-only ground truth.
 //! * [`sensors`] — the wrist F/T sensor and the pinhole RGB-D cameras.
@@ -28,8 +29,9 @@ pub mod operator;
 pub mod perception;
 pub mod plant;
 pub mod rng;
-pub mod scene;
 pub mod sensors;
+pub mod spec;
+pub use spec::scene;
 pub mod world;
 
 pub use error::SimError;

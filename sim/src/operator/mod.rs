@@ -24,83 +24,10 @@ use serde::{Deserialize, Serialize};
 use vinebench_controller::imu_arm::ImuSample;
 
 use crate::rng::{Rng, Stream};
+pub use crate::spec::{ImuNoise, GRAVITY};
 use arm::{imu_mount, ArmPose, HumanArm};
 use body::BodyMismatch;
 use turn::TurnScript;
-
-/// Standard gravity, m/s².
-pub const GRAVITY: f64 = 9.81;
-
-/// Noise model of one 9-axis IMU, sampled at the control rate (100 Hz). Defaults are an
-/// ICM-20948 / MPU-9250-class MEMS part after the usual user calibration (power-on
-/// gyro zero-rate, six-position accelerometer, ellipsoid magnetometer): what is left is
-/// the white noise of the datasheets and the residual of those calibrations.
-/// docs/OUTPUTS.md (`vinebench imu-synth`) states the datasheet values behind each.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields, default)]
-pub struct ImuNoise {
-    /// White noise on each gyro axis per sample, rad/s (default 0.002 ≈ 0.11 °/s: a
-    /// density of 0.0115 °/s/√Hz at 100 Hz; MPU-9250 0.01, ICM-20948 0.015).
-    pub gyro_noise_rad_s: f64,
-    /// Standard deviation of each axis's constant turn-on bias, rad/s (default 0.01 ≈
-    /// 0.57 °/s, left after a power-on zero-rate calibration; raw parts ±5 °/s).
-    pub gyro_bias_rad_s: f64,
-    /// Bias random walk, rad/s per √s (default 1e-4).
-    pub gyro_bias_walk_rad_s: f64,
-    /// White noise on each accelerometer axis, m/s² (default 0.02: 204 µg/√Hz at
-    /// 100 Hz; ICM-20948 230, BMI088 175).
-    pub accel_noise_m_s2: f64,
-    /// Standard deviation of each accelerometer axis's constant bias, m/s² (default
-    /// 0.03 ≈ 3 mg, left after a six-position calibration; raw zero-g offset ±60 mg).
-    pub accel_bias_m_s2: f64,
-    /// Standard deviation of each accelerometer axis's scale-factor error, as a
-    /// fraction (default 0.003; raw sensitivity tolerance ±3 %).
-    pub accel_scale_error: f64,
-    /// White noise on each magnetometer axis, µT (default 0.5; AK09916 / AK8963 LSB
-    /// 0.15 µT).
-    pub mag_noise_ut: f64,
-    /// Standard deviation of each magnetometer axis's hard-iron offset (a field fixed
-    /// to the sensor: the strap's and the board's), µT (default 0.3, left after an
-    /// ellipsoid calibration).
-    pub mag_hard_iron_ut: f64,
-    /// Earth magnetic field in the earth frame (x east, y north, z up), µT
-    /// (default: central Italy, 47 µT with a 58° dip).
-    pub magnetic_field_ut: [f64; 3],
-}
-
-impl Default for ImuNoise {
-    fn default() -> Self {
-        Self {
-            gyro_noise_rad_s: 0.002,
-            gyro_bias_rad_s: 0.01,
-            gyro_bias_walk_rad_s: 1e-4,
-            accel_noise_m_s2: 0.02,
-            accel_bias_m_s2: 0.03,
-            accel_scale_error: 0.003,
-            mag_noise_ut: 0.5,
-            mag_hard_iron_ut: 0.3,
-            magnetic_field_ut: [0.0, 24.9, -39.9],
-        }
-    }
-}
-
-impl ImuNoise {
-    /// No noise, bias or calibration error at all (the same earth field).
-    pub fn none() -> Self {
-        Self {
-            gyro_noise_rad_s: 0.0,
-            gyro_bias_rad_s: 0.0,
-            gyro_bias_walk_rad_s: 0.0,
-            accel_noise_m_s2: 0.0,
-            accel_bias_m_s2: 0.0,
-            accel_scale_error: 0.0,
-            mag_noise_ut: 0.0,
-            mag_hard_iron_ut: 0.0,
-            ..Self::default()
-        }
-    }
-}
 
 /// One key position of the hand: at `t_s`, the wrist is `offset_m` away from where it
 /// is with the arm hanging straight (earth frame). Between keyframes the hand moves

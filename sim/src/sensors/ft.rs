@@ -11,40 +11,11 @@
 
 use nalgebra::Vector3;
 use rapier3d::prelude::*;
-use serde::{Deserialize, Serialize};
 use vinebench_controller::spatial::Wrench;
 
 use crate::rng::Rng;
+pub use crate::spec::FtNoise;
 use crate::world::robot::ToolBody;
-
-/// Noise, bias and bandwidth of the sensor (defaults like an ATI Mini45 on a robot).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields, default)]
-pub struct FtNoise {
-    /// White noise per force axis, N (default 0.05).
-    pub force_noise_n: f64,
-    /// White noise per torque axis, N·m (default 0.002).
-    pub torque_noise_nm: f64,
-    /// Constant force bias, N (default 0).
-    pub force_bias_n: [f64; 3],
-    /// Constant torque bias, N·m (default 0).
-    pub torque_bias_nm: [f64; 3],
-    /// First-order low-pass cut-off, Hz (default 30; ≤ 0 disables it).
-    pub cutoff_hz: f64,
-}
-
-impl Default for FtNoise {
-    fn default() -> Self {
-        Self {
-            force_noise_n: 0.05,
-            torque_noise_nm: 0.002,
-            force_bias_n: [0.0; 3],
-            torque_bias_nm: [0.0; 3],
-            cutoff_hz: 30.0,
-        }
-    }
-}
 
 /// The sensor's state.
 #[derive(Debug, Clone)]

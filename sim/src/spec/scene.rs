@@ -9,10 +9,11 @@ use serde::{Deserialize, Serialize};
 
 use vinebench_controller::params::{Checker, ParamError};
 
+use super::robot::RobotConfig;
+use super::sensors::{FtNoise, ImuNoise};
+// The cameras are part of the robot profile; kept reachable where they were.
+pub use super::sensors::{CameraSpec, Cameras};
 use crate::error::SimError;
-use crate::operator::ImuNoise;
-use crate::sensors::ft::FtNoise;
-use crate::world::robot::RobotConfig;
 
 /// A pose: position (m) and fixed-axis roll-pitch-yaw (rad), like URDF origins.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -221,71 +222,6 @@ impl Default for Container {
     }
 }
 
-/// A pinhole RGB-D camera on a robot frame (optical convention: z forward, x right,
-/// y down); part of the robot's profile (`[robot.cameras.wrist]` in a scenario). Defaults: RealSense D435 depth stream (87° × 58°, 0.2–3 m useful range).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields, default)]
-pub struct CameraSpec {
-    /// The robot frame the camera is (URDF link name).
-    pub frame: String,
-    /// Horizontal field of view, degrees.
-    pub hfov_deg: f64,
-    /// Vertical field of view, degrees.
-    pub vfov_deg: f64,
-    /// Nearest depth, m.
-    pub min_range_m: f64,
-    /// Farthest depth, m.
-    pub max_range_m: f64,
-    /// Image width for depth/segmentation frames, px.
-    pub width_px: usize,
-    /// Image height, px.
-    pub height_px: usize,
-    /// Frames per second rendered for the recording (0: only on perception queries).
-    pub rate_hz: f64,
-}
-
-impl CameraSpec {
-    fn with_frame(frame: &str) -> Self {
-        Self {
-            frame: frame.into(),
-            hfov_deg: 87.0,
-            vfov_deg: 58.0,
-            min_range_m: 0.2,
-            max_range_m: 3.0,
-            width_px: 160,
-            height_px: 120,
-            rate_hz: 2.0,
-        }
-    }
-}
-
-impl Default for CameraSpec {
-    fn default() -> Self {
-        Self::with_frame("right_wrist_camera")
-    }
-}
-
-/// The head and wrist cameras.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields, default)]
-pub struct Cameras {
-    /// Head camera.
-    pub head: CameraSpec,
-    /// Wrist camera of the harvesting arm.
-    pub wrist: CameraSpec,
-}
-
-impl Default for Cameras {
-    fn default() -> Self {
-        Self {
-            head: CameraSpec::with_frame("head_camera"),
-            wrist: CameraSpec::with_frame("right_wrist_camera"),
-        }
-    }
-}
-
 /// Physics stepping.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
@@ -340,6 +276,9 @@ impl Default for PhysicsSpec {
         }
     }
 }
+
+/// Standard gravity, m/s².
+pub const GRAVITY: f64 = 9.81;
 
 /// Sensor noise of every emulated sensor.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -496,30 +435,6 @@ impl Container {
         c.finite("floor_center_m", &self.floor_center_m);
         c.positive_all("inner_size_m", &self.inner_size_m);
         c.positive("wall_m", self.wall_m);
-        c.finish()
-    }
-}
-
-impl CameraSpec {
-    /// Range checks; the error names the key.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        let mut c = Checker::new();
-        for (key, fov) in [("hfov_deg", self.hfov_deg), ("vfov_deg", self.vfov_deg)] {
-            if !(fov > 1.0 && fov < 170.0) {
-                c.fail(key, format!("{fov} must be between 1 and 170"));
-            }
-        }
-        c.positive("min_range_m", self.min_range_m);
-        if self.max_range_m.partial_cmp(&self.min_range_m) != Some(std::cmp::Ordering::Greater) {
-            c.fail(
-                "max_range_m",
-                format!("{} must exceed min_range_m", self.max_range_m),
-            );
-        }
-        if self.width_px == 0 || self.height_px == 0 || self.width_px * self.height_px > 4_000_000 {
-            c.fail("width_px", "image size must be between 1 px and 4 Mpx");
-        }
-        c.non_negative("rate_hz", self.rate_hz);
         c.finish()
     }
 }
