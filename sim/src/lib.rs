@@ -11,9 +11,12 @@
 //! * [`spec`] — the configuration leaf: the serde scene description (robot profile,
 //!   pergola, bunches, leaves, container, cameras, sensor noise, physics) with
 //!   key-naming validation; [`scene`] is its scene part, at its old path.
-//! * [`world`] — the Rapier world: robot (kinematic multibody from the URDF), tool on
-//!   the F/T sensor, bunches, leaves; and [`world::Truth`], the read-only ground truth.
-//! * [`sensors`] — the wrist F/T sensor and the pinhole RGB-D cameras.
+//! * [`world`] — the Rapier world, below sensors and operator: robot (kinematic
+//!   multibody from the URDF), tool on the F/T sensor, the operator's hand on it,
+//!   bunches, leaves, its collision groups; and [`world::Truth`], the read-only ground
+//!   truth.
+//! * [`sensors`] — the pinhole RGB-D cameras (and the wrist F/T sensor, which the
+//!   world samples every physics step).
 //! * [`perception`] — head detection and wrist cut-point estimation from what the
 //!   cameras really see.
 //! * [`operator`] — the synthetic human: arm, IMU synthesis, hand, and the scripted

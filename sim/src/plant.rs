@@ -21,8 +21,8 @@ use crate::operator::behaviour::{Announcement, Behaviour, OperatorConfig};
 use crate::operator::goal::Look;
 use crate::operator::{HandScript, Operator};
 use crate::perception::{Perception, PerceptionSpec, WristEstimate};
-use crate::scene::Scene;
 use crate::sensors::camera::PinholeCamera;
+use crate::spec::Scene;
 use crate::world::{CutOutcome, GraspOutcome, Truth, VineyardWorld};
 
 /// What the robot does to the world in one tick.

@@ -6,12 +6,15 @@
 //!
 //! * [`scene`] — the scene description and its validation.
 //! * [`robot`] — the robot profile (URDF, chains, tool, cameras, force limit).
+//! * [`operator`] — how the synthetic operator's hand pulls the tool.
 //! * [`sensors`] — noise of the wrist F/T sensor and the operator's IMUs.
 
+pub mod operator;
 pub mod robot;
 pub mod scene;
 pub mod sensors;
 
+pub use operator::HandParams;
 pub use robot::{HarvestAxes, HeadChain, RobotConfig, ToolRegions};
 pub use scene::{
     Bunch, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise, Tendril, GRAVITY,

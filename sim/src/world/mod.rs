@@ -6,6 +6,10 @@
 //! * [`robot`] — the robot as kinematic link bodies driven by joint velocities, its
 //!   encoders, and the tool as a dynamic body on the F/T sensor's fixed joint.
 //! * [`rest`] — bunches and leaves at rest go to sleep.
+//! * [`ft`] — the wrist F/T sensor: the tool on its fixed joint, sampled every step.
+//! * [`hand`] — the operator's hand pulling the tool, applied every physics step.
+//! * [`groups`] — the collision groups: who touches whom, what camera rays see.
+//! * [`view`] — where a camera is this tick and which colliders its rays may hit.
 //! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
 //!   scissors, stepped per control tick.
 
@@ -13,12 +17,17 @@
 //!   models and the judge.
 
 pub(crate) mod cylinder;
+pub mod ft;
+pub(crate) mod groups;
+pub mod hand;
 mod link_tree;
 mod rest;
 pub mod robot;
 pub mod truth;
 pub mod urdf_prep;
+pub mod view;
 pub mod vineyard;
 
 pub use truth::{BunchTruth, Truth};
+pub use view::CameraView;
 pub use vineyard::{Class, CutOutcome, GraspOutcome, VineyardWorld};

@@ -19,7 +19,7 @@ use nalgebra::Isometry3;
 use rapier3d::prelude::*;
 
 use crate::adapter::from_pose;
-use crate::scene::PhysicsSpec;
+use crate::spec::PhysicsSpec;
 
 /// One watched body.
 #[derive(Debug, Clone)]

@@ -15,31 +15,18 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 use super::cylinder;
+use super::ft::FtSensor;
+pub use super::ft::ToolBody;
 use super::link_tree::LinkTree;
 use super::urdf_prep::{self, LinkMap};
 use crate::adapter::{from_pose, to_pose, to_vec};
 use crate::error::SimError;
-use crate::sensors::ft::FtSensor;
 pub use crate::spec::{HarvestAxes, HeadChain, RobotConfig, ToolRegions};
 
 /// Collision group of the robot's links.
-pub const GROUP_ROBOT: Group = Group::GROUP_1;
+pub const GROUP_ROBOT: Group = super::groups::G_ROBOT;
 /// Collision group of the tool.
-pub const GROUP_TOOL: Group = Group::GROUP_2;
-
-/// The dynamic tool and the joint that weighs it.
-#[derive(Debug, Clone)]
-pub struct ToolBody {
-    /// The tool's rigid body.
-    pub body: RigidBodyHandle,
-    /// The fixed impulse joint from the wrist (body 1) to the tool (body 2), anchored at
-    /// the F/T sensor frame on both sides.
-    pub joint: ImpulseJointHandle,
-    /// Tool mass, kg.
-    pub mass_kg: f64,
-    /// Tool centre of mass in the sensor frame, m.
-    pub com_in_sensor: Vector3<f64>,
-}
+pub const GROUP_TOOL: Group = super::groups::G_TOOL;
 
 /// The robot inside a [`PhysicsWorld`]: one kinematic body per (fused) link, posed
 /// from the joint positions the actuation integrates, and the dynamic tool.
@@ -340,7 +327,7 @@ impl SimRobot {
     fn push_on_tool(&self, world: &PhysicsWorld, tool: &ToolBody) -> Option<Vector3<f64>> {
         let x_ws = self.sensor_pose(world)?;
         let on_wrist = x_ws.rotation * FtSensor::raw(world, tool).linear();
-        Some(on_wrist + Vector3::z() * (crate::operator::GRAVITY * tool.mass_kg))
+        Some(on_wrist + Vector3::z() * (crate::spec::GRAVITY * tool.mass_kg))
     }
 
     /// The chain's joint velocities that back the tool off along the push while the

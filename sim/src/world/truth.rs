@@ -6,10 +6,19 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::PhysicsWorld;
 
+use super::view::CameraView;
 use super::vineyard::{SimBunch, VineyardWorld};
 use crate::adapter::from_pose;
-use crate::scene::{Bunch, Scene};
-use crate::sensors::camera::CameraView;
+use crate::spec::{Bunch, Scene};
+
+impl VineyardWorld {
+    /// Read-only ground truth, for the operator model, the perception model and the
+    /// judge (never for the on-board side, which gets [`Self::joint_state`],
+    /// [`Self::ft_reading`] and [`Self::payload`] through its `Sensors`).
+    pub fn truth(&self) -> Truth<'_> {
+        Truth::new(self)
+    }
+}
 
 /// A read-only view of the vineyard's true state.
 #[derive(Clone, Copy)]

@@ -11,15 +11,19 @@ use vinebench_controller::ft::Payload;
 use vinebench_controller::params::ParamError;
 use vinebench_controller::spatial::Wrench;
 
+use super::ft::FtSensor;
+use super::groups::{
+    groups, BUNCH_INTERACTS, BUNCH_SOLIDS, G_BUNCH, G_CAMERA, G_LEAF, G_PROXY, G_ROBOT, G_STATIC,
+    G_TOOL,
+};
+use super::hand::Hand;
 use super::rest::RestWatch;
 use super::robot::SimRobot;
-use super::truth::Truth;
+use super::view::CameraView;
 use crate::adapter::{from_pose, from_vec, to_pose, to_vec};
 use crate::error::SimError;
-use crate::operator::hand::Hand;
 use crate::rng::{Rng, Stream};
-use crate::scene::{Bunch, Leaf, PhysicsSpec, Scene};
-use crate::sensors::ft::FtSensor;
+use crate::spec::{Bunch, Leaf, PhysicsSpec, Scene};
 
 /// What a collider is, for segmentation and visibility.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -77,30 +81,6 @@ impl Class {
     fn encode(self, instance: u32) -> u128 {
         self as u128 | ((instance as u128) << 8)
     }
-}
-
-// Collision groups: the kinematic robot and the tool never touch each other; leaves do
-// not touch leaves or the static scene (they overlap by design).
-const G_ROBOT: Group = super::robot::GROUP_ROBOT;
-const G_TOOL: Group = super::robot::GROUP_TOOL;
-const G_LEAF: Group = Group::GROUP_3;
-const G_BUNCH: Group = Group::GROUP_4;
-const G_STATIC: Group = Group::GROUP_5;
-/// Contact proxies that cameras must not see.
-pub(crate) const G_PROXY: Group = Group::GROUP_6;
-/// What camera rays belong to: only camera-visible sensors list it in their filter.
-pub(crate) const G_CAMERA: Group = Group::GROUP_7;
-/// The parts of a bunch that touch things: peduncle and berry proxy.
-const BUNCH_SOLIDS: Group = G_BUNCH.union(G_PROXY);
-const BUNCH_INTERACTS: Group = G_ROBOT
-    .union(G_TOOL)
-    .union(G_LEAF)
-    .union(G_BUNCH)
-    .union(G_PROXY)
-    .union(G_STATIC);
-
-fn groups(member: Group, filter: Group) -> InteractionGroups {
-    InteractionGroups::new(member, filter, InteractionTestMode::And)
 }
 
 /// A bunch in the world.
@@ -198,7 +178,7 @@ impl VineyardWorld {
     pub fn new(scene: &Scene, seed: u64) -> Result<Self, SimError> {
         scene.validate()?;
         let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, -(crate::operator::GRAVITY as Real));
+        physics.gravity = Vector::new(0.0, 0.0, -(crate::spec::GRAVITY as Real));
         physics.integration_parameters.dt = scene.physics.dt_s as Real;
         physics.integration_parameters.num_solver_iterations = scene.physics.solver_iterations;
         let robot = SimRobot::build(&mut physics, &scene.robot, &scene.robot_pose.isometry())?;
@@ -326,13 +306,6 @@ impl VineyardWorld {
     /// The operator's hand on the tool, to pull elsewhere.
     pub fn hand_mut(&mut self) -> Option<&mut Hand> {
         self.hand.as_mut()
-    }
-
-    /// Read-only ground truth, for the operator model, the perception model and the
-    /// judge (never for the on-board side, which gets [`Self::joint_state`],
-    /// [`Self::ft_reading`] and [`Self::payload`] through its `Sensors`).
-    pub fn truth(&self) -> Truth<'_> {
-        Truth::new(self)
     }
 
     /// The tool alone as a payload of the F/T sensor (its datasheet mass and centre of
@@ -463,8 +436,8 @@ impl VineyardWorld {
     }
 
     /// Where a camera mounted on robot frame `frame` is and what carries it.
-    pub(crate) fn camera_view(&self, frame: &str) -> Option<crate::sensors::camera::CameraView> {
-        Some(crate::sensors::camera::CameraView {
+    pub(crate) fn camera_view(&self, frame: &str) -> Option<CameraView> {
+        Some(CameraView {
             x_wc: self.frame_pose(frame)?,
             mount: self.robot.frame_body(frame),
         })
@@ -865,7 +838,7 @@ fn add_leaf(
     body
 }
 
-/// When a bunch or leaf may sleep (see [`crate::scene::PhysicsSpec::sleep_below_m_s`]).
+/// When a bunch or leaf may sleep (see [`crate::spec::PhysicsSpec::sleep_below_m_s`]).
 fn set_sleep_threshold(physics: &mut PhysicsWorld, body: RigidBodyHandle, spec: &PhysicsSpec) {
     if let Some(rb) = physics.bodies.get_mut(body) {
         let activation = rb.activation_mut();
@@ -988,7 +961,7 @@ mod tests {
                 .collect(),
             leaf: (0..4)
                 .map(|i| Leaf {
-                    pose: crate::scene::PoseSpec {
+                    pose: crate::spec::PoseSpec {
                         xyz: [0.24, -0.70 - 0.08 * i as f64, 1.50],
                         rpy: [0.0, 0.0, std::f64::consts::FRAC_PI_2],
                     },

@@ -2,7 +2,7 @@
 //! pixels its projected bounding box covers, and a depth test keeps the nearest hit.
 //!
 //! This makes the same frame as one ray per pixel through the whole scene (the
-//! reference, [`super::camera::PinholeCamera::render_traced`]): every pixel still gets
+//! reference, [`super::PinholeCamera::render_traced`]): every pixel still gets
 //! the exact ray–shape intersection, but a ray meets only the few shapes whose screen
 //! box holds its pixel instead of walking the scene's tree, and a compound (a bunch's
 //! forty berries) is split into its parts, each with its own small box.
@@ -10,8 +10,8 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
-use super::camera::{CameraView, Frame, PinholeCamera, PixelRect};
 use super::ray_hits;
+use super::{CameraView, Frame, PinholeCamera, PixelRect};
 use crate::adapter::{from_vec, to_vec};
 use crate::world::Class;
 

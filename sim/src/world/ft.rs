@@ -15,7 +15,20 @@ use vinebench_controller::spatial::Wrench;
 
 use crate::rng::Rng;
 pub use crate::spec::FtNoise;
-use crate::world::robot::ToolBody;
+
+/// The dynamic tool and the joint that weighs it.
+#[derive(Debug, Clone)]
+pub struct ToolBody {
+    /// The tool's rigid body.
+    pub body: RigidBodyHandle,
+    /// The fixed impulse joint from the wrist (body 1) to the tool (body 2), anchored at
+    /// the F/T sensor frame on both sides.
+    pub joint: ImpulseJointHandle,
+    /// Tool mass, kg.
+    pub mass_kg: f64,
+    /// Tool centre of mass in the sensor frame, m.
+    pub com_in_sensor: Vector3<f64>,
+}
 
 /// The sensor's state.
 #[derive(Debug, Clone)]

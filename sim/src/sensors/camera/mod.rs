@@ -9,13 +9,17 @@
 //! [`colour_image`] paints a colour image: class colours with Lambert shading from a
 //! light at the camera (what the recording shows beside depth and segmentation).
 
+pub mod raster;
+mod ray_hits;
+
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 
-pub use super::raster::Snapshot;
 use crate::adapter::to_vec;
-use crate::scene::CameraSpec;
+use crate::spec::CameraSpec;
+pub use crate::world::CameraView;
 use crate::world::{Class, Truth};
+pub use raster::Snapshot;
 
 /// A pinhole camera model.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,32 +115,6 @@ impl PixelRect {
     /// Number of pixels.
     pub fn area(&self) -> usize {
         self.col_max.saturating_sub(self.col_min) * self.row_max.saturating_sub(self.row_min)
-    }
-}
-
-/// Where a camera is this tick: its optical frame in W and the robot body it is
-/// mounted on (its own housing never blocks its view).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CameraView {
-    /// Optical frame pose in W.
-    pub x_wc: Isometry3<f64>,
-    /// The rigid body carrying the camera, excluded from its rays.
-    pub mount: Option<RigidBodyHandle>,
-}
-
-impl CameraView {
-    /// Rays see every collider but the mount and the contact-only proxies.
-    pub(crate) fn filter(&self) -> QueryFilter<'static> {
-        let rays = InteractionGroups::new(
-            Group::ALL,
-            Group::ALL - crate::world::vineyard::G_PROXY,
-            InteractionTestMode::And,
-        );
-        let filter = QueryFilter::default().groups(rays);
-        match self.mount {
-            Some(body) => filter.exclude_rigid_body(body),
-            None => filter,
-        }
     }
 }
 
@@ -265,7 +243,7 @@ impl PinholeCamera {
     }
 
     /// Renders depth and segmentation: for every pixel, what the ray through its centre
-    /// meets first (by primitives, see [`super::raster`]).
+    /// meets first (by primitives, see [`raster`]).
     pub fn render(&self, truth: &Truth, view: &CameraView) -> Frame {
         self.render_pixels(truth, view, &self.all_pixels(), false)
     }
@@ -335,7 +313,7 @@ impl PinholeCamera {
         rect: &PixelRect,
         shaded: bool,
     ) -> Frame {
-        super::raster::render(&self.snapshot(truth, view), self, rect, shaded)
+        raster::render(&self.snapshot(truth, view), self, rect, shaded)
     }
 
     /// What this camera sees from `view` now, to render later (on any thread).
@@ -345,7 +323,7 @@ impl PinholeCamera {
 
     /// A full frame of a snapshot (shaded: see [`Self::render_shaded`]).
     pub fn render_snapshot(&self, snapshot: &Snapshot, shaded: bool) -> Frame {
-        super::raster::render(snapshot, self, &self.all_pixels(), shaded)
+        raster::render(snapshot, self, &self.all_pixels(), shaded)
     }
 
     fn trace_pixels(
