@@ -12,10 +12,14 @@
 //! * [`view`] — where a camera is this tick and which colliders its rays may hit.
 //! * [`vineyard`] — the whole scene: pergola, bunches, leaves, container, gripper and
 //!   scissors, stepped per control tick.
-
+//!   Built in `build` (pergola, container, bunches, leaves); `bunch` is a bunch's
+//!   bodies, `class` the collider classes cameras report.
 //! * [`truth`] — the read-only ground-truth view for the operator and perception
 //!   models and the judge.
 
+mod build;
+mod bunch;
+mod class;
 pub(crate) mod cylinder;
 pub mod ft;
 pub(crate) mod groups;
@@ -28,6 +32,7 @@ pub mod urdf_prep;
 pub mod view;
 pub mod vineyard;
 
+pub use class::Class;
 pub use truth::{BunchTruth, Truth};
 pub use view::CameraView;
-pub use vineyard::{Class, CutOutcome, GraspOutcome, VineyardWorld};
+pub use vineyard::{CutOutcome, GraspOutcome, VineyardWorld};

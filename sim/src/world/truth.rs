@@ -6,8 +6,9 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rapier3d::prelude::PhysicsWorld;
 
+use super::bunch::SimBunch;
 use super::view::CameraView;
-use super::vineyard::{SimBunch, VineyardWorld};
+use super::vineyard::VineyardWorld;
 use crate::adapter::from_pose;
 use crate::spec::{Bunch, Scene};
 
