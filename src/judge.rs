@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use vinebench_controller::model::{JointKind, JointLimits};
 use vinebench_controller::params::{Checker, ParamError};
 use vinebench_controller::supervisor::{BunchId, Event, EventKind, Mode, Phase};
+use vinebench_sim::scene::tick_time_s;
 
 use crate::closed_loop::TickRecord;
 
@@ -172,6 +173,15 @@ pub struct RunEnd {
     pub in_container: Vec<bool>,
 }
 
+/// The slot of a mode in per-mode counts.
+fn mode_index(mode: Mode) -> usize {
+    match mode {
+        Mode::Autonomous => 0,
+        Mode::Teleoperation => 1,
+        Mode::HandGuiding => 2,
+    }
+}
+
 /// What happened while the robot worked on one bunch.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct BunchReport {
@@ -183,6 +193,8 @@ pub struct BunchReport {
     pub human_s: f64,
     /// Time worked on it, s.
     pub time_s: f64,
+    /// Ticks worked on it, and of those in T or G (the times are derived from them).
+    ticks: (u64, u64),
 }
 
 /// A joint counts as at its position limit within this of it, rad or m: twice the
@@ -304,6 +316,11 @@ pub struct Summary {
     pub teleop_offset_error_max_m: f64,
     teleop_error_sum_sq: f64,
     teleop_error_ticks: usize,
+    /// Ticks added, the control period and the ticks in A, T and G: times derive from
+    /// tick counts, never from sums of periods.
+    ticks: u64,
+    tick_s: f64,
+    mode_ticks: [u64; 3],
     /// Peak compensated force at the TCP, N.
     pub peak_force_n: f64,
     /// Peak compensated force on the way to a bunch (before the pre-grasp pose), N.
@@ -342,6 +359,9 @@ impl Summary {
             teleop_offset_error_max_m: 0.0,
             teleop_error_sum_sq: 0.0,
             teleop_error_ticks: 0,
+            ticks: 0,
+            tick_s: 0.0,
+            mode_ticks: [0; 3],
             peak_force_n: 0.0,
             peak_approach_force_n: 0.0,
             force_limited_ticks: 0,
@@ -375,7 +395,10 @@ impl Summary {
         tick_s: f64,
         judge: &JudgeConfig,
     ) {
-        let end = r.time_s + tick_s;
+        self.ticks += 1;
+        self.tick_s = tick_s;
+        self.mode_ticks[mode_index(r.mode)] += 1;
+        let end = tick_time_s(self.ticks, tick_s);
         match self.timeline.last_mut() {
             Some((mode, _, until)) if *mode == r.mode => *until = end,
             _ => self.timeline.push((r.mode, r.time_s, end)),
@@ -439,10 +462,10 @@ impl Summary {
             if !report.modes.ends_with(r.mode.letter()) {
                 report.modes.push(r.mode.letter());
             }
-            report.time_s += tick_s;
-            if r.mode != Mode::Autonomous {
-                report.human_s += tick_s;
-            }
+            report.ticks.0 += 1;
+            report.ticks.1 += u64::from(r.mode != Mode::Autonomous);
+            report.time_s = tick_time_s(report.ticks.0, tick_s);
+            report.human_s = tick_time_s(report.ticks.1, tick_s);
         }
         for e in &r.events {
             if let EventKind::Query { bunch, .. } = e.kind {
@@ -528,12 +551,7 @@ impl Summary {
 
     /// Time spent in a mode, s.
     pub fn time_in(&self, mode: Mode) -> f64 {
-        self.timeline
-            .iter()
-            .filter(|(m, _, _)| *m == mode)
-            .map(|(_, a, b)| b - a)
-            .sum::<f64>()
-            .max(0.0)
+        tick_time_s(self.mode_ticks[mode_index(mode)], self.tick_s)
     }
 
     /// The mode letters in order (e.g. "ATA").

@@ -416,9 +416,27 @@ impl Scene {
         c.finish().map_err(SimError::Param)
     }
 
+    /// The time of control tick `tick`, s ([`tick_time_s`]).
+    pub fn time_of_tick_s(&self, tick: u64) -> f64 {
+        tick_time_s(tick, self.tick_s())
+    }
+
     /// The control period Ts = dt · steps per tick, s.
     pub fn tick_s(&self) -> f64 {
         self.physics.dt_s * self.physics.steps_per_tick as f64
+    }
+}
+
+/// The time of tick `tick` for a control period `tick_s`, s: `tick / f` when the tick
+/// rate f = 1/Ts is a whole number of hertz, so that tick 2 940 at 100 Hz is the double
+/// nearest 29.4 (it prints as 29.4), else `tick · Ts`. Never a running sum of periods,
+/// whose rounding errors add up (29.400000000001796).
+pub fn tick_time_s(tick: u64, tick_s: f64) -> f64 {
+    let rate_hz = 1.0 / tick_s;
+    if (rate_hz - rate_hz.round()).abs() <= 1e-9 * rate_hz {
+        tick as f64 / rate_hz.round()
+    } else {
+        tick as f64 * tick_s
     }
 }
 

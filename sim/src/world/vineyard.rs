@@ -190,7 +190,8 @@ pub struct VineyardWorld {
     hand: Option<Hand>,
     held: Option<(usize, ImpulseJointHandle)>,
     rest: RestWatch,
-    time_s: f64,
+    /// Control ticks since t = 0 (the clock counts ticks; time is derived, never summed).
+    ticks: u64,
 }
 
 impl VineyardWorld {
@@ -248,14 +249,14 @@ impl VineyardWorld {
             hand: None,
             held: None,
             rest: RestWatch::default(),
-            time_s: 0.0,
+            ticks: 0,
         };
         // Settling ticks, so that the sensors have a steady reading at t = 0 (an empty
         // F/T reading would look like the tool's weight lifted off).
         for _ in 0..scene.physics.settle_ticks {
             world.step_tick();
         }
-        world.time_s = 0.0;
+        world.ticks = 0;
         world.rest = RestWatch::new(&world.physics, &world.loose_bodies(), 0.0);
         Ok(world)
     }
@@ -278,7 +279,7 @@ impl VineyardWorld {
 
     /// Simulated time, s.
     pub fn time_s(&self) -> f64 {
-        self.time_s
+        crate::scene::tick_time_s(self.ticks, self.scene.tick_s())
     }
 
     /// The scene this world was built from.
@@ -396,11 +397,12 @@ impl VineyardWorld {
             }
         }
         self.last_ft = self.ft.read(self.scene.tick_s());
-        self.time_s += self.scene.tick_s();
+        self.ticks += 1;
+        let time_s = self.time_s();
         // A held bunch moves with the tool, which never sleeps.
         let held = self.held.map(|(i, _)| self.bunches[i].body);
         self.rest
-            .after_tick(&mut self.physics, &self.scene.physics, self.time_s, held);
+            .after_tick(&mut self.physics, &self.scene.physics, time_s, held);
         steps
     }
 
