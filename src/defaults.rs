@@ -4,7 +4,8 @@
 //! The values come from serialising [`ScenarioFile::example`]; the comments from its
 //! JSON schema (schemars reads the structs' doc comments), so the documentation is
 //! written once, on the fields themselves. Optional keys that are unset by default are
-//! listed commented out.
+//! listed commented out, and so is the robot's URDF: the file names the robot by its
+//! profile (bundled in the binary), never by a path, so it runs from any folder.
 
 use serde_json::Value as Json;
 use toml::Value;
@@ -97,7 +98,7 @@ impl<'a> Doc<'a> {
             };
             out.push_str(&format!("{key} = {value}  # {doc}\n"));
         }
-        self.unset_keys(table, schema, out);
+        self.unset_keys(path, table, schema, out);
         for (key, value) in table {
             let node = self.property(schema, key);
             let mut sub = path.to_vec();
@@ -122,8 +123,14 @@ impl<'a> Doc<'a> {
         }
     }
 
-    /// Keys the schema knows but the value lacks (optional, unset by default).
-    fn unset_keys(&self, table: &toml::Table, schema: &'a Json, out: &mut String) {
+    /// Keys the schema knows but the value lacks (optional, unset by default; under
+    /// `[robot]`, the profile's).
+    fn unset_keys(&self, path: &[String], table: &toml::Table, schema: &'a Json, out: &mut String) {
+        let unset = if path == ["robot"] {
+            "the profile's unless set"
+        } else {
+            "unset by default"
+        };
         let Some(props) = self
             .resolve(schema)
             .get("properties")
@@ -134,7 +141,7 @@ impl<'a> Doc<'a> {
         for (key, node) in props {
             if !table.contains_key(key) {
                 out.push_str(&format!(
-                    "# {key} =   # {} (unset by default)\n",
+                    "# {key} =   # {} ({unset})\n",
                     self.comment(Some(node))
                 ));
             }

@@ -66,11 +66,9 @@ fn main() -> Result<()> {
             let urdf = match args.get(1).map(String::as_str) {
                 Some("--urdf") => args.get(2).context("--urdf needs a path")?.clone(),
                 Some(other) => bail!("unknown argument `{other}`\n{USAGE}"),
-                None => concat!(
-                    env!("CARGO_MANIFEST_DIR"),
-                    "/assets/robot/vinebench_dual_arm.urdf"
-                )
-                .to_string(),
+                None => vinebench_sim::bundled::path(vinebench_sim::bundled::DEFAULT_URDF)
+                    .to_string_lossy()
+                    .into_owned(),
             };
             demo(&urdf)
         }
@@ -450,7 +448,9 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 fn demo(urdf: &str) -> Result<()> {
     let ts = 0.01;
-    let model = RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm())?;
+    let text = vinebench_sim::bundled::read_to_string(Path::new(urdf))
+        .with_context(|| format!("{urdf}: cannot read"))?;
+    let model = RobotModel::from_urdf_str(&text, urdf, &ChainSpec::vinebench_right_arm())?;
     let limits = model.limits().to_vec();
     let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default())?;
     let mut q = DVector::from_vec(vec![0.05, 0.0, 1.2, 0.3, 0.2, 1.0, 0.1, -0.6, 0.2]);

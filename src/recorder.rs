@@ -443,7 +443,9 @@ impl Recorder {
     /// (the link entities' transforms are logged with the geometry).
     fn log_robot_shapes(&self, truth: &Truth) -> LogResult {
         let scene = truth.scene();
-        let Ok(urdf) = urdf_rs::read_file(&scene.robot.urdf) else {
+        // The URDF may be bundled in the binary: read through the bundle.
+        let text = vinebench_sim::bundled::read_to_string(&scene.robot.urdf);
+        let Some(urdf) = text.ok().and_then(|t| urdf_rs::read_from_string(&t).ok()) else {
             return Ok(());
         };
         let tool = scene.robot.tool_root_link.as_deref();

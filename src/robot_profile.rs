@@ -1,7 +1,9 @@
 //! Robot profiles: `assets/robots/<name>.toml`, one robot description each (URDF and
 //! package path, commanded chain and TCP, the tool's subtree and its F/T frame,
 //! cameras, harvesting axes, tool regions, initial posture), read into
-//! [`RobotConfig`].
+//! [`RobotConfig`]. The bundled profiles and vinebench's URDF are embedded in the
+//! binary ([`vinebench_sim::bundled`]): a bundled profile is read from memory, as
+//! `bundled:robots/<name>.toml`, wherever the binary runs.
 //!
 //! A scenario's `robot` key names a profile — `robot = "tiago_dual"` (a bundled
 //! profile) or `robot = "path/to/profile.toml"` (relative to the scenario) — or is a
@@ -15,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
+use vinebench_sim::bundled;
 use vinebench_sim::world::robot::RobotConfig;
 use vinebench_sim::world::urdf_prep::{package_search_path, resolve_package_uri};
 
@@ -23,23 +26,9 @@ use crate::error::BenchError;
 /// The profile a scenario gets when it names none.
 pub const DEFAULT_PROFILE: &str = "vinebench_dual_arm";
 
-/// Where the bundled profiles are.
-pub fn profiles_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/robots"))
-}
-
 /// The bundled profiles' names, sorted.
 pub fn bundled_profiles() -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(profiles_dir())
-        .into_iter()
-        .flatten()
-        .filter_map(|e| {
-            let path = e.ok()?.path();
-            (path.extension()? == "toml").then(|| path.file_stem()?.to_str().map(String::from))?
-        })
-        .collect();
-    names.sort();
-    names
+    bundled::profile_names().into_iter().map(String::from).collect()
 }
 
 /// A scenario's `robot` key: a profile by name or path, or a table naming one
@@ -64,9 +53,9 @@ impl Default for RobotChoice {
 #[derive(schemars::JsonSchema)]
 #[allow(dead_code)]
 pub struct RobotKeys {
-    /// The robot profile: a bundled name (`assets/robots/<name>.toml`:
-    /// vinebench_dual_arm, tiago_dual) or a path to a profile file, relative to the
-    /// scenario (default vinebench_dual_arm). The other keys override the profile's.
+    /// The robot profile: a bundled name (`assets/robots/<name>.toml`, embedded in the
+    /// binary: vinebench_dual_arm, tiago_dual) or a path to a profile file, relative to
+    /// the scenario (default vinebench_dual_arm). The other keys override the profile's.
     profile: String,
     #[serde(flatten)]
     robot: RobotConfig,
@@ -119,15 +108,16 @@ impl RobotChoice {
     }
 }
 
-/// The profile file a name or path means.
+/// The profile file a name or path means (a bundled profile's virtual path for a
+/// name).
 fn locate(name: &str, scenario_dir: &Path) -> Result<PathBuf, String> {
     let is_path = name.contains('/') || name.ends_with(".toml");
     let path = if is_path {
-        scenario_dir.join(name)
+        bundled::join(scenario_dir, Path::new(name))
     } else {
-        profiles_dir().join(format!("{name}.toml"))
+        bundled::profile_path(name)
     };
-    if path.is_file() {
+    if bundled::is_file(&path) {
         Ok(path)
     } else if is_path {
         Err(format!("robot profile file {} not found", path.display()))
@@ -142,7 +132,7 @@ fn locate(name: &str, scenario_dir: &Path) -> Result<PathBuf, String> {
 /// A profile file as a table; it must also be a complete, valid profile on its own, so
 /// that its own mistakes are reported with its name and line.
 fn read_profile(path: &Path) -> Result<Table, BenchError> {
-    let text = std::fs::read_to_string(path)
+    let text = bundled::read_to_string(path)
         .map_err(|e| BenchError::scenario(path, format!("cannot read robot profile: {e}")))?;
     let table: Table = toml::from_str(&text).map_err(|e| BenchError::scenario(path, e))?;
     toml::from_str::<RobotConfig>(&text).map_err(|e| BenchError::scenario(path, e))?;
@@ -150,12 +140,14 @@ fn read_profile(path: &Path) -> Result<Table, BenchError> {
 }
 
 /// Makes the relative paths of a profile table (the URDF unless a `package://` URI, the
-/// package folders) relative to `dir`.
+/// package folders) relative to `dir` (inside the bundle for a bundled profile).
 fn anchor_paths(table: &mut Table, dir: &Path) {
     let anchor = |v: &mut Value| {
         if let Value::String(s) = v {
             if !s.starts_with("package://") && Path::new(s.as_str()).is_relative() {
-                *s = dir.join(&*s).to_string_lossy().into_owned();
+                *s = bundled::join(dir, Path::new(s.as_str()))
+                    .to_string_lossy()
+                    .into_owned();
             }
         }
     };
@@ -231,8 +223,8 @@ mod tests {
             .resolve(Path::new("/nowhere/s.toml"))
             .unwrap();
         let builtin = RobotConfig::default();
-        let canonical = |p: &Path| std::fs::canonicalize(p).unwrap();
-        assert_eq!(canonical(&robot.urdf), canonical(&builtin.urdf));
+        assert_eq!(robot.urdf, builtin.urdf);
+        assert_eq!(robot.urdf, Path::new("bundled:robot/vinebench_dual_arm.urdf"));
         assert_eq!(robot.initial_positions["head_tilt_joint"], 0.4);
         assert_eq!(
             RobotConfig {
@@ -251,13 +243,12 @@ mod tests {
     fn a_profile_without_a_head_table_has_no_head_chain() {
         let dir = std::env::temp_dir().join(format!("vinebench-nohead-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let ours = std::fs::read_to_string(profiles_dir().join("vinebench_dual_arm.toml")).unwrap();
+        let ours = bundled::read_to_string(&bundled::profile_path("vinebench_dual_arm")).unwrap();
         let start = ours.find("[head]").unwrap();
         let end = ours[start..].find("\n\n").map_or(ours.len(), |i| start + i);
-        let text = format!("{}{}", &ours[..start], &ours[end..]).replace(
-            "../robot/",
-            &format!("{}/../robot/", profiles_dir().display()),
-        );
+        // A profile on disk may name the bundled URDF.
+        let text = format!("{}{}", &ours[..start], &ours[end..])
+            .replace("../robot/", "bundled:robot/");
         assert!(!text.contains("[head]"));
         std::fs::write(dir.join("headless.toml"), text).unwrap();
         let robot = RobotChoice::Profile("headless.toml".into())

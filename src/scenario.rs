@@ -122,12 +122,15 @@ pub struct ScenarioFile {
 impl ScenarioFile {
     /// A complete scenario with every default, one bunch and one leaf (so that their
     /// keys show), the robot's profile written out: what `vinebench defaults` prints.
+    /// The robot is named by its profile; the URDF is left to the profile (bundled),
+    /// so that the file names no path and runs from any folder.
     pub fn example() -> Self {
         let robot = RobotChoice::default()
-            .resolve(&crate::robot_profile::profiles_dir().join("scenario.toml"))
+            .resolve(Path::new("defaults.toml"))
             .ok()
             .and_then(|r| toml::Table::try_from(r).ok())
             .map_or_else(RobotChoice::default, |mut table| {
+                table.remove("urdf");
                 let profile = crate::robot_profile::DEFAULT_PROFILE.into();
                 table.insert("profile".into(), toml::Value::String(profile));
                 RobotChoice::Overridden(table)

@@ -70,11 +70,21 @@ pub fn read_urdf_with_frames(path: &Path, frames: &[FrameSpec]) -> Result<urdf_r
         path: path.to_path_buf(),
         source,
     })?;
-    let mut robot = urdf_rs::read_from_string(&text).map_err(|e| ControllerError::UrdfParse {
-        path: path.to_path_buf(),
+    parse_urdf_with_frames(&text, path, frames)
+}
+
+/// [`read_urdf_with_frames`] for URDF text already read (from a file, or from memory:
+/// a robot bundled in the binary); `source` names it in errors.
+pub fn parse_urdf_with_frames(
+    text: &str,
+    source: &Path,
+    frames: &[FrameSpec],
+) -> Result<urdf_rs::Robot> {
+    let mut robot = urdf_rs::read_from_string(text).map_err(|e| ControllerError::UrdfParse {
+        path: source.to_path_buf(),
         message: e.to_string(),
     })?;
-    add_frames(&mut robot, frames, path)?;
+    add_frames(&mut robot, frames, source)?;
     Ok(robot)
 }
 

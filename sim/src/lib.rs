@@ -18,11 +18,14 @@
 //! * [`operator`] — the synthetic human: arm, IMU synthesis, hand, and the scripted
 //!   policy that reacts to the robot's requests.
 //! * [`rng`] — the seeded noise streams.
+//! * [`bundled`] — the bundled robots (profiles and URDF) embedded in the binary,
+//!   behind virtual `bundled:` paths.
 //! * [`adapter`] — glam (Rapier) ↔ nalgebra (controller) conversions, in one place.
 
 #![warn(missing_docs)]
 
 pub mod adapter;
+pub mod bundled;
 pub mod error;
 pub mod operator;
 pub mod perception;

@@ -14,7 +14,7 @@ use nalgebra::{DVector, Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
-use vinebench_controller::model::{read_urdf_with_frames, ChainSpec, FrameSpec, RobotModel};
+use vinebench_controller::model::{parse_urdf_with_frames, ChainSpec, FrameSpec, RobotModel};
 use vinebench_controller::ControllerError;
 
 use super::cylinder;
@@ -83,14 +83,11 @@ pub struct RobotConfig {
     pub initial_positions: BTreeMap<String, f64>,
 }
 
-/// vinebench's own robot (`assets/robot/vinebench_dual_arm.urdf`), as its profile
-/// `assets/robots/vinebench_dual_arm.toml` describes it.
+/// vinebench's own robot (`assets/robot/vinebench_dual_arm.urdf`, bundled in the
+/// binary), as its profile `assets/robots/vinebench_dual_arm.toml` describes it.
 impl Default for RobotConfig {
     fn default() -> Self {
-        Self::vinebench(PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/robot/vinebench_dual_arm.urdf"
-        )))
+        Self::vinebench(crate::bundled::path(crate::bundled::DEFAULT_URDF))
     }
 }
 
@@ -151,7 +148,12 @@ impl RobotConfig {
 
     /// The robot's URDF with the profile's added frames.
     fn urdf(&self) -> Result<urdf_rs::Robot, ControllerError> {
-        read_urdf_with_frames(&self.urdf, &self.frames)
+        let text =
+            crate::bundled::read_to_string(&self.urdf).map_err(|source| ControllerError::UrdfRead {
+                path: self.urdf.clone(),
+                source,
+            })?;
+        parse_urdf_with_frames(&text, &self.urdf, &self.frames)
     }
 
     /// The on-board model of the chain `spec` cut from `robot`.

@@ -120,7 +120,7 @@ pub fn prepare(
     keep_moving: impl Fn(&str) -> bool,
     frozen_position: impl Fn(&str) -> f64,
 ) -> Result<PreparedUrdf, SimError> {
-    let text = std::fs::read_to_string(urdf_path).map_err(|e| SimError::Urdf {
+    let text = crate::bundled::read_to_string(urdf_path).map_err(|e| SimError::Urdf {
         path: urdf_path.into(),
         problem: format!("cannot read: {e}"),
     })?;
@@ -157,9 +157,20 @@ pub fn prepare(
             if p.is_absolute() {
                 p.to_path_buf()
             } else {
-                base_dir.join(p)
+                crate::bundled::join(&base_dir, p)
             }
         };
+        if crate::bundled::is_bundled(&resolved) {
+            // rapier3d-urdf reads meshes from files; the bundle holds none.
+            return Err(SimError::Urdf {
+                path: urdf_path.into(),
+                problem: format!(
+                    "link `{link}`: mesh {} is not in the bundle (a bundled URDF uses \
+                     primitives only)",
+                    resolved.display()
+                ),
+            });
+        }
         std::fs::File::open(&resolved).map_err(|e| SimError::Urdf {
             path: urdf_path.into(),
             problem: format!(
