@@ -1,7 +1,8 @@
-//! The README's gallery cannot go stale: the figures' scenarios are run again and must
-//! give exactly what the committed sidecar (`docs/figures/gallery.toml`) says their
-//! figures show — the modes, every switch time and harvest time to the tick, the run
-//! length — and the README must state each run's length. With
+//! The README's gallery cannot go stale: the figures' scenarios and campaign are run
+//! again and must give exactly what the committed sidecar (`docs/figures/gallery.toml`)
+//! says their figures show — the modes, every switch time and harvest time to the
+//! tick, the run length; the campaign's outcome mix and human time per cell — and the
+//! README must state each run's length and the campaign's human time. With
 //! `VINEBENCH_BLESS_GALLERY=1` the test instead redraws the figures and rewrites the
 //! sidecar (the gallery's one command).
 
@@ -14,11 +15,13 @@ fn the_gallery_shows_what_the_scenarios_do_now() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let bless = std::env::var_os("VINEBENCH_BLESS_GALLERY").is_some_and(|v| v == "1");
     let figures_dir = root.join(gallery::FIGURES_DIR);
-    let facts = gallery::run_all(root, bless.then_some(figures_dir.as_path()))
-        .unwrap_or_else(|e| panic!("{e}"));
-    let now = gallery::sidecar_text(&facts);
+    let draw = bless.then_some(figures_dir.as_path());
+    let facts = gallery::run_all(root, draw).unwrap_or_else(|e| panic!("{e}"));
+    let campaign = gallery::run_campaign(root, draw).unwrap_or_else(|e| panic!("{e}"));
+    let now = gallery::sidecar_text(&facts, &campaign);
     if bless {
-        let path = gallery::write_sidecar(root, &facts).unwrap_or_else(|e| panic!("{e}"));
+        let path =
+            gallery::write_sidecar(root, &facts, &campaign).unwrap_or_else(|e| panic!("{e}"));
         eprintln!("written: {} and the figures in {}", path.display(), figures_dir.display());
     }
     let committed = std::fs::read_to_string(root.join(gallery::SIDECAR))
@@ -59,4 +62,9 @@ fn the_gallery_shows_what_the_scenarios_do_now() {
             f.png
         );
     }
+    let phrase = gallery::campaign_readme_phrase(&campaign);
+    assert!(
+        readme.contains(&phrase),
+        "the README's campaign text must say `{phrase}` (its human time over all trials)"
+    );
 }
