@@ -33,7 +33,10 @@ pub const FIGURES_DIR: &str = "docs/figures";
 /// The scenarios the README shows, relative to the repository root, each run at its
 /// own seed (as the README's commands run them); the figure is
 /// `docs/figures/<stem>.png`.
-pub const SCENARIOS: &[&str] = &["scenarios/teleoperation.toml", "scenarios/hand_guiding.toml"];
+pub const SCENARIOS: &[&str] = &[
+    "scenarios/teleoperation.toml",
+    "scenarios/hand_guiding.toml",
+];
 
 /// The campaign the README shows, relative to the repository root, and its trials per
 /// cell there; its figures are `docs/figures/<stem>_success.png` and
@@ -85,7 +88,11 @@ impl FigureFacts {
 
 /// Runs the gallery scenario `scenario` (relative to `root`); with `figures_dir`, also
 /// draws its figure there (`<stem>.png`; the SVG is not kept).
-pub fn run(root: &Path, scenario: &str, figures_dir: Option<&Path>) -> Result<FigureFacts, BenchError> {
+pub fn run(
+    root: &Path,
+    scenario: &str,
+    figures_dir: Option<&Path>,
+) -> Result<FigureFacts, BenchError> {
     let path = root.join(scenario);
     let loaded = Scenario::load(&path)?;
     let mut sim = ClosedLoop::new(&loaded)?;
@@ -95,11 +102,14 @@ pub fn run(root: &Path, scenario: &str, figures_dir: Option<&Path>) -> Result<Fi
             figure.push(r);
         }
     })?;
-    let stem = path.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
     if let Some(dir) = figures_dir {
         let [_png, svg] = figure.write(&dir.join(&stem))?;
         // The SVGs are left out of the repository for size.
-        std::fs::remove_file(&svg).map_err(|e| BenchError::output(&svg, format!("cannot remove: {e}")))?;
+        std::fs::remove_file(&svg)
+            .map_err(|e| BenchError::output(&svg, format!("cannot remove: {e}")))?;
     }
     Ok(FigureFacts {
         scenario: scenario.into(),
@@ -107,7 +117,11 @@ pub fn run(root: &Path, scenario: &str, figures_dir: Option<&Path>) -> Result<Fi
         png: format!("{FIGURES_DIR}/{stem}.png"),
         tick_s: loaded.tick_s(),
         run_length_s: summary.sim_time_s,
-        timeline: summary.timeline.iter().map(|(m, a, b)| (m.letter(), *a, *b)).collect(),
+        timeline: summary
+            .timeline
+            .iter()
+            .map(|(m, a, b)| (m.letter(), *a, *b))
+            .collect(),
         harvested_s: summary
             .bunches
             .iter()
@@ -122,7 +136,10 @@ pub fn run(root: &Path, scenario: &str, figures_dir: Option<&Path>) -> Result<Fi
 
 /// Every gallery scenario's facts (and, with `figures_dir`, its figure).
 pub fn run_all(root: &Path, figures_dir: Option<&Path>) -> Result<Vec<FigureFacts>, BenchError> {
-    SCENARIOS.iter().map(|s| run(root, s, figures_dir)).collect()
+    SCENARIOS
+        .iter()
+        .map(|s| run(root, s, figures_dir))
+        .collect()
 }
 
 /// Runs the gallery's campaign (every trial, on every core); with `figures_dir`, also
@@ -142,11 +159,22 @@ pub fn run_campaign(root: &Path, figures_dir: Option<&Path>) -> Result<CampaignF
     if let Some(dir) = figures_dir {
         // The campaign's plots are drawn into a folder of their own, then the PNGs
         // copied under the gallery's names.
-        let scratch = std::env::temp_dir().join(format!("vinebench-gallery-{}", std::process::id()));
+        let scratch =
+            std::env::temp_dir().join(format!("vinebench-gallery-{}", std::process::id()));
         std::fs::create_dir_all(&scratch)
             .map_err(|e| BenchError::output(&scratch, format!("cannot create: {e}")))?;
-        let x_desc = campaign.file.grid.first().map_or_else(|| "cell".to_string(), |g| g.key.clone());
-        crate::campaign::plots::write(&scratch, &campaign.file.campaign.name, &x_desc, &cells, &rows)?;
+        let x_desc = campaign
+            .file
+            .grid
+            .first()
+            .map_or_else(|| "cell".to_string(), |g| g.key.clone());
+        crate::campaign::plots::write(
+            &scratch,
+            &campaign.file.campaign.name,
+            &x_desc,
+            &cells,
+            &rows,
+        )?;
         for name in names {
             let to = dir.join(format!("{stem}_{name}.png"));
             std::fs::copy(scratch.join(format!("{name}.png")), &to)
@@ -157,7 +185,10 @@ pub fn run_campaign(root: &Path, figures_dir: Option<&Path>) -> Result<CampaignF
     Ok(CampaignFacts {
         campaign: file.into(),
         trials_per_cell: trials,
-        pngs: names.iter().map(|n| format!("{FIGURES_DIR}/{stem}_{n}.png")).collect(),
+        pngs: names
+            .iter()
+            .map(|n| format!("{FIGURES_DIR}/{stem}_{n}.png"))
+            .collect(),
         cells,
         all,
     })
@@ -197,7 +228,12 @@ pub fn sidecar_text(figures: &[FigureFacts], campaign: &CampaignFacts) -> String
         let _ = writeln!(out, "harvested_s = [{}]", harvested.join(", "));
         let _ = writeln!(out, "timeline = [");
         for (mode, from, to) in &f.timeline {
-            let _ = writeln!(out, "  {{ mode = \"{mode}\", from_s = {}, to_s = {} }},", t(*from), t(*to));
+            let _ = writeln!(
+                out,
+                "  {{ mode = \"{mode}\", from_s = {}, to_s = {} }},",
+                t(*from),
+                t(*to)
+            );
         }
         let _ = writeln!(out, "]");
     }
@@ -271,13 +307,19 @@ mod tests {
             cells: vec![cell.clone()],
             all: cell,
         };
-        let text = sidecar_text(&[f.clone()], &campaign);
+        let text = sidecar_text(std::slice::from_ref(&f), &campaign);
         assert!(text.contains("run_length_s = 58.00\n"), "{text}");
-        assert!(text.contains("{ mode = \"T\", from_s = 12.34, to_s = 58.00 }"), "{text}");
+        assert!(
+            text.contains("{ mode = \"T\", from_s = 12.34, to_s = 58.00 }"),
+            "{text}"
+        );
         assert!(text.contains("modes = \"AT\"\n"));
         let parsed: toml::Table = toml::from_str(&text).unwrap();
         assert_eq!(parsed["figure"].as_array().map(Vec::len), Some(1));
-        assert_eq!(parsed["campaign"]["cells"].as_array().map(Vec::len), Some(1));
+        assert_eq!(
+            parsed["campaign"]["cells"].as_array().map(Vec::len),
+            Some(1)
+        );
         assert_eq!(readme_phrase(&f), "a 58 s run");
     }
 }

@@ -28,7 +28,10 @@ pub const DEFAULT_PROFILE: &str = "vinebench_dual_arm";
 
 /// The bundled profiles' names, sorted.
 pub fn bundled_profiles() -> Vec<String> {
-    bundled::profile_names().into_iter().map(String::from).collect()
+    bundled::profile_names()
+        .into_iter()
+        .map(String::from)
+        .collect()
 }
 
 /// A scenario's `robot` key: a profile by name or path, or a table naming one
@@ -224,7 +227,10 @@ mod tests {
             .unwrap();
         let builtin = RobotConfig::default();
         assert_eq!(robot.urdf, builtin.urdf);
-        assert_eq!(robot.urdf, Path::new("bundled:robot/vinebench_dual_arm.urdf"));
+        assert_eq!(
+            robot.urdf,
+            Path::new("bundled:robot/vinebench_dual_arm.urdf")
+        );
         assert_eq!(robot.initial_positions["head_tilt_joint"], 0.4);
         assert_eq!(
             RobotConfig {
@@ -247,8 +253,8 @@ mod tests {
         let start = ours.find("[head]").unwrap();
         let end = ours[start..].find("\n\n").map_or(ours.len(), |i| start + i);
         // A profile on disk may name the bundled URDF.
-        let text = format!("{}{}", &ours[..start], &ours[end..])
-            .replace("../robot/", "bundled:robot/");
+        let text =
+            format!("{}{}", &ours[..start], &ours[end..]).replace("../robot/", "bundled:robot/");
         assert!(!text.contains("[head]"));
         std::fs::write(dir.join("headless.toml"), text).unwrap();
         let robot = RobotChoice::Profile("headless.toml".into())

@@ -76,9 +76,12 @@ fn a_copied_binary_checks_and_runs_scenarios_outside_the_clone() {
     std::fs::write(here.0.join("defaults.toml"), &defaults).unwrap();
 
     // A bundled scenario copied next to the binary names no robot file either.
-    let scenario = std::fs::read_to_string(Path::new(CLONE).join("scenarios/clear_view.toml"))
-        .unwrap();
-    for line in scenario.lines().filter(|l| !l.trim_start().starts_with('#')) {
+    let scenario =
+        std::fs::read_to_string(Path::new(CLONE).join("scenarios/clear_view.toml")).unwrap();
+    for line in scenario
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+    {
         assert!(
             !line.contains("urdf") && !line.contains(".toml") && !line.contains("package"),
             "clear_view.toml names a file: {line}"
@@ -86,7 +89,11 @@ fn a_copied_binary_checks_and_runs_scenarios_outside_the_clone() {
     }
     std::fs::write(here.0.join("clear_view.toml"), &scenario).unwrap();
 
-    let out = vinebench(&bin, &here.0, &["check", "clear_view.toml", "defaults.toml"]);
+    let out = vinebench(
+        &bin,
+        &here.0,
+        &["check", "clear_view.toml", "defaults.toml"],
+    );
     assert!(out.status.success(), "{}", text(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -137,7 +144,8 @@ fn an_error_in_the_bundled_urdf_says_it_is_bundled() {
     assert!(!out.status.success(), "{}", text(&out));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("bundled:robot/vinebench_dual_arm.urdf") && stderr.contains("no_such_joint"),
+        stderr.contains("bundled:robot/vinebench_dual_arm.urdf")
+            && stderr.contains("no_such_joint"),
         "{}",
         text(&out)
     );

@@ -22,7 +22,11 @@ fn the_gallery_shows_what_the_scenarios_do_now() {
     if bless {
         let path =
             gallery::write_sidecar(root, &facts, &campaign).unwrap_or_else(|e| panic!("{e}"));
-        eprintln!("written: {} and the figures in {}", path.display(), figures_dir.display());
+        eprintln!(
+            "written: {} and the figures in {}",
+            path.display(),
+            figures_dir.display()
+        );
     }
     let committed = std::fs::read_to_string(root.join(gallery::SIDECAR))
         .unwrap_or_else(|e| format!("(no committed sidecar: {e})"));

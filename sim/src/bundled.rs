@@ -73,7 +73,10 @@ fn inner(path: &Path) -> Option<String> {
 /// The text of the bundled file at `path`, if `path` names one.
 pub fn file(path: &Path) -> Option<&'static str> {
     let name = inner(path)?;
-    FILES.iter().find(|(n, _)| *n == name).map(|(_, text)| *text)
+    FILES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
 }
 
 /// `relative` anchored at `dir`, as a file found in `dir` would name it: inside the
@@ -110,10 +113,7 @@ pub fn read_to_string(path: &Path) -> std::io::Result<Cow<'static, str>> {
             let known: Vec<&str> = FILES.iter().map(|(n, _)| *n).collect();
             std::io::Error::new(
                 std::io::ErrorKind::NotFound,
-                format!(
-                    "no such bundled file (bundled: {})",
-                    known.join(", ")
-                ),
+                format!("no such bundled file (bundled: {})", known.join(", ")),
             )
         });
     }
@@ -151,10 +151,19 @@ mod tests {
         );
         assert_eq!(urdf, path(DEFAULT_URDF));
         assert!(file(&urdf).is_some_and(|t| t.contains("<robot")));
-        assert!(file(Path::new("bundled:robots/./../robot/vinebench_dual_arm.urdf")).is_some());
+        assert!(file(Path::new(
+            "bundled:robots/./../robot/vinebench_dual_arm.urdf"
+        ))
+        .is_some());
         // Climbing out of the bundle finds nothing (and never the disk).
-        assert_eq!(file(Path::new("bundled:../assets/robot/vinebench_dual_arm.urdf")), None);
-        assert_eq!(join(Path::new("/d"), Path::new("r.urdf")), Path::new("/d/r.urdf"));
+        assert_eq!(
+            file(Path::new("bundled:../assets/robot/vinebench_dual_arm.urdf")),
+            None
+        );
+        assert_eq!(
+            join(Path::new("/d"), Path::new("r.urdf")),
+            Path::new("/d/r.urdf")
+        );
         assert_eq!(
             join(Path::new("/d"), &path(DEFAULT_URDF)),
             path(DEFAULT_URDF),
@@ -186,7 +195,12 @@ mod tests {
         on_disk.sort();
         assert_eq!(on_disk, profile_names());
         for (name, text) in FILES {
-            let disk = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets").join(name)).unwrap();
+            let disk = std::fs::read_to_string(
+                Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("../assets")
+                    .join(name),
+            )
+            .unwrap();
             assert_eq!(&disk, text, "{name} is bundled as it is on disk");
         }
     }

@@ -148,11 +148,12 @@ impl RobotConfig {
 
     /// The robot's URDF with the profile's added frames.
     fn urdf(&self) -> Result<urdf_rs::Robot, ControllerError> {
-        let text =
-            crate::bundled::read_to_string(&self.urdf).map_err(|source| ControllerError::UrdfRead {
+        let text = crate::bundled::read_to_string(&self.urdf).map_err(|source| {
+            ControllerError::UrdfRead {
                 path: self.urdf.clone(),
                 source,
-            })?;
+            }
+        })?;
         parse_urdf_with_frames(&text, &self.urdf, &self.frames)
     }
 
