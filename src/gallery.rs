@@ -247,10 +247,25 @@ pub fn sidecar_text(figures: &[FigureFacts], campaign: &CampaignFacts) -> String
         out,
         "# Per cell: trials harvested in A alone, with T, with T and G, failed; human time (s)."
     );
+    // A cell without trials has no human time: TOML's `nan`, not Rust's `NaN`.
+    let seconds = |s: f64| {
+        if s.is_nan() {
+            "nan".to_string()
+        } else {
+            format!("{s:.2}")
+        }
+    };
     let cell = |s: &CellStats| {
         format!(
-            "{{ cell = \"{}\", n = {}, a = {}, at = {}, atg = {}, failed = {}, human_median_s = {:.2}, human_p90_s = {:.2} }}",
-            s.label, s.n, s.mix[0], s.mix[1], s.mix[2], s.mix[3], s.human_median_s, s.human_p90_s
+            "{{ cell = \"{}\", n = {}, a = {}, at = {}, atg = {}, failed = {}, human_median_s = {}, human_p90_s = {} }}",
+            s.label,
+            s.n,
+            s.mix[0],
+            s.mix[1],
+            s.mix[2],
+            s.mix[3],
+            seconds(s.human_median_s),
+            seconds(s.human_p90_s)
         )
     };
     let _ = writeln!(out, "cells = [");

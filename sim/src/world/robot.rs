@@ -36,8 +36,9 @@ pub struct RobotConfig {
     pub name: String,
     /// What the robot is.
     pub description: String,
-    /// The URDF file: a path (relative to the file that gives it) or a `package://` URI
-    /// found on the package path.
+    /// The URDF file: a path (relative to the file that gives it), a `package://` URI
+    /// found on the package path, or `bundled:robot/vinebench_dual_arm.urdf` (ours,
+    /// embedded in the binary).
     pub urdf: PathBuf,
     /// Extra folders for `package://` URIs (searched before `ROS_PACKAGE_PATH` and
     /// `VINEBENCH_EXAMPLE_ROBOT_DATA`).
