@@ -97,7 +97,7 @@ fn a_copied_binary_checks_and_runs_scenarios_outside_the_clone() {
     assert!(out.status.success(), "{}", text(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
-        stdout.contains("ok    clear_view.toml") && stdout.contains("ok    defaults.toml"),
+        stdout.contains("ok: clear_view.toml") && stdout.contains("ok: defaults.toml"),
         "{}",
         text(&out)
     );
