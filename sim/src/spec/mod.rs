@@ -17,6 +17,7 @@ pub mod sensors;
 pub use operator::HandParams;
 pub use robot::{HarvestAxes, HeadChain, RobotConfig, ToolRegions};
 pub use scene::{
-    Bunch, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise, Tendril, GRAVITY,
+    tick_time_s, Bunch, Container, Leaf, Pergola, PhysicsSpec, PoseSpec, Scene, SensorNoise,
+    Tendril, GRAVITY,
 };
 pub use sensors::{CameraSpec, Cameras, FtNoise, ImuNoise};
