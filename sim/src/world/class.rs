@@ -54,7 +54,8 @@ impl Class {
         index as u32 + 1
     }
 
-    fn encode(self, instance: u32) -> u128 {
+    /// The `user_data` of a collider of this class and instance.
+    pub(crate) fn encode(self, instance: u32) -> u128 {
         self as u128 | ((instance as u128) << 8)
     }
 }

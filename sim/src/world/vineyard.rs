@@ -3,7 +3,7 @@
 //! Its bodies are built in `build.rs`; collider `user_data` carries what a
 //! segmentation camera reports ([`Class`]).
 
-use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Isometry3, Point3, Vector3};
 use rapier3d::prelude::*;
 use vinebench_controller::ft::Payload;
 use vinebench_controller::spatial::Wrench;
