@@ -24,7 +24,8 @@ pub(crate) struct SimBunch {
     pub(crate) cane_joint: Option<ImpulseJointHandle>,
     /// Berry centres in the body frame (for visibility sampling and rendering).
     pub(crate) berry_centres: Vec<Vector3<f64>>,
-    com_local: Vector3<f64>,
+    /// Centre of mass in the body frame (the body is built plumb below it).
+    pub(super) com_local: Vector3<f64>,
 }
 
 impl SimBunch {
