@@ -17,8 +17,8 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::head::HeadView;
+pub use crate::messages::{BunchId, Detection, Look};
 use crate::params::{Checker, ParamError};
-use crate::supervisor::{BunchId, Detection};
 
 /// How the head looks for bunches (the scenario file's `[supervisor.head]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,27 +86,6 @@ impl HeadSearchConfig {
             elevation.sin(),
         );
         Some(origin_b + self.search_distance_m * direction)
-    }
-}
-
-/// One look of a round.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Look {
-    /// Wherever the head points now.
-    Here,
-    /// At a detected bunch.
-    Bunch(BunchId),
-    /// Along search direction `i`.
-    Search(usize),
-}
-
-impl std::fmt::Display for Look {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Look::Here => write!(f, "where it points"),
-            Look::Bunch(b) => write!(f, "at bunch {b}"),
-            Look::Search(i) => write!(f, "search direction {i}"),
-        }
     }
 }
 

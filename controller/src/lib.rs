@@ -27,6 +27,8 @@
 //! * [`tick`] — the paper's control tick (kinematics → stack → solve) in one call.
 //! * [`onboard`] — the whole on-board side of one tick: [`onboard::Sensors`] in, a
 //!   joint-velocity command, tool and perception requests out.
+//! * [`messages`] — the boundary's plain data: [`messages::Sensors`], perception and
+//!   tool requests and answers, bunch ids, the mode, the phase and the events.
 //! * [`params`] — range checks of parameter structs, naming the offending key.
 //!
 //! Units are SI; frames follow docs/ARCHITECTURE.md: W world, B robot base, E TCP, S F/T sensor,
@@ -43,6 +45,7 @@ pub mod hqp;
 pub mod imu_arm;
 pub mod kinematics;
 pub mod linalg;
+pub mod messages;
 pub mod model;
 pub mod onboard;
 pub mod operator_pose;

@@ -23,49 +23,18 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::ft::{external_wrench_at_tcp, Payload};
 use crate::head::{HeadConfig, HeadController};
-use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry, ImuSample};
+use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
 use crate::kinematics::Kinematics;
+pub use crate::messages::Sensors;
+use crate::messages::{BunchId, Mode, ToolFeedback};
 use crate::model::{FrameId, RobotModel};
 use crate::operator_pose::OperatorPose;
 use crate::params::{Checker, ParamError};
 use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
-use crate::supervisor::{
-    BunchId, Command, Decision, Mode, Observation, PerceptionAnswer, Supervisor, SupervisorConfig,
-    ToolFeedback, Workspace,
-};
+use crate::supervisor::{Command, Decision, Observation, Supervisor, SupervisorConfig, Workspace};
 use crate::teleop_pose::{PoseCommand, PoseInputs, TeleopPose};
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
-
-/// Everything the robot's sensors report in one tick: the on-board side's only input.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sensors {
-    /// The robot's clock, s.
-    pub time_s: f64,
-    /// Encoder positions of the chain, rad or m.
-    pub q: DVector<f64>,
-    /// Encoder velocities of the chain, rad/s or m/s.
-    pub qdot: DVector<f64>,
-    /// Encoder positions of the head chain, rad (empty without one).
-    pub head_q: DVector<f64>,
-    /// The wrist F/T reading: the wrench the tool side exerts on the wrist, at S, in S.
-    pub ft_s: Wrench,
-    /// The tool's own payload on the F/T sensor (its datasheet). What the gripper holds
-    /// is identified on board from the reading.
-    pub payload: Payload,
-    /// The operator's upper-arm IMU.
-    pub imu_upper: ImuSample,
-    /// The operator's forearm IMU.
-    pub imu_fore: ImuSample,
-    /// The operator's hand IMU (orientation and swivel teleoperation).
-    pub imu_hand: ImuSample,
-    /// The IMU's button was pressed during this tick.
-    pub button: bool,
-    /// The perception module's answer to the last request, when it arrived this tick.
-    pub perception: Option<PerceptionAnswer>,
-    /// Gripper or scissors feedback, when a tool command completed this tick.
-    pub tool: Option<ToolFeedback>,
-}
 
 /// The on-board IMU arm estimator's parameters (the scenario file's `[estimator]`):
 /// what the robot assumes about the operator's arm.

@@ -27,67 +27,18 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use crate::gaze::{HeadSearchConfig, Look, LookRound, LookStep};
+use crate::gaze::{HeadSearchConfig, LookRound, LookStep};
 use crate::head::HeadView;
+pub use crate::messages::{
+    BunchId, Detection, Event, EventKind, Mode, PerceptionAnswer, PerceptionRequest, Phase,
+    ToolCommand, ToolFeedback, WristRequest,
+};
+use crate::messages::Look;
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;
 use crate::tasks::teleoperation::TeleopInput;
 use crate::trajectory::Segment;
 
-/// The three control modes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Mode {
-    /// Autonomous (A).
-    Autonomous,
-    /// Teleoperation from the IMUs (T).
-    Teleoperation,
-    /// Hand-guiding (G).
-    HandGuiding,
-}
-
-impl Mode {
-    /// The paper's letter.
-    pub fn letter(&self) -> char {
-        match self {
-            Mode::Autonomous => 'A',
-            Mode::Teleoperation => 'T',
-            Mode::HandGuiding => 'G',
-        }
-    }
-}
-
-/// Where in the harvest the supervisor is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Phase {
-    /// Waiting for the head camera.
-    Detect,
-    /// Moving the wrist camera in front of the bunch.
-    ApproachView,
-    /// Waiting for the wrist camera's estimate.
-    QueryWrist,
-    /// Moving to the pre-grasp pose.
-    PreGrasp,
-    /// Moving onto the cut point.
-    Grasp,
-    /// Closing the gripper.
-    CloseGripper,
-    /// Closing the scissors.
-    CloseScissors,
-    /// Lifting the cut bunch clear.
-    Lift,
-    /// Carrying it above the container.
-    Place,
-    /// Opening the gripper.
-    Release,
-    /// Back to the starting pose, clear of the head camera's view.
-    Retreat,
-    /// The operator moves the tool (T).
-    Teleoperate,
-    /// The operator guides the tool (G).
-    HandGuide,
-    /// Nothing left to do.
-    Done,
-}
 
 /// Parameters of the state machine (the scenario file's `[supervisor]`; paper values
 /// where it gives them). Positions are in B.
@@ -283,50 +234,6 @@ impl Default for SupervisorConfig {
     }
 }
 
-/// Which bunch: the perception module's identifier of a detected bunch (vinebench's
-/// perception model numbers them in scene order).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct BunchId(pub usize);
-
-impl std::fmt::Display for BunchId {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.0)
-    }
-}
-
-/// A head-camera detection: which bunch (the perception module's id) and where.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Detection {
-    /// Bunch id.
-    pub bunch: BunchId,
-    /// Rough position of the bunch, B.
-    pub position: Vector3<f64>,
-}
-
-/// The answer to a perception request.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PerceptionAnswer {
-    /// Head camera: every bunch it detects.
-    Head(Vec<Detection>),
-    /// Wrist camera on a bunch: the cut point, or `None` (and why).
-    Wrist {
-        /// Bunch id.
-        bunch: BunchId,
-        /// Estimated cut point, B.
-        cut_point: Option<Vector3<f64>>,
-        /// Why it failed, for the record.
-        reason: String,
-    },
-}
-
-/// What the gripper and scissors reported.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ToolFeedback {
-    /// The gripper closed; whether it holds a bunch.
-    Gripper(bool),
-    /// The scissors closed; whether they cut.
-    Scissors(bool),
-}
 
 /// What the supervisor sees this tick.
 #[derive(Debug, Clone, PartialEq)]
@@ -386,92 +293,6 @@ pub enum Command {
     HandGuide,
 }
 
-/// Gripper and scissors commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ToolCommand {
-    /// Close the gripper.
-    CloseGripper,
-    /// Close the scissors.
-    CloseScissors,
-    /// Open the gripper.
-    OpenGripper,
-}
-
-/// Perception requests.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PerceptionRequest {
-    /// Head camera detection.
-    Head,
-    /// Wrist camera estimate of a bunch's cut point.
-    Wrist(WristRequest),
-}
-
-/// A wrist query: which bunch, and where its peduncle is known not to be.
-#[derive(Debug, Clone, PartialEq)]
-pub struct WristRequest {
-    /// The bunch asked about.
-    pub bunch: BunchId,
-    /// Cut points where the gripper closed on nothing on this bunch (B): what the
-    /// camera took for the peduncle there was something else.
-    pub missed_b: Vec<Vector3<f64>>,
-    /// A stem-like group whose cut point lies this close to a missed one is not taken
-    /// for the peduncle, m.
-    pub missed_radius_m: f64,
-}
-
-/// Something that happened, with its reason.
-#[derive(Debug, Clone, PartialEq)]
-pub enum EventKind {
-    /// The mode changed.
-    Mode {
-        /// From.
-        from: Mode,
-        /// To.
-        to: Mode,
-    },
-    /// The phase changed.
-    Phase {
-        /// From.
-        from: Phase,
-        /// To.
-        to: Phase,
-    },
-    /// A spoken message (text-to-speech).
-    Say(String),
-    /// A wrist query was answered.
-    Query {
-        /// Bunch id.
-        bunch: BunchId,
-        /// Queries on this bunch so far (this one included).
-        count: u32,
-        /// Whether it gave a cut point.
-        success: bool,
-    },
-    /// A bunch was placed in the container.
-    Harvested(BunchId),
-    /// A bunch was given up.
-    GaveUp(BunchId),
-    /// The head camera answered a look of the head.
-    HeadView {
-        /// Where the head looked.
-        look: Look,
-        /// Head queries this round so far (this one included).
-        count: u32,
-        /// The bunches it detected.
-        seen: Vec<BunchId>,
-    },
-}
-
-/// An event at a time, with the reason.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Event {
-    /// Time, s.
-    pub time_s: f64,
-    /// What happened.
-    pub kind: EventKind,
-    /// Why.
-    pub reason: String,
-}
 
 /// The supervisor's answer for one tick.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,0 +1,253 @@
+//! The messages across the on-board boundary, as plain data: what the robot's sensors
+//! and the perception module report ([`Sensors`], [`PerceptionAnswer`],
+//! [`ToolFeedback`]), what the on-board side asks for ([`PerceptionRequest`],
+//! [`ToolCommand`]), and what it tells about itself ([`Mode`], [`Phase`], [`Event`]).
+//!
+//! A leaf: it imports nothing of the supervisor, the HQP or the estimator, so a
+//! binding (Python, a live operator) can take these types alone. Units are SI; positions
+//! are in the robot base B unless a field says otherwise.
+
+use nalgebra::{DVector, Vector3};
+
+use crate::ahrs::ImuSample;
+use crate::ft::Payload;
+use crate::spatial::Wrench;
+
+/// Everything the robot's sensors report in one tick: the on-board side's only input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensors {
+    /// The robot's clock, s.
+    pub time_s: f64,
+    /// Encoder positions of the chain, rad or m.
+    pub q: DVector<f64>,
+    /// Encoder velocities of the chain, rad/s or m/s.
+    pub qdot: DVector<f64>,
+    /// Encoder positions of the head chain, rad (empty without one).
+    pub head_q: DVector<f64>,
+    /// The wrist F/T reading: the wrench the tool side exerts on the wrist, at S, in S
+    /// (rows `[f; τ]`, N and N·m).
+    pub ft_s: Wrench,
+    /// The tool's own payload on the F/T sensor (its datasheet). What the gripper holds
+    /// is identified on board from the reading.
+    pub payload: Payload,
+    /// The operator's upper-arm IMU (its own sensor frame).
+    pub imu_upper: ImuSample,
+    /// The operator's forearm IMU (its own sensor frame).
+    pub imu_fore: ImuSample,
+    /// The operator's hand IMU (orientation and swivel teleoperation).
+    pub imu_hand: ImuSample,
+    /// The IMU's button was pressed during this tick.
+    pub button: bool,
+    /// The perception module's answer to the last request, when it arrived this tick.
+    pub perception: Option<PerceptionAnswer>,
+    /// Gripper or scissors feedback, when a tool command completed this tick.
+    pub tool: Option<ToolFeedback>,
+}
+
+/// The three control modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Autonomous (A).
+    Autonomous,
+    /// Teleoperation from the IMUs (T).
+    Teleoperation,
+    /// Hand-guiding (G).
+    HandGuiding,
+}
+
+impl Mode {
+    /// The paper's letter.
+    pub fn letter(&self) -> char {
+        match self {
+            Mode::Autonomous => 'A',
+            Mode::Teleoperation => 'T',
+            Mode::HandGuiding => 'G',
+        }
+    }
+}
+
+/// Where in the harvest the supervisor is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// Waiting for the head camera.
+    Detect,
+    /// Moving the wrist camera in front of the bunch.
+    ApproachView,
+    /// Waiting for the wrist camera's estimate.
+    QueryWrist,
+    /// Moving to the pre-grasp pose.
+    PreGrasp,
+    /// Moving onto the cut point.
+    Grasp,
+    /// Closing the gripper.
+    CloseGripper,
+    /// Closing the scissors.
+    CloseScissors,
+    /// Lifting the cut bunch clear.
+    Lift,
+    /// Carrying it above the container.
+    Place,
+    /// Opening the gripper.
+    Release,
+    /// Back to the starting pose, clear of the head camera's view.
+    Retreat,
+    /// The operator moves the tool (T).
+    Teleoperate,
+    /// The operator guides the tool (G).
+    HandGuide,
+    /// Nothing left to do.
+    Done,
+}
+
+/// Which bunch: the perception module's identifier of a detected bunch (vinebench's
+/// perception model numbers them in scene order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BunchId(pub usize);
+
+impl std::fmt::Display for BunchId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+/// A head-camera detection: which bunch (the perception module's id) and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// Bunch id.
+    pub bunch: BunchId,
+    /// Rough position of the bunch (the head camera's estimate), m, in B.
+    pub position: Vector3<f64>,
+}
+
+/// The answer to a perception request.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PerceptionAnswer {
+    /// Head camera: every bunch it detects.
+    Head(Vec<Detection>),
+    /// Wrist camera on a bunch: the cut point, or `None` (and why).
+    Wrist {
+        /// Bunch id.
+        bunch: BunchId,
+        /// Estimated cut point on the peduncle, m, in B.
+        cut_point: Option<Vector3<f64>>,
+        /// Why it failed, for the record.
+        reason: String,
+    },
+}
+
+/// What the gripper and scissors reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToolFeedback {
+    /// The gripper closed; whether it holds a bunch.
+    Gripper(bool),
+    /// The scissors closed; whether they cut.
+    Scissors(bool),
+}
+
+/// Gripper and scissors commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToolCommand {
+    /// Close the gripper.
+    CloseGripper,
+    /// Close the scissors.
+    CloseScissors,
+    /// Open the gripper.
+    OpenGripper,
+}
+
+/// Perception requests.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PerceptionRequest {
+    /// Head camera detection.
+    Head,
+    /// Wrist camera estimate of a bunch's cut point.
+    Wrist(WristRequest),
+}
+
+/// A wrist query: which bunch, and where its peduncle is known not to be.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WristRequest {
+    /// The bunch asked about.
+    pub bunch: BunchId,
+    /// Cut points where the gripper closed on nothing on this bunch, m, in B: what the
+    /// camera took for the peduncle there was something else.
+    pub missed_b: Vec<Vector3<f64>>,
+    /// A stem-like group whose cut point lies this close to a missed one is not taken
+    /// for the peduncle, m.
+    pub missed_radius_m: f64,
+}
+
+/// Something that happened, with its reason.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// The mode changed.
+    Mode {
+        /// From.
+        from: Mode,
+        /// To.
+        to: Mode,
+    },
+    /// The phase changed.
+    Phase {
+        /// From.
+        from: Phase,
+        /// To.
+        to: Phase,
+    },
+    /// A spoken message (text-to-speech).
+    Say(String),
+    /// A wrist query was answered.
+    Query {
+        /// Bunch id.
+        bunch: BunchId,
+        /// Queries on this bunch so far (this one included).
+        count: u32,
+        /// Whether it gave a cut point.
+        success: bool,
+    },
+    /// A bunch was placed in the container.
+    Harvested(BunchId),
+    /// A bunch was given up.
+    GaveUp(BunchId),
+    /// The head camera answered a look of the head.
+    HeadView {
+        /// Where the head looked.
+        look: Look,
+        /// Head queries this round so far (this one included).
+        count: u32,
+        /// The bunches it detected.
+        seen: Vec<BunchId>,
+    },
+}
+
+/// An event at a time, with the reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// The robot's clock when it happened, s.
+    pub time_s: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// Why.
+    pub reason: String,
+}
+
+/// One look of a round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Look {
+    /// Wherever the head points now.
+    Here,
+    /// At a detected bunch.
+    Bunch(BunchId),
+    /// Along search direction `i`.
+    Search(usize),
+}
+
+impl std::fmt::Display for Look {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Look::Here => write!(f, "where it points"),
+            Look::Bunch(b) => write!(f, "at bunch {b}"),
+            Look::Search(i) => write!(f, "search direction {i}"),
+        }
+    }
+}
