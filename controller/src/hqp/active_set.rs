@@ -25,7 +25,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::row_major::{dot, RowMajor};
-use super::working_set::{Member, ProjectionCache, Side, WorkingSet};
+use super::working_set::{Constraint, Member, ProjectionCache, Side, WorkingSet};
 use crate::linalg::basic_least_squares_in_place;
 
 /// Relative rank cut of the projected objective matrix (of its largest column norm).
@@ -38,15 +38,6 @@ const BLOCKING_TOL: f64 = 1e-11;
 const MULTIPLIER_TOL: f64 = 1e-9;
 /// A warm-start point may violate a bound by this much (relative) and still be used.
 const FEASIBILITY_TOL: f64 = 1e-9;
-
-/// A constraint of a [`DenseProblem`]: a fixed equality row or a bound row, by index.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub(crate) enum Constraint {
-    /// Row of `equality`.
-    Equality(usize),
-    /// Row of `bounds`.
-    Bound(usize),
-}
 
 /// The problem data (see the module's documentation). `E z = t` must be consistent.
 #[derive(Debug, Clone)]

@@ -630,7 +630,7 @@ fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
     working.reset(n);
     for &j in &higher.pinned_joints {
         let member = Member {
-            id: super::active_set::Constraint::Bound(j),
+            id: super::working_set::Constraint::Bound(j),
             side: Side::Fixed,
             value: higher.anchor()[j],
         };
@@ -638,7 +638,7 @@ fn least_norm_point(higher: &HigherLevels, out: &mut LeastNorm) {
     }
     for r in 0..higher.equalities() {
         let member = Member {
-            id: super::active_set::Constraint::Equality(r),
+            id: super::working_set::Constraint::Equality(r),
             side: Side::Fixed,
             value: higher.equality_target()[r],
         };

@@ -6,8 +6,6 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::active_set::Constraint;
-
 /// A row whose part outside the working set's span is below this fraction of its norm
 /// counts as dependent (and is not added).
 pub(crate) const DEPENDENT: f64 = 1e-10;
@@ -15,6 +13,16 @@ pub(crate) const DEPENDENT: f64 = 1e-10;
 /// A Gram–Schmidt pass that leaves more than this fraction of the residual's norm
 /// needs no second pass (1/√2, the DGKS criterion).
 const REORTHOGONALISE: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// A constraint of the active-set problem: a fixed equality row or a bound row, by
+/// index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub(crate) enum Constraint {
+    /// Row of `equality`.
+    Equality(usize),
+    /// Row of `bounds`.
+    Bound(usize),
+}
 
 /// Which side of a constraint is held.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
