@@ -99,6 +99,30 @@ pub enum Phase {
     Done,
 }
 
+impl Phase {
+    /// The control mode this phase runs in: T while the operator moves the tool, G while
+    /// they guide it, A in every other phase. The supervisor derives its mode from its
+    /// phase, so a phase cannot run in the wrong mode.
+    pub fn mode(&self) -> Mode {
+        match self {
+            Phase::Teleoperate => Mode::Teleoperation,
+            Phase::HandGuide => Mode::HandGuiding,
+            Phase::Detect
+            | Phase::ApproachView
+            | Phase::QueryWrist
+            | Phase::PreGrasp
+            | Phase::Grasp
+            | Phase::CloseGripper
+            | Phase::CloseScissors
+            | Phase::Lift
+            | Phase::Place
+            | Phase::Release
+            | Phase::Retreat
+            | Phase::Done => Mode::Autonomous,
+        }
+    }
+}
+
 /// Which bunch: the perception module's identifier of a detected bunch (vinebench's
 /// perception model numbers them in scene order).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

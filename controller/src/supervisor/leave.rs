@@ -1,0 +1,54 @@
+//! Leaving a bunch: a harvest pose out of the arm's reach, a bunch given up.
+
+use nalgebra::{Isometry3, Vector3};
+
+use super::{Observation, Phase, Supervisor, Workspace};
+use crate::messages::EventKind;
+
+impl Supervisor {
+    /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
+    /// (when `with_view`), the pre-grasp pose and the cut point; if not, the bunch is
+    /// said to be out of reach and given up.
+    pub(super) fn check_reach(
+        &mut self,
+        obs: &Observation,
+        cut: Vector3<f64>,
+        with_view: bool,
+        workspace: &dyn Workspace,
+    ) -> bool {
+        let c = &self.config;
+        let poses = [
+            ("the view pose", c.view_distance_m),
+            ("the pre-grasp pose", c.pregrasp_distance_m),
+            ("the cut point", 0.0),
+        ];
+        let Some(what) = poses
+            .iter()
+            .skip(usize::from(!with_view))
+            .find(|(_, back)| !workspace.reachable(&self.harvest_pose(cut, *back)))
+            .map(|(what, _)| *what)
+        else {
+            return true;
+        };
+        let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
+        let reason = format!("out of reach: the arm cannot reach {what}");
+        self.say(&format!("Bunch {bunch} is out of reach."), &reason);
+        self.give_up(&obs.x_be, &reason);
+        false
+    }
+
+    /// Gives the target up: said, recorded, the gripper opened, and back to the starting
+    /// pose before looking for the next bunch (from there the head camera sees the row).
+    pub(super) fn give_up(&mut self, x_be: &Isometry3<f64>, reason: &str) {
+        if let Some(t) = self.target.take() {
+            self.done_bunches.push(t.bunch);
+            self.event(EventKind::GaveUp(t.bunch), reason);
+        }
+        self.gaze = None;
+        self.release_tool = true;
+        self.awaiting = None;
+        let home = self.home.unwrap_or(*x_be);
+        self.move_to(x_be, home);
+        self.enter(Phase::Retreat, reason, reason);
+    }
+}
