@@ -36,7 +36,8 @@ pub struct Sensors {
     pub imu_fore: ImuSample,
     /// The operator's hand IMU (orientation and swivel teleoperation).
     pub imu_hand: ImuSample,
-    /// The IMU's button was pressed during this tick.
+    /// The IMU's button was pressed during this tick (the operator asks for a new
+    /// wrist query in T).
     pub button: bool,
     /// The perception module's answer to the last request, when it arrived this tick.
     pub perception: Option<PerceptionAnswer>,
@@ -224,7 +225,7 @@ pub enum EventKind {
     Query {
         /// Bunch id.
         bunch: BunchId,
-        /// Queries on this bunch so far (this one included).
+        /// Wrist queries on this bunch so far (this one included).
         count: u32,
         /// Whether it gave a cut point.
         success: bool,
@@ -255,14 +256,15 @@ pub struct Event {
     pub reason: String,
 }
 
-/// One look of a round.
+/// One look of the head in a detection round (a robot with a head chain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Look {
     /// Wherever the head points now.
     Here,
     /// At a detected bunch.
     Bunch(BunchId),
-    /// Along search direction `i`.
+    /// Along search direction `i`: the index into `supervisor.head.search`
+    /// (`[azimuth_deg, elevation_deg]` in B).
     Search(usize),
 }
 
