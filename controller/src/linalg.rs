@@ -1,7 +1,7 @@
 //! A small, accurate SVD for the controller's tiny matrices (one-sided Jacobi).
 //!
 //! nalgebra 0.35's `SVD` returns wrong singular values on some inputs when singular
-//! vectors are requested (nalgebra issue #1172: e.g. the all-ones 3×5 matrix, or a
+//! vectors are requested (nalgebra bug #1172: e.g. the all-ones 3×5 matrix, or a
 //! 7×3 rank-2 task matrix met by this crate's tests, reconstructed with 10 % error).
 //! The HQP relies on exact least-squares and row-space bases, so it uses this instead.
 //! One-sided (Hestenes) Jacobi rotates column pairs of A until they are orthogonal:
@@ -297,7 +297,7 @@ mod tests {
         (JacobiSvd::new(a).recompose() - a).amax()
     }
 
-    /// The inputs on which nalgebra's SVD fails (issue #1172) decompose exactly here.
+    /// The inputs on which nalgebra's SVD fails (its bug #1172) decompose exactly here.
     #[test]
     fn reconstructs_known_hard_inputs() {
         let ones = DMatrix::from_element(3, 5, 1.0);

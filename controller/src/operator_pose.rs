@@ -1,4 +1,4 @@
-//! The operator's hand orientation and elbow swivel from a third IMU (issue 12, paper
+//! The operator's hand orientation and elbow swivel from a third IMU (paper
 //! sec. VI): what the robot needs, besides eq. 13's hand offset, to take the TCP
 //! orientation and the arm's swivel from the operator in teleoperation.
 //!

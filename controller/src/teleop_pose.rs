@@ -1,4 +1,4 @@
-//! Orientation and swivel teleoperation (issue 12, paper sec. VI): the scenario file's
+//! Orientation and swivel teleoperation (paper sec. VI): the scenario file's
 //! `[controller.teleop_pose]`, the references it derives each tick in T, and the
 //! levels they add to the stack.
 //!

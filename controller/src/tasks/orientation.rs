@@ -1,4 +1,4 @@
-//! TCP orientation from the operator's hand in teleoperation (issue 12): the hand's
+//! TCP orientation from the operator's hand in teleoperation: the hand's
 //! rotation since t0, mapped into B, applied to the TCP orientation at t0.
 //!
 //! Rows: `J_ω q̇ = sat(−2k e, ω_max)` with e the orientation error of

@@ -1,4 +1,4 @@
-//! The operator's hand turn and elbow swivel over time (issue 12): what the person means
+//! The operator's hand turn and elbow swivel over time: what the person means
 //! the camera's orientation and the robot's elbow to do, as keyframes like the hand's
 //! offset ([`super::HandScript`]).
 //!
