@@ -9,75 +9,23 @@
 //! nothing else. The tick record the judge and the recorder read adds ground truth
 //! (the TCP in W) to the on-board telemetry.
 
-use nalgebra::{DVector, Isometry3, Vector3};
+use nalgebra::Vector3;
 use vinebench_controller::model::RobotModel;
 use vinebench_controller::onboard::{Mounting, OnBoard};
-use vinebench_controller::spatial::{Twist, Wrench};
-use vinebench_controller::supervisor::{BunchId, Command, Event, Mode, Phase};
+use vinebench_controller::supervisor::{Command, Phase};
 use vinebench_sim::operator::GRAVITY;
 use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
 
 use crate::error::BenchError;
-use crate::judge::{RunEnd, Summary};
+use crate::judge::{Judging, Summary};
+use crate::record::{LoopView, Observer, RunEnd};
 use crate::scenario::Scenario;
+
+pub use crate::record::TickRecord;
 
 #[doc(no_inline)]
 pub use vinebench_controller::onboard::Sensors;
-
-/// What happened in one tick (the judge's and the recorder's input).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TickRecord {
-    /// Time at the start of the tick, s.
-    pub time_s: f64,
-    /// Mode after the supervisor.
-    pub mode: Mode,
-    /// Phase after the supervisor.
-    pub phase: Phase,
-    /// Encoder positions.
-    pub q: DVector<f64>,
-    /// Commanded joint velocities.
-    pub qdot: DVector<f64>,
-    /// TCP pose in W (the base pose composed with the encoders' FK).
-    pub tcp_w: Isometry3<f64>,
-    /// Commanded TCP twist J q̇ (B).
-    pub tcp_twist: Twist,
-    /// Measured TCP linear speed over the previous tick (from the TCP's motion in W),
-    /// m/s.
-    pub tcp_speed_measured_m_s: f64,
-    /// Compensated external wrench at E (B).
-    pub wrench: Wrench,
-    /// Whether the robot's own force limit (`[robot] force_limit_n`) overrode the
-    /// command in this tick, backing the tool off a push.
-    pub force_limited: bool,
-    /// Operator hand offset estimated on board (B), once calibrated.
-    pub operator_offset: Option<Vector3<f64>>,
-    /// Ground truth: the operator's hand displacement from rest, as the person means it
-    /// for the robot (B).
-    pub operator_offset_true: Vector3<f64>,
-    /// Encoder positions of the head chain (empty without one).
-    pub head_q: DVector<f64>,
-    /// Where the head looks, W (none: it holds still).
-    pub gaze_w: Option<Vector3<f64>>,
-    /// Angle between the head camera's optical axis and the gaze point, rad.
-    pub gaze_error_rad: Option<f64>,
-    /// Supervisor events of this tick.
-    pub events: Vec<Event>,
-    /// Whether every HQP level solved.
-    pub hqp_ok: bool,
-    /// The bunch the supervisor works on.
-    pub target: Option<BunchId>,
-    /// Mass of what the gripper holds, identified on board from the F/T reading, kg.
-    pub held_mass_identified_kg: Option<f64>,
-    /// The autonomous reference pose x^d in W, when tracking one.
-    pub reference_w: Option<Isometry3<f64>>,
-    /// T with orientation teleoperation: angle between the commanded and the achieved
-    /// TCP orientation, rad.
-    pub orientation_error_rad: Option<f64>,
-    /// T with swivel teleoperation: the commanded and the achieved swivel of the arm,
-    /// rad.
-    pub swivel_rad: Option<(f64, f64)>,
-}
 
 /// A scenario's plant and on-board stack, ready to run.
 pub struct ClosedLoop {
@@ -243,25 +191,46 @@ impl ClosedLoop {
         self.run_with(|_, r| on_tick(r))
     }
 
-    /// Runs to the end, calling `on_tick` with the loop after every tick (recording).
+    /// What observers see of the loop now.
+    pub fn view(&self) -> LoopView<'_> {
+        LoopView {
+            truth: self.truth(),
+            model: self.model(),
+            tick_s: self.plant.scene().tick_s(),
+        }
+    }
+
+    /// Runs to the end, handing every tick's record to each observer in turn, then
+    /// how the run ended; returns that end. An observer's error stops the run.
+    pub fn observe(&mut self, observers: &mut [&mut dyn Observer]) -> Result<RunEnd, BenchError> {
+        while !self.finished() {
+            let record = self.step()?;
+            let view = self.view();
+            for observer in observers.iter_mut() {
+                observer.tick(&view, &record)?;
+            }
+        }
+        let end = self.end();
+        let view = self.view();
+        for observer in observers.iter_mut() {
+            observer.finish(&view, &end)?;
+        }
+        Ok(end)
+    }
+
+    /// Runs to the end, calling `on_tick` with the loop after every tick (recording);
+    /// the judge watches the run and its summary is returned.
     pub fn run_with(
         &mut self,
         mut on_tick: impl FnMut(&ClosedLoop, &TickRecord),
     ) -> Result<Summary, BenchError> {
-        let start = std::time::Instant::now();
-        let bunches = self.truth().bunch_count();
-        let model = self.model();
-        let mut summary =
-            Summary::new("", bunches).with_joints(model.joint_names(), &model.coordinate_kinds());
-        let limits = model.limits().to_vec();
-        let tick_s = self.plant.scene().tick_s();
+        let mut judging = Judging::new(&self.view(), self.judge.clone());
         while !self.finished() {
             let record = self.step()?;
-            summary.add(&record, &limits, tick_s, &self.judge);
+            judging.tick(&self.view(), &record)?;
             on_tick(self, &record);
         }
-        summary.finish(&self.end());
-        summary.wall_time_s = start.elapsed().as_secs_f64();
-        Ok(summary)
+        judging.finish(&self.view(), &self.end())?;
+        Ok(judging.into_summary())
     }
 }

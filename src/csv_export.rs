@@ -9,9 +9,9 @@ use std::path::Path;
 use nalgebra::DVector;
 
 use crate::atomic::AtomicFile;
-use crate::closed_loop::TickRecord;
 use crate::error::BenchError;
 use crate::judge::event_text;
+use crate::record::TickRecord;
 
 /// Writes the per-tick CSV of a run (see the module documentation for the columns).
 pub struct TickCsv {

@@ -15,8 +15,8 @@ use plotters::prelude::*;
 use vinebench_controller::supervisor::{EventKind, Mode};
 
 use crate::atomic::AtomicFile;
-use crate::closed_loop::TickRecord;
 use crate::error::BenchError;
+use crate::record::TickRecord;
 
 /// Size of both images, pixels (the SVG's user units).
 pub const SIZE_PX: (u32, u32) = (1200, 900);

@@ -10,7 +10,10 @@ use vinebench_controller::model::{JointKind, JointLimits};
 use vinebench_controller::params::{Checker, ParamError};
 use vinebench_controller::supervisor::{BunchId, Event, EventKind, Mode, Phase};
 
-use crate::closed_loop::TickRecord;
+use crate::error::BenchError;
+use crate::record::{LoopView, Observer, TickRecord};
+
+pub use crate::record::RunEnd;
 
 /// `[judge]`: the invariants every run must keep, and how the summary measures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -148,28 +151,6 @@ impl BunchOutcome {
             BunchOutcome::Dropped(reason) | BunchOutcome::Unfinished(reason) => reason.clone(),
         }
     }
-}
-
-/// How a run ended, as the supervisor and the world left it: what the bunches'
-/// outcomes are explained from ([`Summary::finish`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunEnd {
-    /// The scenario's duration, s.
-    pub duration_s: f64,
-    /// The supervisor's mode and phase at the end.
-    pub mode: Mode,
-    /// See `mode`.
-    pub phase: Phase,
-    /// The bunch it worked on at the end.
-    pub target: Option<BunchId>,
-    /// What it waited for at the end, in words.
-    pub pending: Option<String>,
-    /// Every bunch its head camera detected.
-    pub known: Vec<BunchId>,
-    /// Per bunch (world truth): still on its cane.
-    pub attached: Vec<bool>,
-    /// Per bunch (world truth): in the container.
-    pub in_container: Vec<bool>,
 }
 
 /// What happened while the robot worked on one bunch.
@@ -873,4 +854,47 @@ pub fn event_text(e: &Event) -> String {
         }
     };
     format!("{what}  ({})", e.reason)
+}
+
+/// The judge as an observer of a run: it builds the run's [`Summary`] tick by tick.
+pub struct Judging {
+    summary: Summary,
+    limits: Vec<JointLimits>,
+    config: JudgeConfig,
+    start: std::time::Instant,
+}
+
+impl Judging {
+    /// Ready to judge the run `run` shows (its bunches, joints and limits), with
+    /// `config`; the run's wall time counts from here.
+    pub fn new(run: &LoopView<'_>, config: JudgeConfig) -> Self {
+        let start = std::time::Instant::now();
+        let summary = Summary::new("", run.truth.bunch_count())
+            .with_joints(run.model.joint_names(), &run.model.coordinate_kinds());
+        Self {
+            summary,
+            limits: run.model.limits().to_vec(),
+            config,
+            start,
+        }
+    }
+
+    /// The summary (complete once the run finished).
+    pub fn into_summary(self) -> Summary {
+        self.summary
+    }
+}
+
+impl Observer for Judging {
+    fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        self.summary
+            .add(record, &self.limits, run.tick_s, &self.config);
+        Ok(())
+    }
+
+    fn finish(&mut self, _run: &LoopView<'_>, end: &RunEnd) -> Result<(), BenchError> {
+        self.summary.finish(end);
+        self.summary.wall_time_s = self.start.elapsed().as_secs_f64();
+        Ok(())
+    }
 }

@@ -7,6 +7,7 @@
 //! * [`scenario`] — scenario TOML files: the run's meta and every subsystem's own
 //!   parameter struct; validation naming the file and the key.
 //! * [`closed_loop`] — one tick: `plant.sense()` → on-board step → `plant.act()`.
+//! * [`record`] — the tick record, the run's end and the observers of a run (a leaf).
 //! * [`judge`] — the summary of a run, its invariants and its `[expect]`.
 //! * [`recorder`] — the Rerun `.rrd` recording of a run, with its blueprint (camera
 //!   images rendered and logged on their own thread, `camera_frames`).
@@ -43,6 +44,7 @@ pub mod judge;
 pub mod outputs;
 pub mod profile;
 pub mod progress;
+pub mod record;
 pub mod recorder;
 pub mod robot_profile;
 pub mod rrd_read;

@@ -3,10 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::closed_loop::{ClosedLoop, TickRecord};
+use crate::closed_loop::ClosedLoop;
 use crate::csv_export::TickCsv;
 use crate::error::BenchError;
 use crate::figures::FigureData;
+use crate::record::{LoopView, Observer, TickRecord};
 use crate::recorder::{Recorder, RunInfo};
 use crate::scenario::Scenario;
 
@@ -100,7 +101,7 @@ impl RunOutputs {
         // The recording last: a failure above leaves no partial recording behind.
         let recorder = match &paths.rrd {
             Some(p) => {
-                let rec = Recorder::create(p, sim, &scenario.recording)?;
+                let rec = Recorder::create(p, &sim.truth(), &scenario.recording)?;
                 let info = RunInfo {
                     name: scenario.meta.name.clone(),
                     seed: scenario.meta.seed,
@@ -122,14 +123,18 @@ impl RunOutputs {
         })
     }
 
-    /// Writes one tick to every output.
+    /// Writes one tick to every output (an error is kept for [`RunOutputs::finish`]).
     pub fn tick(&mut self, sim: &ClosedLoop, r: &TickRecord) {
+        self.write_tick(&sim.truth(), r);
+    }
+
+    fn write_tick(&mut self, truth: &vinebench_sim::world::Truth, r: &TickRecord) {
         if self.error.is_some() {
             return;
         }
         let result = (|| {
             if let Some(rec) = self.recorder.as_mut() {
-                rec.log_tick(sim, r)?;
+                rec.log_tick(truth, r)?;
             }
             if let Some(csv) = self.csv.as_mut() {
                 csv.row(r)?;
@@ -185,5 +190,14 @@ impl RunOutputs {
         if let Some(rec) = self.recorder {
             rec.abandon();
         }
+    }
+}
+
+/// The outputs watch a run; a write error is kept and returned by [`RunOutputs::finish`]
+/// (the run goes on, so that its summary is still judged).
+impl Observer for RunOutputs {
+    fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        self.write_tick(&run.truth, record);
+        Ok(())
     }
 }

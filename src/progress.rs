@@ -8,7 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use vinebench_controller::supervisor::{Mode, Phase};
 
-use crate::closed_loop::TickRecord;
+use crate::error::BenchError;
+use crate::record::{LoopView, Observer, TickRecord};
 
 /// Ticks of simulated time per bar step (the bar counts centiseconds).
 const STEPS_PER_S: f64 = 100.0;
@@ -120,6 +121,13 @@ impl RunProgress {
                 }
             }
         }
+    }
+}
+
+impl Observer for RunProgress {
+    fn tick(&mut self, _run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        RunProgress::tick(self, record);
+        Ok(())
     }
 }
 

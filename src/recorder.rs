@@ -33,8 +33,8 @@ use vinebench_sim::sensors::camera::PinholeCamera;
 use vinebench_sim::world::Truth;
 
 use crate::camera_frames::{CameraFrames, FrameJob};
-use crate::closed_loop::{ClosedLoop, TickRecord};
 use crate::error::BenchError;
+use crate::record::{LoopView, Observer, TickRecord};
 
 /// The Rerun names the recorder uses, as `rerun::…` would give them.
 pub(crate) mod rr {
@@ -255,17 +255,18 @@ impl TransformColumns {
 }
 
 impl Recorder {
-    /// Starts a recording of `run` to `path`, logging the static scene.
+    /// Starts a recording of the run whose world is `truth` to `path`, logging the
+    /// static scene.
     pub fn create(
         path: &Path,
-        run: &ClosedLoop,
+        truth: &Truth,
         config: &RecordingConfig,
     ) -> Result<Self, BenchError> {
         let partial = path.with_extension("rrd.partial");
         let rec = rr::RecordingStreamBuilder::new("vinebench")
             .save(&partial)
             .map_err(|e| BenchError::output(path, e))?;
-        let scene = run.truth().scene();
+        let scene = truth.scene();
         let camera = |name: &str, spec: &CameraSpec| {
             (
                 name.to_string(),
@@ -299,9 +300,8 @@ impl Recorder {
             shown: std::collections::HashMap::new(),
             transforms: TransformColumns::default(),
         };
-        let truth = run.truth();
         recorder
-            .log_static(&truth)
+            .log_static(truth)
             .and_then(|()| recorder.send_blueprint())
             .map_err(|e| BenchError::output(path, e))?;
         Ok(recorder)
@@ -503,8 +503,8 @@ impl Recorder {
 
     /// Logs one tick: scalars and events every tick, geometry at its rate, camera
     /// frames at theirs.
-    pub fn log_tick(&mut self, run: &ClosedLoop, r: &TickRecord) -> Result<(), BenchError> {
-        self.log(&run.truth(), r)
+    pub fn log_tick(&mut self, truth: &Truth, r: &TickRecord) -> Result<(), BenchError> {
+        self.log(truth, r)
             .map_err(|e| BenchError::output(&self.path, e))
     }
 
@@ -790,5 +790,11 @@ impl Recorder {
         let partial = self.partial.clone();
         drop(self.rec);
         let _ = std::fs::remove_file(partial);
+    }
+}
+
+impl Observer for Recorder {
+    fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        self.log_tick(&run.truth, record)
     }
 }

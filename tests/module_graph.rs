@@ -72,7 +72,8 @@ fn blank_non_code(text: &str) -> String {
                 }
             }
         } else if c[i] == 'r'
-            && (c.get(i + 1).copied() == Some('"') || (c.get(i + 1).copied() == Some('#') && raw_start(&c[i + 1..])))
+            && (c.get(i + 1).copied() == Some('"')
+                || (c.get(i + 1).copied() == Some('#') && raw_start(&c[i + 1..])))
             && (i == 0 || !is_ident(c[i - 1]))
         {
             // r"…" or r#"…"#: ends at a quote followed by as many hashes.
@@ -108,7 +109,9 @@ fn blank_non_code(text: &str) -> String {
             }
             out.push(' ');
             i += 1;
-        } else if c[i] == '\'' && (c.get(i + 2).copied() == Some('\'') || c.get(i + 1).copied() == Some('\\')) {
+        } else if c[i] == '\''
+            && (c.get(i + 2).copied() == Some('\'') || c.get(i + 1).copied() == Some('\\'))
+        {
             // A char literal ('x' or an escape), not a lifetime.
             out.push(' ');
             i += 1;
@@ -387,13 +390,14 @@ fn circles(g: &Graph) -> Vec<String> {
         }
         // Every module on a path back to m is in its circle: report the circle once,
         // with all its modules.
-        let members: Vec<&ModPath> = parent
-            .keys()
-            .filter(|n| reach(n).contains_key(m))
-            .collect();
+        let members: Vec<&ModPath> = parent.keys().filter(|n| reach(n).contains_key(m)).collect();
         text += &format!(
             "\n    (the circle holds: {})",
-            members.iter().map(|n| name(n)).collect::<Vec<_>>().join(", ")
+            members
+                .iter()
+                .map(|n| name(n))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         seen.extend(members.into_iter().cloned());
         out.push(text);
@@ -480,11 +484,8 @@ fn arrows_are_read_from_every_path_form() {
         ("c/y.rs", "use super::*; use self::deeper as _;"),
         ("d.rs", "fn g() {} #[cfg(test)] mod tests { use super::*; use crate::c::y; }"),
     ]));
-    let arrows: BTreeSet<(String, String)> = g
-        .edges
-        .keys()
-        .map(|(f, t)| (name(f), name(t)))
-        .collect();
+    let arrows: BTreeSet<(String, String)> =
+        g.edges.keys().map(|(f, t)| (name(f), name(t))).collect();
     let want = [
         ("crate", "a"),
         ("crate", "b"),
@@ -504,7 +505,10 @@ fn arrows_are_read_from_every_path_form() {
         .iter()
         .map(|(f, t)| (f.to_string(), t.to_string()))
         .collect();
-    assert_eq!(arrows, want, "comments and strings name nothing; children may use parents");
+    assert_eq!(
+        arrows, want,
+        "comments and strings name nothing; children may use parents"
+    );
     // a -> c -> c::inner -> a
     let found = circles(&g);
     assert_eq!(found.len(), 1, "{found:?}");
@@ -527,7 +531,9 @@ fn a_back_import_into_the_bench_is_a_circle() {
     judge.1 += "\n#[allow(unused)]\nuse crate::closed_loop::ClosedLoop;\n";
     let found = circles(&graph(&sources));
     assert!(
-        found.iter().any(|c| c.contains("judge") && c.contains("closed_loop")),
+        found
+            .iter()
+            .any(|c| c.contains("judge") && c.contains("closed_loop")),
         "no circle found: {found:?}"
     );
 }

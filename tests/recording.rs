@@ -34,7 +34,7 @@ fn clear_view_recording(dir: &str) -> (Scenario, PathBuf, PathBuf, ClosedLoop, R
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("clear_view.rrd");
     let sim = ClosedLoop::new(&scenario).unwrap();
-    let rec = Recorder::create(&path, &sim, &scenario.recording).unwrap();
+    let rec = Recorder::create(&path, &sim.truth(), &scenario.recording).unwrap();
     (scenario, dir, path, sim, rec)
 }
 
@@ -42,7 +42,7 @@ fn clear_view_recording(dir: &str) -> (Scenario, PathBuf, PathBuf, ClosedLoop, R
 fn the_recording_is_complete_and_rerun_reads_it() {
     let (_, dir, path, mut sim, mut rec) = clear_view_recording("vinebench-rec");
     let mut ok = true;
-    sim.run_with(|s, r| ok &= rec.log_tick(s, r).is_ok())
+    sim.run_with(|s, r| ok &= rec.log_tick(&s.truth(), r).is_ok())
         .unwrap();
     assert!(ok, "logging failed");
     assert!(
@@ -149,7 +149,7 @@ fn the_recorded_frames_are_where_the_run_put_them() {
     // Live poses by tick: the TCP, then each link.
     let mut live: Vec<Vec<vinebench::rrd_read::LoggedPose>> = Vec::new();
     sim.run_with(|s, r| {
-        rec.log_tick(s, r).unwrap();
+        rec.log_tick(&s.truth(), r).unwrap();
         let truth = s.truth();
         let mut tick = vec![f32s(&r.tcp_w)];
         tick.extend(links.iter().map(|l| f32s(&truth.frame_pose(l).unwrap())));
