@@ -81,10 +81,7 @@ fn dispatch(command: Command) -> Result<ExitCode> {
         Command::Campaign(c) => campaign(c),
         Command::Demo { urdf } => {
             let urdf = urdf.unwrap_or_else(|| {
-                PathBuf::from(concat!(
-                    env!("CARGO_MANIFEST_DIR"),
-                    "/assets/robot/vinebench_dual_arm.urdf"
-                ))
+                vinebench_sim::bundled::path(vinebench_sim::bundled::DEFAULT_URDF)
             });
             demo(&urdf).map(|()| ExitCode::SUCCESS)
         }
@@ -328,7 +325,9 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 fn demo(urdf: &Path) -> Result<()> {
     let ts = 0.01;
-    let model = RobotModel::from_urdf_file(urdf, &ChainSpec::vinebench_right_arm())?;
+    let text = vinebench_sim::bundled::read_to_string(urdf)
+        .with_context(|| format!("{}: cannot read", urdf.display()))?;
+    let model = RobotModel::from_urdf_str(&text, urdf, &ChainSpec::vinebench_right_arm())?;
     let limits = model.limits().to_vec();
     let mut ctl = ArmController::new(model.clone(), &ControllerConfig::default())?;
     let mut q = DVector::from_vec(vec![0.05, 0.0, 1.2, 0.3, 0.2, 1.0, 0.1, -0.6, 0.2]);

@@ -24,6 +24,9 @@ use std::path::{Path, PathBuf};
 /// A module path inside its crate (`[]` is the crate root).
 type ModPath = Vec<String>;
 
+/// A code token and its line.
+type Token = (String, usize);
+
 /// One crate's module graph: every module, and per arrow the place it was first seen.
 #[derive(Default)]
 struct Graph {
@@ -234,7 +237,7 @@ fn file_module(src: &Path, file: &Path) -> Option<ModPath> {
 /// Builds a crate's graph from its files (`(path inside src, text)`).
 fn graph(files: &[(PathBuf, String)]) -> Graph {
     let mut g = Graph::default();
-    let parsed: Vec<(ModPath, String, Vec<(String, usize)>)> = files
+    let parsed: Vec<(ModPath, String, Vec<Token>)> = files
         .iter()
         .filter_map(|(path, text)| {
             let module = file_module(Path::new(""), path)?;
