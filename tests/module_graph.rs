@@ -455,7 +455,6 @@ fn the_bench_has_no_module_circle() {
 }
 
 #[test]
-#[ignore = "the controller's circles (gaze/supervisor, hqp active_set/working_set) are removed on their own branch"]
 fn the_controller_has_no_module_circle() {
     assert_no_circle("controller");
 }
