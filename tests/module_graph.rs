@@ -460,7 +460,6 @@ fn the_controller_has_no_module_circle() {
 }
 
 #[test]
-#[ignore = "the plant's circles (scene/sensors/world, camera/raster/vineyard) are removed on their own branch"]
 fn the_plant_has_no_module_circle() {
     assert_no_circle("sim");
 }
