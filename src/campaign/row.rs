@@ -238,7 +238,8 @@ impl TrialRow {
         h.join(",") + "\n"
     }
 
-    /// The CSV line.
+    /// The CSV line; measured values with nine significant digits, more than any
+    /// of them carries (a sum of two times reads 24.4, not 24.400000000000002).
     pub fn line(&self) -> String {
         let mut f = vec![
             self.trial.to_string(),
@@ -251,10 +252,10 @@ impl TrialRow {
         f.push(self.mix.text().into());
         f.push(u8::from(self.success).to_string());
         f.push(self.queries.to_string());
-        f.extend(self.time_s.iter().map(|t| format!("{t}")));
-        f.push(format!("{}", self.human_s()));
-        f.push(format!("{}", self.peak_force_n));
-        f.push(format!("{}", self.worst_margin));
+        f.extend(self.time_s.iter().map(|&t| measured(t)));
+        f.push(measured(self.human_s()));
+        f.push(measured(self.peak_force_n));
+        f.push(measured(self.worst_margin));
         f.push(self.hqp_failures.to_string());
         f.push(self.invariant_breaks.to_string());
         f.push(quoted(&self.reason));
@@ -333,6 +334,13 @@ pub fn split_csv(line: &str) -> Vec<String> {
     fields
 }
 
+/// `v` rounded to nine significant digits, in its shortest form (the sign and size of
+/// a tiny negative margin kept: -1e-7 stays -0.0000001).
+fn measured(v: f64) -> String {
+    let rounded: f64 = format!("{v:.8e}").parse().unwrap_or(v);
+    format!("{rounded}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -362,5 +370,15 @@ mod tests {
         assert_eq!(split_csv(&line).len(), header.len());
         assert_eq!(TrialRow::parse(&line, 2).unwrap(), row);
         assert!(TrialRow::parse("1,2,3", 2).is_err());
+    }
+
+    #[test]
+    fn measured_values_are_written_without_round_off_noise() {
+        assert_eq!(measured(17.01 + 7.39), "24.4");
+        assert_eq!(measured(0.0010000000000000005), "0.001");
+        assert_eq!(measured(2.258224188689437), "2.25822419");
+        assert_eq!(measured(-1e-7), "-0.0000001");
+        assert_eq!(measured(0.0), "0");
+        assert_eq!(measured(52.43), "52.43");
     }
 }
