@@ -5,6 +5,18 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::Mutex;
+
+/// Held while a test copies the binary and while it starts one. A process forked by
+/// one test while another still holds its copy open for writing inherits that
+/// descriptor until it execs, and the copy then fails to start ("text file busy").
+static FORK_OR_COPY: Mutex<()> = Mutex::new(());
+
+/// The test binary copied to `to`, with no other test forking meanwhile.
+fn copy_binary(to: &Path) {
+    let _guard = FORK_OR_COPY.lock().unwrap_or_else(|e| e.into_inner());
+    std::fs::copy(env!("CARGO_BIN_EXE_vinebench"), to).unwrap();
+}
 
 const CLONE: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -36,13 +48,19 @@ impl Drop for Elsewhere {
 /// The copied binary run in `dir` with `args`, with no package path in its
 /// environment (nothing outside the binary to find a robot with).
 fn vinebench(bin: &Path, dir: &Path, args: &[&str]) -> Output {
-    Command::new(bin)
-        .current_dir(dir)
-        .env_remove("ROS_PACKAGE_PATH")
-        .env_remove("VINEBENCH_EXAMPLE_ROBOT_DATA")
-        .args(args)
-        .output()
-        .unwrap()
+    let child = {
+        let _guard = FORK_OR_COPY.lock().unwrap_or_else(|e| e.into_inner());
+        Command::new(bin)
+            .current_dir(dir)
+            .env_remove("ROS_PACKAGE_PATH")
+            .env_remove("VINEBENCH_EXAMPLE_ROBOT_DATA")
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    child.wait_with_output().unwrap()
 }
 
 fn text(out: &Output) -> String {
@@ -58,7 +76,7 @@ fn text(out: &Output) -> String {
 fn a_copied_binary_checks_and_runs_scenarios_outside_the_clone() {
     let here = Elsewhere::new("anywhere");
     let bin = here.0.join("vinebench");
-    std::fs::copy(env!("CARGO_BIN_EXE_vinebench"), &bin).unwrap();
+    copy_binary(&bin);
 
     // The defaults name the robot by its profile, and no path of the clone.
     let out = vinebench(&bin, &here.0, &["defaults"]);
@@ -134,7 +152,7 @@ fn a_copied_binary_checks_and_runs_scenarios_outside_the_clone() {
 fn an_error_in_the_bundled_urdf_says_it_is_bundled() {
     let here = Elsewhere::new("anywhere-bad");
     let bin = here.0.join("vinebench");
-    std::fs::copy(env!("CARGO_BIN_EXE_vinebench"), &bin).unwrap();
+    copy_binary(&bin);
     std::fs::write(
         here.0.join("bad.toml"),
         "[scenario]\nname = \"bad\"\n\n[robot.initial_positions]\nno_such_joint = 0.1\n",
