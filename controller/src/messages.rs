@@ -256,6 +256,33 @@ pub struct Event {
     pub reason: String,
 }
 
+/// The three poses of a harvest, each checked against the arm's workspace before the arm
+/// heads for a bunch: the view pose in front of it, the pre-grasp pose and the cut
+/// point, all in the harvest orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HarvestPose {
+    /// `view_distance_m` before the bunch, where the wrist camera looks at it.
+    View,
+    /// `pregrasp_distance_m` before the cut point.
+    PreGrasp,
+    /// The cut point itself.
+    Cut,
+}
+
+impl HarvestPose {
+    /// The three, in the order the arm meets them.
+    pub const ALL: [HarvestPose; 3] = [HarvestPose::View, HarvestPose::PreGrasp, HarvestPose::Cut];
+
+    /// How the reasons name it ("the view pose").
+    pub fn name(self) -> &'static str {
+        match self {
+            HarvestPose::View => "the view pose",
+            HarvestPose::PreGrasp => "the pre-grasp pose",
+            HarvestPose::Cut => "the cut point",
+        }
+    }
+}
+
 /// One look of the head in a detection round (a robot with a head chain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Look {

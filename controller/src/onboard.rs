@@ -129,10 +129,22 @@ pub struct OnBoardOutput {
 /// The arm's workspace as the on-board model knows it: a pose is reachable when
 /// inverse kinematics from the current joints, inside the joint limits, reaches it
 /// within `tolerance` (position error in m plus orientation error in rad).
-struct ArmWorkspace<'a> {
+pub struct ArmWorkspace<'a> {
     model: &'a RobotModel,
     q: &'a DVector<f64>,
     tolerance: f64,
+}
+
+impl<'a> ArmWorkspace<'a> {
+    /// The workspace of `model` seen from the joints `q`, with the supervisor's
+    /// `reach_tolerance` (m + rad).
+    pub fn new(model: &'a RobotModel, q: &'a DVector<f64>, tolerance: f64) -> Self {
+        Self {
+            model,
+            q,
+            tolerance,
+        }
+    }
 }
 
 impl Workspace for ArmWorkspace<'_> {

@@ -4,6 +4,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::gaze::HeadSearchConfig;
+use crate::messages::HarvestPose;
 
 /// Parameters of the state machine (the scenario file's `[supervisor]`; paper values
 /// where it gives them). Positions are in B.
@@ -111,6 +112,25 @@ pub struct SupervisorConfig {
 }
 
 impl SupervisorConfig {
+    /// How far `pose` lies back from its point along the approach axis, m.
+    pub fn back_m(&self, pose: HarvestPose) -> f64 {
+        match pose {
+            HarvestPose::View => self.view_distance_m,
+            HarvestPose::PreGrasp => self.pregrasp_distance_m,
+            HarvestPose::Cut => 0.0,
+        }
+    }
+
+    /// The TCP pose (B) `back_m` before `point` along the approach axis, in the harvest
+    /// orientation.
+    pub fn harvest_pose(&self, point: Vector3<f64>, back_m: f64) -> Isometry3<f64> {
+        let approach = self.harvest_orientation * self.approach_axis_tcp;
+        Isometry3::from_parts(
+            Translation3::from(point - approach * back_m),
+            self.harvest_orientation,
+        )
+    }
+
     /// Range checks of every field; the error names the key.
     pub fn validate(&self) -> Result<(), crate::params::ParamError> {
         let mut c = crate::params::Checker::new();

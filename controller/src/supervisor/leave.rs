@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Vector3};
 
 use super::{Observation, Phase, Supervisor, Workspace};
-use crate::messages::EventKind;
+use crate::messages::{EventKind, HarvestPose};
 
 impl Supervisor {
     /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
@@ -16,17 +16,11 @@ impl Supervisor {
         with_view: bool,
         workspace: &dyn Workspace,
     ) -> bool {
-        let c = &self.config;
-        let poses = [
-            ("the view pose", c.view_distance_m),
-            ("the pre-grasp pose", c.pregrasp_distance_m),
-            ("the cut point", 0.0),
-        ];
-        let Some(what) = poses
-            .iter()
+        let Some(what) = HarvestPose::ALL
+            .into_iter()
             .skip(usize::from(!with_view))
-            .find(|(_, back)| !workspace.reachable(&self.harvest_pose(cut, *back)))
-            .map(|(what, _)| *what)
+            .find(|p| !workspace.reachable(&self.harvest_pose(cut, self.config.back_m(*p))))
+            .map(HarvestPose::name)
         else {
             return true;
         };

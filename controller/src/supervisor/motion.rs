@@ -1,7 +1,7 @@
 //! The waypoint phases (ApproachView, PreGrasp, Grasp, Lift, Place, Retreat):
 //! trajectories to harvest poses and whether the TCP has arrived.
 
-use nalgebra::{Isometry3, Translation3, Vector3};
+use nalgebra::{Isometry3, Vector3};
 
 use super::{Phase, Supervisor};
 use crate::messages::ToolCommand;
@@ -80,11 +80,7 @@ impl Supervisor {
     }
 
     pub(super) fn harvest_pose(&self, point: Vector3<f64>, back_m: f64) -> Isometry3<f64> {
-        let approach = self.config.harvest_orientation * self.config.approach_axis_tcp;
-        Isometry3::from_parts(
-            Translation3::from(point - approach * back_m),
-            self.config.harvest_orientation,
-        )
+        self.config.harvest_pose(point, back_m)
     }
 
     /// Hold the current segment's end (or the TCP pose if there is none).
