@@ -174,16 +174,16 @@ pub struct ImuReplayArgs {
     /// Raw samples: t_s,gyr_{x,y,z}_rad_s,acc_{x,y,z}_m_s2,mag_{x,y,z}_uT.
     #[arg(value_name = "RAW.csv")]
     pub raw: PathBuf,
-    /// Proportional gain of the filter's correction.
-    #[arg(long = "k-p", value_name = "X")]
+    /// The textbook filter's proportional gain (default 0.5).
+    #[arg(long = "k-p", value_name = "X", requires = "plain")]
     pub k_p: Option<f64>,
-    /// Integral gain (gyro bias).
-    #[arg(long = "k-i", value_name = "X")]
+    /// The textbook filter's integral gain (gyro bias; default 0.02).
+    #[arg(long = "k-i", value_name = "X", requires = "plain")]
     pub k_i: Option<f64>,
-    /// Magnetometer gain.
-    #[arg(long = "k-m", value_name = "X")]
+    /// The textbook filter's magnetometer gain (default 1).
+    #[arg(long = "k-m", value_name = "X", requires = "plain")]
     pub k_m: Option<f64>,
-    /// The textbook filter, without the on-board filter's additions.
+    /// The textbook Mahony filter (the baseline) instead of the on-board filter.
     #[arg(long)]
     pub plain: bool,
 }

@@ -1,50 +1,56 @@
-//! Attitude and heading of one 9-axis IMU: an explicit complementary filter (Mahony et
-//! al. 2008) with gyro-bias estimation. R̂ is IMU body → earth; the earth frame is
+//! Attitude and heading of one 9-axis IMU. R̂ is IMU body → earth; the earth frame is
 //! x east, y north, z up; quaternions are Hamilton (w, x, y, z).
 //!
+//! The on-board filter follows the method of Laidig & Seel (VQF, Information Fusion 91,
+//! 2023), in its own code: the estimate is split into three parts,
+//!
 //! ```text
-//! û    = R̂ᵀ e_z                                    (estimated up, body frame)
-//! e    = w_a · â × û + k_m · sin(ψ̃) û                (measured vs. predicted directions, body frame)
-//! ḃ    = −k_i e                                      (gyro bias)
-//! q̇    = ½ q ⊗ (ω − b̂ + k_p e)                      (k_p_rest at rest)
+//! R̂ = Rz(δ) · Q_inc · Q_gyr
+//! Q_gyr : body → I       the gyro alone, bias removed (I: an almost-inertial frame)
+//! Q_inc : I → E'         tilt correction: takes the low-passed accelerometer, in I, to up
+//! δ     : E' → earth     heading about up, from the magnetometer
 //! ```
 //!
-//! with â, m̂ the normalised accelerometer and magnetometer readings and ψ̃ the angle
-//! from north of the field's horizontal part as the estimate sees it (R̂ m̂). Five
-//! additions to the textbook filter, each for what a strapped-on
-//! MEMS IMU sees on a moving arm (without them it misses 1° RMS on the reference
-//! recordings of `sim::operator::reference`, with them it meets it; docs/OUTPUTS.md):
+//! and each part sees only what it can trust:
 //!
-//! * **Start-up alignment.** For `startup_s` after the first sample the filter does not
-//!   correct: it averages the accelerometer and magnetometer readings, each turned
-//!   into the first sample's frame by the integrated gyro, and its attitude is the
-//!   TRIAD of the two means, carried to the present by the gyro. One sample would do
-//!   (and did, with a gain ramp), but a tremor tilts it: 0.6 rad for a 0.6 g tremor at
-//!   the hand, which the magnetometer's dip turns into a radian of heading that a
-//!   moving-arm gain takes many seconds to undo, learning a false gyro bias meanwhile.
-//!   The bias integral waits for the end of the alignment, and the gyro is carried
-//!   with no bias removed (a 0.01 rad/s turn-on bias costs 5 mrad over 0.5 s, which
-//!   the corrections then remove).
-//! * **Bias learnt at rest.** A turn-on gyro bias of 0.5 °/s left to the integral
-//!   (time constant k_p/k_i = 25 s) costs degrees for half a minute. When the IMU
-//!   rests — its smoothed gyro steady, near the bias estimate, ‖a‖ ≈ g, for
-//!   `rest_min_s` — the gyro reads its bias (tremor averages out): the estimate follows
-//!   it with time constant `bias_rest_s`, and k_p rises to `k_p_rest`. Once learnt, a
-//!   rest must read within `rest_rate_learnt_rad_s` of it, so a slow turn is not taken
-//!   for a bias.
-//! * **Accelerometer trust.** Arm accelerations make the accelerometer a disturbed
-//!   gravity reference: its weight w_a falls linearly from 1 at d = 0 to 0 at
-//!   d = `accel_gate_m_s2`, where d is |‖a‖ − g| smoothed over
-//!   `accel_trust_smoothing_s`. Smoothed, because a tremor swings the hand on an arc:
-//!   ‖a‖ and the reading's tilt then oscillate in phase, and a weight that follows ‖a‖
-//!   sample by sample averages the tilts unevenly (0.03–0.17 rad of bias for a 0.6 g,
-//!   9 Hz tremor at the hand; 0.007–0.024 rad with the smoothed weight).
-//! * **Heading-only magnetometer.** The magnetometer's error is the heading error
-//!   about the estimated vertical, not Mahony's m̂ × R̂ᵀb: that cross product also
-//!   tilts the estimate while the heading is far off, which a strong tremor's tilted
-//!   first sample makes it (a radian, for 0.6 g at the hand), and it weakens the
-//!   heading correction by cos²(dip).
+//! * **Accelerometer low-passed in I.** Gravity is constant in I (up to the slow drift
+//!   of the gyro), the arm's accelerations average out: a second-order low pass
+//!   (two first-order stages of `accel_tau_s`/2) of the specific force in I, and Q_inc
+//!   turns that direction fully to up each sample. A fast translation or a tap moves
+//!   the low-passed vector little, where a complementary filter on the raw reading
+//!   either tilts or, gated, goes blind. (`accel_reject_m_s2` can leave out readings
+//!   far from g; off by default, as a norm gate biases the mean of brisk moves.)
+//!   For the first `accel_tau_s` the stages are running means (start-up alignment on
+//!   the mean reading, carried by the gyro).
+//! * **Gyro bias in motion and at rest.** Q_inc's correction is what the gyro got
+//!   wrong: turned into the body frame and divided by `bias_motion_s` it moves the
+//!   bias estimate (the part of the bias about the vertical is seen as the body
+//!   turns). At rest — the gyro, smoothed over `rest_smoothing_s`, steady near the
+//!   bias estimate and ‖a‖ ≈ g, for `rest_min_s` — the gyro reads its bias (a tremor
+//!   averages out) and the estimate follows it with time constant `bias_rest_s`.
+//!   Once learnt, a rest must read within `rest_rate_learnt_rad_s` of it, so a slow
+//!   turn is not taken for a bias.
+//! * **Magnetometer for heading only, and only when the field is the earth's.** The
+//!   field in E' gives δ (the angle of its horizontal part from north) with time
+//!   constant `mag_tau_s`; it cannot tilt the estimate. The field's norm and dip
+//!   (smoothed over `mag_smoothing_s`) are compared with a reference learnt while
+//!   undisturbed (time constant `mag_ref_tau_s`): off by more than
+//!   `mag_norm_tolerance` (relative) or `mag_dip_tolerance_rad`, the field is
+//!   disturbed (steel, a magnet) and δ is held while the gyro carries the heading.
+//!   When the field is back, δ converges again at the same rate: no jump. A new
+//!   field that stays steady for `mag_new_s` while the IMU turns faster than
+//!   `mag_new_min_rate_rad_s` (so it is homogeneous, not a magnet the IMU rests
+//!   next to) becomes the reference; after `mag_reject_max_s` of disturbance the
+//!   heading is corrected anyway (a gyro alone drifts without bound).
 //! * **Each sample's own dt**, so irregular rates are integrated as they came.
+//!
+//! `textbook` is the baseline: Mahony et al. (2008), the explicit complementary filter
+//! with constant gains k_p, k_i, k_m, started on the first sample's TRIAD:
+//!
+//! ```text
+//! e = â × R̂ᵀ e_z + k_m · m̂ × R̂ᵀ b        (b: the field's direction as the estimate sees it)
+//! ḃ = −k_i e,   q̇ = ½ q ⊗ (ω − b̂ + k_p e)
+//! ```
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -58,39 +64,54 @@ pub struct ImuSample {
     pub gyro: Vector3<f64>,
     /// Specific force (reads +9.81 m/s² up at rest), m/s².
     pub accel: Vector3<f64>,
-    /// Magnetic field, any unit (only its direction is used).
+    /// Magnetic field, any unit (its direction gives heading; its norm and dip,
+    /// against a learnt reference, tell a disturbed field).
     pub mag: Vector3<f64>,
 }
 
-/// Gains of the complementary filter (the scenario file's `[estimator.ahrs]`).
+/// Parameters of the filter (the scenario file's `[estimator.ahrs]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields, default)]
 pub struct AhrsGains {
-    /// Proportional correction gain k_p, rad/s per unit error (default 0.5: arm motion
-    /// accelerates the IMUs, so the gyro must carry the short term).
-    pub k_p: f64,
-    /// Integral (gyro-bias) gain k_i, rad/s² per unit error (default 0.02).
-    pub k_i: f64,
-    /// Relative weight of the magnetometer error k_m (default 1).
-    pub k_m: f64,
-    /// Whether the magnetometer corrects heading only (default true; false: Mahony's
-    /// m̂ × R̂ᵀb, the textbook filter's).
-    pub heading_only_magnetometer: bool,
-    /// Length of the start-up alignment, s after the first sample (default 0.5; 0:
-    /// the first sample's attitude).
-    pub startup_s: f64,
-    /// The accelerometer's weight is 0 from this distance of ‖a‖ to g on, m/s²
-    /// (default 3; 0: always trusted).
-    pub accel_gate_m_s2: f64,
-    /// Time constant of the smoothing of |‖a‖ − g| that sets the accelerometer's
-    /// weight, s (default 0.2: two periods of a 9 Hz tremor, under an arm move's).
-    pub accel_trust_smoothing_s: f64,
-    /// Gravity, for the accelerometer gate and the rest detector, m/s² (default 9.81).
+    /// Time constant of the accelerometer's low pass in the almost-inertial frame, s
+    /// (default 3: arm and hand accelerations average out, the gyro's drift does not
+    /// build up).
+    pub accel_tau_s: f64,
+    /// A reading farther than this from g is left out of the low pass, m/s²
+    /// (default `inf`: none. A gate does not tell a knock from a brisk move: BROAD's
+    /// fast translations read up to 9 g, and a gate at 2 g, leaving out one side of
+    /// their swings, took the mean error over its 30 trials from 2.15° to 6.75°.)
+    pub accel_reject_m_s2: f64,
+    /// Time constant of the heading correction from the magnetometer, s (default 15:
+    /// a slow heading rides out what the disturbance test lets through).
+    pub mag_tau_s: f64,
+    /// Time constant of the gyro bias learnt in motion from the tilt correction, s
+    /// (default 300: slow, as what it sees in motion is mostly the arm's
+    /// accelerations; `inf`: not learnt in motion).
+    pub bias_motion_s: f64,
+    /// Largest gyro bias the estimate takes, rad/s (default 0.1 ≈ 6 °/s).
+    pub bias_max_rad_s: f64,
+    /// The field is disturbed when its norm differs from the reference's by more than
+    /// this fraction of it (default 0.1).
+    pub mag_norm_tolerance: f64,
+    /// ... or its dip differs by more than this, rad (default 0.175 ≈ 10°).
+    pub mag_dip_tolerance_rad: f64,
+    /// Time constant of the smoothing of the field's norm and dip before that test, s
+    /// (default 0.05).
+    pub mag_smoothing_s: f64,
+    /// Time constant with which the reference norm and dip follow an undisturbed
+    /// field, s (default 20).
+    pub mag_ref_tau_s: f64,
+    /// A new field steady this long while the IMU turns becomes the reference, s
+    /// (default 20).
+    pub mag_new_s: f64,
+    /// ... turning at least this fast, rad/s (default 0.35 ≈ 20 °/s).
+    pub mag_new_min_rate_rad_s: f64,
+    /// After this long disturbed the heading is corrected anyway, s (default 60).
+    pub mag_reject_max_s: f64,
+    /// Gravity, for the rest detector, m/s² (default 9.81).
     pub gravity_m_s2: f64,
-    /// At rest the accelerometer is a clean reference: proportional gain then, rad/s
-    /// per unit error (default 2).
-    pub k_p_rest: f64,
     /// At rest the gyro reads its bias (a person's tremor averages out): the bias
     /// estimate follows the gyro with this time constant then, s (default 1).
     pub bias_rest_s: f64,
@@ -110,20 +131,34 @@ pub struct AhrsGains {
     pub rest_accel_m_s2: f64,
     /// ... for at least this long, s (default 0.3; `inf`: never at rest).
     pub rest_min_s: f64,
+    /// The textbook filter instead (Mahony et al. 2008 with k_p, k_i, k_m; default
+    /// false): the baseline `imu-replay --plain` runs.
+    pub textbook: bool,
+    /// The textbook filter's proportional gain k_p, rad/s per unit error (default 0.5).
+    pub k_p: f64,
+    /// The textbook filter's integral (gyro-bias) gain k_i, rad/s² per unit error
+    /// (default 0.02).
+    pub k_i: f64,
+    /// The textbook filter's relative weight of the magnetometer error k_m (default 1).
+    pub k_m: f64,
 }
 
 impl Default for AhrsGains {
     fn default() -> Self {
         Self {
-            k_p: 0.5,
-            k_i: 0.02,
-            k_m: 1.0,
-            heading_only_magnetometer: true,
-            startup_s: 0.5,
-            accel_gate_m_s2: 3.0,
-            accel_trust_smoothing_s: 0.2,
+            accel_tau_s: 3.0,
+            accel_reject_m_s2: f64::INFINITY,
+            mag_tau_s: 15.0,
+            bias_motion_s: 300.0,
+            bias_max_rad_s: 0.1,
+            mag_norm_tolerance: 0.1,
+            mag_dip_tolerance_rad: 10f64.to_radians(),
+            mag_smoothing_s: 0.05,
+            mag_ref_tau_s: 20.0,
+            mag_new_s: 20.0,
+            mag_new_min_rate_rad_s: 20f64.to_radians(),
+            mag_reject_max_s: 60.0,
             gravity_m_s2: 9.81,
-            k_p_rest: 2.0,
             bias_rest_s: 1.0,
             rest_gyro_rad_s: 0.02,
             rest_smoothing_s: 0.05,
@@ -131,22 +166,22 @@ impl Default for AhrsGains {
             rest_rate_learnt_rad_s: 0.01,
             rest_accel_m_s2: 0.5,
             rest_min_s: 0.3,
+            textbook: false,
+            k_p: 0.5,
+            k_i: 0.02,
+            k_m: 1.0,
         }
     }
 }
 
 impl AhrsGains {
-    /// The textbook filter: constant gains from the first sample, the accelerometer
-    /// always trusted, no rest detection, Mahony's magnetometer error.
+    /// The textbook filter: Mahony's with constant gains from the first sample.
     pub fn plain(k_p: f64, k_i: f64, k_m: f64) -> Self {
         Self {
+            textbook: true,
             k_p,
             k_i,
             k_m,
-            heading_only_magnetometer: false,
-            startup_s: 0.0,
-            accel_gate_m_s2: 0.0,
-            k_p_rest: k_p,
             rest_min_s: f64::INFINITY,
             ..Self::default()
         }
@@ -159,9 +194,10 @@ impl AhrsGains {
             ("k_p", self.k_p),
             ("k_i", self.k_i),
             ("k_m", self.k_m),
-            ("startup_s", self.startup_s),
-            ("accel_gate_m_s2", self.accel_gate_m_s2),
-            ("k_p_rest", self.k_p_rest),
+            ("bias_max_rad_s", self.bias_max_rad_s),
+            ("mag_norm_tolerance", self.mag_norm_tolerance),
+            ("mag_dip_tolerance_rad", self.mag_dip_tolerance_rad),
+            ("mag_new_min_rate_rad_s", self.mag_new_min_rate_rad_s),
             ("rest_gyro_rad_s", self.rest_gyro_rad_s),
             ("rest_rate_rad_s", self.rest_rate_rad_s),
             ("rest_rate_learnt_rad_s", self.rest_rate_learnt_rad_s),
@@ -169,28 +205,47 @@ impl AhrsGains {
         ] {
             c.non_negative(key, v);
         }
-        c.positive("bias_rest_s", self.bias_rest_s);
-        c.non_negative("accel_trust_smoothing_s", self.accel_trust_smoothing_s);
-        c.positive("rest_smoothing_s", self.rest_smoothing_s);
-        // Infinite: never at rest.
+        for (key, v) in [
+            ("accel_tau_s", self.accel_tau_s),
+            ("mag_tau_s", self.mag_tau_s),
+            ("mag_smoothing_s", self.mag_smoothing_s),
+            ("mag_ref_tau_s", self.mag_ref_tau_s),
+            ("mag_new_s", self.mag_new_s),
+            ("mag_reject_max_s", self.mag_reject_max_s),
+            ("bias_rest_s", self.bias_rest_s),
+            ("rest_smoothing_s", self.rest_smoothing_s),
+            ("gravity_m_s2", self.gravity_m_s2),
+        ] {
+            c.positive(key, v);
+        }
+        // Infinite: never at rest, no bias learnt in motion.
         if self.rest_min_s.is_nan() || self.rest_min_s < 0.0 {
             c.fail(
                 "rest_min_s",
                 format!("{} must be a number ≥ 0", self.rest_min_s),
             );
         }
-        c.positive("gravity_m_s2", self.gravity_m_s2);
+        if self.accel_reject_m_s2.is_nan() || self.accel_reject_m_s2 <= 0.0 {
+            c.fail(
+                "accel_reject_m_s2",
+                format!("{} must be a number > 0", self.accel_reject_m_s2),
+            );
+        }
+        if self.bias_motion_s.is_nan() || self.bias_motion_s <= 0.0 {
+            c.fail(
+                "bias_motion_s",
+                format!("{} must be a number > 0", self.bias_motion_s),
+            );
+        }
         c.finish()
     }
+}
 
-    /// The accelerometer's weight for a smoothed distance `disturbance_m_s2` of ‖a‖
-    /// to g.
-    fn accel_weight(&self, disturbance_m_s2: f64) -> f64 {
-        if self.accel_gate_m_s2 == 0.0 {
-            return 1.0;
-        }
-        (1.0 - disturbance_m_s2 / self.accel_gate_m_s2).max(0.0)
-    }
+/// The gain of a first-order low pass of time constant `tau_s` over `dt_s`, or of a
+/// running mean if that is larger (the first samples: `n` of them so far).
+fn blend(dt_s: f64, tau_s: f64, n: u64) -> f64 {
+    let low_pass = 1.0 - (-dt_s / tau_s).exp();
+    low_pass.max(1.0 / n.max(1) as f64)
 }
 
 /// Attitude and heading estimator of one IMU.
@@ -199,41 +254,95 @@ pub struct Ahrs {
     gains: AhrsGains,
     orientation: Option<UnitQuaternion<f64>>,
     gyro_bias: Vector3<f64>,
-    /// Time since the first sample while the alignment runs, s.
-    elapsed_s: f64,
-    /// |‖a‖ − g|, smoothed (sets the accelerometer's weight), m/s².
-    accel_disturbance_m_s2: f64,
-    /// While the start-up alignment runs.
-    alignment: Option<Alignment>,
+    /// The on-board filter's parts (module doc), once a sample has arrived.
+    parts: Option<Parts>,
     rest: RestDetector,
 }
 
-/// The start-up alignment's state (module doc).
+/// R̂ = Rz(δ) · Q_inc · Q_gyr and what each part filters (module doc).
 #[derive(Debug, Clone, PartialEq)]
-struct Alignment {
-    /// The body's rotation since the first sample (body now → body then), from the
-    /// gyro.
-    to_first: UnitQuaternion<f64>,
-    /// Sums of the accelerometer and magnetometer readings in the first sample's frame.
-    accel_sum: Vector3<f64>,
-    mag_sum: Vector3<f64>,
+struct Parts {
+    /// Body → I, the gyro alone.
+    q_gyr: UnitQuaternion<f64>,
+    /// I → E', the tilt correction.
+    q_inc: UnitQuaternion<f64>,
+    /// E' → earth about up, rad.
+    heading_rad: f64,
+    /// The two low-pass stages of the specific force in I, m/s².
+    accel_stages: [Vector3<f64>; 2],
+    /// Samples so far (running means at the start).
+    samples: u64,
+    mag: MagState,
 }
 
-impl Alignment {
-    /// Adds a sample taken `dt_s` after the previous one; the attitude now.
-    fn add(&mut self, sample: &ImuSample, dt_s: f64) -> Result<UnitQuaternion<f64>> {
-        self.to_first *= UnitQuaternion::from_scaled_axis(sample.gyro * dt_s);
-        self.accel_sum += self.to_first * sample.accel;
-        self.mag_sum += self.to_first * sample.mag;
-        let mean = |sum: &Vector3<f64>, what: &str| {
-            sum.try_normalize(1e-12)
-                .ok_or_else(|| invalid(&format!("the start-up's mean {what} is zero")))
-        };
-        let first = attitude_from_vectors(
-            &mean(&self.accel_sum, "acceleration")?,
-            &mean(&self.mag_sum, "field")?,
-        )?;
-        Ok(first * self.to_first)
+/// What the filter knows of the magnetic field.
+#[derive(Debug, Clone, PartialEq)]
+struct MagState {
+    /// The field's norm and dip (rad, positive down), smoothed.
+    norm_dip: (f64, f64),
+    /// The undisturbed field's norm and dip.
+    reference: (f64, f64),
+    /// A candidate new reference and how long (turning) it has held, s.
+    candidate: ((f64, f64), f64),
+    /// How long the field has been disturbed, s (0: not disturbed).
+    disturbed_s: f64,
+    /// Undisturbed heading corrections so far (running mean at the start).
+    corrections: u64,
+}
+
+impl MagState {
+    fn new(norm_dip: (f64, f64)) -> Self {
+        Self {
+            norm_dip,
+            reference: norm_dip,
+            candidate: (norm_dip, 0.0),
+            disturbed_s: 0.0,
+            corrections: 0,
+        }
+    }
+
+    /// Whether `norm_dip` is within the tolerances of `of`.
+    fn matches(gains: &AhrsGains, norm_dip: (f64, f64), of: (f64, f64)) -> bool {
+        (norm_dip.0 - of.0).abs() <= gains.mag_norm_tolerance * of.0
+            && (norm_dip.1 - of.1).abs() <= gains.mag_dip_tolerance_rad
+    }
+
+    /// Feeds the field's norm and dip now; whether the heading may be corrected.
+    fn update(&mut self, gains: &AhrsGains, norm_dip: (f64, f64), rate_rad_s: f64, dt_s: f64) -> bool {
+        let k = blend(dt_s, gains.mag_smoothing_s, 1);
+        self.norm_dip.0 += (norm_dip.0 - self.norm_dip.0) * k;
+        self.norm_dip.1 += (norm_dip.1 - self.norm_dip.1) * k;
+        let now = self.norm_dip;
+        if Self::matches(gains, now, self.reference) {
+            self.disturbed_s = 0.0;
+            let k = blend(dt_s, gains.mag_ref_tau_s, self.corrections + 1);
+            self.reference.0 += (now.0 - self.reference.0) * k;
+            self.reference.1 += (now.1 - self.reference.1) * k;
+            self.candidate = (now, 0.0);
+            return true;
+        }
+        self.disturbed_s += dt_s;
+        // A new field: it must hold while the IMU turns to be the earth's.
+        let (candidate, held_s) = &mut self.candidate;
+        if Self::matches(gains, now, *candidate) {
+            if rate_rad_s >= gains.mag_new_min_rate_rad_s {
+                *held_s += dt_s;
+            }
+        } else {
+            *candidate = now;
+            *held_s = 0.0;
+        }
+        if *held_s >= gains.mag_new_s {
+            self.reference = *candidate;
+            self.disturbed_s = 0.0;
+            return true;
+        }
+        self.disturbed_s >= gains.mag_reject_max_s
+    }
+
+    /// Whether the last sample found the field disturbed.
+    fn disturbed(&self) -> bool {
+        self.disturbed_s > 0.0
     }
 }
 
@@ -287,6 +396,37 @@ impl RestDetector {
     }
 }
 
+/// The field's norm and dip (rad, positive when it points down) for a field `h` in a
+/// frame whose z is up.
+fn norm_and_dip(h: &Vector3<f64>) -> (f64, f64) {
+    let norm = h.norm();
+    (norm, (-h.z / norm).clamp(-1.0, 1.0).asin())
+}
+
+/// The rotation about up that takes the horizontal part of `h` (a frame with z up) to
+/// north (+y), rad; `None` for a vertical field.
+fn heading_to_north(h: &Vector3<f64>) -> Option<f64> {
+    let horizontal = (h.x * h.x + h.y * h.y).sqrt();
+    (horizontal > 1e-9 * h.norm()).then(|| std::f64::consts::FRAC_PI_2 - h.y.atan2(h.x))
+}
+
+/// `a − b` wrapped into (−π, π].
+fn angle_difference(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    if d > std::f64::consts::PI {
+        d - std::f64::consts::TAU
+    } else {
+        d
+    }
+}
+
+/// The smallest rotation taking the unit vector `v` to up.
+fn rotation_to_up(v: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(v, &Vector3::z())
+        // Pointing down: half a turn about x.
+        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+}
+
 impl Ahrs {
     /// A filter that initialises on its first sample.
     pub fn new(gains: AhrsGains) -> Self {
@@ -294,9 +434,7 @@ impl Ahrs {
             gains,
             orientation: None,
             gyro_bias: Vector3::zeros(),
-            elapsed_s: 0.0,
-            accel_disturbance_m_s2: 0.0,
-            alignment: None,
+            parts: None,
             rest: RestDetector {
                 gyro_smooth_and_mean: None,
                 held_s: 0.0,
@@ -320,16 +458,19 @@ impl Ahrs {
         &self.gains
     }
 
+    /// Whether the last sample found the IMU at rest.
+    pub fn at_rest(&self) -> bool {
+        self.rest.held_s >= self.gains.rest_min_s
+    }
+
+    /// Whether the last sample found the magnetic field disturbed (its heading held
+    /// on the gyro); always false for the textbook filter.
+    pub fn field_disturbed(&self) -> bool {
+        self.parts.as_ref().is_some_and(|p| p.mag.disturbed())
+    }
+
     /// Processes one sample taken `dt_s` after the previous one (ignored on the first).
     pub fn update(&mut self, sample: &ImuSample, dt_s: f64) -> Result<UnitQuaternion<f64>> {
-        let a = sample
-            .accel
-            .try_normalize(1e-9)
-            .ok_or_else(|| invalid("accelerometer reads zero"))?;
-        let m = sample
-            .mag
-            .try_normalize(1e-12)
-            .ok_or_else(|| invalid("magnetometer reads zero"))?;
         for (what, v) in [
             ("gyro", &sample.gyro),
             ("accelerometer", &sample.accel),
@@ -339,95 +480,155 @@ impl Ahrs {
                 return Err(invalid(&format!("non-finite {what} sample")));
             }
         }
-        let disturbance_m_s2 = (sample.accel.norm() - self.gains.gravity_m_s2).abs();
+        let a = sample
+            .accel
+            .try_normalize(1e-9)
+            .ok_or_else(|| invalid("accelerometer reads zero"))?;
+        let m = sample
+            .mag
+            .try_normalize(1e-12)
+            .ok_or_else(|| invalid("magnetometer reads zero"))?;
         let Some(q) = self.orientation else {
             let q0 = attitude_from_vectors(&a, &m)?;
             self.orientation = Some(q0);
-            self.accel_disturbance_m_s2 = disturbance_m_s2;
-            if self.gains.startup_s > 0.0 {
-                self.alignment = Some(Alignment {
-                    to_first: UnitQuaternion::identity(),
-                    accel_sum: sample.accel,
-                    mag_sum: sample.mag,
-                });
+            if !self.gains.textbook {
+                self.parts = Some(Parts::first(sample, &q0));
             }
             return Ok(q0);
         };
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(invalid("time step must be a finite number > 0"));
         }
-        let smoothing = (dt_s / self.gains.accel_trust_smoothing_s.max(dt_s)).min(1.0);
-        self.accel_disturbance_m_s2 += (disturbance_m_s2 - self.accel_disturbance_m_s2) * smoothing;
-        if let Some(mut alignment) = self.alignment.take() {
-            self.elapsed_s += dt_s;
-            let now = alignment.add(sample, dt_s);
-            // It ends on time even if this last sample's mean is degenerate.
-            if self.elapsed_s < self.gains.startup_s {
-                self.alignment = Some(alignment);
-            }
-            let now = now?;
-            self.orientation = Some(now);
-            return Ok(now);
-        }
-        // The rest detector starts with the corrections (its time at rest would
-        // otherwise count the alignment, when no bias is learnt).
-        let resting = self.rest.update(&self.gains, sample, &self.gyro_bias, dt_s);
-        let e = self.direction_error(&q, &a, &m, self.accel_disturbance_m_s2);
-        let (k_p, k_i) = self.gains_now(resting);
-        self.gyro_bias -= k_i * e * dt_s;
-        if resting {
-            let blend = (dt_s / self.gains.bias_rest_s).min(1.0);
-            self.gyro_bias += (sample.gyro - self.gyro_bias) * blend;
-        }
-        let omega = sample.gyro - self.gyro_bias + k_p * e;
-        let next = q * UnitQuaternion::from_scaled_axis(omega * dt_s);
+        let next = if self.gains.textbook {
+            self.textbook_step(&q, sample, &a, &m, dt_s)
+        } else {
+            self.step(sample, dt_s)
+        };
         self.orientation = Some(next);
         Ok(next)
     }
 
-    /// (k_p, k_i) now: at rest k_p_rest (the bias then follows the gyro), else the
-    /// moving gains.
-    fn gains_now(&self, resting: bool) -> (f64, f64) {
-        let g = &self.gains;
+    /// The on-board filter's step (module doc).
+    fn step(&mut self, sample: &ImuSample, dt_s: f64) -> UnitQuaternion<f64> {
+        let gains = self.gains;
+        let resting = self.rest.update(&gains, sample, &self.gyro_bias, dt_s);
         if resting {
-            (g.k_p_rest, g.k_i)
-        } else {
-            (g.k_p, g.k_i)
+            let k = (dt_s / gains.bias_rest_s).min(1.0);
+            self.gyro_bias += (sample.gyro - self.gyro_bias) * k;
+        }
+        let Some(p) = self.parts.as_mut() else {
+            return self.orientation.unwrap_or_default();
+        };
+        p.samples += 1;
+        let rate = sample.gyro - self.gyro_bias;
+        p.q_gyr = UnitQuaternion::new_normalize(
+            (p.q_gyr * UnitQuaternion::from_scaled_axis(rate * dt_s)).into_inner(),
+        );
+        let correction = p.tilt_step(&gains, sample, dt_s);
+        // In motion the tilt correction is the gyro's error (its bias, seen through
+        // the low pass); after the start-up's running mean only.
+        let started = 1.0 / p.samples as f64 <= 1.0 - (-dt_s / (0.5 * gains.accel_tau_s)).exp();
+        if !resting && started && gains.bias_motion_s.is_finite() {
+            let body = (p.q_inc * p.q_gyr).inverse() * correction.scaled_axis();
+            self.gyro_bias -= body / gains.bias_motion_s;
+            let norm = self.gyro_bias.norm();
+            if norm > gains.bias_max_rad_s {
+                self.gyro_bias *= gains.bias_max_rad_s / norm;
+            }
+        }
+        let heading_correction_rad = p.heading_step(&gains, sample, rate.norm(), dt_s);
+        if !resting && started && gains.bias_motion_s.is_finite() {
+            // The heading correction likewise, about up (the tilt's does not see the
+            // bias's vertical part while the IMU holds its attitude).
+            let body = (p.q_inc * p.q_gyr).inverse() * Vector3::new(0.0, 0.0, heading_correction_rad);
+            self.gyro_bias -= body / gains.bias_motion_s;
+        }
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p.heading_rad) * p.q_inc * p.q_gyr
+    }
+
+    /// The textbook filter's step (module doc).
+    fn textbook_step(
+        &mut self,
+        q: &UnitQuaternion<f64>,
+        sample: &ImuSample,
+        a: &Vector3<f64>,
+        m: &Vector3<f64>,
+        dt_s: f64,
+    ) -> UnitQuaternion<f64> {
+        let g = &self.gains;
+        let up_body = q.inverse() * Vector3::z();
+        let h = q * m;
+        let horizontal = (h.x * h.x + h.y * h.y).sqrt();
+        let field_body = q.inverse() * Vector3::new(0.0, horizontal, h.z);
+        let e = a.cross(&up_body) + g.k_m * m.cross(&field_body);
+        self.gyro_bias -= g.k_i * e * dt_s;
+        let omega = sample.gyro - self.gyro_bias + g.k_p * e;
+        q * UnitQuaternion::from_scaled_axis(omega * dt_s)
+    }
+}
+
+impl Parts {
+    /// The parts after the first sample, whose TRIAD attitude is `q0`.
+    fn first(sample: &ImuSample, q0: &UnitQuaternion<f64>) -> Self {
+        let q_inc = rotation_to_up(&sample.accel.normalize());
+        let h = q_inc * sample.mag;
+        Self {
+            q_gyr: UnitQuaternion::identity(),
+            q_inc,
+            heading_rad: (q0 * q_inc.inverse()).scaled_axis().z,
+            accel_stages: [sample.accel; 2],
+            samples: 1,
+            mag: MagState::new(norm_and_dip(&h)),
         }
     }
 
-    /// Whether the last sample found the IMU at rest.
-    pub fn at_rest(&self) -> bool {
-        self.rest.held_s >= self.gains.rest_min_s
+    /// Low-passes the specific force in I and turns its direction to up; the
+    /// correction applied to Q_inc (in E').
+    fn tilt_step(&mut self, gains: &AhrsGains, sample: &ImuSample, dt_s: f64) -> UnitQuaternion<f64> {
+        let low_pass = 1.0 - (-dt_s / (0.5 * gains.accel_tau_s)).exp();
+        let k = blend(dt_s, 0.5 * gains.accel_tau_s, self.samples);
+        let accel_i = self.q_gyr * sample.accel;
+        let [first, second] = &mut self.accel_stages;
+        // A knock: its reading is left out (the mean of what is left is still gravity's).
+        let knock = (sample.accel.norm() - gains.gravity_m_s2).abs() > gains.accel_reject_m_s2;
+        if !knock {
+            *first += (accel_i - *first) * k;
+        }
+        if k > low_pass {
+            // The start: both stages are the running mean (a mean of means would lag).
+            *second = *first;
+        } else {
+            *second += (*first - *second) * k;
+        }
+        let Some(direction) = (self.q_inc * *second).try_normalize(1e-9) else {
+            return UnitQuaternion::identity();
+        };
+        let correction = rotation_to_up(&direction);
+        self.q_inc = UnitQuaternion::new_normalize((correction * self.q_inc).into_inner());
+        correction
     }
 
-    /// e: measured × predicted directions of gravity (weighted by the accelerometer's
-    /// trust) and of the field's horizontal part, in the body frame.
-    fn direction_error(
-        &self,
-        q: &UnitQuaternion<f64>,
-        a: &Vector3<f64>,
-        m: &Vector3<f64>,
-        accel_disturbance_m_s2: f64,
-    ) -> Vector3<f64> {
-        let up_body = q.inverse() * Vector3::z();
-        // The magnetometer corrects heading only, about the estimated vertical, by the
-        // sine of the angle between the field's horizontal part (as the estimate sees
-        // it) and north. Mahony's m̂ × R̂ᵀb instead has a horizontal part of order
-        // sin(dip)·cos(dip)·(heading error), which tilts the estimate while the
-        // heading is far off (a tremor-tilted first sample puts it a radian off), and
-        // its vertical part is scaled by cos²(dip), 0.28 at a 58° dip.
-        let h = q * m;
-        let horizontal = (h.x * h.x + h.y * h.y).sqrt();
-        let heading_error = if !self.gains.heading_only_magnetometer {
-            m.cross(&(q.inverse() * Vector3::new(0.0, horizontal, h.z)))
-        } else if horizontal > 1e-6 {
-            up_body * (h.x / horizontal)
-        } else {
-            Vector3::zeros() // a vertical field says nothing of heading
+    /// Corrects the heading from the field when it is the earth's; the correction,
+    /// rad (0 while the field is disturbed, and in the start's running mean, which is
+    /// an alignment, not a gyro error).
+    fn heading_step(&mut self, gains: &AhrsGains, sample: &ImuSample, rate_rad_s: f64, dt_s: f64) -> f64 {
+        let h = self.q_inc * self.q_gyr * sample.mag;
+        if !self.mag.update(gains, norm_and_dip(&h), rate_rad_s, dt_s) {
+            return 0.0;
+        }
+        let Some(measured) = heading_to_north(&h) else {
+            return 0.0;
         };
-        self.gains.accel_weight(accel_disturbance_m_s2) * a.cross(&up_body)
-            + self.gains.k_m * heading_error
+        self.mag.corrections += 1;
+        let low_pass = 1.0 - (-dt_s / gains.mag_tau_s).exp();
+        let k = blend(dt_s, gains.mag_tau_s, self.mag.corrections);
+        let correction = k * angle_difference(measured, self.heading_rad);
+        self.heading_rad = angle_difference(self.heading_rad + correction, 0.0);
+        if k > low_pass {
+            0.0
+        } else {
+            correction
+        }
     }
 }
 

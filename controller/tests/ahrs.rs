@@ -26,9 +26,10 @@ fn a_turn_on_bias_is_learnt_in_seconds_of_rest() {
     assert!(learnt < 5e-4, "bias error {learnt} rad/s after 6 s");
     let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
     let off = ahrs.orientation().unwrap().angle_to(&truth);
-    // Heading converges more slowly than tilt (the field dips 58°: its horizontal part,
-    // the heading reference, is half of it).
-    assert!(off < 0.01, "attitude error {off} rad");
+    // Heading converges more slowly than tilt: what the gyro's bias turned it by in
+    // the first second is corrected with time constant mag_tau_s (15 s; measured
+    // 0.0127 rad left after 6 s).
+    assert!(off < 0.02, "attitude error {off} rad");
     // The textbook filter learns it over tens of seconds.
     let d = AhrsGains::default();
     let mut plain = Ahrs::new(AhrsGains::plain(d.k_p, d.k_i, d.k_m));
@@ -128,15 +129,9 @@ fn a_time_step_that_is_not_a_positive_number_is_refused() {
 fn plain_gains_are_the_textbook_filter() {
     let plain = AhrsGains::plain(0.7, 0.03, 0.8);
     assert_eq!((plain.k_p, plain.k_i, plain.k_m), (0.7, 0.03, 0.8));
-    assert_eq!(plain.k_p_rest, plain.k_p, "no rest gain");
-    assert_eq!(plain.startup_s, 0.0, "no alignment");
-    assert_eq!(plain.accel_gate_m_s2, 0.0, "accelerometer always trusted");
-    assert!(
-        !plain.heading_only_magnetometer,
-        "Mahony's magnetometer error"
-    );
+    assert!(plain.textbook, "Mahony's filter");
     assert!(plain.rest_min_s.is_infinite(), "never at rest");
-    assert!(AhrsGains::default().heading_only_magnetometer);
+    assert!(!AhrsGains::default().textbook);
 }
 
 /// A filter fed `still_s` of [`still`] with a turn-on bias, then 5 s of a slow turn
@@ -232,11 +227,7 @@ fn started_off_in_heading(gains: AhrsGains, heading_rad: f64) -> Ahrs {
 fn the_magnetometer_corrects_heading_without_tilting() {
     let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
     let up_truth = truth.inverse() * Vector3::z();
-    let gains = AhrsGains {
-        startup_s: 0.0,
-        ..AhrsGains::default()
-    };
-    let mut ahrs = started_off_in_heading(gains, 1.0);
+    let mut ahrs = started_off_in_heading(AhrsGains::default(), 1.0);
     let start = ahrs.orientation().unwrap().angle_to(&truth);
     assert!((start - 1.0).abs() < 1e-9, "starts {start} rad off");
     let (mut worst_tilt, mut off_after_2_s) = (0.0_f64, f64::NAN);
@@ -247,16 +238,16 @@ fn the_magnetometer_corrects_heading_without_tilting() {
             off_after_2_s = q.angle_to(&truth);
         }
     }
-    eprintln!("heading-only: {off_after_2_s:.4} rad off after 2 s");
+    let off = ahrs.orientation().unwrap().angle_to(&truth);
+    eprintln!("heading-only: {off_after_2_s:.4} rad off after 2 s, {off:.5} after 10 s");
     // Mahony's m̂ × R̂ᵀb would tilt it by tenths of a radian on the way.
     assert!(worst_tilt < 1e-6, "tilted by {worst_tilt} rad");
+    // The start's running mean of the heading begins with the first correction: the
+    // first sample's heading is replaced, not averaged (measured < 1e-4 rad after 2 s).
     assert!(
-        off_after_2_s < 0.05,
+        off_after_2_s < 1e-3,
         "heading {off_after_2_s} rad off after 2 s"
     );
-    let off = ahrs.orientation().unwrap().angle_to(&truth);
-    // The full heading gain (k_p_rest · k_m = 2 rad/s once at rest, 0.5 before), not
-    // one weakened by cos²(dip).
     assert!(off < 1e-3, "heading still {off} rad off after 10 s");
 }
 
@@ -305,22 +296,14 @@ fn the_start_up_aligns_on_the_mean_reading() {
     };
     let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
     let mut aligned = Ahrs::new(AhrsGains::default());
-    let mut first_sample = Ahrs::new(AhrsGains {
-        startup_s: 0.0,
-        ..AhrsGains::default()
-    });
-    let steps = (AhrsGains::default().startup_s / 0.01).round() as usize;
-    for k in 0..=steps {
+    let first = aligned.update(&shaken(0), 0.01).unwrap().angle_to(&truth);
+    for k in 1..=50 {
         aligned.update(&shaken(k), 0.01).unwrap();
-        first_sample.update(&shaken(k), 0.01).unwrap();
     }
     let off = aligned.orientation().unwrap().angle_to(&truth);
-    assert!(off < 0.02, "aligned {off} rad off");
-    let off_first = first_sample.orientation().unwrap().angle_to(&truth);
-    assert!(
-        off_first > 0.2,
-        "the first sample alone is {off_first} rad off"
-    );
+    // Measured 0.028 rad: the 51 readings' mean is 0.1 m/s² to one side.
+    assert!(off < 0.04, "aligned {off} rad off after 0.5 s");
+    assert!(first > 0.2, "the first sample alone is {first} rad off");
 }
 
 #[test]
@@ -341,15 +324,14 @@ fn the_alignment_follows_a_turn_it_averages_over() {
         }
     };
     let mut ahrs = Ahrs::new(AhrsGains::default());
-    let steps = (AhrsGains::default().startup_s / 0.01).round() as usize;
-    for k in 0..=steps + 1 {
+    // Through the start's running means (accel_tau_s) and on.
+    for k in 0..=500 {
         let t = k as f64 * 0.01;
         let q = ahrs.update(&sample(t), 0.01).unwrap();
         let off = q.angle_to(&attitude(t));
-        // Exact while aligning; then the corrections, computed against the previous
-        // sample's estimate, lag the turn by a few 1e-5 rad.
-        let bound = if k <= steps { 1e-9 } else { 1e-4 };
-        assert!(off < bound, "{off} rad off at t = {t} s");
+        // The means are taken in the gyro's frame: exact if it carries each reading
+        // back correctly.
+        assert!(off < 1e-9, "{off} rad off at t = {t} s");
     }
 }
 
@@ -365,6 +347,19 @@ fn tilt_after(gains: AhrsGains, samples: impl Iterator<Item = ImuSample>) -> f64
     (q.inverse() * Vector3::z()).angle(&(truth.inverse() * Vector3::z()))
 }
 
+/// The largest tilt error of a filter fed `samples` (at 100 Hz) of an IMU held still
+/// at [`still`]'s attitude.
+fn worst_tilt(gains: AhrsGains, samples: impl Iterator<Item = ImuSample>) -> f64 {
+    let truth = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
+    let mut ahrs = Ahrs::new(gains);
+    samples
+        .map(|s| {
+            let q = ahrs.update(&s, 0.01).unwrap();
+            (q.inverse() * Vector3::z()).angle(&(truth.inverse() * Vector3::z()))
+        })
+        .fold(0.0, f64::max)
+}
+
 /// [`still`] with the specific force `f_earth` (earth frame) in place of gravity's.
 fn still_with(f_earth: Vector3<f64>) -> ImuSample {
     let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.5);
@@ -375,37 +370,37 @@ fn still_with(f_earth: Vector3<f64>) -> ImuSample {
 }
 
 #[test]
-fn a_sustained_acceleration_is_not_taken_for_gravity() {
-    // 2 s still, then 1 s of 10 m/s² along earth x (‖a‖ − g = 4.2 m/s², past the
-    // 3 m/s² gate).
+fn a_back_and_forth_translation_is_not_taken_for_gravity() {
+    // 5 s still, then 10 s of ±5 m/s² along earth x at 1 Hz (a hand moved briskly
+    // sideways, no rotation): the low pass in the gyro's frame averages it out.
     let run = |gains: AhrsGains| {
         let g = Vector3::new(0.0, 0.0, 9.81);
-        let samples = (0..300).map(move |k| {
-            still_with(if k < 200 {
-                g
+        let samples = (0..1500).map(move |k| {
+            let t = k as f64 * 0.01;
+            let push = if t < 5.0 {
+                0.0
             } else {
-                g + Vector3::new(10.0, 0.0, 0.0)
-            })
+                5.0 * (std::f64::consts::TAU * t).sin()
+            };
+            still_with(g + Vector3::new(push, 0.0, 0.0))
         });
-        tilt_after(gains, samples)
+        worst_tilt(gains, samples)
     };
-    let gated = run(AhrsGains::default());
-    let trusted = run(AhrsGains {
-        accel_gate_m_s2: 0.0,
-        ..AhrsGains::default()
-    });
-    eprintln!("tilt after 1 s of 10 m/s²: {gated:.4} rad gated, {trusted:.4} rad trusted");
-    // The gate closes as the smoothed ‖a‖ − g rises, so the first tenths of a second
-    // still tilt it.
-    assert!(gated < 0.1, "gated: {gated} rad");
-    assert!(trusted > 3.0 * gated, "always trusted: {trusted} rad");
+    let d = AhrsGains::default();
+    let low_passed = run(d);
+    let textbook = run(AhrsGains::plain(d.k_p, d.k_i, d.k_m));
+    eprintln!("worst tilt: {low_passed:.4} rad low-passed, {textbook:.4} rad textbook");
+    // Measured 0.026 rad (the first swing, before the low pass's two stages average
+    // it) and 0.063 rad.
+    assert!(low_passed < 0.035, "low-passed: {low_passed} rad");
+    assert!(textbook > 2.0 * low_passed, "textbook: {textbook} rad");
 }
 
 #[test]
 fn a_vibration_on_an_arc_does_not_bias_the_tilt() {
     // ±3 m/s² sideways with ∓1 m/s² up, alternating sample by sample, as a hand
-    // swinging on an arc: ‖a‖ − g is −0.5 one way and +1.4 the other, so a weight that
-    // follows it sample by sample trusts one side more.
+    // swinging on an arc: the readings' mean is gravity, but their directions'
+    // mean leans to the +3 side (it is the shorter reading).
     let run = |gains: AhrsGains| {
         let samples = (0..1000).map(|k| {
             let s = if k % 2 == 0 { 1.0 } else { -1.0 };
@@ -413,14 +408,11 @@ fn a_vibration_on_an_arc_does_not_bias_the_tilt() {
         });
         tilt_after(gains, samples)
     };
-    let smoothed = run(AhrsGains::default());
-    let per_sample = run(AhrsGains {
-        accel_trust_smoothing_s: 0.0,
-        ..AhrsGains::default()
-    });
-    eprintln!("tilt bias: {smoothed:.4} rad smoothed, {per_sample:.4} rad per sample");
-    // Measured 0.031 and 0.101 rad. What is left smoothed is the mean of the two
-    // unit readings, which leans 0.027 rad to the +3 side (it is the shorter one).
-    assert!(smoothed < 0.04, "smoothed: {smoothed} rad");
-    assert!(per_sample > 2.5 * smoothed, "per sample: {per_sample} rad");
+    let d = AhrsGains::default();
+    let low_passed = run(d);
+    let textbook = run(AhrsGains::plain(d.k_p, d.k_i, d.k_m));
+    eprintln!("tilt bias: {low_passed:.4} rad low-passed, {textbook:.4} rad textbook");
+    // The low pass averages the readings, not their directions.
+    assert!(low_passed < 0.005, "low-passed: {low_passed} rad");
+    assert!(textbook > 0.01, "textbook: {textbook} rad");
 }

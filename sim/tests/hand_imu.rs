@@ -4,14 +4,15 @@
 //! seen to 0.02 rad. With the default IMU noise, a body that departs from the
 //! estimator's model, the skill's 0.002 rad, 9 Hz tremor (0.6 g at the hand) and the
 //! default AHRS gains, a swivel step is seen within 0.15 rad (measured ≤ 0.10), and the
-//! hand's turn since t0 within 0.35 rad (measured 0.02–0.31 rad over seeds 1–40, median
-//! 0.06; the test runs seeds 1–8 and also holds their median under 0.1).
+//! hand's turn since t0 within 0.35 rad (the test runs seeds 1–8 and also holds their
+//! median under 0.1; measured 0.030–0.068 rad with the low-passed filter, where the
+//! complementary filter before it gave 0.02–0.31 rad over seeds 1–40, median 0.06).
 //!
 //! The turn test used to be ignored: the tremor's tilted first sample and an
 //! accelerometer weight that followed ‖a‖ sample by sample made the filter drift by up
-//! to 0.5 rad (seed 3). `controller::ahrs`'s start-up alignment, smoothed accelerometer
-//! trust and heading-only magnetometer are the fix; `a_tremor_does_not_tilt_the_hand_
-//! filter` holds the middle one.
+//! to 0.5 rad (seed 3). `controller::ahrs` low-passes the specific force in the gyro's
+//! frame (a running mean at the start) and takes heading only from the magnetometer;
+//! `a_tremor_does_not_tilt_the_hand_filter` holds the first.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use vinebench_controller::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
@@ -184,11 +185,10 @@ fn a_noiseless_swivel_step_is_seen_exactly() {
 }
 
 /// The hand at rest under the skill's tremor (0.6 g at the hand IMU, no sensor noise):
-/// the filter's tilt settles within 0.03 rad of the truth (measured 0.007–0.024 rad on
-/// seeds 1–3). An accelerometer weight that follows ‖a‖ sample by sample
-/// (`accel_trust_smoothing_s = 0`) biases it 4–7 times as much (0.03–0.17 rad): the
-/// tremor swings the hand on an arc, so ‖a‖ and the reading's tilt oscillate in phase
-/// and the weight averages the tilts unevenly.
+/// the filter's tilt settles within 0.03 rad of the truth. The tremor swings the hand
+/// on an arc, so ‖a‖ and the reading's tilt oscillate in phase: a filter that corrects
+/// toward each reading's direction (the textbook one) averages the directions, which
+/// lean; the on-board filter low-passes the readings themselves in the gyro's frame.
 #[test]
 fn a_tremor_does_not_tilt_the_hand_filter() {
     let mean_tilt = |gains: AhrsGains, seed: u64| {
@@ -212,17 +212,12 @@ fn a_tremor_does_not_tilt_the_hand_filter() {
         }
         sum / n as f64
     };
+    let d = AhrsGains::default();
     for seed in 1..=3 {
-        let smoothed = mean_tilt(AhrsGains::default(), seed);
-        let per_sample = mean_tilt(
-            AhrsGains {
-                accel_trust_smoothing_s: 0.0,
-                ..AhrsGains::default()
-            },
-            seed,
-        );
-        eprintln!("seed {seed}: tilt {smoothed:.4} rad smoothed, {per_sample:.4} per sample");
-        assert!(smoothed < 0.03, "seed {seed}: {smoothed} rad");
-        assert!(per_sample > 3.0 * smoothed, "seed {seed}: {per_sample} rad");
+        let low_passed = mean_tilt(d, seed);
+        let textbook = mean_tilt(AhrsGains::plain(d.k_p, d.k_i, d.k_m), seed);
+        eprintln!("seed {seed}: tilt {low_passed:.4} rad low-passed, {textbook:.4} textbook");
+        assert!(low_passed < 0.03, "seed {seed}: {low_passed} rad");
+        assert!(textbook > 2.0 * low_passed, "seed {seed}: {textbook} rad");
     }
 }
