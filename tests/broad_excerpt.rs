@@ -47,9 +47,9 @@ fn broad_errors(estimate: &UnitQuaternion<f64>, truth: &UnitQuaternion<f64>) -> 
     (total, heading, inclination)
 }
 
-/// Measured with the defaults (this commit): 1.73° total on the fast rotation, 1.86°
-/// next to the magnet; the textbook filter (`--plain`) 5.2° and 70.6°. The bounds leave
-/// 50 % for numerics and future tuning, well under the textbook's.
+/// Measured with the defaults: 2.03° total on the fast rotation, 1.83° next to the
+/// magnet; the textbook filter (`--plain`) 3.62° and 11.64°, the complementary filter
+/// before this one 3.63° and 14.2°. The bounds leave 30 % and 50 %, under both.
 #[test]
 fn the_on_board_filter_holds_on_real_data() {
     let d = AhrsGains::default();
