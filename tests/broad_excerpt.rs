@@ -26,7 +26,10 @@ fn broad_rmse_deg(trial: &str, gains: AhrsGains) -> (f64, f64, f64) {
         while samples[i].0 < *t_s {
             i += 1;
         }
-        assert_eq!(samples[i].0, *t_s, "{trial}: truth time {t_s} s not a sample's");
+        assert_eq!(
+            samples[i].0, *t_s,
+            "{trial}: truth time {t_s} s not a sample's"
+        );
         let (t, h, c) = broad_errors(&estimates[i], q_truth);
         total += t * t;
         heading += h * h;

@@ -308,7 +308,13 @@ impl MagState {
     }
 
     /// Feeds the field's norm and dip now; whether the heading may be corrected.
-    fn update(&mut self, gains: &AhrsGains, norm_dip: (f64, f64), rate_rad_s: f64, dt_s: f64) -> bool {
+    fn update(
+        &mut self,
+        gains: &AhrsGains,
+        norm_dip: (f64, f64),
+        rate_rad_s: f64,
+        dt_s: f64,
+    ) -> bool {
         let k = blend(dt_s, gains.mag_smoothing_s, 1);
         self.norm_dip.0 += (norm_dip.0 - self.norm_dip.0) * k;
         self.norm_dip.1 += (norm_dip.1 - self.norm_dip.1) * k;
@@ -424,7 +430,9 @@ fn angle_difference(a: f64, b: f64) -> f64 {
 fn rotation_to_up(v: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::rotation_between(v, &Vector3::z())
         // Pointing down: half a turn about x.
-        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+        .unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        })
 }
 
 impl Ahrs {
@@ -540,7 +548,8 @@ impl Ahrs {
         if !resting && started && gains.bias_motion_s.is_finite() {
             // The heading correction likewise, about up (the tilt's does not see the
             // bias's vertical part while the IMU holds its attitude).
-            let body = (p.q_inc * p.q_gyr).inverse() * Vector3::new(0.0, 0.0, heading_correction_rad);
+            let body =
+                (p.q_inc * p.q_gyr).inverse() * Vector3::new(0.0, 0.0, heading_correction_rad);
             self.gyro_bias -= body / gains.bias_motion_s;
         }
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p.heading_rad) * p.q_inc * p.q_gyr
@@ -584,7 +593,12 @@ impl Parts {
 
     /// Low-passes the specific force in I and turns its direction to up; the
     /// correction applied to Q_inc (in E').
-    fn tilt_step(&mut self, gains: &AhrsGains, sample: &ImuSample, dt_s: f64) -> UnitQuaternion<f64> {
+    fn tilt_step(
+        &mut self,
+        gains: &AhrsGains,
+        sample: &ImuSample,
+        dt_s: f64,
+    ) -> UnitQuaternion<f64> {
         let low_pass = 1.0 - (-dt_s / (0.5 * gains.accel_tau_s)).exp();
         let k = blend(dt_s, 0.5 * gains.accel_tau_s, self.samples);
         let accel_i = self.q_gyr * sample.accel;
@@ -611,7 +625,13 @@ impl Parts {
     /// Corrects the heading from the field when it is the earth's; the correction,
     /// rad (0 while the field is disturbed, and in the start's running mean, which is
     /// an alignment, not a gyro error).
-    fn heading_step(&mut self, gains: &AhrsGains, sample: &ImuSample, rate_rad_s: f64, dt_s: f64) -> f64 {
+    fn heading_step(
+        &mut self,
+        gains: &AhrsGains,
+        sample: &ImuSample,
+        rate_rad_s: f64,
+        dt_s: f64,
+    ) -> f64 {
         let h = self.q_inc * self.q_gyr * sample.mag;
         if !self.mag.update(gains, norm_and_dip(&h), rate_rad_s, dt_s) {
             return 0.0;

@@ -139,7 +139,11 @@ fn dip_change(t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
         );
     let on = in_window(t_s, 15.0);
     (
-        if on { turned - earth_field() } else { Vector3::zeros() },
+        if on {
+            turned - earth_field()
+        } else {
+            Vector3::zeros()
+        },
         Vector3::zeros(),
     )
 }
@@ -159,7 +163,9 @@ fn tap(t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
         Vector3::new(5.0 * 9.81, 0.0, 0.0)
     } else if (0.02..0.22).contains(&s) {
         // The ring after the knock, decaying.
-        Vector3::new(0.0, 20.0, 10.0) * (2.0 * std::f64::consts::PI * 30.0 * s).sin() * (-s / 0.05).exp()
+        Vector3::new(0.0, 20.0, 10.0)
+            * (2.0 * std::f64::consts::PI * 30.0 * s).sin()
+            * (-s / 0.05).exp()
     } else {
         Vector3::zeros()
     };
@@ -173,7 +179,10 @@ fn a_field_step_of_30_percent_is_rejected() {
     // error on this motion: the same without the step); no rejection: 36.4° heading.
     assert!(e.heading_during.to_degrees() < 2.0, "{e:?}");
     assert!(e.heading_after.to_degrees() < 2.0, "{e:?}");
-    assert!(e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0, "{e:?}");
+    assert!(
+        e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0,
+        "{e:?}"
+    );
     let off = run(no_rejection(), field_step, 15.0);
     assert!(off.heading_during.to_degrees() > 10.0, "{off:?}");
 }
@@ -184,7 +193,10 @@ fn a_dip_change_of_20_degrees_is_rejected() {
     // Measured 1.22° / 0.16° during, 1.21° / 0.17° after; no rejection: 15.5° heading.
     assert!(e.heading_during.to_degrees() < 2.0, "{e:?}");
     assert!(e.heading_after.to_degrees() < 2.0, "{e:?}");
-    assert!(e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0, "{e:?}");
+    assert!(
+        e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0,
+        "{e:?}"
+    );
     let off = run(no_rejection(), dip_change, 15.0);
     assert!(off.heading_during.to_degrees() > 10.0, "{off:?}");
 }
@@ -196,7 +208,10 @@ fn a_two_second_magnet_pass_is_rejected() {
     // after.
     assert!(e.heading_during.to_degrees() < 2.0, "{e:?}");
     assert!(e.heading_after.to_degrees() < 2.0, "{e:?}");
-    assert!(e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0, "{e:?}");
+    assert!(
+        e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0,
+        "{e:?}"
+    );
     let off = run(no_rejection(), magnet_pass, 2.0);
     assert!(off.heading_after.to_degrees() > 2.0, "{off:?}");
 }
@@ -209,7 +224,10 @@ fn a_5_g_tap_tilts_the_estimate_little() {
     // 0.54°; each reading trusted: 16.4° of tilt.
     assert!(e.tilt_during.to_degrees() < 3.0, "{e:?}");
     assert!(e.tilt_after.to_degrees() < 3.0, "{e:?}");
-    assert!(e.heading_during.to_degrees() < 2.0 && e.heading_after.to_degrees() < 2.0, "{e:?}");
+    assert!(
+        e.heading_during.to_degrees() < 2.0 && e.heading_after.to_degrees() < 2.0,
+        "{e:?}"
+    );
     // The low pass switched off: each reading trusted as it comes.
     let trusting = run(
         AhrsGains {
