@@ -61,6 +61,8 @@ struct Errors {
     tilt_during: f64,
     heading_after: f64,
     tilt_after: f64,
+    /// The fraction of the samples during it that the filter found disturbed.
+    flagged_during: f64,
 }
 
 /// Heading and tilt parts of the error between an estimate and the truth (BROAD's
@@ -80,7 +82,9 @@ fn run(gains: AhrsGains, disturbance: Disturbance, during_s: f64) -> Errors {
         tilt_during: 0.0,
         heading_after: 0.0,
         tilt_after: 0.0,
+        flagged_during: 0.0,
     };
+    let mut during = 0;
     let steps = (DURATION_S / DT).round() as usize;
     for k in 0..=steps {
         let t = k as f64 * DT;
@@ -92,6 +96,8 @@ fn run(gains: AhrsGains, disturbance: Disturbance, during_s: f64) -> Errors {
         }
         let (heading, tilt) = heading_and_tilt(&q, &attitude(t));
         if t < START_S + during_s {
+            during += 1;
+            e.flagged_during += f64::from(u8::from(ahrs.field_disturbed()));
             e.heading_during = e.heading_during.max(heading);
             e.tilt_during = e.tilt_during.max(tilt);
         } else {
@@ -99,6 +105,7 @@ fn run(gains: AhrsGains, disturbance: Disturbance, during_s: f64) -> Errors {
             e.tilt_after = e.tilt_after.max(tilt);
         }
     }
+    e.flagged_during /= f64::from(during.max(1));
     eprintln!(
         "heading {:.2}° / tilt {:.2}° during, heading {:.2}° / tilt {:.2}° after",
         e.heading_during.to_degrees(),
@@ -183,6 +190,7 @@ fn a_field_step_of_30_percent_is_rejected() {
         e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0,
         "{e:?}"
     );
+    assert!(e.flagged_during > 0.95, "{e:?}");
     let off = run(no_rejection(), field_step, 15.0);
     assert!(off.heading_during.to_degrees() > 10.0, "{off:?}");
 }
@@ -197,6 +205,7 @@ fn a_dip_change_of_20_degrees_is_rejected() {
         e.tilt_during.to_degrees() < 1.0 && e.tilt_after.to_degrees() < 1.0,
         "{e:?}"
     );
+    assert!(e.flagged_during > 0.95, "{e:?}");
     let off = run(no_rejection(), dip_change, 15.0);
     assert!(off.heading_during.to_degrees() > 10.0, "{off:?}");
 }
