@@ -22,10 +22,10 @@
 //!   far from g; off by default, as a norm gate biases the mean of brisk moves.)
 //!   For the first `accel_tau_s` the stages are running means (start-up alignment on
 //!   the mean reading, carried by the gyro).
-//! * **Gyro bias in motion and at rest.** Q_inc's correction is what the gyro got
-//!   wrong: turned into the body frame and divided by `bias_motion_s` it moves the
-//!   bias estimate (the part of the bias about the vertical is seen as the body
-//!   turns). At rest — the gyro, smoothed over `rest_smoothing_s`, steady near the
+//! * **Gyro bias in motion and at rest.** Q_inc's and δ's corrections are what the
+//!   gyro got wrong: turned into the body frame and divided by `bias_motion_s` they
+//!   move the bias estimate (δ's only while the field is the earth's; not in the
+//!   start's running means, which align rather than correct). At rest — the gyro, smoothed over `rest_smoothing_s`, steady near the
 //!   bias estimate and ‖a‖ ≈ g, for `rest_min_s` — the gyro reads its bias (a tremor
 //!   averages out) and the estimate follows it with time constant `bias_rest_s`.
 //!   Once learnt, a rest must read within `rest_rate_learnt_rad_s` of it, so a slow
@@ -86,9 +86,9 @@ pub struct AhrsGains {
     /// Time constant of the heading correction from the magnetometer, s (default 15:
     /// a slow heading rides out what the disturbance test lets through).
     pub mag_tau_s: f64,
-    /// Time constant of the gyro bias learnt in motion from the tilt correction, s
-    /// (default 300: slow, as what it sees in motion is mostly the arm's
-    /// accelerations; `inf`: not learnt in motion).
+    /// Time constant of the gyro bias learnt in motion from the tilt and heading
+    /// corrections, s (default 300: slow, as what they see in motion is mostly the
+    /// arm's accelerations; `inf`: not learnt in motion).
     pub bias_motion_s: f64,
     /// Largest gyro bias the estimate takes, rad/s (default 0.1 ≈ 6 °/s).
     pub bias_max_rad_s: f64,
