@@ -10,6 +10,9 @@
 //! depends on the machine: the same campaign gives the same bytes.
 //! `timings.csv`: `trial`, `wall_s`, `real_time_factor`.
 
+use std::path::Path;
+
+use crate::error::BenchError;
 use crate::judge::{BunchOutcome, Expect, JudgeConfig, Summary};
 use vinebench_controller::supervisor::{EventKind, Mode};
 
@@ -301,6 +304,49 @@ impl TrialRow {
             reason: f[p + 13].clone(),
         })
     }
+}
+
+/// The rows of a `trials.csv` (`path` names it in errors) of a campaign whose
+/// parameter columns are `param_names`.
+pub fn read_trials(
+    path: &Path,
+    text: &str,
+    param_names: &[String],
+) -> Result<Vec<TrialRow>, BenchError> {
+    let mut lines = text.lines();
+    if lines.next().map(|h| format!("{h}\n")) != Some(TrialRow::header(param_names)) {
+        return Err(BenchError::output(path, "its header is not the campaign's"));
+    }
+    lines
+        .enumerate()
+        .map(|(i, line)| {
+            TrialRow::parse(line, param_names.len())
+                .map_err(|e| BenchError::output(path, format!("line {}: {e}", i + 2)))
+        })
+        .collect()
+}
+
+/// The header of `timings.csv`.
+pub const TIMINGS_HEADER: &str = "trial,wall_s,real_time_factor\n";
+
+/// One trial's line of `timings.csv`: its wall time, s, and its real-time factor.
+pub fn timing_line(trial: usize, wall_s: f64, real_time_factor: f64) -> String {
+    format!("{trial},{wall_s:.3},{real_time_factor:.1}\n")
+}
+
+/// The lines of a `timings.csv` (`path` names it in errors) with their trials.
+pub fn read_timings(path: &Path, text: &str) -> Result<Vec<(usize, String)>, BenchError> {
+    text.lines()
+        .enumerate()
+        .skip(1)
+        .map(|(i, line)| {
+            let first = split_csv(line).swap_remove(0);
+            let trial = first.parse::<usize>().map_err(|_| {
+                BenchError::output(path, format!("line {}: trial `{first}`", i + 1))
+            })?;
+            Ok((trial, format!("{line}\n")))
+        })
+        .collect()
 }
 
 /// A CSV field, quoted when it holds a comma, a quote or a space.

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::report;
-use super::row::{split_csv, TrialRow};
+use super::row::{self, TrialRow};
 use super::sample::cell_text;
 use super::{plots, Campaign};
 use crate::atomic::AtomicFile;
@@ -287,7 +287,7 @@ pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, B
     let mut trials = AtomicFile::create(&out.join("trials.csv"))?;
     let mut timings = AtomicFile::create(&out.join("timings.csv"))?;
     trials.write(TrialRow::header(&campaign.param_names()).as_bytes())?;
-    timings.write(b"trial,wall_s,real_time_factor\n")?;
+    timings.write(row::TIMINGS_HEADER.as_bytes())?;
     let mut progress = Progress::new(indices.len(), options.progress);
     let mut rows = Vec::with_capacity(indices.len());
     // Chunks of a few trials per thread: parallel, in order, bounded in memory.
@@ -299,7 +299,7 @@ pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, B
             trials.write(row.line().as_bytes())?;
             let sim_s: f64 = row.time_s.iter().sum();
             let rtf = if wall_s > 0.0 { sim_s / wall_s } else { 0.0 };
-            timings.write(format!("{},{wall_s:.3},{rtf:.1}\n", row.trial).as_bytes())?;
+            timings.write(row::timing_line(row.trial, wall_s, rtf).as_bytes())?;
             progress.done_one();
             rows.push(row);
         }
@@ -348,8 +348,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
     let campaign = Campaign::load(&manifest.campaign)?.with_trials(manifest.trials_per_cell);
     // The report is rebuilt from the campaign file: it must be the one the shards ran.
     manifest.check_campaign(&campaign, first)?;
-    let params = campaign.param_names().len();
-    let header = TrialRow::header(&campaign.param_names());
+    let param_names = campaign.param_names();
+    let header = TrialRow::header(&param_names);
     let mut rows: Vec<TrialRow> = Vec::new();
     let mut timings: Vec<(usize, String)> = Vec::new();
     for dir in dirs {
@@ -372,25 +372,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
         let path = dir.join("trials.csv");
         let text = std::fs::read_to_string(&path)
             .map_err(|e| BenchError::output(&path, format!("cannot read: {e}")))?;
-        let mut lines = text.lines();
-        if lines.next().map(|h| format!("{h}\n")) != Some(header.clone()) {
-            return Err(BenchError::output(
-                &path,
-                "its header is not the campaign's",
-            ));
-        }
-        for (i, line) in lines.enumerate() {
-            let row = TrialRow::parse(line, params)
-                .map_err(|e| BenchError::output(&path, format!("line {}: {e}", i + 2)))?;
-            rows.push(row);
-        }
+        rows.extend(row::read_trials(&path, &text, &param_names)?);
         let path = dir.join("timings.csv");
         let text = std::fs::read_to_string(&path)
             .map_err(|e| BenchError::output(&path, format!("cannot read: {e}")))?;
-        for line in text.lines().skip(1) {
-            let trial = split_csv(line)[0].parse::<usize>().unwrap_or(usize::MAX);
-            timings.push((trial, line.to_string()));
-        }
+        timings.extend(row::read_timings(&path, &text)?);
     }
     rows.sort_by_key(|r| r.trial);
     timings.sort_by_key(|t| t.0);
@@ -422,9 +408,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
         trials.write(row.line().as_bytes())?;
     }
     let mut times = AtomicFile::create(&out.join("timings.csv"))?;
-    times.write(b"trial,wall_s,real_time_factor\n")?;
+    times.write(row::TIMINGS_HEADER.as_bytes())?;
     for (_, line) in &timings {
-        times.write(format!("{line}\n").as_bytes())?;
+        times.write(line.as_bytes())?;
     }
     trials.commit()?;
     times.commit()?;

@@ -1,0 +1,157 @@
+//! The files a campaign writes, byte by byte: `trials.csv` and `timings.csv` of rows
+//! built here (quoting, nine significant digits, the parameter columns), what
+//! `campaign merge` makes of two shards of them, and rows read back give the same
+//! bytes again.
+
+use std::path::{Path, PathBuf};
+
+use vinebench::campaign::row::{self, Mix, TrialRow};
+use vinebench::campaign::run::{self, Manifest, Shard};
+use vinebench::campaign::Campaign;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn out_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vinebench-rows-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The small campaign's three parameter columns.
+fn param_names() -> Vec<String> {
+    [
+        "supervisor.max_speed_m_s",
+        "bunch[0].attachment_m",
+        "perception.wrist.score_noise",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// A hand-guided success (a vector parameter, a tiny negative margin, times whose sum
+/// carries round-off), a trial that could not run (quotes, a comma and `;` in its
+/// reason) and a run that gave up.
+fn rows() -> Vec<TrialRow> {
+    let params = |speed: &str| vec![speed.to_string(), "0.4 -0.3 1.62".into(), "0.05".into()];
+    let mut success = TrialRow::failed(0, 0, 4_503_599_627_370_495, params("0.15"), String::new());
+    success.outcomes = vec!["harvested".into()];
+    success.modes = "ATGA".into();
+    success.mix = Mix::HandGuiding;
+    success.success = true;
+    success.queries = 3;
+    success.time_s = [17.01, 7.39, 2.258224188689437];
+    success.peak_force_n = 12.125;
+    success.worst_margin = -1e-7;
+    let errored = TrialRow::failed(
+        1,
+        1,
+        42,
+        params("0.2"),
+        "error: bunch[0]: \"0\" is not, in fact; a number".into(),
+    );
+    let mut gave_up = TrialRow::failed(2, 1, 7, params("0.2"), "given up: no stem in view".into());
+    gave_up.outcomes = vec!["given up".into(), "missed".into()];
+    gave_up.modes = "AT".into();
+    gave_up.queries = 5;
+    gave_up.time_s = [20.0, 10.0000000001, 0.0];
+    gave_up.peak_force_n = 0.5;
+    gave_up.worst_margin = 0.25;
+    gave_up.hqp_failures = 2;
+    gave_up.invariant_breaks = 1;
+    vec![success, errored, gave_up]
+}
+
+const HEADER: &str = "trial,cell,seed,supervisor.max_speed_m_s,bunch[0].attachment_m,perception.wrist.score_noise,\
+outcomes,modes,mix,success,queries,time_a_s,time_t_s,time_g_s,human_s,peak_force_n,worst_margin,hqp_failures,invariant_breaks,reason\n";
+
+const LINES: [&str; 3] = [
+    "0,0,4503599627370495,0.15,\"0.4 -0.3 1.62\",0.05,harvested,ATGA,ATG,1,3,17.01,7.39,2.25822419,9.64822419,12.125,-0.0000001,0,0,\"\"\n",
+    "1,1,42,0.2,\"0.4 -0.3 1.62\",0.05,\"\",,failed,0,0,0,0,0,0,0,0,0,0,\"error: bunch[0]: \"\"0\"\" is not, in fact; a number\"\n",
+    "2,1,7,0.2,\"0.4 -0.3 1.62\",0.05,\"given up;missed\",AT,failed,0,5,20,10,0,10,0.5,0.25,2,1,\"given up: no stem in view\"\n",
+];
+
+fn trials_csv(rows: &[TrialRow]) -> String {
+    let mut text = TrialRow::header(&param_names());
+    for r in rows {
+        text += &r.line();
+    }
+    text
+}
+
+#[test]
+fn trials_csv_keeps_its_bytes() {
+    assert_eq!(trials_csv(&rows()), HEADER.to_string() + &LINES.concat());
+}
+
+#[test]
+fn rows_read_back_write_the_same_bytes() {
+    let text = trials_csv(&rows());
+    let path = Path::new("somewhere/trials.csv");
+    let back = row::read_trials(path, &text, &param_names()).unwrap();
+    assert_eq!(back.len(), 3);
+    assert_eq!(trials_csv(&back), text);
+    // What nine digits keep, the row keeps exactly.
+    assert_eq!(back[1], rows()[1]);
+    assert_eq!(back[0].params, rows()[0].params);
+    assert_eq!(back[0].reason, "");
+}
+
+#[test]
+fn timings_keep_their_bytes() {
+    let text = row::TIMINGS_HEADER.to_string()
+        + &row::timing_line(0, 1.23456, 20.04)
+        + &row::timing_line(11, 0.0, 0.0);
+    assert_eq!(text, "trial,wall_s,real_time_factor\n0,1.235,20.0\n11,0.000,0.0\n");
+    let back = row::read_timings(Path::new("timings.csv"), &text).unwrap();
+    assert_eq!(
+        back.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+        [0, 11],
+        "{back:?}"
+    );
+}
+
+/// Two shards of the small campaign at one trial per cell (trials 0 and 1), written
+/// by hand, merge into the rows and timings of both in trial order, byte for byte.
+#[test]
+fn merged_shards_keep_their_bytes() {
+    let campaign = Campaign::load(&root().join("tests/fixtures/campaign_small.toml"))
+        .unwrap()
+        .with_trials(1);
+    assert_eq!(campaign.param_names(), param_names());
+    let rows = rows();
+    let shards: Vec<PathBuf> = (0..2)
+        .map(|k| {
+            let dir = out_dir(&format!("shard{k}"));
+            let shard = Shard::new(k, 2).unwrap();
+            let manifest = toml::to_string(&Manifest::of(&campaign, shard)).unwrap();
+            std::fs::write(dir.join("manifest.toml"), manifest).unwrap();
+            std::fs::write(dir.join("trials.csv"), trials_csv(&rows[k..=k])).unwrap();
+            let timings = row::TIMINGS_HEADER.to_string()
+                + &row::timing_line(k, 2.5 + k as f64, 10.0 / (2.5 + k as f64));
+            std::fs::write(dir.join("timings.csv"), timings).unwrap();
+            dir
+        })
+        .collect();
+    let out = out_dir("merged");
+    // Given in reverse: the merge orders by trial.
+    let (_, merged) = run::merge(&[shards[1].clone(), shards[0].clone()], &out).unwrap();
+    assert_eq!(merged.len(), 2);
+    assert_eq!(
+        read(&out.join("trials.csv")),
+        HEADER.to_string() + LINES[0] + LINES[1]
+    );
+    assert_eq!(
+        read(&out.join("timings.csv")),
+        "trial,wall_s,real_time_factor\n0,2.500,4.0\n1,3.500,2.9\n"
+    );
+    for dir in shards.iter().chain([&out]) {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
