@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use vinebench::campaign::row::{Mix, TrialRow};
+use vinebench::campaign::row::{self, Mix, TrialRow};
 use vinebench::campaign::run::{self, RunOptions, Shard};
 use vinebench::campaign::Campaign;
 use vinebench::closed_loop::ClosedLoop;
@@ -258,7 +258,8 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
     run::run(&campaign, &options(&out, 2, Shard::ALL)).unwrap();
     let csv = read(&out.join("trials.csv"));
     let line = csv.lines().nth(1 + 3).unwrap();
-    let row = TrialRow::parse(line, 3).unwrap();
+    let path = out.join("trials.csv");
+    let row = row::read_trials(&path, &csv, &campaign.param_names()).unwrap()[3].clone();
     assert_eq!((row.trial, row.cell), (3, 1), "{line}");
 
     let fresh = || Campaign::load(&file).unwrap();
@@ -447,9 +448,10 @@ fn a_campaign_with_errored_trials_exits_1_with_a_summary_line() {
     assert!(report.contains("2 of 4 trial(s) errored"), "{report}");
     // The reason as trial 2's row has it, numbers and all, is in the report.
     let csv = read(&whole.join("trials.csv"));
-    let reason = TrialRow::parse(csv.lines().nth(3).unwrap(), 1)
-        .unwrap()
-        .reason;
+    let names = ["supervisor.max_queries".to_string()];
+    let reason = row::read_trials(&whole.join("trials.csv"), &csv, &names).unwrap()[2]
+        .reason
+        .clone();
     assert!(reason.contains("0 must be ≥ 1"), "{reason}");
     assert!(
         report.contains(&format!("e.g. trial 2: {reason}")),

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use vinebench::campaign::row::{self, Mix, TrialRow};
+use vinebench::campaign::row::{self, Mix, TimingRow, TrialRow};
 use vinebench::campaign::run::{self, Manifest, Shard};
 use vinebench::campaign::Campaign;
 
@@ -46,7 +46,10 @@ fn rows() -> Vec<TrialRow> {
     success.mix = Mix::HandGuiding;
     success.success = true;
     success.queries = 3;
-    success.time_s = [17.01, 7.39, 2.258224188689437];
+    success.time_a_s = 17.01;
+    success.time_t_s = 7.39;
+    success.time_g_s = 2.258224188689437;
+    success.human_s = 7.39 + 2.258224188689437;
     success.peak_force_n = 12.125;
     success.worst_margin = -1e-7;
     let errored = TrialRow::failed(
@@ -60,7 +63,9 @@ fn rows() -> Vec<TrialRow> {
     gave_up.outcomes = vec!["given up".into(), "missed".into()];
     gave_up.modes = "AT".into();
     gave_up.queries = 5;
-    gave_up.time_s = [20.0, 10.0000000001, 0.0];
+    gave_up.time_a_s = 20.0;
+    gave_up.time_t_s = 10.0000000001;
+    gave_up.human_s = 10.0000000001;
     gave_up.peak_force_n = 0.5;
     gave_up.worst_margin = 0.25;
     gave_up.hqp_failures = 2;
@@ -76,6 +81,15 @@ const LINES: [&str; 3] = [
     "1,1,42,0.2,\"0.4 -0.3 1.62\",0.05,\"\",,failed,0,0,0,0,0,0,0,0,0,0,\"error: bunch[0]: \"\"0\"\" is not, in fact; a number\"\n",
     "2,1,7,0.2,\"0.4 -0.3 1.62\",0.05,\"given up;missed\",AT,failed,0,5,20,10,0,10,0.5,0.25,2,1,\"given up: no stem in view\"\n",
 ];
+
+fn timing(trial: usize, wall_s: f64, real_time_factor: f64) -> String {
+    TimingRow {
+        trial,
+        wall_s,
+        real_time_factor,
+    }
+    .line()
+}
 
 fn trials_csv(rows: &[TrialRow]) -> String {
     let mut text = TrialRow::header(&param_names());
@@ -105,15 +119,20 @@ fn rows_read_back_write_the_same_bytes() {
 
 #[test]
 fn timings_keep_their_bytes() {
-    let text = row::TIMINGS_HEADER.to_string()
-        + &row::timing_line(0, 1.23456, 20.04)
-        + &row::timing_line(11, 0.0, 0.0);
-    assert_eq!(text, "trial,wall_s,real_time_factor\n0,1.235,20.0\n11,0.000,0.0\n");
+    let text = TimingRow::header() + &timing(0, 1.23456, 20.04) + &timing(11, 0.0, 0.0);
+    assert_eq!(
+        text,
+        "trial,wall_s,real_time_factor\n0,1.235,20.0\n11,0.000,0.0\n"
+    );
     let back = row::read_timings(Path::new("timings.csv"), &text).unwrap();
     assert_eq!(
-        back.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+        back.iter().map(|t| t.trial).collect::<Vec<_>>(),
         [0, 11],
         "{back:?}"
+    );
+    assert_eq!(
+        back.iter().map(TimingRow::line).collect::<String>(),
+        text.split_once('\n').unwrap().1
     );
 }
 
@@ -133,8 +152,8 @@ fn merged_shards_keep_their_bytes() {
             let manifest = toml::to_string(&Manifest::of(&campaign, shard)).unwrap();
             std::fs::write(dir.join("manifest.toml"), manifest).unwrap();
             std::fs::write(dir.join("trials.csv"), trials_csv(&rows[k..=k])).unwrap();
-            let timings = row::TIMINGS_HEADER.to_string()
-                + &row::timing_line(k, 2.5 + k as f64, 10.0 / (2.5 + k as f64));
+            let wall_s = 2.5 + k as f64;
+            let timings = TimingRow::header() + &timing(k, wall_s, 10.0 / wall_s);
             std::fs::write(dir.join("timings.csv"), timings).unwrap();
             dir
         })
@@ -153,5 +172,82 @@ fn merged_shards_keep_their_bytes() {
     );
     for dir in shards.iter().chain([&out]) {
         let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// A shard's file with a column missing, an unknown column, a row short of a value or
+/// a value that does not read: the error names the file, the line and the column.
+#[test]
+fn a_bad_column_is_named_with_its_file_and_line() {
+    let path = Path::new("shard-1/trials.csv");
+    let good = HEADER.to_string() + &LINES.concat();
+    let error = |text: String| {
+        row::read_trials(path, &text, &param_names())
+            .unwrap_err()
+            .to_string()
+    };
+    let without = good.replacen(",hqp_failures,", ",", 1);
+    let e = error(without);
+    assert!(e.starts_with("shard-1/trials.csv: line 1:"), "{e}");
+    assert!(e.contains("column `hqp_failures` missing"), "{e}");
+
+    let e = error(good.replacen(",reason", ",why", 1));
+    assert!(e.contains("line 1: unknown column `why`"), "{e}");
+
+    let e = error(good.replacen(",hqp_failures,", ",queries,", 1));
+    assert!(e.contains("line 1: column `queries` twice"), "{e}");
+
+    // The second row three values short: those of the last three columns.
+    let short = good.replacen(",0,0,0,\"error", ",\"error", 1);
+    let e = error(short);
+    assert!(
+        e.contains("line 3: no value in column `hqp_failures`"),
+        "{e}"
+    );
+
+    let e = error(good.replacen("12.125", "twelve", 1));
+    assert!(e.contains("line 2: column `peak_force_n`:"), "{e}");
+    let e = error(good.replacen(",ATG,1,", ",ATG,yes,", 1));
+    assert!(e.contains("line 2: column `success`:"), "{e}");
+    let e = error(good.replacen(",ATG,1,", ",ATGA,1,", 1));
+    assert!(e.contains("line 2: column `mix`:"), "{e}");
+
+    // A parameter column read by its name, wherever it stands.
+    let moved = good
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.splitn(5, ',').collect();
+            f.swap(0, 3);
+            f.join(",") + "\n"
+        })
+        .collect::<String>();
+    let rows = row::read_trials(path, &moved, &param_names()).unwrap();
+    assert_eq!(rows[2].trial, 2);
+    assert_eq!(rows[2].params[0], "0.2");
+
+    let path = Path::new("shard-1/timings.csv");
+    let e = row::read_timings(path, "trial,wall_s\n0,1.5\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("shard-1/timings.csv: line 1: column `real_time_factor` missing"),
+        "{e}"
+    );
+    let e = row::read_timings(path, "trial,wall_s,real_time_factor\nx,1.5,2.0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 2: column `trial`:"), "{e}");
+}
+
+/// Every column of `trials.csv` is explained in docs/OUTPUTS.md.
+#[test]
+fn every_column_is_documented() {
+    let doc = include_str!("../docs/OUTPUTS.md");
+    let header = TrialRow::header(&[]);
+    for column in header.trim_end().split(',') {
+        assert!(
+            doc.contains(&format!("`{column}`")),
+            "`{column}` is not in docs/OUTPUTS.md"
+        );
     }
 }

@@ -54,7 +54,7 @@ pub fn write(
     rows: &[TrialRow],
 ) -> Result<Vec<PathBuf>, BenchError> {
     register_font();
-    let human: Vec<f64> = rows.iter().map(TrialRow::human_s).collect();
+    let human: Vec<f64> = rows.iter().map(|r| r.human_s).collect();
     let mut written = save!(dir, "success", |root| draw_success(
         root, title, x_desc, cells
     ));

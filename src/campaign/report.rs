@@ -180,7 +180,7 @@ impl CellStats {
         for r in rows {
             mix[Mix::ALL.iter().position(|m| *m == r.mix).unwrap_or(3)] += 1;
         }
-        let mut human: Vec<f64> = rows.iter().map(|r| r.human_s()).collect();
+        let mut human: Vec<f64> = rows.iter().map(|r| r.human_s).collect();
         human.sort_by(f64::total_cmp);
         let mut queries = BTreeMap::new();
         for r in rows {

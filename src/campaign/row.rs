@@ -1,31 +1,41 @@
-//! One trial's row of `trials.csv`, and its timing row of `timings.csv`.
+//! One trial's row of `trials.csv`, and its timing row of `timings.csv`, written and
+//! read with serde by column name.
 //!
-//! `trials.csv` columns: `trial`, `cell`, `seed`, one column per grid key then per
-//! random key (the value; vectors space-separated), `outcomes` (per bunch, `;`-joined:
-//! `harvested`, `given up`, `dropped` or `missed`: not finished), `modes` (the run's mode sequence, e.g. `ATA`),
-//! `mix` (`A`, `AT`, `ATG` or `failed`), `success` (1 when every bunch was harvested
-//! and every invariant kept), `queries`, `time_a_s`, `time_t_s`, `time_g_s`, `human_s`
-//! (T + G), `peak_force_n`, `worst_margin` (rad or m), `hqp_failures`,
-//! `invariant_breaks`, `reason` (why the trial failed; empty on success). Nothing in it
-//! depends on the machine: the same campaign gives the same bytes.
-//! `timings.csv`: `trial`, `wall_s`, `real_time_factor`.
+//! `trials.csv` has one column per field of [`TrialRow`], named as the field and in
+//! its order, except `params`: in its place one column per campaign parameter (grid
+//! keys, then random keys), named by the key (docs/OUTPUTS.md lists the columns).
+//! Nothing in it depends on the machine: the same campaign gives the same bytes.
+//! Measured values are written to nine significant digits; text fields (parameters,
+//! outcomes, reason) are quoted when empty or holding a comma, quote, space, `;` or a
+//! line break, every other field never.
+//! `timings.csv`: `trial`, `wall_s`, `real_time_factor` ([`TimingRow`]).
 
 use std::path::Path;
+
+use serde::de::{self, Deserializer};
+use serde::{Deserialize, Serialize, Serializer};
 
 use crate::error::BenchError;
 use crate::judge::{BunchOutcome, Expect, JudgeConfig, Summary};
 use vinebench_controller::supervisor::{EventKind, Mode};
 
 /// Which modes a trial needed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub enum Mix {
     /// Autonomous alone.
+    #[serde(rename = "A")]
     Autonomous,
     /// With teleoperation.
+    #[serde(rename = "AT")]
     Teleoperation,
     /// With hand-guiding.
+    #[serde(rename = "ATG")]
     HandGuiding,
     /// Not a success.
+    #[default]
+    #[serde(rename = "failed")]
     Failed,
 }
 
@@ -57,14 +67,10 @@ impl Mix {
             Mix::Failed => "failed",
         }
     }
-
-    fn parse(text: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.text() == text)
-    }
 }
 
-/// One trial's result.
-#[derive(Debug, Clone, PartialEq)]
+/// One trial's result: a row of `trials.csv`, a column per field.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrialRow {
     /// Trial index.
     pub trial: usize,
@@ -72,29 +78,51 @@ pub struct TrialRow {
     pub cell: usize,
     /// Scenario seed.
     pub seed: u64,
-    /// Parameter values as CSV text (grid keys, then random keys).
+    /// Parameter values as CSV text (grid keys, then random keys; vectors
+    /// space-separated): one column each, named by the key.
+    #[serde(
+        default,
+        serialize_with = "write_texts",
+        deserialize_with = "read_nothing"
+    )]
     pub params: Vec<String>,
-    /// Per bunch: `harvested`, `given up`, `dropped` or `missed` (not finished).
+    /// Per bunch: `harvested`, `given up`, `dropped` or `missed` (not finished);
+    /// one column, `;`-joined.
+    #[serde(serialize_with = "write_outcomes", deserialize_with = "read_outcomes")]
     pub outcomes: Vec<String>,
-    /// Mode sequence.
+    /// Mode sequence (e.g. `ATA`).
     pub modes: String,
     /// Mode mix.
     pub mix: Mix,
-    /// Every bunch harvested, every invariant kept.
+    /// Every bunch harvested, every invariant kept (`1` or `0`).
+    #[serde(serialize_with = "write_flag", deserialize_with = "read_flag")]
     pub success: bool,
     /// Wrist queries.
     pub queries: u32,
-    /// Time in A, T, G, s.
-    pub time_s: [f64; 3],
+    /// Time in A, s.
+    #[serde(serialize_with = "write_measured")]
+    pub time_a_s: f64,
+    /// Time in T, s.
+    #[serde(serialize_with = "write_measured")]
+    pub time_t_s: f64,
+    /// Time in G, s.
+    #[serde(serialize_with = "write_measured")]
+    pub time_g_s: f64,
+    /// Human time, T + G, s.
+    #[serde(serialize_with = "write_measured")]
+    pub human_s: f64,
     /// Peak compensated force at the TCP, N.
+    #[serde(serialize_with = "write_measured")]
     pub peak_force_n: f64,
     /// Worst joint-limit margin, rad or m.
+    #[serde(serialize_with = "write_measured")]
     pub worst_margin: f64,
     /// Ticks with a failed HQP level.
     pub hqp_failures: usize,
     /// Invariants the run broke.
     pub invariant_breaks: usize,
     /// Why it failed (empty on success).
+    #[serde(serialize_with = "write_text")]
     pub reason: String,
 }
 
@@ -153,6 +181,8 @@ impl TrialRow {
         } else {
             String::new()
         };
+        let time_t_s = summary.time_in(Mode::Teleoperation);
+        let time_g_s = summary.time_in(Mode::HandGuiding);
         Self {
             trial,
             cell,
@@ -163,11 +193,10 @@ impl TrialRow {
             mix,
             success,
             queries: summary.queries,
-            time_s: [
-                summary.time_in(Mode::Autonomous),
-                summary.time_in(Mode::Teleoperation),
-                summary.time_in(Mode::HandGuiding),
-            ],
+            time_a_s: summary.time_in(Mode::Autonomous),
+            time_t_s,
+            time_g_s,
+            human_s: time_t_s + time_g_s,
             peak_force_n: summary.peak_force_n,
             worst_margin: summary.worst_limit_margin,
             hqp_failures: summary.hqp_failures,
@@ -176,7 +205,7 @@ impl TrialRow {
         }
     }
 
-    /// The row of a trial that could not run (`reason` says why).
+    /// The row of a trial that could not run (`reason` says why): nothing measured.
     pub fn failed(
         trial: usize,
         cell: usize,
@@ -189,17 +218,8 @@ impl TrialRow {
             cell,
             seed,
             params,
-            outcomes: Vec::new(),
-            modes: String::new(),
-            mix: Mix::Failed,
-            success: false,
-            queries: 0,
-            time_s: [0.0; 3],
-            peak_force_n: 0.0,
-            worst_margin: 0.0,
-            hqp_failures: 0,
-            invariant_breaks: 0,
             reason,
+            ..Self::default()
         }
     }
 
@@ -210,174 +230,336 @@ impl TrialRow {
         self.reason.starts_with("error:") || self.reason.starts_with("panic:")
     }
 
-    /// Time in T and G, s.
-    pub fn human_s(&self) -> f64 {
-        self.time_s[1] + self.time_s[2]
+    /// The simulated time of the run (A + T + G), s.
+    pub fn sim_s(&self) -> f64 {
+        self.time_a_s + self.time_t_s + self.time_g_s
     }
 
     /// The header of `trials.csv` for these parameter names.
     pub fn header(param_names: &[String]) -> String {
-        let mut h = vec!["trial".to_string(), "cell".into(), "seed".into()];
-        h.extend(param_names.iter().map(|n| quoted(n)));
-        h.extend(
-            [
-                "outcomes",
-                "modes",
-                "mix",
-                "success",
-                "queries",
-                "time_a_s",
-                "time_t_s",
-                "time_g_s",
-                "human_s",
-                "peak_force_n",
-                "worst_margin",
-                "hqp_failures",
-                "invariant_breaks",
-                "reason",
-            ]
-            .map(String::from),
-        );
-        h.join(",") + "\n"
+        let columns: Vec<String> = fields::<TrialRow>()
+            .iter()
+            .flat_map(|&f| match f {
+                PARAMS => param_names.iter().map(|n| quoted(n)).collect(),
+                _ => vec![f.to_string()],
+            })
+            .collect();
+        columns.join(",") + "\n"
     }
 
-    /// The CSV line; measured values with nine significant digits, more than any
-    /// of them carries (a sum of two times reads 24.4, not 24.400000000000002).
+    /// The CSV line (without the header).
     pub fn line(&self) -> String {
-        let mut f = vec![
-            self.trial.to_string(),
-            self.cell.to_string(),
-            self.seed.to_string(),
-        ];
-        f.extend(self.params.iter().map(|p| quoted(p)));
-        f.push(quoted(&self.outcomes.join(";")));
-        f.push(self.modes.clone());
-        f.push(self.mix.text().into());
-        f.push(u8::from(self.success).to_string());
-        f.push(self.queries.to_string());
-        f.extend(self.time_s.iter().map(|&t| measured(t)));
-        f.push(measured(self.human_s()));
-        f.push(measured(self.peak_force_n));
-        f.push(measured(self.worst_margin));
-        f.push(self.hqp_failures.to_string());
-        f.push(self.invariant_breaks.to_string());
-        f.push(quoted(&self.reason));
-        f.join(",") + "\n"
+        csv_line(self)
+    }
+}
+
+/// The field whose place the parameter columns take.
+const PARAMS: &str = "params";
+
+/// One line of `timings.csv`: a trial's wall time and real-time factor (the only
+/// machine-dependent file).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingRow {
+    /// Trial index.
+    pub trial: usize,
+    /// Wall time of the trial, s (written to ms).
+    #[serde(serialize_with = "write_ms")]
+    pub wall_s: f64,
+    /// Simulated over wall time (written to one decimal).
+    #[serde(serialize_with = "write_tenth")]
+    pub real_time_factor: f64,
+}
+
+impl TimingRow {
+    /// The header of `timings.csv`.
+    pub fn header() -> String {
+        fields::<TimingRow>().join(",") + "\n"
     }
 
-    /// Parses a line written by [`TrialRow::line`] with `params` parameter columns.
-    pub fn parse(line: &str, params: usize) -> Result<Self, String> {
-        let f = split_csv(line);
-        let want = 3 + params + 14;
-        if f.len() != want {
-            return Err(format!("{} fields, expected {want}", f.len()));
-        }
-        let num = |i: usize| -> Result<f64, String> {
-            f[i].parse::<f64>()
-                .map_err(|_| format!("field {i}: `{}` is not a number", f[i]))
-        };
-        let int = |i: usize| -> Result<u64, String> {
-            f[i].parse::<u64>()
-                .map_err(|_| format!("field {i}: `{}` is not an integer", f[i]))
-        };
-        let p = 3 + params;
-        let outcomes = if f[p].is_empty() {
-            Vec::new()
-        } else {
-            f[p].split(';').map(String::from).collect()
-        };
-        Ok(Self {
-            trial: int(0)? as usize,
-            cell: int(1)? as usize,
-            seed: int(2)?,
-            params: f[3..p].to_vec(),
-            outcomes,
-            modes: f[p + 1].clone(),
-            mix: Mix::parse(&f[p + 2]).ok_or_else(|| format!("mix `{}`", f[p + 2]))?,
-            success: f[p + 3] == "1",
-            queries: int(p + 4)? as u32,
-            time_s: [num(p + 5)?, num(p + 6)?, num(p + 7)?],
-            peak_force_n: num(p + 9)?,
-            worst_margin: num(p + 10)?,
-            hqp_failures: int(p + 11)? as usize,
-            invariant_breaks: int(p + 12)? as usize,
-            reason: f[p + 13].clone(),
-        })
+    /// The CSV line (without the header).
+    pub fn line(&self) -> String {
+        csv_line(self)
+    }
+}
+
+/// One record, fields as the serializers above write them (quoting is theirs: the
+/// writer adds none).
+fn csv_line(record: &impl Serialize) -> String {
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(false)
+        .quote_style(csv::QuoteStyle::Never)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    // Serialising our own rows into memory fails only on a bug (a field the CSV
+    // serializer cannot take), which the tests would show.
+    let written = writer
+        .serialize(record)
+        .map_err(|e| e.to_string())
+        .and_then(|()| writer.into_inner().map_err(|e| e.to_string()));
+    match written {
+        Ok(bytes) => String::from_utf8_lossy(&bytes).into_owned(),
+        Err(e) => unreachable!("a row always serialises: {e}"),
     }
 }
 
 /// The rows of a `trials.csv` (`path` names it in errors) of a campaign whose
-/// parameter columns are `param_names`.
+/// parameter columns are `param_names`: every column found by its name, in any order;
+/// a missing or unknown column, or a value that does not read, is an error naming the
+/// file, the line and the column.
 pub fn read_trials(
     path: &Path,
     text: &str,
     param_names: &[String],
 ) -> Result<Vec<TrialRow>, BenchError> {
-    let mut lines = text.lines();
-    if lines.next().map(|h| format!("{h}\n")) != Some(TrialRow::header(param_names)) {
-        return Err(BenchError::output(path, "its header is not the campaign's"));
+    let expected: Vec<&str> = fields::<TrialRow>()
+        .iter()
+        .flat_map(|&f| match f {
+            PARAMS => param_names.iter().map(String::as_str).collect(),
+            _ => vec![f],
+        })
+        .collect();
+    let mut table = Table::read(path, text, &expected)?;
+    let param_columns: Vec<usize> = param_names
+        .iter()
+        .map(|n| table.column(n))
+        .collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    while let Some((record, mut row)) = table.next::<TrialRow>()? {
+        row.params = param_columns
+            .iter()
+            .map(|&k| record.get(k).unwrap_or_default().to_string())
+            .collect();
+        rows.push(row);
     }
-    lines
-        .enumerate()
-        .map(|(i, line)| {
-            TrialRow::parse(line, param_names.len())
-                .map_err(|e| BenchError::output(path, format!("line {}: {e}", i + 2)))
+    Ok(rows)
+}
+
+/// The rows of a `timings.csv` (`path` names it in errors), as [`read_trials`].
+pub fn read_timings(path: &Path, text: &str) -> Result<Vec<TimingRow>, BenchError> {
+    let mut table = Table::read(path, text, fields::<TimingRow>())?;
+    let mut rows = Vec::new();
+    while let Some((_, row)) = table.next::<TimingRow>()? {
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// A CSV file being read by column name: its header checked against the columns
+/// expected, its records deserialised one by one.
+struct Table<'a> {
+    path: &'a Path,
+    header: csv::StringRecord,
+    records: csv::StringRecordsIntoIter<&'a [u8]>,
+}
+
+impl<'a> Table<'a> {
+    /// Opens `text` and checks that its header has every column of `expected` once
+    /// and no other.
+    fn read(path: &'a Path, text: &'a str, expected: &[&str]) -> Result<Self, BenchError> {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(true)
+            // Rows of the wrong length are reported here, with the column's name.
+            .flexible(true)
+            .from_reader(text.as_bytes());
+        let header = reader
+            .headers()
+            .map_err(|e| BenchError::output(path, format!("line 1: {e}")))?
+            .clone();
+        let at_header = |m: String| BenchError::output(path, format!("line 1: {m}"));
+        for (k, name) in header.iter().enumerate() {
+            if !expected.contains(&name) {
+                return Err(at_header(format!("unknown column `{name}`")));
+            }
+            if header.iter().take(k).any(|n| n == name) {
+                return Err(at_header(format!("column `{name}` twice")));
+            }
+        }
+        if let Some(name) = expected.iter().find(|n| !header.iter().any(|h| h == **n)) {
+            return Err(at_header(format!("column `{name}` missing")));
+        }
+        Ok(Self {
+            path,
+            header,
+            records: reader.into_records(),
         })
-        .collect()
-}
+    }
 
-/// The header of `timings.csv`.
-pub const TIMINGS_HEADER: &str = "trial,wall_s,real_time_factor\n";
+    /// The index of the column `name` (which [`Table::read`] checked is there).
+    fn column(&self, name: &str) -> Result<usize, BenchError> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| BenchError::output(self.path, format!("column `{name}` missing")))
+    }
 
-/// One trial's line of `timings.csv`: its wall time, s, and its real-time factor.
-pub fn timing_line(trial: usize, wall_s: f64, real_time_factor: f64) -> String {
-    format!("{trial},{wall_s:.3},{real_time_factor:.1}\n")
-}
-
-/// The lines of a `timings.csv` (`path` names it in errors) with their trials.
-pub fn read_timings(path: &Path, text: &str) -> Result<Vec<(usize, String)>, BenchError> {
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .map(|(i, line)| {
-            let first = split_csv(line).swap_remove(0);
-            let trial = first.parse::<usize>().map_err(|_| {
-                BenchError::output(path, format!("line {}: trial `{first}`", i + 1))
+    /// The next record and what it reads as, or `None` at the end.
+    fn next<T: de::DeserializeOwned + Serialize + Default>(
+        &mut self,
+    ) -> Result<Option<(csv::StringRecord, T)>, BenchError> {
+        let Some(record) = self.records.next() else {
+            return Ok(None);
+        };
+        let record = record.map_err(|e| BenchError::output(self.path, e))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let at = |m: String| BenchError::output(self.path, format!("line {line}: {m}"));
+        if record.len() < self.header.len() {
+            let name = self.header.get(record.len()).unwrap_or_default();
+            return Err(at(format!(
+                "no value in column `{name}` (the row has {} values, the header {} columns)",
+                record.len(),
+                self.header.len()
+            )));
+        }
+        if record.len() > self.header.len() {
+            return Err(at(format!(
+                "{} values, more than the header's {} columns",
+                record.len(),
+                self.header.len()
+            )));
+        }
+        let row = record
+            .deserialize(Some(&self.header))
+            .map_err(|e| match e.kind() {
+                csv::ErrorKind::Deserialize { err, .. } => {
+                    // csv knows the field of a number that does not parse; for a value
+                    // a field's own reader refuses (a mix, a flag) it is found here.
+                    let column = err
+                        .field()
+                        .and_then(|k| self.header.get(k as usize))
+                        .or_else(|| self.refused_column::<T>(&record));
+                    match column {
+                        Some(name) => at(format!("column `{name}`: {}", err.kind())),
+                        None => at(err.kind().to_string()),
+                    }
+                }
+                _ => at(e.to_string()),
             })?;
-            Ok((trial, format!("{line}\n")))
+        Ok(Some((record, row)))
+    }
+
+    /// The column whose value makes `record` fail to read: the first one that, given
+    /// the value a default `T` writes there, lets the record read.
+    fn refused_column<T: de::DeserializeOwned + Serialize + Default>(
+        &self,
+        record: &csv::StringRecord,
+    ) -> Option<&str> {
+        let names = fields::<T>().iter().filter(|&&f| f != PARAMS);
+        let line = csv_line(&T::default());
+        let defaults = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_reader(line.as_bytes())
+            .records()
+            .next()?
+            .ok()?;
+        let default_of: Vec<(&str, &str)> = names.copied().zip(defaults.iter()).collect();
+        self.header.iter().enumerate().find_map(|(k, name)| {
+            let (_, default) = default_of.iter().find(|(n, _)| *n == name)?;
+            let mut mended: csv::StringRecord = record.iter().take(k).collect();
+            mended.push_field(default);
+            mended.extend(record.iter().skip(k + 1));
+            mended
+                .deserialize::<T>(Some(&self.header))
+                .is_ok()
+                .then_some(name)
         })
-        .collect()
+    }
 }
 
-/// A CSV field, quoted when it holds a comma, a quote or a space.
+/// The names of `T`'s fields, in order, as its `Deserialize` declares them.
+fn fields<'de, T: Deserialize<'de>>() -> &'static [&'static str] {
+    /// A deserializer that only listens: the struct's field list is all it keeps.
+    struct Probe<'p>(&'p mut &'static [&'static str]);
+    impl<'de> Deserializer<'de> for Probe<'_> {
+        type Error = de::value::Error;
+        fn deserialize_any<V: de::Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(de::Error::custom("not a struct"))
+        }
+        fn deserialize_struct<V: de::Visitor<'de>>(
+            self,
+            _name: &'static str,
+            fields: &'static [&'static str],
+            _visitor: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = fields;
+            Err(de::Error::custom("only the fields were asked for"))
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
+            byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map
+            enum identifier ignored_any
+        }
+    }
+    let mut fields: &'static [&'static str] = &[];
+    let _ = T::deserialize(Probe(&mut fields));
+    fields
+}
+
+/// A text field, quoted when needed ([`quoted`]).
+fn write_text<S: Serializer>(text: &str, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&quoted(text))
+}
+
+/// Text fields, one column each.
+fn write_texts<S: Serializer>(texts: &[String], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(texts.iter().map(|t| quoted(t)))
+}
+
+/// Nothing: the parameter columns are read by their names ([`read_trials`]).
+fn read_nothing<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<String>, D::Error> {
+    de::IgnoredAny::deserialize(d)?;
+    Ok(Vec::new())
+}
+
+/// The outcomes, `;`-joined in one column.
+fn write_outcomes<S: Serializer>(outcomes: &[String], s: S) -> Result<S::Ok, S::Error> {
+    write_text(&outcomes.join(";"), s)
+}
+
+fn read_outcomes<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<String>, D::Error> {
+    let text = String::deserialize(d)?;
+    Ok(if text.is_empty() {
+        Vec::new()
+    } else {
+        text.split(';').map(String::from).collect()
+    })
+}
+
+/// A flag as `1` or `0`.
+fn write_flag<S: Serializer>(flag: &bool, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_u8(u8::from(*flag))
+}
+
+fn read_flag<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+    match String::deserialize(d)?.as_str() {
+        "1" => Ok(true),
+        "0" => Ok(false),
+        other => Err(de::Error::invalid_value(
+            de::Unexpected::Str(other),
+            &"1 or 0",
+        )),
+    }
+}
+
+fn write_measured<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&measured(*v))
+}
+
+fn write_ms<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&format!("{v:.3}"))
+}
+
+fn write_tenth<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&format!("{v:.1}"))
+}
+
+/// A CSV field, quoted when it is empty or holds a comma, a quote, a space, `;` or a
+/// line break (the writer quotes nothing itself, so that the other fields never are).
 fn quoted(text: &str) -> String {
-    if text.contains([',', '"', ' ', ';']) || text.is_empty() {
+    if text.contains([',', '"', ' ', ';', '\n', '\r']) || text.is_empty() {
         format!("\"{}\"", text.replace('"', "\"\""))
     } else {
         text.to_string()
     }
-}
-
-/// Splits a CSV line (quoted fields, doubled quotes inside).
-pub fn split_csv(line: &str) -> Vec<String> {
-    let line = line.trim_end_matches(['\n', '\r']);
-    let mut fields = Vec::new();
-    let mut field = String::new();
-    let mut in_quotes = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, in_quotes) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                field.push('"');
-                chars.next();
-            }
-            ('"', _) => in_quotes = !in_quotes,
-            (',', false) => fields.push(std::mem::take(&mut field)),
-            (c, _) => field.push(c),
-        }
-    }
-    fields.push(field);
-    fields
 }
 
 /// `v` rounded to nine significant digits, in its shortest form (the sign and size of
@@ -403,19 +585,33 @@ mod tests {
             mix: Mix::Failed,
             success: false,
             queries: 3,
-            time_s: [10.25, 3.5, 0.0],
+            time_a_s: 10.25,
+            time_t_s: 3.5,
+            human_s: 3.5,
             peak_force_n: 12.125,
             worst_margin: -1e-7,
             hqp_failures: 1,
             invariant_breaks: 2,
             reason: "given up: \"no\", really".into(),
+            ..TrialRow::default()
         };
         let params = vec!["a.b".to_string(), "c".into()];
-        let header = split_csv(&TrialRow::header(&params));
+        let header = TrialRow::header(&params);
         let line = row.line();
-        assert_eq!(split_csv(&line).len(), header.len());
-        assert_eq!(TrialRow::parse(&line, 2).unwrap(), row);
-        assert!(TrialRow::parse("1,2,3", 2).is_err());
+        let path = Path::new("trials.csv");
+        let read = |line: &str| read_trials(path, &format!("{header}{line}"), &params);
+        let fields = |text: &str| {
+            let mut reader = csv::ReaderBuilder::new()
+                .has_headers(false)
+                .from_reader(text.as_bytes());
+            reader
+                .records()
+                .next()
+                .map_or(0, |r| r.map_or(0, |r| r.len()))
+        };
+        assert_eq!(fields(&line), fields(&header));
+        assert_eq!(read(&line).unwrap(), [row]);
+        assert!(read("1,2,3\n").is_err());
     }
 
     #[test]

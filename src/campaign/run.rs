@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::report;
-use super::row::{self, TrialRow};
+use super::row::{self, TimingRow, TrialRow};
 use super::sample::cell_text;
 use super::{plots, Campaign};
 use crate::atomic::AtomicFile;
@@ -287,7 +287,7 @@ pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, B
     let mut trials = AtomicFile::create(&out.join("trials.csv"))?;
     let mut timings = AtomicFile::create(&out.join("timings.csv"))?;
     trials.write(TrialRow::header(&campaign.param_names()).as_bytes())?;
-    timings.write(row::TIMINGS_HEADER.as_bytes())?;
+    timings.write(TimingRow::header().as_bytes())?;
     let mut progress = Progress::new(indices.len(), options.progress);
     let mut rows = Vec::with_capacity(indices.len());
     // Chunks of a few trials per thread: parallel, in order, bounded in memory.
@@ -297,9 +297,13 @@ pub fn run(campaign: &Campaign, options: &RunOptions) -> Result<Vec<TrialRow>, B
             pool.install(|| batch.par_iter().map(|&k| run_trial(campaign, k)).collect());
         for (row, wall_s) in results {
             trials.write(row.line().as_bytes())?;
-            let sim_s: f64 = row.time_s.iter().sum();
-            let rtf = if wall_s > 0.0 { sim_s / wall_s } else { 0.0 };
-            timings.write(row::timing_line(row.trial, wall_s, rtf).as_bytes())?;
+            let sim_s = row.sim_s();
+            let timing = TimingRow {
+                trial: row.trial,
+                wall_s,
+                real_time_factor: if wall_s > 0.0 { sim_s / wall_s } else { 0.0 },
+            };
+            timings.write(timing.line().as_bytes())?;
             progress.done_one();
             rows.push(row);
         }
@@ -351,7 +355,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
     let param_names = campaign.param_names();
     let header = TrialRow::header(&param_names);
     let mut rows: Vec<TrialRow> = Vec::new();
-    let mut timings: Vec<(usize, String)> = Vec::new();
+    let mut timings: Vec<TimingRow> = Vec::new();
     for dir in dirs {
         let m = read_manifest(dir)?;
         let identity = |m: &Manifest| {
@@ -379,7 +383,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
         timings.extend(row::read_timings(&path, &text)?);
     }
     rows.sort_by_key(|r| r.trial);
-    timings.sort_by_key(|t| t.0);
+    timings.sort_by_key(|t| t.trial);
     for (k, row) in rows.iter().enumerate() {
         if row.trial != k {
             let what = if row.trial < k { "twice" } else { "missing" };
@@ -408,9 +412,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(Campaign, Vec<TrialRow>), 
         trials.write(row.line().as_bytes())?;
     }
     let mut times = AtomicFile::create(&out.join("timings.csv"))?;
-    times.write(row::TIMINGS_HEADER.as_bytes())?;
-    for (_, line) in &timings {
-        times.write(line.as_bytes())?;
+    times.write(TimingRow::header().as_bytes())?;
+    for timing in &timings {
+        times.write(timing.line().as_bytes())?;
     }
     trials.commit()?;
     times.commit()?;
