@@ -51,6 +51,7 @@ fn rows() -> Vec<TrialRow> {
     success.time_g_s = 2.258224188689437;
     success.human_s = 7.39 + 2.258224188689437;
     success.peak_force_n = 12.125;
+    success.force_limited_ticks = 31;
     success.worst_margin = -1e-7;
     let errored = TrialRow::failed(
         1,
@@ -74,12 +75,12 @@ fn rows() -> Vec<TrialRow> {
 }
 
 const HEADER: &str = "trial,cell,seed,supervisor.max_speed_m_s,bunch[0].attachment_m,perception.wrist.score_noise,\
-outcomes,modes,mix,success,queries,time_a_s,time_t_s,time_g_s,human_s,peak_force_n,worst_margin,hqp_failures,invariant_breaks,reason\n";
+outcomes,modes,mix,success,queries,time_a_s,time_t_s,time_g_s,human_s,peak_force_n,force_limited_ticks,worst_margin,hqp_failures,invariant_breaks,reason\n";
 
 const LINES: [&str; 3] = [
-    "0,0,4503599627370495,0.15,\"0.4 -0.3 1.62\",0.05,harvested,ATGA,ATG,1,3,17.01,7.39,2.25822419,9.64822419,12.125,-0.0000001,0,0,\"\"\n",
-    "1,1,42,0.2,\"0.4 -0.3 1.62\",0.05,\"\",,failed,0,0,0,0,0,0,0,0,0,0,\"error: bunch[0]: \"\"0\"\" is not, in fact; a number\"\n",
-    "2,1,7,0.2,\"0.4 -0.3 1.62\",0.05,\"given up;missed\",AT,failed,0,5,20,10,0,10,0.5,0.25,2,1,\"given up: no stem in view\"\n",
+    "0,0,4503599627370495,0.15,\"0.4 -0.3 1.62\",0.05,harvested,ATGA,ATG,1,3,17.01,7.39,2.25822419,9.64822419,12.125,31,-0.0000001,0,0,\"\"\n",
+    "1,1,42,0.2,\"0.4 -0.3 1.62\",0.05,\"\",,failed,0,0,0,0,0,0,0,0,0,0,0,\"error: bunch[0]: \"\"0\"\" is not, in fact; a number\"\n",
+    "2,1,7,0.2,\"0.4 -0.3 1.62\",0.05,\"given up;missed\",AT,failed,0,5,20,10,0,10,0.5,0,0.25,2,1,\"given up: no stem in view\"\n",
 ];
 
 fn timing(trial: usize, wall_s: f64, real_time_factor: f64) -> String {

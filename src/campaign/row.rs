@@ -114,6 +114,8 @@ pub struct TrialRow {
     /// Peak compensated force at the TCP, N.
     #[serde(serialize_with = "write_measured")]
     pub peak_force_n: f64,
+    /// Ticks in which the robot's own force limit overrode the command.
+    pub force_limited_ticks: usize,
     /// Worst joint-limit margin, rad or m.
     #[serde(serialize_with = "write_measured")]
     pub worst_margin: f64,
@@ -198,6 +200,7 @@ impl TrialRow {
             time_g_s,
             human_s: time_t_s + time_g_s,
             peak_force_n: summary.peak_force_n,
+            force_limited_ticks: summary.force_limited_ticks,
             worst_margin: summary.worst_limit_margin,
             hqp_failures: summary.hqp_failures,
             invariant_breaks: breaks.len(),
