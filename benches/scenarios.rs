@@ -11,7 +11,8 @@ use std::time::Instant;
 
 use vinebench::closed_loop::ClosedLoop;
 use vinebench::outputs::{OutputPaths, RunOutputs};
-use vinebench::profile::Profile;
+use vinebench::profile::{Profile, Profiled};
+use vinebench::record::EachTick;
 use vinebench::scenario::Scenario;
 use vinebench_sim::scene::{Bunch, Leaf, PoseSpec};
 
@@ -36,17 +37,18 @@ fn run(scenario: &Scenario, rrd: Option<&Path>) -> Measured {
         rrd: rrd.map(Path::to_path_buf),
         ..OutputPaths::default()
     };
-    let mut outputs =
-        RunOutputs::create(&paths, &sim, scenario, &scenario.path).expect("outputs open");
-    let mut profile = Profile::default();
+    let outputs =
+        RunOutputs::create(&paths, &sim.view(), scenario, &scenario.path).expect("outputs open");
+    // The outputs' time per tick is the profile's recording stage.
+    let mut profiled = Profiled::new(outputs);
     let mut simulated_s = 0.0;
-    sim.run_with(|sim, record| {
-        let t = Instant::now();
-        outputs.tick(sim, record);
-        profile.add(sim, t.elapsed().as_secs_f64());
-        simulated_s = record.time_s + sim.plant().scene().tick_s();
-    })
-    .expect("the scenario runs");
+    let mut clock = EachTick::new(|run, record| simulated_s = record.time_s + run.tick_s);
+    vinebench::run::judged(&mut sim, &scenario.judge, &mut [&mut profiled, &mut clock])
+        .expect("the scenario runs");
+    let Profiled {
+        inner: outputs,
+        profile,
+    } = profiled;
     outputs.finish().expect("outputs close");
     Measured {
         simulated_s,

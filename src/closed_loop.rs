@@ -7,7 +7,9 @@
 //!
 //! The on-board stack ([`OnBoard`]) is handed one [`Sensors`] value per tick and
 //! nothing else. The tick record the judge and the recorder read adds ground truth
-//! (the TCP in W) to the on-board telemetry.
+//! (the TCP in W) to the on-board telemetry. [`ClosedLoop::run`] hands every record to
+//! the [`Observer`]s it is given and knows nothing else of them; `crate::run::judged`
+//! is a run with the judge among them.
 
 use nalgebra::Vector3;
 use vinebench_controller::model::RobotModel;
@@ -18,7 +20,6 @@ use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
 
 use crate::error::BenchError;
-use crate::judge::{Judging, Summary};
 use crate::record::{LoopView, Observer, RunEnd};
 use crate::scenario::Scenario;
 
@@ -33,7 +34,6 @@ pub struct ClosedLoop {
     plant: Plant,
     onboard: OnBoard,
     duration_s: f64,
-    judge: crate::judge::JudgeConfig,
     /// The TCP in W at the previous tick (measured speed).
     previous_tcp_w: Option<Vector3<f64>>,
 }
@@ -77,7 +77,6 @@ impl ClosedLoop {
             plant,
             onboard,
             duration_s: scenario.meta.duration_s,
-            judge: scenario.judge.clone(),
             previous_tcp_w: None,
         })
     }
@@ -90,11 +89,6 @@ impl ClosedLoop {
     /// The plant.
     pub fn plant(&self) -> &Plant {
         &self.plant
-    }
-
-    /// Wall time of the on-board stack's stages in the last tick.
-    pub fn onboard_stage_times(&self) -> vinebench_controller::onboard::StageTimes {
-        self.onboard.stage_times()
     }
 
     /// The robot model the on-board controller uses.
@@ -186,23 +180,20 @@ impl ClosedLoop {
         }
     }
 
-    /// Runs to the end, calling `on_tick` after every tick (progress).
-    pub fn run(&mut self, mut on_tick: impl FnMut(&TickRecord)) -> Result<Summary, BenchError> {
-        self.run_with(|_, r| on_tick(r))
-    }
-
     /// What observers see of the loop now.
     pub fn view(&self) -> LoopView<'_> {
         LoopView {
             truth: self.truth(),
             model: self.model(),
             tick_s: self.plant.scene().tick_s(),
+            plant_stages: self.plant.stage_times(),
+            onboard_stages: self.onboard.stage_times(),
         }
     }
 
     /// Runs to the end, handing every tick's record to each observer in turn, then
     /// how the run ended; returns that end. An observer's error stops the run.
-    pub fn observe(&mut self, observers: &mut [&mut dyn Observer]) -> Result<RunEnd, BenchError> {
+    pub fn run(&mut self, observers: &mut [&mut dyn Observer]) -> Result<RunEnd, BenchError> {
         while !self.finished() {
             let record = self.step()?;
             let view = self.view();
@@ -216,21 +207,5 @@ impl ClosedLoop {
             observer.finish(&view, &end)?;
         }
         Ok(end)
-    }
-
-    /// Runs to the end, calling `on_tick` with the loop after every tick (recording);
-    /// the judge watches the run and its summary is returned.
-    pub fn run_with(
-        &mut self,
-        mut on_tick: impl FnMut(&ClosedLoop, &TickRecord),
-    ) -> Result<Summary, BenchError> {
-        let mut judging = Judging::new(&self.view(), self.judge.clone());
-        while !self.finished() {
-            let record = self.step()?;
-            judging.tick(&self.view(), &record)?;
-            on_tick(self, &record);
-        }
-        judging.finish(&self.view(), &self.end())?;
-        Ok(judging.into_summary())
     }
 }

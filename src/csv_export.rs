@@ -1,4 +1,5 @@
-//! `vinebench run … --csv PATH`: the run's per-tick series as CSV, for pandas or polars.
+//! `vinebench run … --csv PATH`: the run's per-tick series as CSV, for pandas or polars;
+//! [`TickCsv`] is an observer of the run.
 //!
 //! The columns, their units and frames are documented in `docs/OUTPUTS.md` (a test
 //! checks that every column is there).
@@ -11,7 +12,7 @@ use nalgebra::DVector;
 use crate::atomic::AtomicFile;
 use crate::error::BenchError;
 use crate::judge::event_text;
-use crate::record::TickRecord;
+use crate::record::{LoopView, Observer, TickRecord};
 
 /// Writes the per-tick CSV of a run (see the module documentation for the columns).
 pub struct TickCsv {
@@ -79,6 +80,14 @@ impl TickCsv {
     /// Puts the file in place.
     pub fn finish(self) -> Result<std::path::PathBuf, BenchError> {
         self.file.commit()
+    }
+}
+
+/// Every tick a row; the file is put in place by [`TickCsv::finish`] once the run and
+/// every other output succeeded.
+impl Observer for TickCsv {
+    fn tick(&mut self, _run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        self.row(record)
     }
 }
 

@@ -4,9 +4,9 @@
 //! events (wrist queries, contact, release, harvest) as thin markers. Written as PNG and
 //! SVG.
 //!
-//! [`FigureData`] collects what the figure shows tick by tick, from a live run
-//! ([`FigureData::push`]) or from a recording (`crate::rrd_read`); [`FigureData::write`]
-//! draws it.
+//! [`FigureData`] collects what the figure shows tick by tick, from a live run (it is
+//! an observer of the run; [`FigureData::push`]) or from a recording
+//! (`crate::rrd_read`); [`FigureData::write`] draws it.
 
 use std::path::{Path, PathBuf};
 
@@ -16,7 +16,7 @@ use vinebench_controller::supervisor::{EventKind, Mode};
 
 use crate::atomic::AtomicFile;
 use crate::error::BenchError;
-use crate::record::TickRecord;
+use crate::record::{LoopView, Observer, TickRecord};
 
 /// Size of both images, pixels (the SVG's user units).
 pub const SIZE_PX: (u32, u32) = (1200, 900);
@@ -63,6 +63,14 @@ pub struct Band {
     pub to_s: f64,
     /// The mode.
     pub mode: Mode,
+}
+
+/// A live run's ticks, collected as they come.
+impl Observer for FigureData {
+    fn tick(&mut self, _run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        self.push(record);
+        Ok(())
+    }
 }
 
 /// A thin vertical marker with a short label.

@@ -19,6 +19,7 @@ use crate::closed_loop::ClosedLoop;
 use crate::error::BenchError;
 use crate::figures::FigureData;
 use crate::judge::BunchOutcome;
+use crate::record::Observer;
 use crate::scenario::Scenario;
 
 /// The command that regenerates the gallery (figures and sidecar).
@@ -97,11 +98,11 @@ pub fn run(
     let loaded = Scenario::load(&path)?;
     let mut sim = ClosedLoop::new(&loaded)?;
     let mut figure = FigureData::new(loaded.meta.name.clone(), loaded.supervisor.contact_force_n);
-    let summary = sim.run(|r| {
-        if figures_dir.is_some() {
-            figure.push(r);
-        }
-    })?;
+    let mut observers: Vec<&mut dyn Observer> = Vec::new();
+    if figures_dir.is_some() {
+        observers.push(&mut figure);
+    }
+    let summary = crate::run::judged(&mut sim, &loaded.judge, &mut observers)?;
     let stem = path
         .file_stem()
         .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());

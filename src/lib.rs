@@ -6,8 +6,10 @@
 //!
 //! * [`scenario`] — scenario TOML files: the run's meta and every subsystem's own
 //!   parameter struct; validation naming the file and the key.
-//! * [`closed_loop`] — one tick: `plant.sense()` → on-board step → `plant.act()`.
+//! * [`closed_loop`] — one tick: `plant.sense()` → on-board step → `plant.act()`; a
+//!   run hands every tick's record to its observers.
 //! * [`record`] — the tick record, the run's end and the observers of a run (a leaf).
+//! * [`run`] — a judged run: the loop watched by the judge and the caller's observers.
 //! * [`judge`] — the summary of a run, its invariants and its `[expect]`.
 //! * [`recorder`] — the Rerun `.rrd` recording of a run, with its blueprint (camera
 //!   images rendered and logged on their own thread, `camera_frames`).
@@ -51,6 +53,7 @@ pub mod record;
 pub mod recorder;
 pub mod robot_profile;
 pub mod rrd_read;
+pub mod run;
 pub mod scenario;
 
 pub use error::BenchError;

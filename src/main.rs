@@ -130,12 +130,13 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         scenario.meta.seed = seed;
     }
     let mut sim = ClosedLoop::new(&scenario)?;
-    let mut outputs = RunOutputs::create(&outputs_asked, &sim, &scenario, &args.scenario)?;
+    let mut outputs = RunOutputs::create(&outputs_asked, &sim.view(), &scenario, &args.scenario)?;
     let mut progress = RunProgress::new(scenario.meta.duration_s);
-    let result = sim.run_with(|sim, r| {
-        outputs.tick(sim, r);
-        progress.tick(r);
-    });
+    let result = vinebench::run::judged(
+        &mut sim,
+        &scenario.judge,
+        &mut [&mut outputs, &mut progress],
+    );
     progress.finish();
     let mut summary = match result {
         Ok(summary) => summary,

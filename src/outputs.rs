@@ -1,9 +1,9 @@
 //! What a run writes besides its summary: the Rerun recording, the per-tick CSV and the
-//! paper's figures, each optional. A run that fails leaves none of them behind.
+//! paper's figures, each optional and each an observer of the run; [`RunOutputs`]
+//! watches the run for all of them, so that a run that fails leaves none behind.
 
 use std::path::{Path, PathBuf};
 
-use crate::closed_loop::ClosedLoop;
 use crate::csv_export::TickCsv;
 use crate::error::BenchError;
 use crate::figures::FigureData;
@@ -61,20 +61,16 @@ pub struct RunOutputs {
 }
 
 impl RunOutputs {
-    /// Opens every output `paths` asks for.
+    /// Opens every output `paths` asks for, for the loop `sim` shows (before its run).
     pub fn create(
         paths: &OutputPaths,
-        sim: &ClosedLoop,
+        sim: &LoopView<'_>,
         scenario: &Scenario,
         scenario_path: &Path,
     ) -> Result<Self, BenchError> {
         paths.prepare()?;
         let csv = match &paths.csv {
-            Some(p) => Some(TickCsv::create(
-                p,
-                sim.model().joint_names(),
-                sim.plant().scene().tick_s(),
-            )?),
+            Some(p) => Some(TickCsv::create(p, sim.model.joint_names(), sim.tick_s)?),
             None => None,
         };
         let figure = match &paths.figures {
@@ -86,7 +82,7 @@ impl RunOutputs {
                     scenario_path
                         .file_stem()
                         .map_or_else(|| "run".into(), |s| s.to_string_lossy()),
-                    sim.model().robot_name()
+                    sim.model.robot_name()
                 );
                 Some((
                     FigureData::new(
@@ -101,7 +97,7 @@ impl RunOutputs {
         // The recording last: a failure above leaves no partial recording behind.
         let recorder = match &paths.rrd {
             Some(p) => {
-                let rec = Recorder::create(p, &sim.truth(), &scenario.recording)?;
+                let rec = Recorder::create(p, &sim.truth, &scenario.recording)?;
                 let info = RunInfo {
                     name: scenario.meta.name.clone(),
                     seed: scenario.meta.seed,
@@ -123,27 +119,18 @@ impl RunOutputs {
         })
     }
 
-    /// Writes one tick to every output (an error is kept for [`RunOutputs::finish`]).
-    pub fn tick(&mut self, sim: &ClosedLoop, r: &TickRecord) {
-        self.write_tick(&sim.truth(), r);
-    }
-
-    fn write_tick(&mut self, truth: &vinebench_sim::world::Truth, r: &TickRecord) {
+    /// Hands one tick to every output (the first error is kept for
+    /// [`RunOutputs::finish`], and later ticks are not written).
+    fn write_tick(&mut self, run: &LoopView<'_>, r: &TickRecord) {
         if self.error.is_some() {
             return;
         }
-        let result = (|| {
-            if let Some(rec) = self.recorder.as_mut() {
-                rec.log_tick(truth, r)?;
-            }
-            if let Some(csv) = self.csv.as_mut() {
-                csv.row(r)?;
-            }
-            if let Some((figure, _)) = self.figure.as_mut() {
-                figure.push(r);
-            }
-            Ok(())
-        })();
+        let sinks: [Option<&mut dyn Observer>; 3] = [
+            self.recorder.as_mut().map(|o| o as &mut dyn Observer),
+            self.csv.as_mut().map(|o| o as &mut dyn Observer),
+            self.figure.as_mut().map(|(o, _)| o as &mut dyn Observer),
+        ];
+        let result = sinks.into_iter().flatten().try_for_each(|o| o.tick(run, r));
         if let Err(e) = result {
             self.error = Some(e);
         }
@@ -197,7 +184,7 @@ impl RunOutputs {
 /// (the run goes on, so that its summary is still judged).
 impl Observer for RunOutputs {
     fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
-        self.write_tick(&run.truth, record);
+        self.write_tick(run, record);
         Ok(())
     }
 }

@@ -1,10 +1,12 @@
 //! Where a tick's wall time goes: the plant's and the on-board stack's own stage times
 //! plus the recording's, collected per tick, summarised as mean, median and p99 per
-//! stage (`cargo bench --bench scenarios`).
+//! stage (`cargo bench --bench scenarios`). [`Profiled`] watches a run for it.
 
 use std::fmt::Write as _;
+use std::time::Instant;
 
-use crate::closed_loop::ClosedLoop;
+use crate::error::BenchError;
+use crate::record::{LoopView, Observer, RunEnd, TickRecord};
 
 /// The stages of one tick, in the order they run.
 pub const STAGES: [&str; 8] = [
@@ -38,10 +40,11 @@ pub struct StageStats {
 }
 
 impl Profile {
-    /// Adds the tick `sim` has just run; `recording_s` is what writing it took.
-    pub fn add(&mut self, sim: &ClosedLoop, recording_s: f64) {
-        let plant = sim.plant().stage_times();
-        let onboard = sim.onboard_stage_times();
+    /// Adds the tick the loop has just run (its stage times in `run`); `recording_s`
+    /// is what writing it took.
+    pub fn add(&mut self, run: &LoopView<'_>, recording_s: f64) {
+        let plant = run.plant_stages;
+        let onboard = run.onboard_stages;
         self.ticks.push([
             plant.sensors_s,
             onboard.estimation_s,
@@ -143,5 +146,37 @@ impl Profile {
             100.0 * finer
         );
         out
+    }
+}
+
+/// An observer and the profile of the run it watches: the loop's stage times of every
+/// tick, with the time the observer took as the `recording` stage.
+pub struct Profiled<O> {
+    /// The observer whose time is the recording stage (the run's outputs).
+    pub inner: O,
+    /// The profile so far.
+    pub profile: Profile,
+}
+
+impl<O: Observer> Profiled<O> {
+    /// Profiles a run written by `inner`.
+    pub fn new(inner: O) -> Self {
+        Self {
+            inner,
+            profile: Profile::default(),
+        }
+    }
+}
+
+impl<O: Observer> Observer for Profiled<O> {
+    fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        let started = Instant::now();
+        let written = self.inner.tick(run, record);
+        self.profile.add(run, started.elapsed().as_secs_f64());
+        written
+    }
+
+    fn finish(&mut self, run: &LoopView<'_>, end: &RunEnd) -> Result<(), BenchError> {
+        self.inner.finish(run, end)
     }
 }

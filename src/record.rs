@@ -8,8 +8,10 @@
 
 use nalgebra::{DVector, Isometry3, Vector3};
 use vinebench_controller::model::RobotModel;
+use vinebench_controller::onboard::StageTimes as OnBoardStageTimes;
 use vinebench_controller::spatial::{Twist, Wrench};
 use vinebench_controller::supervisor::{BunchId, Event, Mode, Phase};
+use vinebench_sim::plant::StageTimes as PlantStageTimes;
 use vinebench_sim::world::Truth;
 
 use crate::error::BenchError;
@@ -99,6 +101,10 @@ pub struct LoopView<'a> {
     pub model: &'a RobotModel,
     /// The control tick, s.
     pub tick_s: f64,
+    /// Wall time of the plant's stages in the tick (a profile, not part of the run).
+    pub plant_stages: PlantStageTimes,
+    /// Wall time of the on-board stack's stages in the tick.
+    pub onboard_stages: OnBoardStageTimes,
 }
 
 /// Watches a run: handed every tick's record in order, then how the run ended.
@@ -108,6 +114,23 @@ pub trait Observer {
 
     /// The run is over (after its last tick).
     fn finish(&mut self, _run: &LoopView<'_>, _end: &RunEnd) -> Result<(), BenchError> {
+        Ok(())
+    }
+}
+
+/// A closure as an observer, called with every tick (a test's probe, a bench's clock).
+pub struct EachTick<F>(F);
+
+impl<F: FnMut(&LoopView<'_>, &TickRecord)> EachTick<F> {
+    /// Calls `on_tick` with the loop's view and the record of every tick.
+    pub fn new(on_tick: F) -> Self {
+        Self(on_tick)
+    }
+}
+
+impl<F: FnMut(&LoopView<'_>, &TickRecord)> Observer for EachTick<F> {
+    fn tick(&mut self, run: &LoopView<'_>, record: &TickRecord) -> Result<(), BenchError> {
+        (self.0)(run, record);
         Ok(())
     }
 }

@@ -10,6 +10,7 @@ use vinebench::campaign::row::{self, Mix, TrialRow};
 use vinebench::campaign::run::{self, RunOptions, Shard};
 use vinebench::campaign::Campaign;
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::run::judged;
 use vinebench::scenario::Scenario;
 
 fn root() -> PathBuf {
@@ -114,7 +115,12 @@ fn a_materialised_trial_reproduces_its_row() {
         let _ = std::fs::remove_file(&path);
         let scenario = scenario.unwrap();
         assert_eq!(scenario.meta.seed, campaign.trial(k).seed);
-        let summary = ClosedLoop::new(&scenario).unwrap().run(|_| {}).unwrap();
+        let summary = judged(
+            &mut ClosedLoop::new(&scenario).unwrap(),
+            &scenario.judge,
+            &mut [],
+        )
+        .unwrap();
         let alone = TrialRow::from_summary(
             k,
             row.cell,
@@ -288,7 +294,12 @@ fn materialize_from_a_run_reproduces_its_row_in_a_later_cell() {
     );
     let attachment = scenario.scene.bunch[0].attachment_m.map(|v| format!("{v}"));
     assert_eq!(attachment.join(" "), row.params[1]);
-    let summary = ClosedLoop::new(&scenario).unwrap().run(|_| {}).unwrap();
+    let summary = judged(
+        &mut ClosedLoop::new(&scenario).unwrap(),
+        &scenario.judge,
+        &mut [],
+    )
+    .unwrap();
     let alone = TrialRow::from_summary(
         3,
         row.cell,

@@ -77,7 +77,8 @@ fn defaults_validate_and_run() {
     std::fs::write(&path, defaults_text()).unwrap();
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let mut run = ClosedLoop::new(&scenario).unwrap_or_else(|e| panic!("{e}"));
-    let summary = run.run(|_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let summary = vinebench::run::judged(&mut run, &scenario.judge, &mut [])
+        .unwrap_or_else(|e| panic!("{e}"));
     let failures = summary.failures(&scenario.expect, &scenario.judge);
     eprintln!(
         "defaults: modes {}, {} queries, {:.1} s simulated",

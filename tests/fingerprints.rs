@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::record::EachTick;
 use vinebench::scenario::Scenario;
 
 /// The seeds each scenario is fingerprinted at.
@@ -55,13 +56,14 @@ fn fingerprint(path: &Path, seed: u64) -> String {
     let mut hash = Fnv1a::new();
     let mut ticks = 0_u64;
     let mut text = String::new();
-    sim.run(|record| {
+    let mut hashing = EachTick::new(|_, record| {
         text.clear();
         write!(text, "{record:?}").expect("writing to a String");
         hash.write(text.as_bytes());
         ticks += 1;
-    })
-    .unwrap_or_else(|e| panic!("{e}"));
+    });
+    sim.run(&mut [&mut hashing])
+        .unwrap_or_else(|e| panic!("{e}"));
     let name = path.file_name().expect("a file").to_string_lossy();
     format!("{name} seed {seed} ticks {ticks} hash {:016x}", hash.0)
 }

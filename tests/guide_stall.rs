@@ -40,7 +40,7 @@ fn a_stalled_hand_guiding_gives_the_bunch_up_with_the_reason_before_the_time_lim
         let mut scenario = Scenario::parse(&text, &path).unwrap();
         scenario.meta.seed = seed;
         let mut sim = ClosedLoop::new(&scenario).unwrap();
-        let summary = sim.run(|_| {}).unwrap();
+        let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut []).unwrap();
         let stalled = summary
             .events
             .iter()

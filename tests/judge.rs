@@ -78,7 +78,7 @@ fn an_unfinished_bunch_says_where_the_run_stopped_and_what_was_pending() {
     scenario.meta.duration_s = 5.0;
     let mut sim = ClosedLoop::new(&scenario).unwrap();
     let names = sim.model().joint_names().to_vec();
-    let summary = sim.run(|_| {}).unwrap();
+    let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut []).unwrap();
     match &summary.bunches[0] {
         vinebench::judge::BunchOutcome::Unfinished(reason) => {
             assert!(

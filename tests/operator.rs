@@ -7,6 +7,8 @@
 use std::path::PathBuf;
 
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::record::EachTick;
+use vinebench::run::judged;
 use vinebench::scenario::Scenario;
 use vinebench_controller::supervisor::{EventKind, Mode};
 
@@ -28,16 +30,16 @@ fn the_operator_reveals_the_peduncle_in_experiment_1_at_95_percent_of_seeds() {
                             let mut sim = ClosedLoop::new(&scenario).unwrap();
                             let mut revealed = false;
                             let mut mode = Mode::Autonomous;
-                            let summary = sim
-                                .run(|r| {
-                                    for e in &r.events {
-                                        if let EventKind::Query { success: true, .. } = e.kind {
-                                            revealed |= mode == Mode::Teleoperation;
-                                        }
+                            let mut watch = EachTick::new(|_, r| {
+                                for e in &r.events {
+                                    if let EventKind::Query { success: true, .. } = e.kind {
+                                        revealed |= mode == Mode::Teleoperation;
                                     }
-                                    mode = r.mode;
-                                })
-                                .unwrap();
+                                }
+                                mode = r.mode;
+                            });
+                            let summary =
+                                judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
                             (seed, revealed, summary.teleop_offset_error_rms_m)
                         })
                         .collect::<Vec<_>>()
@@ -90,13 +92,12 @@ fn the_scripted_operator_replays_its_moves() {
     let scenario = Scenario::parse(&text, &path).unwrap();
     let mut sim = ClosedLoop::new(&scenario).unwrap();
     let mut last_true = nalgebra::Vector3::zeros();
-    let summary = sim
-        .run(|r| {
-            if r.mode == Mode::Teleoperation {
-                last_true = r.operator_offset_true;
-            }
-        })
-        .unwrap();
+    let mut watch = EachTick::new(|_, r| {
+        if r.mode == Mode::Teleoperation {
+            last_true = r.operator_offset_true;
+        }
+    });
+    let summary = judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
     // The autonomous query, then one per move (the second move's press reveals the stem
     // at this seed; a first-move reveal would stop the script there).
     let moves = summary.queries as f64 - 1.0;

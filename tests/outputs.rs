@@ -36,8 +36,8 @@ fn run_with_outputs(file: &str, tag: &str) -> (Summary, PathBuf) {
         figures: Some(dir.join("figures")),
     };
     let mut sim = ClosedLoop::new(&scenario).unwrap();
-    let mut outputs = RunOutputs::create(&paths, &sim, &scenario, &path).unwrap();
-    let summary = sim.run_with(|s, r| outputs.tick(s, r)).unwrap();
+    let mut outputs = RunOutputs::create(&paths, &sim.view(), &scenario, &path).unwrap();
+    let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut [&mut outputs]).unwrap();
     let written = outputs.finish().unwrap();
     assert_eq!(written.len(), 4, "png, svg, csv, rrd: {written:?}");
     (summary, dir)
@@ -148,7 +148,7 @@ fn live_figure(file: &str) -> FigureData {
     let scenario = Scenario::load(&path).unwrap();
     let mut sim = ClosedLoop::new(&scenario).unwrap();
     let mut figure = FigureData::new(&scenario.meta.name, scenario.supervisor.contact_force_n);
-    sim.run(|r| figure.push(r)).unwrap();
+    sim.run(&mut [&mut figure]).unwrap();
     figure
 }
 

@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::record::EachTick;
 use vinebench::scenario::Scenario;
 
 #[test]
@@ -16,12 +17,12 @@ fn the_held_bunch_mass_is_identified_from_the_ft_reading() {
         let truth_kg = scenario.scene.bunch[0].mass_kg;
         let mut sim = ClosedLoop::new(&scenario).unwrap();
         let mut identified = None;
-        sim.run(|r| {
+        let mut watch = EachTick::new(|_, r| {
             if let Some(m) = r.held_mass_identified_kg {
                 identified = Some(m);
             }
-        })
-        .unwrap();
+        });
+        sim.run(&mut [&mut watch]).unwrap();
         let m = identified.unwrap_or_else(|| panic!("seed {seed}: nothing identified"));
         let error = (m - truth_kg).abs() / truth_kg;
         eprintln!(

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::record::EachTick;
 use vinebench::recorder::Recorder;
 use vinebench::scenario::Scenario;
 
@@ -42,8 +43,8 @@ fn clear_view_recording(dir: &str) -> (Scenario, PathBuf, PathBuf, ClosedLoop, R
 fn the_recording_is_complete_and_rerun_reads_it() {
     let (_, dir, path, mut sim, mut rec) = clear_view_recording("vinebench-rec");
     let mut ok = true;
-    sim.run_with(|s, r| ok &= rec.log_tick(&s.truth(), r).is_ok())
-        .unwrap();
+    let mut logging = EachTick::new(|run, r| ok &= rec.log_tick(&run.truth, r).is_ok());
+    sim.run(&mut [&mut logging]).unwrap();
     assert!(ok, "logging failed");
     assert!(
         !path.exists(),
@@ -148,14 +149,17 @@ fn the_recorded_frames_are_where_the_run_put_them() {
     };
     // Live poses by tick: the TCP, then each link.
     let mut live: Vec<Vec<vinebench::rrd_read::LoggedPose>> = Vec::new();
-    sim.run_with(|s, r| {
-        rec.log_tick(&s.truth(), r).unwrap();
-        let truth = s.truth();
+    let mut logging = EachTick::new(|run, r| {
+        rec.log_tick(&run.truth, r).unwrap();
         let mut tick = vec![f32s(&r.tcp_w)];
-        tick.extend(links.iter().map(|l| f32s(&truth.frame_pose(l).unwrap())));
+        tick.extend(
+            links
+                .iter()
+                .map(|l| f32s(&run.truth.frame_pose(l).unwrap())),
+        );
         live.push(tick);
-    })
-    .unwrap();
+    });
+    sim.run(&mut [&mut logging]).unwrap();
     rec.finish().unwrap();
     let stride = scenario.recording.geometry_stride(scenario.scene.tick_s()) as usize;
     let entities = std::iter::once("/world/tcp".to_string())

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 
 use vinebench::closed_loop::ClosedLoop;
 use vinebench::judge::Summary;
+use vinebench::record::EachTick;
+use vinebench::run::judged;
 use vinebench::scenario::Scenario;
 use vinebench_controller::supervisor::Mode;
 
@@ -32,7 +34,7 @@ fn scenario_files() -> Vec<PathBuf> {
 
 fn run(scenario: &Scenario) -> Summary {
     let mut sim = ClosedLoop::new(scenario).unwrap();
-    let mut summary = sim.run(|_| {}).unwrap();
+    let mut summary = judged(&mut sim, &scenario.judge, &mut []).unwrap();
     summary.name = scenario.meta.name.clone();
     summary
 }
@@ -154,7 +156,7 @@ fn a_second_teleoperation_episode_starts_without_a_jump() {
                 // (entry time, peak commanded TCP speed in the 0.3 s after it)
                 let mut entries: Vec<(f64, f64)> = Vec::new();
                 let mut last = Mode::Autonomous;
-                sim.run(|r| {
+                let mut watch = EachTick::new(|_, r| {
                     if r.mode == Mode::Teleoperation && last != Mode::Teleoperation {
                         entries.push((r.time_s, 0.0));
                     }
@@ -164,8 +166,8 @@ fn a_second_teleoperation_episode_starts_without_a_jump() {
                             *peak = peak.max(r.tcp_twist.fixed_rows::<3>(0).norm());
                         }
                     }
-                })
-                .unwrap();
+                });
+                judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
                 entries
             }) as Job<Vec<(f64, f64)>>
         })
@@ -273,16 +275,15 @@ fn look_around(path: &std::path::Path, seed: u64) -> LookAround {
     scenario.meta.seed = seed;
     let mut sim = ClosedLoop::new(&scenario).unwrap();
     let (mut at_t, mut turned_rad, mut errors_rad) = (None, 0.0_f64, Vec::new());
-    let summary = sim
-        .run(|r| {
-            if r.mode != Mode::Teleoperation {
-                return;
-            }
-            let start = *at_t.get_or_insert(r.tcp_w.rotation);
-            turned_rad = turned_rad.max(r.tcp_w.rotation.angle_to(&start));
-            errors_rad.extend(r.orientation_error_rad);
-        })
-        .unwrap();
+    let mut watch = EachTick::new(|_, r| {
+        if r.mode != Mode::Teleoperation {
+            return;
+        }
+        let start = *at_t.get_or_insert(r.tcp_w.rotation);
+        turned_rad = turned_rad.max(r.tcp_w.rotation.angle_to(&start));
+        errors_rad.extend(r.orientation_error_rad);
+    });
+    let summary = judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
     LookAround {
         summary,
         turned_rad,

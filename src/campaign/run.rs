@@ -248,7 +248,8 @@ pub fn run_trial(campaign: &Campaign, index: usize) -> (TrialRow, f64) {
     let outcome = catch_unwind(AssertUnwindSafe(|| -> Result<TrialRow, String> {
         let scenario = campaign.scenario(&trial)?;
         let mut sim = ClosedLoop::new(&scenario).map_err(|e| e.to_string())?;
-        let summary = sim.run(|_| {}).map_err(|e| e.to_string())?;
+        let summary =
+            crate::run::judged(&mut sim, &scenario.judge, &mut []).map_err(|e| e.to_string())?;
         Ok(TrialRow::from_summary(
             index,
             trial.cell,
