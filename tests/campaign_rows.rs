@@ -252,3 +252,21 @@ fn every_column_is_documented() {
         );
     }
 }
+
+/// A run whose force limit acts (the clear view with a 5 N limit; at 10 N it never
+/// does) has in its row the force-limited ticks its summary counted, more than none,
+/// and they read back.
+#[test]
+fn the_row_carries_the_force_limited_ticks() {
+    let path = root().join("scenarios/clear_view.toml");
+    let text = read(&path) + "\n[robot]\nforce_limit_n = 5.0\n";
+    let scenario = vinebench::scenario::Scenario::parse(&text, &path).unwrap();
+    let mut sim = vinebench::closed_loop::ClosedLoop::new(&scenario).unwrap();
+    let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut []).unwrap();
+    assert!(summary.force_limited_ticks > 0, "the limit never acted");
+    let trial = TrialRow::from_summary(0, 0, 1, Vec::new(), &summary, &scenario.judge);
+    assert_eq!(trial.force_limited_ticks, summary.force_limited_ticks);
+    let text = TrialRow::header(&[]) + &trial.line();
+    let back = row::read_trials(Path::new("trials.csv"), &text, &[]).unwrap();
+    assert_eq!(back[0].force_limited_ticks, summary.force_limited_ticks);
+}
