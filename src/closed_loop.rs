@@ -12,7 +12,7 @@
 use nalgebra::Vector3;
 use vinebench_controller::model::RobotModel;
 use vinebench_controller::onboard::{Mounting, OnBoard};
-use vinebench_controller::supervisor::{Command, Phase};
+use vinebench_controller::supervisor::Phase;
 use vinebench_sim::operator::GRAVITY;
 use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
@@ -115,18 +115,18 @@ impl ClosedLoop {
             time_s: sensors.time_s,
             message: e.to_string(),
         })?;
-        let decision = out.decision;
+        let (command, telemetry) = (out.command, out.telemetry);
         let force_limited_before = self.plant.force_limited_steps();
         self.plant.act(&Actuation {
-            qdot: &out.qdot,
-            head_qdot: &out.head_qdot,
-            tool: decision.tool,
-            perception: decision.perception,
-            mode: decision.mode,
-            target: out.target,
+            qdot: &command.qdot,
+            head_qdot: &command.head_qdot,
+            tool: command.tool,
+            perception: command.perception,
+            mode: telemetry.mode,
+            target: telemetry.target,
         });
         let x_wb = *self.plant.x_wb();
-        let tcp_w = x_wb * out.x_be;
+        let tcp_w = x_wb * telemetry.x_be;
         let tick_s = self.plant.scene().tick_s();
         let tcp_speed_measured_m_s = self
             .previous_tcp_w
@@ -135,34 +135,32 @@ impl ClosedLoop {
         Ok(TickRecord {
             force_limited: self.plant.force_limited_steps() > force_limited_before,
             time_s: sensors.time_s,
-            mode: decision.mode,
-            phase: decision.phase,
+            mode: telemetry.mode,
+            phase: telemetry.phase,
             q: sensors.q,
-            qdot: out.qdot,
+            qdot: command.qdot,
             tcp_w,
-            tcp_twist: out.tcp_twist,
+            tcp_twist: telemetry.tcp_twist,
             tcp_speed_measured_m_s,
-            wrench: out.wrench,
-            operator_offset: out.operator_offset,
+            wrench: telemetry.wrench,
+            operator_offset: telemetry.operator_offset,
             operator_offset_true: self.plant.hand_offset_true_b(),
             head_q: sensors.head_q,
-            gaze_w: decision
-                .gaze
+            gaze_w: command
+                .gaze_b
                 .map(|g| (x_wb * nalgebra::Point3::from(g)).coords),
-            gaze_error_rad: out.gaze_error_rad,
-            events: decision.events,
-            hqp_ok: out.hqp_ok,
-            target: out.target,
-            held_mass_identified_kg: out.held_payload.map(|p| p.mass_kg),
-            reference_w: match &decision.command {
-                Command::Track(reference) => Some(x_wb * reference.pose),
-                _ => None,
-            },
-            orientation_error_rad: out
-                .pose_command
-                .orientation
-                .map(|desired| out.x_be.rotation.angle_to(&desired)),
-            swivel_rad: out.pose_command.swivel_rad.zip(out.robot_swivel_rad),
+            gaze_error_rad: telemetry.gaze_error_rad,
+            events: telemetry.events,
+            hqp_ok: telemetry.hqp_ok,
+            target: telemetry.target,
+            held_mass_identified_kg: telemetry.held_payload.map(|p| p.mass_kg),
+            reference_w: telemetry.reference_b.map(|pose| x_wb * pose),
+            orientation_error_rad: telemetry
+                .orientation_reference_b
+                .map(|desired| telemetry.x_be.rotation.angle_to(&desired)),
+            swivel_rad: telemetry
+                .swivel_reference_rad
+                .zip(telemetry.robot_swivel_rad),
         })
     }
 

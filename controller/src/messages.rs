@@ -1,17 +1,19 @@
 //! The messages across the on-board boundary, as plain data: what the robot's sensors
 //! and the perception module report ([`Sensors`], [`PerceptionAnswer`],
-//! [`ToolFeedback`]), what the on-board side asks for ([`PerceptionRequest`],
-//! [`ToolCommand`]), and what it tells about itself ([`Mode`], [`Phase`], [`Event`]).
+//! [`ToolFeedback`]), what the on-board side sends each tick ([`OnBoardOutput`]: the
+//! [`OnBoardCommand`] the robot acts on — joint velocities, [`ToolCommand`],
+//! [`PerceptionRequest`] — and the [`OnBoardTelemetry`] that tells about it: [`Mode`],
+//! [`Phase`], [`Event`]s, poses, wrench).
 //!
 //! A leaf: it imports nothing of the supervisor, the HQP or the estimator, so a
 //! binding (Python, a live operator) can take these types alone. Units are SI; positions
 //! are in the robot base B unless a field says otherwise.
 
-use nalgebra::{DVector, Vector3};
+use nalgebra::{DVector, Isometry3, UnitQuaternion, Vector3};
 
 use crate::ahrs::ImuSample;
 use crate::ft::Payload;
-use crate::spatial::Wrench;
+use crate::spatial::{Twist, Wrench};
 
 /// Everything the robot's sensors report in one tick: the on-board side's only input.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +45,80 @@ pub struct Sensors {
     pub perception: Option<PerceptionAnswer>,
     /// Gripper or scissors feedback, when a tool command completed this tick.
     pub tool: Option<ToolFeedback>,
+}
+
+/// What the on-board side sends in one tick: the command the robot acts on and the
+/// telemetry that tells what it decided and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnBoardOutput {
+    /// What the robot acts on.
+    pub command: OnBoardCommand,
+    /// What the on-board side tells about this tick.
+    pub telemetry: OnBoardTelemetry,
+}
+
+/// What the robot acts on this tick: the joints' velocities, the tool, the perception
+/// module's request, the head's gaze.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnBoardCommand {
+    /// Joint-velocity command of the chain, rad/s (revolute) or m/s (prismatic), in the
+    /// chain's joint order, inside the joint box.
+    pub qdot: DVector<f64>,
+    /// Joint-velocity command of the head chain, rad/s, inside its joint box (empty
+    /// without a head).
+    pub head_qdot: DVector<f64>,
+    /// A gripper or scissors command to execute now.
+    pub tool: Option<ToolCommand>,
+    /// A perception request, answered in a later tick's [`Sensors::perception`].
+    pub perception: Option<PerceptionRequest>,
+    /// The point the head camera should look at, m, in B (none: hold still; always none
+    /// without a head chain).
+    pub gaze_b: Option<Vector3<f64>>,
+}
+
+/// What the on-board side tells about one tick: its decision, what it estimated and
+/// how the controller fared. Nothing here moves the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnBoardTelemetry {
+    /// The control mode after this tick's decision.
+    pub mode: Mode,
+    /// The harvest phase after this tick's decision.
+    pub phase: Phase,
+    /// The bunch being worked on, if any.
+    pub target: Option<BunchId>,
+    /// What happened this tick (transitions with their reasons, spoken messages), in
+    /// order.
+    pub events: Vec<Event>,
+    /// The TCP pose the autonomous level-2 task tracks this tick, B (none in T and G).
+    pub reference_b: Option<Isometry3<f64>>,
+    /// The TCP position the operator's hand asks for, m, in B (T only).
+    pub teleop_position_b: Option<Vector3<f64>>,
+    /// The TCP orientation commanded from the operator's hand, B (T with
+    /// `controller.teleop_pose` on).
+    pub orientation_reference_b: Option<UnitQuaternion<f64>>,
+    /// The robot arm's swivel commanded from the operator's arm, rad (T with the swivel
+    /// on, when defined).
+    pub swivel_reference_rad: Option<f64>,
+    /// The robot arm's swivel now, rad (when the swivel is commanded and defined).
+    pub robot_swivel_rad: Option<f64>,
+    /// TCP pose E from the encoders, in B.
+    pub x_be: Isometry3<f64>,
+    /// Commanded TCP twist J q̇ at E, in B (rows `[v; ω]`, m/s and rad/s).
+    pub tcp_twist: Twist,
+    /// External wrench on the tool at E, in B, compensated for the tool's and the held
+    /// bunch's weight (rows `[f; τ]`, N and N·m).
+    pub wrench: Wrench,
+    /// The operator's hand offset estimated from the IMUs (eq. 13), m, in B (none until
+    /// the estimator is calibrated).
+    pub operator_offset: Option<Vector3<f64>>,
+    /// What the gripper holds, as identified from the F/T reading (mass, kg; centre of
+    /// mass in the sensor frame S, m).
+    pub held_payload: Option<Payload>,
+    /// Angle between the head camera's optical axis and the gaze point, rad (none
+    /// without a head or a gaze point).
+    pub gaze_error_rad: Option<f64>,
+    /// Whether every HQP level solved, the arm's and the head's.
+    pub hqp_ok: bool,
 }
 
 /// The three control modes.

@@ -21,18 +21,18 @@ use nalgebra::{DVector, Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::ft::{external_wrench_at_tcp, Payload};
+use crate::ft::external_wrench_at_tcp;
 use crate::head::{HeadConfig, HeadController};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
 use crate::kinematics::Kinematics;
-pub use crate::messages::Sensors;
-use crate::messages::{BunchId, Mode, ToolFeedback};
+use crate::messages::{Mode, ToolFeedback};
+pub use crate::messages::{OnBoardCommand, OnBoardOutput, OnBoardTelemetry, Sensors};
 use crate::model::{FrameId, RobotModel};
 use crate::operator_pose::OperatorPose;
 use crate::params::{Checker, ParamError};
 use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
-use crate::supervisor::{Command, Decision, Observation, Supervisor, SupervisorConfig, Workspace};
+use crate::supervisor::{Command, Observation, Supervisor, SupervisorConfig, Workspace};
 use crate::teleop_pose::{PoseCommand, PoseInputs, TeleopPose};
 use crate::tick::{ArmController, ControllerConfig, ModeCommand};
 
@@ -90,40 +90,6 @@ pub struct Mounting {
     pub ft_sensor_frame: String,
     /// Gravity in the robot base B, m/s² (from the base's attitude).
     pub gravity_b: Vector3<f64>,
-}
-
-/// What the on-board side decided this tick, and its telemetry.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OnBoardOutput {
-    /// The supervisor's decision: mode, phase, level-2 command, tool and perception
-    /// requests, events.
-    pub decision: Decision,
-    /// The joint-velocity command, inside the joint box.
-    pub qdot: DVector<f64>,
-    /// The head chain's joint-velocity command, inside its joint box (empty without a
-    /// head).
-    pub head_qdot: DVector<f64>,
-    /// Angle between the head camera's optical axis and the gaze point, rad.
-    pub gaze_error_rad: Option<f64>,
-    /// Whether every HQP level solved (the arm's and the head's).
-    pub hqp_ok: bool,
-    /// TCP pose from the encoders (B).
-    pub x_be: Isometry3<f64>,
-    /// Commanded TCP twist J q̇ (B).
-    pub tcp_twist: Twist,
-    /// Compensated external wrench at E, in B.
-    pub wrench: Wrench,
-    /// Operator hand offset estimated on board (B), once calibrated.
-    pub operator_offset: Option<Vector3<f64>>,
-    /// The bunch the supervisor works on.
-    pub target: Option<BunchId>,
-    /// What the gripper holds, as identified from the F/T reading.
-    pub held_payload: Option<Payload>,
-    /// The orientation and swivel references of this tick (T with
-    /// `controller.teleop_pose` on).
-    pub pose_command: PoseCommand,
-    /// The robot arm's swivel, rad (when the swivel is commanded and defined).
-    pub robot_swivel_rad: Option<f64>,
 }
 
 /// The arm's workspace as the on-board model knows it: a pose is reachable when
@@ -313,7 +279,7 @@ impl OnBoard {
         };
         let estimated = Instant::now();
         let decision = self.supervisor.step_in(&observation, &workspace);
-        if decision.tool == Some(crate::supervisor::ToolCommand::OpenGripper) {
+        if decision.tool == Some(crate::messages::ToolCommand::OpenGripper) {
             self.payload_id.release();
         }
         let decided = Instant::now();
@@ -345,21 +311,38 @@ impl OnBoard {
             Some(h) => (h.qdot, h.gaze_error_rad, h.hqp_ok),
             None => (DVector::zeros(0), None, true),
         };
-        Ok(OnBoardOutput {
-            hqp_ok: out.solution.ok() && head_ok,
-            head_qdot,
-            gaze_error_rad,
-            tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
-            qdot: out.solution.qdot,
-            decision,
+        let telemetry = OnBoardTelemetry {
+            mode: decision.mode,
+            phase: decision.phase,
+            target: self.supervisor.target_bunch(),
+            events: decision.events,
+            reference_b: match &decision.command {
+                Command::Track(reference) => Some(reference.pose),
+                _ => None,
+            },
+            teleop_position_b: match &decision.command {
+                Command::Teleop { input, .. } => Some(input.position),
+                _ => None,
+            },
+            orientation_reference_b: pose_command.orientation,
+            swivel_reference_rad: pose_command.swivel_rad,
+            robot_swivel_rad,
             x_be,
+            tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
             wrench,
             operator_offset,
-            target: self.supervisor.target_bunch(),
             held_payload: self.payload_id.payload(),
-            pose_command,
-            robot_swivel_rad,
-        })
+            gaze_error_rad,
+            hqp_ok: out.solution.ok() && head_ok,
+        };
+        let command = OnBoardCommand {
+            qdot: out.solution.qdot,
+            head_qdot,
+            tool: decision.tool,
+            perception: decision.perception,
+            gaze_b: decision.gaze,
+        };
+        Ok(OnBoardOutput { command, telemetry })
     }
 
     /// The orientation and swivel references in T (none in A and G, or when

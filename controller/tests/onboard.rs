@@ -89,31 +89,35 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
             .unwrap();
         // The tool's own weight is compensated away.
         assert!(
-            out.wrench.norm() < 1e-9,
+            out.telemetry.wrench.norm() < 1e-9,
             "tick {tick}: compensated wrench {:?}",
-            out.wrench
+            out.telemetry.wrench
         );
-        assert_eq!(out.decision.mode, Mode::Autonomous);
+        assert_eq!(out.telemetry.mode, Mode::Autonomous);
         // The head camera is asked once, on the first tick, and nothing moves without
         // an answer.
-        let asked_head = out.decision.perception == Some(PerceptionRequest::Head);
+        let asked_head = out.command.perception == Some(PerceptionRequest::Head);
         assert_eq!(
             asked_head,
             tick == 0,
             "tick {tick}: {:?}",
-            out.decision.perception
+            out.command.perception
         );
-        assert_eq!(out.decision.phase, Phase::Detect);
-        assert!(out.qdot.norm() < 1e-9, "tick {tick}: q̇ = {}", out.qdot);
-        assert!(out.hqp_ok);
+        assert_eq!(out.telemetry.phase, Phase::Detect);
+        assert!(
+            out.command.qdot.norm() < 1e-9,
+            "tick {tick}: q̇ = {}",
+            out.command.qdot
+        );
+        assert!(out.telemetry.hqp_ok);
         // No operator offset before t0 is set, one after.
         assert_eq!(
-            out.operator_offset.is_some(),
+            out.telemetry.operator_offset.is_some(),
             tick >= calibration_tick,
             "tick {tick}: offset {:?}",
-            out.operator_offset
+            out.telemetry.operator_offset
         );
-        if let Some(offset) = out.operator_offset {
+        if let Some(offset) = out.telemetry.operator_offset {
             assert!(offset.norm() < 1e-3, "a still arm moved by {offset}");
         }
     }
@@ -127,8 +131,8 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
         position: bunch,
     }]));
     let out = robot.step(&s).unwrap();
-    assert_eq!(out.decision.phase, Phase::ApproachView);
-    assert_eq!(out.target, Some(BunchId(3)));
+    assert_eq!(out.telemetry.phase, Phase::ApproachView);
+    assert_eq!(out.telemetry.target, Some(BunchId(3)));
     let mut moving = false;
     let mut q = q;
     for tick in 0..100 {
@@ -136,10 +140,10 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
             .step(&sensors(&model, &q, 0.61 + tick as f64 * 0.01))
             .unwrap();
         for (i, l) in model.limits().iter().enumerate() {
-            assert!(out.qdot[i].abs() <= l.velocity_max + 1e-12);
+            assert!(out.command.qdot[i].abs() <= l.velocity_max + 1e-12);
         }
-        moving |= out.tcp_twist.linear().norm() > 1e-3;
-        q += &out.qdot * 0.01;
+        moving |= out.telemetry.tcp_twist.linear().norm() > 1e-3;
+        q += &out.command.qdot * 0.01;
     }
     assert!(moving, "the TCP never moved toward the bunch");
 }
@@ -164,9 +168,10 @@ fn a_push_at_the_tcp_is_the_onboard_wrench() {
     s.ft_s = Wrench::from_parts(&f, &t);
     let out = robot.step(&s).unwrap();
     assert!(
-        (out.wrench.linear() - push_b).norm() < 1e-9 && out.wrench.angular().norm() < 1e-9,
+        (out.telemetry.wrench.linear() - push_b).norm() < 1e-9
+            && out.telemetry.wrench.angular().norm() < 1e-9,
         "on-board wrench {}",
-        out.wrench
+        out.telemetry.wrench
     );
 }
 

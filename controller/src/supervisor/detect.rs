@@ -3,33 +3,35 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use super::{Observation, Pending, Phase, Supervisor, Workspace};
+use super::machine::{Machine, Target};
+use super::state::{Detecting, Motion, State};
+use super::{Observation, Workspace};
 use crate::gaze::{LookRound, LookStep};
 use crate::head::HeadView;
 use crate::messages::{BunchId, Detection, EventKind, Look, PerceptionAnswer, PerceptionRequest};
-use crate::trajectory::Segment;
 
-impl Supervisor {
+impl Machine {
     /// Detect: ask the head camera; on its answer, head for the nearest bunch not yet
     /// done, or finish. With a head, a round of looks comes first ([`LookRound`]).
     pub(super) fn detect(
         &mut self,
+        d: &mut Detecting,
         obs: &Observation,
         perception: &mut Option<PerceptionRequest>,
         workspace: &dyn Workspace,
     ) {
         if let Some(view) = &obs.head {
-            return self.look_around(obs, view, perception, workspace);
+            return self.look_around(d, obs, view, perception, workspace);
         }
-        match (&obs.perception, self.awaiting.is_some()) {
+        match (&obs.perception, d.awaiting) {
             (Some(PerceptionAnswer::Head(found)), true) => {
-                self.awaiting = None;
+                d.awaiting = false;
                 self.remember(found);
-                self.choose(obs, workspace, None);
+                self.choose(obs, workspace, None, d.motion);
             }
             (_, false) => {
                 *perception = Some(PerceptionRequest::Head);
-                self.awaiting = Some(Pending::Head);
+                d.awaiting = true;
             }
             _ => {}
         }
@@ -39,13 +41,13 @@ impl Supervisor {
     /// settle and queries the head camera; when the round is over, choose.
     fn look_around(
         &mut self,
+        d: &mut Detecting,
         obs: &Observation,
         view: &HeadView,
         perception: &mut Option<PerceptionRequest>,
         workspace: &dyn Workspace,
     ) {
-        let config = &self.config.head;
-        if self.looking.is_none() {
+        let round = d.looking.get_or_insert_with(|| {
             let candidates: Vec<BunchId> = self
                 .pending_nearest_first(&obs.x_be.translation.vector)
                 .iter()
@@ -53,45 +55,49 @@ impl Supervisor {
                 .collect();
             // A later round: some bunch was harvested or given up before.
             let later = !self.done_bunches.is_empty();
-            self.looking = Some(LookRound::start(&candidates, later, config));
-        }
-        let Some(round) = self.looking.as_mut() else {
-            return;
-        };
-        if self.awaiting.is_some() {
+            LookRound::start(&candidates, later, &self.config.head)
+        });
+        if d.awaiting {
             if let Some(PerceptionAnswer::Head(found)) = &obs.perception {
-                self.awaiting = None;
-                let look = round.answered(found, &self.done_bunches, config);
-                let count = round.looks();
-                if let Some(look) = look {
-                    let seen: Vec<BunchId> = found.iter().map(|d| d.bunch).collect();
-                    let reason = match look {
-                        Look::Here => "where the head pointed".to_string(),
-                        Look::Bunch(_) => "turned to its last position".to_string(),
-                        Look::Search(i) => {
-                            let [az, el] = config.search.get(i).copied().unwrap_or_default();
-                            format!("azimuth {az:.0}°, elevation {el:.0}° in B")
-                        }
-                    };
-                    self.event(EventKind::HeadView { look, count, seen }, reason);
-                }
-                self.remember(found);
+                d.awaiting = false;
+                self.head_answered(round, found);
             }
             return;
         }
-        match round.step(view, &self.known, self.now, config) {
+        match round.step(view, &self.known, self.now, &self.config.head) {
             LookStep::Turning(point) => self.gaze = point,
             LookStep::Query(point) => {
                 self.gaze = point;
                 *perception = Some(PerceptionRequest::Head);
-                self.awaiting = Some(Pending::Head);
+                d.awaiting = true;
             }
             LookStep::Finished => {
                 let looks = round.looks();
-                self.looking = None;
-                self.choose(obs, workspace, Some(looks));
+                d.looking = None;
+                self.choose(obs, workspace, Some(looks), d.motion);
             }
         }
+    }
+
+    /// The head camera's answer to a look of the round: said (where it looked, what it
+    /// saw) and remembered.
+    fn head_answered(&mut self, round: &mut LookRound, found: &[Detection]) {
+        let config = &self.config.head;
+        let look = round.answered(found, &self.done_bunches, config);
+        let count = round.looks();
+        if let Some(look) = look {
+            let seen: Vec<BunchId> = found.iter().map(|d| d.bunch).collect();
+            let reason = match look {
+                Look::Here => "where the head pointed".to_string(),
+                Look::Bunch(_) => "turned to its last position".to_string(),
+                Look::Search(i) => {
+                    let [az, el] = config.search.get(i).copied().unwrap_or_default();
+                    format!("azimuth {az:.0}°, elevation {el:.0}° in B")
+                }
+            };
+            self.event(EventKind::HeadView { look, count, seen }, reason);
+        }
+        self.remember(found);
     }
 
     /// The known bunches not yet done, nearest to `tcp` (B) first.
@@ -120,9 +126,15 @@ impl Supervisor {
         }
     }
 
-    /// Heads for the nearest known bunch not yet done, or finishes (after `looks` head
-    /// queries, when the head looked around).
-    fn choose(&mut self, obs: &Observation, workspace: &dyn Workspace, looks: Option<u32>) {
+    /// Heads for the nearest known bunch not yet done, or finishes holding `motion`
+    /// (after `looks` head queries, when the head looked around).
+    fn choose(
+        &mut self,
+        obs: &Observation,
+        workspace: &dyn Workspace,
+        looks: Option<u32>,
+        motion: Option<Motion>,
+    ) {
         let next = self
             .pending_nearest_first(&obs.x_be.translation.vector)
             .first()
@@ -140,28 +152,24 @@ impl Supervisor {
                 }
                 self.gaze = None;
                 self.say("I see no more grapes to harvest.", &reason);
-                self.set_phase(Phase::Done, &reason);
+                self.set_phase(State::Done(motion), &reason);
             }
         }
     }
 
     /// Takes bunch `d` as the target and moves the wrist camera to its view pose.
     fn approach(&mut self, obs: &Observation, d: Detection, workspace: &dyn Workspace) {
-        self.target = Some(d);
+        self.target = Some(Target::new(d));
         // The head keeps the bunch in view while the arm works on it.
         self.gaze = Some(d.position);
-        self.queries = 0;
-        self.counted_queries = 0;
-        self.tool_misses = 0;
-        self.missed_b.clear();
         let view_point = d.position + Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
         if !self.check_reach(obs, view_point, true, workspace) {
             return;
         }
         let view = self.harvest_pose(view_point, self.config.view_distance_m);
-        self.move_to(&obs.x_be, view);
+        let motion = self.move_to(&obs.x_be, view);
         self.set_phase(
-            Phase::ApproachView,
+            State::ApproachView(motion),
             &format!("head camera sees bunch {}", d.bunch),
         );
     }
@@ -169,12 +177,11 @@ impl Supervisor {
     /// Back at the starting pose: ask the head camera for the next bunch.
     pub(super) fn next_bunch(&mut self, x_be: &Isometry3<f64>, reason: &str) {
         self.target = None;
-        self.cut_point = None;
-        self.queries = 0;
-        self.counted_queries = 0;
-        self.awaiting = None;
-        self.looking = None;
-        self.enter(Phase::Detect, reason, reason);
-        self.segment = Some((Segment::new(*x_be, *x_be, 1.0, 1.0, 1e-3), self.now));
+        let hold = Motion::hold(x_be, self.now);
+        self.enter(
+            State::Detect(Detecting::holding(Some(hold))),
+            reason,
+            reason,
+        );
     }
 }

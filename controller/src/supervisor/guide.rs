@@ -3,39 +3,44 @@
 
 use nalgebra::Isometry3;
 
-use super::{Observation, Phase, StallWindow, Supervisor};
-use crate::trajectory::Segment;
+use super::machine::Machine;
+use super::state::{Guiding, Motion, StallWindow, State, ToolWait};
+use super::Observation;
 
-impl Supervisor {
+impl Machine {
     /// Hand-guide: once the wrench has stayed below threshold for `release_s` after a
     /// contact, A resumes at "close gripper"; no contact for `guide_timeout_s` gives up,
     /// and so does a contact that has not moved the tool for `guide_stall_s`.
-    pub(super) fn hand_guide(&mut self, obs: &Observation) {
+    pub(super) fn hand_guide(&mut self, g: &mut Guiding, obs: &Observation) {
         let c = &self.config;
         let force_n = obs.wrench.fixed_rows::<3>(0).norm();
         let contact = force_n > c.contact_force_n
             || obs.wrench.fixed_rows::<3>(3).norm() > c.contact_torque_nm;
         let (release_s, guide_timeout_s) = (c.release_s, c.guide_timeout_s);
         if contact {
-            self.last_contact_s = Some(self.now);
-            if let Some(reason) = self.stalled(&obs.x_be, force_n) {
+            g.last_contact_s = Some(self.now);
+            if let Some(reason) = self.stalled(g, &obs.x_be, force_n) {
+                self.stalled_contact_s = g.last_contact_s;
                 self.say("I cannot be guided there; I leave this bunch.", &reason);
                 self.give_up(&obs.x_be, &reason);
                 return;
             }
         }
-        match self.last_contact_s {
+        match g.last_contact_s {
             Some(t) if self.now - t >= release_s => {
-                self.last_contact_s = None;
+                self.stalled_contact_s = None;
+                let wait = ToolWait {
+                    motion: Motion::hold(&obs.x_be, self.now),
+                    sent: false,
+                };
                 self.enter(
-                    Phase::CloseGripper,
+                    State::CloseGripper(wait),
                     &format!("no wrench above threshold for {release_s} s"),
                     "the operator let go at the cut point",
                 );
-                self.segment = Some((Segment::new(obs.x_be, obs.x_be, 1.0, 1.0, 1e-3), self.now));
-                self.awaiting = None;
             }
-            None if self.now - self.since_s > guide_timeout_s => {
+            None if self.now - g.since_s > guide_timeout_s => {
+                self.stalled_contact_s = None;
                 self.say(
                     "Nobody guided me; I leave this bunch.",
                     "hand-guiding timed out",
@@ -51,12 +56,10 @@ impl Supervisor {
     /// `guide_stall_m` and `guide_stall_rad` of where it was. Moving farther starts the
     /// count again from there; gaps in the contact shorter than `release_s` (longer ones
     /// end G) do not.
-    fn stalled(&mut self, x_be: &Isometry3<f64>, force_n: f64) -> Option<String> {
+    fn stalled(&self, g: &mut Guiding, x_be: &Isometry3<f64>, force_n: f64) -> Option<String> {
         let c = &self.config;
         let now = self.now;
-        let w = self
-            .stall
-            .get_or_insert_with(|| StallWindow::new(now, *x_be));
+        let w = g.stall.get_or_insert_with(|| StallWindow::new(now, *x_be));
         let moved_m = (x_be.translation.vector - w.at.translation.vector).norm();
         let turned_rad = w.at.rotation.angle_to(&x_be.rotation);
         if moved_m > c.guide_stall_m || turned_rad > c.guide_stall_rad {

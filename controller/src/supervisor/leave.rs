@@ -2,10 +2,12 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use super::{Observation, Phase, Supervisor, Workspace};
+use super::machine::Machine;
+use super::state::State;
+use super::{Observation, Workspace};
 use crate::messages::{EventKind, HarvestPose};
 
-impl Supervisor {
+impl Machine {
     /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
     /// (when `with_view`), the pre-grasp pose and the cut point; if not, the bunch is
     /// said to be out of reach and given up.
@@ -24,7 +26,11 @@ impl Supervisor {
         else {
             return true;
         };
-        let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
+        let bunch = self
+            .target
+            .as_ref()
+            .map(|t| t.detection.bunch.to_string())
+            .unwrap_or_default();
         let reason = format!("out of reach: the arm cannot reach {what}");
         self.say(&format!("Bunch {bunch} is out of reach."), &reason);
         self.give_up(&obs.x_be, &reason);
@@ -35,14 +41,13 @@ impl Supervisor {
     /// pose before looking for the next bunch (from there the head camera sees the row).
     pub(super) fn give_up(&mut self, x_be: &Isometry3<f64>, reason: &str) {
         if let Some(t) = self.target.take() {
-            self.done_bunches.push(t.bunch);
-            self.event(EventKind::GaveUp(t.bunch), reason);
+            self.done_bunches.push(t.detection.bunch);
+            self.event(EventKind::GaveUp(t.detection.bunch), reason);
         }
         self.gaze = None;
         self.release_tool = true;
-        self.awaiting = None;
         let home = self.home.unwrap_or(*x_be);
-        self.move_to(x_be, home);
-        self.enter(Phase::Retreat, reason, reason);
+        let motion = self.move_to(x_be, home);
+        self.enter(State::Retreat(motion), reason, reason);
     }
 }

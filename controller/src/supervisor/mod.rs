@@ -25,11 +25,16 @@
 //!
 //! Positions are in the robot base B.
 //!
-//! The machine is one struct, [`Supervisor`]; its phase (which also gives the mode)
-//! picks the handler of each tick, one file per group of phases:
+//! The machine is one `State` — an enum whose variants carry the data that
+//! only means something in that phase (a state's data is born when it is entered and
+//! dies when it is left) — and the data every state shares (the config, the target
+//! bunch, the bunches known and done, the home pose). The phase, and with it the mode,
+//! is derived from the state. Each state has its handler, one file per group of phases:
 //!
 //! ```text
-//! mod.rs      the machine: state, step, dispatch, transitions, events
+//! mod.rs      the public face: Observation, Decision, Supervisor::step, the command
+//!   ├─ state.rs    State: the enum of states and their data, the phase, "pending" words
+//!   ├─ machine.rs  Machine: what the states share, events, transitions
 //!   ├─ detect.rs   Detect: head queries, looks, choosing the next bunch
 //!   ├─ query.rs    QueryWrist, Teleoperate: wrist queries, the operator's presses
 //!   ├─ guide.rs    HandGuide: contact, release, stall
@@ -43,14 +48,17 @@ mod config;
 mod detect;
 mod guide;
 mod leave;
+mod machine;
 mod motion;
 mod query;
+mod state;
 mod tool;
 
 use nalgebra::{Isometry3, Vector3};
 
 pub use self::config::SupervisorConfig;
-use crate::gaze::LookRound;
+use self::machine::Machine;
+use self::state::{Detecting, State};
 use crate::head::HeadView;
 pub use crate::messages::{
     BunchId, Detection, Event, EventKind, Mode, PerceptionAnswer, PerceptionRequest, Phase,
@@ -59,7 +67,6 @@ pub use crate::messages::{
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;
 use crate::tasks::teleoperation::TeleopInput;
-use crate::trajectory::Segment;
 
 /// What the supervisor sees this tick.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,243 +146,54 @@ pub struct Decision {
     pub events: Vec<Event>,
 }
 
-/// What the supervisor has asked for and waits to hear back about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Pending {
-    /// A head-camera answer.
-    Head,
-    /// A wrist-camera answer on this bunch.
-    Wrist(BunchId),
-    /// The feedback of this tool command.
-    Tool(ToolCommand),
-}
-
-/// A hand-guiding contact since the tool last moved: when it began, where the TCP was,
-/// and the force felt.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct StallWindow {
-    since_s: f64,
-    at: Isometry3<f64>,
-    force_sum_n: f64,
-    ticks: u32,
-    /// Farthest the TCP has been from `at`, m.
-    moved_m: f64,
-}
-
-impl StallWindow {
-    fn new(now: f64, at: Isometry3<f64>) -> Self {
-        Self {
-            since_s: now,
-            at,
-            force_sum_n: 0.0,
-            ticks: 0,
-            moved_m: 0.0,
-        }
-    }
-}
-
-/// The state machine.
+/// The state machine: its state and what the states share.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
-    config: SupervisorConfig,
-    phase: Phase,
-    /// Current motion and when it started.
-    segment: Option<(Segment, f64)>,
-    /// Times the current waypoint was re-planned from the measured pose.
-    replans: u32,
-    /// The bunch being harvested and what is known of it.
-    target: Option<Detection>,
-    cut_point: Option<Vector3<f64>>,
-    /// Wrist queries answered on the target: all of them, and those that count toward
-    /// `max_queries`.
-    queries: u32,
-    counted_queries: u32,
-    /// Grasps and cuts on the target that missed, and where the grasps were (B).
-    tool_misses: u32,
-    missed_b: Vec<Vector3<f64>>,
-    done_bunches: Vec<BunchId>,
-    /// Every bunch the head camera has detected so far (latest position of each): a
-    /// bunch the arm hides from the head later is not forgotten.
-    known: Vec<Detection>,
-    /// The request or command issued and not yet answered (none: nothing pending).
-    awaiting: Option<Pending>,
-    /// The head's looks of this detection round (none: not begun).
-    looking: Option<LookRound>,
-    /// Where the head looks (B, m): in Detect the round's look, then the target bunch
-    /// and, once the wrist camera has found it, its cut point.
-    gaze: Option<Vector3<f64>>,
-    /// Phase-entry time (timeouts).
-    since_s: f64,
-    /// Teleoperation: the TCP position and the operator offset when the episode began
-    /// (each episode starts from its own origin, so the offset an earlier episode left
-    /// does not make the tool jump).
-    anchor: Vector3<f64>,
-    offset_origin: Vector3<f64>,
-    /// Hand-guiding: last time a contact was felt, and whether one was at all.
-    last_contact_s: Option<f64>,
-    /// Hand-guiding: the contact since the tool last moved (none before the first
-    /// contact of the phase).
-    stall: Option<StallWindow>,
-    /// The TCP pose of the last tick (what is pending, in words).
-    last_x_be: Option<Isometry3<f64>>,
-    events: Vec<Event>,
-    now: f64,
-    /// The TCP pose at the first tick: where the arm retreats between bunches.
-    home: Option<Isometry3<f64>>,
-    /// Open the gripper with this tick's decision (a bunch given up while the gripper
-    /// may hold).
-    release_tool: bool,
+    /// The phase and the data only it needs.
+    state: State,
+    /// What every state reads and writes: the config, the target, the bunches.
+    machine: Machine,
 }
 
 impl Supervisor {
     /// A supervisor in A, about to ask the head camera.
     pub fn new(config: SupervisorConfig) -> Self {
         Self {
-            config,
-            phase: Phase::Detect,
-            segment: None,
-            replans: 0,
-            target: None,
-            cut_point: None,
-            queries: 0,
-            counted_queries: 0,
-            tool_misses: 0,
-            missed_b: Vec::new(),
-            done_bunches: Vec::new(),
-            known: Vec::new(),
-            awaiting: None,
-            looking: None,
-            gaze: None,
-            since_s: 0.0,
-            anchor: Vector3::zeros(),
-            offset_origin: Vector3::zeros(),
-            last_contact_s: None,
-            stall: None,
-            last_x_be: None,
-            events: Vec::new(),
-            now: 0.0,
-            home: None,
-            release_tool: false,
+            state: State::Detect(Detecting::first()),
+            machine: Machine::new(config),
         }
     }
 
     /// Current mode.
     pub fn mode(&self) -> Mode {
-        self.phase.mode()
+        self.state.phase().mode()
     }
 
     /// Current phase.
     pub fn phase(&self) -> Phase {
-        self.phase
+        self.state.phase()
     }
 
     /// The bunch being worked on, if any.
     pub fn target_bunch(&self) -> Option<BunchId> {
-        self.target.map(|t| t.bunch)
+        self.machine.target.as_ref().map(|t| t.detection.bunch)
     }
 
     /// Bunches harvested or given up so far.
     pub fn finished_bunches(&self) -> &[BunchId] {
-        &self.done_bunches
+        &self.machine.done_bunches
     }
 
     /// Every bunch the head camera has detected so far.
     pub fn known_bunches(&self) -> Vec<BunchId> {
-        self.known.iter().map(|d| d.bunch).collect()
+        self.machine.known.iter().map(|d| d.bunch).collect()
     }
 
     /// What the supervisor waits for now, in words (none when it is done): an answer,
     /// a tool's feedback, the TCP on its way to a waypoint, the operator.
     pub fn pending(&self) -> Option<String> {
-        let c = &self.config;
-        let left = |timeout_s: f64| (timeout_s - (self.now - self.since_s)).max(0.0);
-        let waypoint = || match (&self.segment, &self.last_x_be) {
-            (Some((segment, _)), Some(x_be)) => format!(
-                "the TCP to reach its waypoint, {:.3} m away",
-                (segment.to.translation.vector - x_be.translation.vector).norm()
-            ),
-            _ => "the TCP to reach its waypoint".to_string(),
-        };
-        Some(match self.phase {
-            Phase::Done => return None,
-            Phase::Detect if self.awaiting.is_some() => "a head-camera answer".into(),
-            Phase::Detect => "the next head-camera query".into(),
-            Phase::QueryWrist if self.awaiting.is_some() => "a wrist-camera answer".into(),
-            Phase::QueryWrist => "a wrist query to be sent".into(),
-            Phase::Teleoperate if self.awaiting.is_some() => {
-                "the wrist-camera answer to the operator's press".into()
-            }
-            Phase::Teleoperate => format!(
-                "a button press (teleoperation timeout in {:.1} s)",
-                left(c.teleop_timeout_s)
-            ),
-            Phase::HandGuide => match (self.last_contact_s, &self.stall) {
-                (None, _) => format!(
-                    "the operator's hand on the tool (hand-guiding timeout in {:.1} s)",
-                    left(c.guide_timeout_s)
-                ),
-                (Some(_), Some(w)) => format!(
-                    "the operator to let go (in contact; the tool within {:.0} mm of where \
-                     it was {:.1} s ago)",
-                    w.moved_m * 1e3,
-                    self.now - w.since_s
-                ),
-                (Some(_), None) => "the operator to let go".into(),
-            },
-            Phase::CloseGripper if self.awaiting.is_some() => "the gripper's feedback".into(),
-            Phase::CloseScissors if self.awaiting.is_some() => "the scissors' feedback".into(),
-            Phase::CloseGripper | Phase::CloseScissors => "a tool command to be sent".into(),
-            Phase::Release => format!(
-                "the open gripper's wait ({:.1} s left)",
-                left(c.open_gripper_wait_s)
-            ),
-            Phase::ApproachView
-            | Phase::PreGrasp
-            | Phase::Grasp
-            | Phase::Lift
-            | Phase::Place
-            | Phase::Retreat => waypoint(),
-        })
-    }
-
-    fn event(&mut self, kind: EventKind, reason: impl Into<String>) {
-        self.events.push(Event {
-            time_s: self.now,
-            kind,
-            reason: reason.into(),
-        });
-    }
-
-    fn say(&mut self, text: &str, reason: &str) {
-        self.event(EventKind::Say(text.into()), reason);
-    }
-
-    /// Enters `phase` (the reason for both the mode and the phase).
-    fn set_phase(&mut self, phase: Phase, reason: &str) {
-        self.enter(phase, reason, reason);
-    }
-
-    /// Enters `phase` and the mode it runs in: first the mode's change, if any, with
-    /// `mode_reason`, then the phase's with `phase_reason`.
-    fn enter(&mut self, phase: Phase, mode_reason: &str, phase_reason: &str) {
-        let (from_mode, to_mode) = (self.phase.mode(), phase.mode());
-        if to_mode != from_mode {
-            self.event(
-                EventKind::Mode {
-                    from: from_mode,
-                    to: to_mode,
-                },
-                mode_reason,
-            );
-        }
-        if phase != self.phase {
-            let from = self.phase;
-            self.phase = phase;
-            self.since_s = self.now;
-            // A stall is counted within one hand-guiding phase.
-            self.stall = None;
-            self.event(EventKind::Phase { from, to: phase }, phase_reason);
-        }
+        let m = &self.machine;
+        self.state.pending(&m.config, m.now, m.last_x_be.as_ref())
     }
 
     /// One tick: the current phase's step, then the level-2 command of the mode.
@@ -386,64 +204,104 @@ impl Supervisor {
     /// One tick, with the arm's `workspace` to check a bunch's poses against before
     /// heading for it.
     pub fn step_in(&mut self, obs: &Observation, workspace: &dyn Workspace) -> Decision {
-        self.now = obs.time_s;
-        self.last_x_be = Some(obs.x_be);
-        if self.home.is_none() {
-            self.home = Some(obs.x_be);
+        let m = &mut self.machine;
+        m.now = obs.time_s;
+        m.last_x_be = Some(obs.x_be);
+        if m.home.is_none() {
+            m.home = Some(obs.x_be);
         }
         let mut tool = None;
         let mut perception = None;
-        if obs.operator_reanchored && self.mode() == Mode::Teleoperation {
+        if let (true, State::Teleoperate(t)) = (obs.operator_reanchored, &mut self.state) {
             // A new t0: the tool stays where it is and follows the offset from here.
-            self.begin_teleoperation(obs);
+            t.anchor(obs);
         }
-        match self.phase {
-            Phase::Detect => self.detect(obs, &mut perception, workspace),
-            Phase::QueryWrist => self.query_wrist(obs, &mut perception, workspace),
-            Phase::Teleoperate => self.teleoperate(obs, &mut perception, workspace),
-            Phase::HandGuide => self.hand_guide(obs),
-            Phase::CloseGripper => self.close_gripper(obs, &mut tool),
-            Phase::CloseScissors => self.close_scissors(obs, &mut tool),
-            Phase::Release => self.release(obs),
-            Phase::ApproachView
-            | Phase::PreGrasp
-            | Phase::Grasp
-            | Phase::Lift
-            | Phase::Place
-            | Phase::Retreat => self.travel(&obs.x_be, &mut tool),
-            Phase::Done => {}
+        self.handle(obs, &mut tool, &mut perception, workspace);
+        if let Some(next) = self.machine.next.take() {
+            self.enter(next);
         }
-        if std::mem::take(&mut self.release_tool) && tool.is_none() {
+        if std::mem::take(&mut self.machine.release_tool) && tool.is_none() {
             tool = Some(ToolCommand::OpenGripper);
         }
         Decision {
             mode: self.mode(),
-            phase: self.phase,
+            phase: self.phase(),
             command: self.command(obs),
             tool,
             perception,
             // A robot without a head chain has nothing to point.
-            gaze: self.gaze.filter(|_| obs.head.is_some()),
-            events: std::mem::take(&mut self.events),
+            gaze: self.machine.gaze.filter(|_| obs.head.is_some()),
+            events: std::mem::take(&mut self.machine.events),
         }
     }
 
-    /// What level 2 does in the current mode.
+    /// The current state's handler: it changes its own data and may ask for the next
+    /// state (`Machine::go`).
+    fn handle(
+        &mut self,
+        obs: &Observation,
+        tool: &mut Option<ToolCommand>,
+        perception: &mut Option<PerceptionRequest>,
+        workspace: &dyn Workspace,
+    ) {
+        let m = &mut self.machine;
+        match &mut self.state {
+            State::Detect(d) => m.detect(d, obs, perception, workspace),
+            State::QueryWrist(q) => m.query_wrist(q, obs, perception, workspace),
+            State::Teleoperate(t) => m.teleoperate(t, obs, perception, workspace),
+            State::HandGuide(g) => m.hand_guide(g, obs),
+            State::CloseGripper(w) => m.close_gripper(w, obs, tool),
+            State::CloseScissors(w) => m.close_scissors(w, obs, tool),
+            State::Release(r) => m.release(r, obs),
+            State::ApproachView(motion) => m.at_view(motion, &obs.x_be),
+            State::PreGrasp(motion) => m.at_pregrasp(motion, &obs.x_be),
+            State::Grasp(motion) => m.at_cut(motion, &obs.x_be),
+            State::Lift(motion) => m.lifted(motion, &obs.x_be),
+            State::Place(motion) => m.over_container(motion, &obs.x_be, tool),
+            State::Retreat(motion) => m.home_again(motion, &obs.x_be),
+            State::Done(_) => {}
+        }
+    }
+
+    /// Enters the next state and the mode it runs in: first the mode's change, if any,
+    /// with its reason, then the phase's. A state asked for in the phase it is in
+    /// changes nothing (its data goes on).
+    fn enter(&mut self, next: machine::Next) {
+        let (from, to) = (self.state.phase(), next.state.phase());
+        if to.mode() != from.mode() {
+            let kind = EventKind::Mode {
+                from: from.mode(),
+                to: to.mode(),
+            };
+            self.machine.event(kind, next.mode_reason);
+        }
+        if to != from {
+            self.state = next.state;
+            self.machine
+                .event(EventKind::Phase { from, to }, next.phase_reason);
+        }
+    }
+
+    /// What level 2 does in the current state's mode.
     fn command(&self, obs: &Observation) -> Command {
-        match self.mode() {
-            Mode::Autonomous => Command::Track(self.reference(&obs.x_be)),
-            Mode::Teleoperation => {
+        let m = &self.machine;
+        match &self.state {
+            State::Teleoperate(t) => {
                 let offset = obs.operator_offset.unwrap_or_else(Vector3::zeros);
-                let above = Vector3::new(0.0, 0.0, self.config.peduncle_above_cluster_m);
+                let above = Vector3::new(0.0, 0.0, m.config.peduncle_above_cluster_m);
                 Command::Teleop {
                     input: TeleopInput {
-                        position: self.anchor + offset - self.offset_origin,
+                        position: t.anchor_b + offset - t.offset_origin_b,
                         velocity: Vector3::zeros(),
                     },
-                    look_at: self.target.map(|t| t.position + above),
+                    look_at: m.target.as_ref().map(|t| t.detection.position + above),
                 }
             }
-            Mode::HandGuiding => Command::HandGuide,
+            State::HandGuide(_) => Command::HandGuide,
+            autonomous => Command::Track(match autonomous.motion() {
+                Some(motion) => motion.reference(m.now),
+                None => Reference::hold(obs.x_be),
+            }),
         }
     }
 }

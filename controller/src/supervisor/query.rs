@@ -3,129 +3,53 @@
 
 use nalgebra::Vector3;
 
-use super::{Observation, Pending, Phase, Supervisor, Workspace};
+use super::machine::Machine;
+use super::state::{Guiding, Querying, State, Teleoperating};
+use super::{Observation, Workspace};
 use crate::messages::{
     BunchId, EventKind, Mode, PerceptionAnswer, PerceptionRequest, WristRequest,
 };
 
-impl Supervisor {
-    /// Asks the wrist camera (once) and acts on its answer.
+impl Machine {
+    /// QueryWrist: asks the wrist camera (once) and acts on its answer.
     pub(super) fn query_wrist(
         &mut self,
+        q: &mut Querying,
         obs: &Observation,
         perception: &mut Option<PerceptionRequest>,
         workspace: &dyn Workspace,
     ) {
-        let Some(target) = self.target else { return };
-        match &obs.perception {
-            Some(PerceptionAnswer::Wrist {
-                bunch,
-                cut_point,
-                reason,
-            }) if self.awaiting == Some(Pending::Wrist(*bunch)) => {
-                self.awaiting = None;
-                let (count, counted) = self.count_query(*bunch, cut_point.is_some(), reason);
-                self.on_wrist_answer(obs, *cut_point, reason, (count, counted), workspace);
-            }
-            _ if self.awaiting.is_none() => {
-                *perception = Some(self.wrist_request(target.bunch));
-                self.awaiting = Some(Pending::Wrist(target.bunch));
-            }
-            _ => {}
-        }
-    }
-
-    /// An answered wrist query on `bunch`, counted and recorded: the queries on the
-    /// target so far, all of them and those that count toward `max_queries`.
-    fn count_query(&mut self, bunch: BunchId, success: bool, reason: &str) -> (u32, u32) {
-        self.queries += 1;
-        if self.config.count_autonomous_query || self.mode() == Mode::Teleoperation {
-            self.counted_queries += 1;
-        }
-        let count = self.queries;
-        self.event(
-            EventKind::Query {
-                bunch,
-                count,
-                success,
-            },
-            reason,
-        );
-        (count, self.counted_queries)
-    }
-
-    /// Acts on a wrist answer: a reachable cut point → pre-grasp in A; none → T, or G
-    /// once `max_queries` counted queries have failed.
-    fn on_wrist_answer(
-        &mut self,
-        obs: &Observation,
-        cut_point: Option<Vector3<f64>>,
-        reason: &str,
-        (count, counted): (u32, u32),
-        workspace: &dyn Workspace,
-    ) {
-        match cut_point {
-            Some(cut) if !self.check_reach(obs, cut, false, workspace) => {}
-            Some(cut) => {
-                self.cut_point = Some(cut);
-                self.gaze = Some(cut);
-                let pre = self.harvest_pose(cut, self.config.pregrasp_distance_m);
-                self.move_to(&obs.x_be, pre);
-                let found = "the wrist camera found the cut point";
-                self.enter(Phase::PreGrasp, found, found);
-            }
-            None if counted >= self.config.max_queries => {
-                self.say(
-                    "I cannot find the cut point. Please guide my hand to it.",
-                    reason,
-                );
-                let failed = format!("{count} queries failed");
-                self.enter(Phase::HandGuide, &failed, &failed);
-                self.last_contact_s = None;
-            }
-            None => {
-                if self.mode() != Mode::Teleoperation {
-                    self.say(
-                        "I cannot see the cut point. Please move my camera and press the button.",
-                        reason,
-                    );
-                    self.begin_teleoperation(obs);
-                }
-                self.enter(
-                    Phase::Teleoperate,
-                    &format!("wrist query {count} failed: {reason}"),
-                    &format!("wrist query {count} failed"),
-                );
-            }
-        }
-    }
-
-    /// The wrist request on `bunch`, with the cut points known to be wrong.
-    fn wrist_request(&self, bunch: BunchId) -> PerceptionRequest {
-        PerceptionRequest::Wrist(WristRequest {
-            bunch,
-            missed_b: self.missed_b.clone(),
-            missed_radius_m: self.config.missed_radius_m,
-        })
+        let wrist = WristQuery {
+            mode: Mode::Autonomous,
+            obs,
+            workspace,
+        };
+        self.wrist_query(&mut q.awaiting, &wrist, perception);
     }
 
     /// Teleoperate: each button press is a new wrist query; no press for
     /// `teleop_timeout_s` gives the bunch up.
     pub(super) fn teleoperate(
         &mut self,
+        t: &mut Teleoperating,
         obs: &Observation,
         perception: &mut Option<PerceptionRequest>,
         workspace: &dyn Workspace,
     ) {
-        if obs.button && self.awaiting.is_none() {
-            if let Some(t) = self.target {
-                *perception = Some(self.wrist_request(t.bunch));
-                self.awaiting = Some(Pending::Wrist(t.bunch));
-                self.since_s = self.now;
+        if obs.button && t.awaiting.is_none() {
+            if let Some(bunch) = self.target.as_ref().map(|t| t.detection.bunch) {
+                *perception = Some(self.wrist_request(bunch));
+                t.awaiting = Some(bunch);
+                t.since_s = self.now;
             }
-        } else if self.awaiting.is_some() {
-            self.query_wrist(obs, perception, workspace);
-        } else if self.now - self.since_s > self.config.teleop_timeout_s {
+        } else if t.awaiting.is_some() {
+            let wrist = WristQuery {
+                mode: Mode::Teleoperation,
+                obs,
+                workspace,
+            };
+            self.wrist_query(&mut t.awaiting, &wrist, perception);
+        } else if self.now - t.since_s > self.config.teleop_timeout_s {
             self.say(
                 "Nobody answered; I leave this bunch.",
                 "teleoperation timed out",
@@ -137,10 +61,134 @@ impl Supervisor {
         }
     }
 
-    /// A teleoperation episode starts here: the tool stays where it is until the
-    /// operator's hand moves from where it is now.
-    pub(super) fn begin_teleoperation(&mut self, obs: &Observation) {
-        self.anchor = obs.x_be.translation.vector;
-        self.offset_origin = obs.operator_offset.unwrap_or_else(Vector3::zeros);
+    /// A wrist query on the target: the request sent when none is out (`awaiting`),
+    /// the answer to the one out acted on.
+    fn wrist_query(
+        &mut self,
+        awaiting: &mut Option<BunchId>,
+        wrist: &WristQuery,
+        perception: &mut Option<PerceptionRequest>,
+    ) {
+        let Some(target) = self.target.as_ref().map(|t| t.detection.bunch) else {
+            return;
+        };
+        match &wrist.obs.perception {
+            Some(PerceptionAnswer::Wrist {
+                bunch,
+                cut_point,
+                reason,
+            }) if *awaiting == Some(*bunch) => {
+                *awaiting = None;
+                let counts = self.count_query(*bunch, cut_point.is_some(), reason, wrist.mode);
+                self.on_wrist_answer(wrist, *cut_point, reason, counts);
+            }
+            _ if awaiting.is_none() => {
+                *perception = Some(self.wrist_request(target));
+                *awaiting = Some(target);
+            }
+            _ => {}
+        }
     }
+
+    /// An answered wrist query on `bunch` in `mode`, counted and recorded: the queries
+    /// on the target so far, all of them and those that count toward `max_queries`.
+    fn count_query(
+        &mut self,
+        bunch: BunchId,
+        success: bool,
+        reason: &str,
+        mode: Mode,
+    ) -> (u32, u32) {
+        let count_autonomous = self.config.count_autonomous_query;
+        let Some(target) = self.target.as_mut() else {
+            return (0, 0);
+        };
+        target.queries += 1;
+        if count_autonomous || mode == Mode::Teleoperation {
+            target.counted_queries += 1;
+        }
+        let (count, counted) = (target.queries, target.counted_queries);
+        self.event(
+            EventKind::Query {
+                bunch,
+                count,
+                success,
+            },
+            reason,
+        );
+        (count, counted)
+    }
+
+    /// Acts on a wrist answer: a reachable cut point → pre-grasp in A; none → T, or G
+    /// once `max_queries` counted queries have failed.
+    fn on_wrist_answer(
+        &mut self,
+        wrist: &WristQuery,
+        cut_point: Option<Vector3<f64>>,
+        reason: &str,
+        (count, counted): (u32, u32),
+    ) {
+        let obs = wrist.obs;
+        match cut_point {
+            Some(cut) if !self.check_reach(obs, cut, false, wrist.workspace) => {}
+            Some(cut) => {
+                if let Some(target) = self.target.as_mut() {
+                    target.cut_point = Some(cut);
+                }
+                self.gaze = Some(cut);
+                let pre = self.harvest_pose(cut, self.config.pregrasp_distance_m);
+                let motion = self.move_to(&obs.x_be, pre);
+                let found = "the wrist camera found the cut point";
+                self.enter(State::PreGrasp(motion), found, found);
+            }
+            None if counted >= self.config.max_queries => {
+                self.say(
+                    "I cannot find the cut point. Please guide my hand to it.",
+                    reason,
+                );
+                let failed = format!("{count} queries failed");
+                let guiding = Guiding {
+                    since_s: self.now,
+                    last_contact_s: None,
+                    stall: None,
+                };
+                self.enter(State::HandGuide(guiding), &failed, &failed);
+            }
+            // Already in T: the episode goes on, waiting for the next press.
+            None if wrist.mode == Mode::Teleoperation => {}
+            None => {
+                self.say(
+                    "I cannot see the cut point. Please move my camera and press the button.",
+                    reason,
+                );
+                let teleoperating = Teleoperating::begin(obs, self.now);
+                self.enter(
+                    State::Teleoperate(teleoperating),
+                    &format!("wrist query {count} failed: {reason}"),
+                    &format!("wrist query {count} failed"),
+                );
+            }
+        }
+    }
+
+    /// The wrist request on `bunch`, with the cut points known to be wrong.
+    fn wrist_request(&self, bunch: BunchId) -> PerceptionRequest {
+        PerceptionRequest::Wrist(WristRequest {
+            bunch,
+            missed_b: self
+                .target
+                .as_ref()
+                .map(|t| t.missed_b.clone())
+                .unwrap_or_default(),
+            missed_radius_m: self.config.missed_radius_m,
+        })
+    }
+}
+
+/// What a wrist answer is acted on with: the mode it came in, the tick's observation,
+/// the arm's workspace.
+struct WristQuery<'a> {
+    mode: Mode,
+    obs: &'a Observation,
+    workspace: &'a dyn Workspace,
 }

@@ -3,30 +3,49 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::{Observation, Pending, Phase, Supervisor};
+use super::machine::Machine;
+use super::state::{Guiding, Releasing, State, Teleoperating, ToolWait};
+use super::Observation;
 use crate::messages::{EventKind, ToolCommand, ToolFeedback};
 
-impl Supervisor {
+impl Machine {
     /// Close gripper: command it (once); holding → scissors, nothing → ask for help.
-    pub(super) fn close_gripper(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
+    pub(super) fn close_gripper(
+        &mut self,
+        w: &mut ToolWait,
+        obs: &Observation,
+        tool: &mut Option<ToolCommand>,
+    ) {
         let result = match obs.tool {
             Some(ToolFeedback::Gripper(ok)) => Some(ok),
             _ => None,
         };
         let miss = "the gripper closed on nothing";
-        if self.tool_done(obs, ToolCommand::CloseGripper, result, miss, tool) {
-            self.set_phase(Phase::CloseScissors, "the gripper holds the bunch");
+        if self.tool_done(w, obs, ToolCommand::CloseGripper, result, miss, tool) {
+            let scissors = ToolWait {
+                motion: w.motion,
+                sent: false,
+            };
+            self.set_phase(
+                State::CloseScissors(scissors),
+                "the gripper holds the bunch",
+            );
         }
     }
 
     /// Close scissors: command them (once); cut → lift, nothing → ask for help.
-    pub(super) fn close_scissors(&mut self, obs: &Observation, tool: &mut Option<ToolCommand>) {
+    pub(super) fn close_scissors(
+        &mut self,
+        w: &mut ToolWait,
+        obs: &Observation,
+        tool: &mut Option<ToolCommand>,
+    ) {
         let result = match obs.tool {
             Some(ToolFeedback::Scissors(ok)) => Some(ok),
             _ => None,
         };
         let miss = "the scissors cut nothing";
-        if self.tool_done(obs, ToolCommand::CloseScissors, result, miss, tool) {
+        if self.tool_done(w, obs, ToolCommand::CloseScissors, result, miss, tool) {
             let lift_m = self.config.lift_m;
             let lift = Isometry3::from_parts(
                 Translation3::from(
@@ -36,8 +55,8 @@ impl Supervisor {
                 ),
                 obs.x_be.rotation,
             );
-            self.move_to(&obs.x_be, lift);
-            self.set_phase(Phase::Lift, "the peduncle is cut");
+            let motion = self.move_to(&obs.x_be, lift);
+            self.set_phase(State::Lift(motion), "the peduncle is cut");
         }
     }
 
@@ -45,6 +64,7 @@ impl Supervisor {
     /// failure opens the gripper and asks the operator for help (`miss_reason`).
     fn tool_done(
         &mut self,
+        w: &mut ToolWait,
         obs: &Observation,
         command: ToolCommand,
         result: Option<bool>,
@@ -52,26 +72,22 @@ impl Supervisor {
         tool: &mut Option<ToolCommand>,
     ) -> bool {
         match result {
-            Some(true) => {
-                self.awaiting = None;
-                true
-            }
+            Some(true) => true,
             Some(false) => {
-                self.awaiting = None;
                 *tool = Some(ToolCommand::OpenGripper);
-                if command == ToolCommand::CloseGripper {
+                if let (ToolCommand::CloseGripper, Some(target)) = (command, self.target.as_mut()) {
                     // Nothing between the jaws: the camera took something else for the
                     // peduncle there. (Scissors that miss a held stem say nothing of it.)
-                    self.missed_b.extend(self.cut_point);
+                    target.missed_b.extend(target.cut_point);
                 }
                 self.miss(obs, miss_reason);
                 false
             }
             None => {
                 // Sent once: the answer to this command is what is pending.
-                if self.awaiting != Some(Pending::Tool(command)) {
+                if !w.sent {
                     *tool = Some(command);
-                    self.awaiting = Some(Pending::Tool(command));
+                    w.sent = true;
                 }
                 false
             }
@@ -80,26 +96,38 @@ impl Supervisor {
 
     /// A grasp or cut that missed: the estimate was wrong; ask the operator.
     fn miss(&mut self, obs: &Observation, reason: &str) {
-        self.tool_misses += 1;
-        if self.tool_misses >= self.config.max_tool_misses {
-            let misses = self.tool_misses;
+        let (misses, counted_queries) = match self.target.as_mut() {
+            Some(target) => {
+                target.tool_misses += 1;
+                (target.tool_misses, target.counted_queries)
+            }
+            None => (0, 0),
+        };
+        if misses >= self.config.max_tool_misses {
             self.say("I cannot harvest this bunch; I leave it.", reason);
             self.give_up(&obs.x_be, &format!("{reason}, {misses} times"));
             return;
         }
         self.say("I missed the peduncle. Please help me.", reason);
-        self.begin_teleoperation(obs);
-        self.cut_point = None;
-        if self.counted_queries >= self.config.max_queries {
-            self.enter(Phase::HandGuide, reason, reason);
+        if let Some(target) = self.target.as_mut() {
+            target.cut_point = None;
+        }
+        if counted_queries >= self.config.max_queries {
+            let guiding = Guiding {
+                since_s: self.now,
+                last_contact_s: self.stalled_contact_s,
+                stall: None,
+            };
+            self.enter(State::HandGuide(guiding), reason, reason);
         } else {
-            self.enter(Phase::Teleoperate, reason, reason);
+            let teleoperating = Teleoperating::begin(obs, self.now);
+            self.enter(State::Teleoperate(teleoperating), reason, reason);
         }
     }
 
     /// Release: the open gripper waits `open_gripper_wait_s` over the container.
-    pub(super) fn release(&mut self, obs: &Observation) {
-        if self.now - self.since_s >= self.config.open_gripper_wait_s {
+    pub(super) fn release(&mut self, r: &mut Releasing, obs: &Observation) {
+        if self.now - r.since_s >= self.config.open_gripper_wait_s {
             self.released(obs);
         }
     }
@@ -107,12 +135,15 @@ impl Supervisor {
     /// Released over the container: the bunch counts as harvested; back home.
     fn released(&mut self, obs: &Observation) {
         if let Some(t) = self.target.take() {
-            self.done_bunches.push(t.bunch);
-            self.event(EventKind::Harvested(t.bunch), "released over the container");
+            self.done_bunches.push(t.detection.bunch);
+            self.event(
+                EventKind::Harvested(t.detection.bunch),
+                "released over the container",
+            );
         }
         self.gaze = None;
         let home = self.home.unwrap_or(obs.x_be);
-        self.move_to(&obs.x_be, home);
-        self.set_phase(Phase::Retreat, "released over the container");
+        let motion = self.move_to(&obs.x_be, home);
+        self.set_phase(State::Retreat(motion), "released over the container");
     }
 }
