@@ -1,9 +1,11 @@
 //! The on-board side of one control tick, behind one type boundary.
 //!
 //! [`OnBoard::step`] takes the tick's [`Sensors`] — what the robot's own sensors
-//! report — and nothing else, and returns what the robot does: a joint-velocity
-//! command, a tool command, a perception request, and its telemetry. Inside, in the
-//! paper's order:
+//! report — and nothing else, and returns an [`OnBoardOutput`]: the
+//! [`OnBoardCommand`] the robot acts on (joint velocities of the arm and the head, a
+//! tool command, a perception request, the gaze point) and the [`OnBoardTelemetry`]
+//! that tells about the tick (mode, phase, events, level 2's references, estimates).
+//! Inside, in the paper's order:
 //!
 //! ```text
 //! Sensors ─► FK at the encoders ─► F/T compensation (h at E, in B)

@@ -192,3 +192,69 @@ fn bad_mounting_names_the_frame() {
     .expect("refused");
     assert!(e.to_string().contains("no_such_sensor"), "{e}");
 }
+
+/// The output's two halves: the command holds what the robot acts on, the telemetry
+/// what level 2 was asked to do. In A the telemetry carries the tracked TCP pose and
+/// no teleoperation position; once a failed wrist query hands over to T, the other way
+/// round, the operator's position starting where the tool is. A robot without a head
+/// has no gaze point and no head command.
+#[test]
+fn the_telemetry_names_level_twos_reference_in_each_mode() {
+    let mut robot = onboard();
+    let model = robot.model().clone();
+    let mut q = ready_pose();
+    let first = robot.step(&sensors(&model, &q, 0.0)).unwrap();
+    // Detect holds the measured pose.
+    assert_eq!(first.telemetry.reference_b, Some(first.telemetry.x_be));
+    assert_eq!(first.telemetry.teleop_position_b, None);
+    assert_eq!(first.command.perception, Some(PerceptionRequest::Head));
+    assert_eq!(
+        (first.command.gaze_b, first.command.head_qdot.len()),
+        (None, 0)
+    );
+    let kin = Kinematics::new(&model, &q).unwrap();
+    let bunch = kin.x_be().translation.vector + Vector3::new(0.2, 0.0, -0.05);
+    let mut s = sensors(&model, &q, 0.01);
+    s.perception = Some(PerceptionAnswer::Head(vec![Detection {
+        bunch: BunchId(3),
+        position: bunch,
+    }]));
+    robot.step(&s).unwrap();
+    // On to the view pose with the arm following its command exactly, until the wrist
+    // camera is asked.
+    let mut tick = 2;
+    let asked = loop {
+        let out = robot
+            .step(&sensors(&model, &q, tick as f64 * 0.01))
+            .unwrap();
+        assert_eq!(out.telemetry.mode, Mode::Autonomous, "tick {tick}");
+        assert!(out.telemetry.reference_b.is_some() && out.telemetry.teleop_position_b.is_none());
+        q += &out.command.qdot * 0.01;
+        tick += 1;
+        if let Some(PerceptionRequest::Wrist(request)) = out.command.perception {
+            break request;
+        }
+        assert!(
+            tick < 3000,
+            "no wrist query by {tick}: {:?}",
+            out.telemetry.phase
+        );
+    };
+    assert_eq!(asked.bunch, BunchId(3));
+    let mut s = sensors(&model, &q, tick as f64 * 0.01);
+    s.perception = Some(PerceptionAnswer::Wrist {
+        bunch: BunchId(3),
+        cut_point: None,
+        reason: "occluded".into(),
+    });
+    let handed_over = robot.step(&s).unwrap().telemetry;
+    assert_eq!(
+        (handed_over.mode, handed_over.phase),
+        (Mode::Teleoperation, Phase::Teleoperate)
+    );
+    assert_eq!(handed_over.reference_b, None);
+    assert_eq!(
+        handed_over.teleop_position_b,
+        Some(handed_over.x_be.translation.vector)
+    );
+}

@@ -126,49 +126,48 @@ impl Machine {
         wrist: &WristQuery,
         cut_point: Option<Vector3<f64>>,
         reason: &str,
-        (count, counted): (u32, u32),
+        counts: (u32, u32),
     ) {
-        let obs = wrist.obs;
         match cut_point {
-            Some(cut) if !self.check_reach(obs, cut, false, wrist.workspace) => {}
+            Some(cut) if !self.check_reach(wrist.obs, cut, false, wrist.workspace) => {}
             Some(cut) => {
                 if let Some(target) = self.target.as_mut() {
                     target.cut_point = Some(cut);
                 }
                 self.gaze = Some(cut);
                 let pre = self.harvest_pose(cut, self.config.pregrasp_distance_m);
-                let motion = self.move_to(&obs.x_be, pre);
+                let motion = self.move_to(&wrist.obs.x_be, pre);
                 let found = "the wrist camera found the cut point";
                 self.enter(State::PreGrasp(motion), found, found);
             }
-            None if counted >= self.config.max_queries => {
-                self.say(
-                    "I cannot find the cut point. Please guide my hand to it.",
-                    reason,
-                );
-                let failed = format!("{count} queries failed");
-                let guiding = Guiding {
-                    since_s: self.now,
-                    last_contact_s: None,
-                    stall: None,
-                };
-                self.enter(State::HandGuide(guiding), &failed, &failed);
-            }
-            // Already in T: the episode goes on, waiting for the next press.
-            None if wrist.mode == Mode::Teleoperation => {}
-            None => {
-                self.say(
-                    "I cannot see the cut point. Please move my camera and press the button.",
-                    reason,
-                );
-                let teleoperating = Teleoperating::begin(obs, self.now);
-                self.enter(
-                    State::Teleoperate(teleoperating),
-                    &format!("wrist query {count} failed: {reason}"),
-                    &format!("wrist query {count} failed"),
-                );
-            }
+            None => self.ask_for_help(wrist, reason, counts),
         }
+    }
+
+    /// No cut point: the operator is asked to move the camera (T), or to guide the
+    /// hand (G) once `max_queries` counted queries have failed.
+    fn ask_for_help(&mut self, wrist: &WristQuery, reason: &str, (count, counted): (u32, u32)) {
+        if counted >= self.config.max_queries {
+            self.say(
+                "I cannot find the cut point. Please guide my hand to it.",
+                reason,
+            );
+            let failed = format!("{count} queries failed");
+            let guiding = Guiding::begin(self.now, None);
+            self.enter(State::HandGuide(guiding), &failed, &failed);
+        } else if wrist.mode != Mode::Teleoperation {
+            self.say(
+                "I cannot see the cut point. Please move my camera and press the button.",
+                reason,
+            );
+            let teleoperating = Teleoperating::begin(wrist.obs, self.now);
+            self.enter(
+                State::Teleoperate(teleoperating),
+                &format!("wrist query {count} failed: {reason}"),
+                &format!("wrist query {count} failed"),
+            );
+        }
+        // Already in T: the episode goes on, waiting for the next press.
     }
 
     /// The wrist request on `bunch`, with the cut points known to be wrong.

@@ -149,6 +149,18 @@ pub(super) struct Guiding {
     pub(super) stall: Option<StallWindow>,
 }
 
+impl Guiding {
+    /// Hand-guiding entered at `now_s`, with the last contact known then (none: no
+    /// contact yet).
+    pub(super) fn begin(now_s: f64, last_contact_s: Option<f64>) -> Self {
+        Self {
+            since_s: now_s,
+            last_contact_s,
+            stall: None,
+        }
+    }
+}
+
 /// A hand-guiding contact since the tool last moved: when it began, where the TCP was,
 /// and the force felt.
 #[derive(Debug, Clone, Copy, PartialEq)]

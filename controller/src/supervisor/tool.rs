@@ -113,11 +113,7 @@ impl Machine {
             target.cut_point = None;
         }
         if counted_queries >= self.config.max_queries {
-            let guiding = Guiding {
-                since_s: self.now,
-                last_contact_s: self.stalled_contact_s,
-                stall: None,
-            };
+            let guiding = Guiding::begin(self.now, self.stalled_contact_s);
             self.enter(State::HandGuide(guiding), reason, reason);
         } else {
             let teleoperating = Teleoperating::begin(obs, self.now);
