@@ -10,9 +10,9 @@
 //! (the TCP in W) to the on-board telemetry.
 
 use nalgebra::Vector3;
+use vinebench_controller::messages::Phase;
 use vinebench_controller::model::RobotModel;
 use vinebench_controller::onboard::{Mounting, OnBoard};
-use vinebench_controller::supervisor::Phase;
 use vinebench_sim::operator::GRAVITY;
 use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;

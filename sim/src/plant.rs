@@ -10,10 +10,9 @@
 use std::time::Instant;
 
 use nalgebra::{DVector, Isometry3, Point3, UnitQuaternion, Vector3};
-use vinebench_controller::onboard::Sensors;
-use vinebench_controller::supervisor::{
-    BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, ToolCommand, ToolFeedback,
-    WristRequest,
+use vinebench_controller::messages::{
+    BunchId, Detection, Mode, PerceptionAnswer, PerceptionRequest, Sensors, ToolCommand,
+    ToolFeedback, WristRequest,
 };
 
 use crate::error::SimError;

@@ -16,8 +16,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
+use vinebench_controller::messages::{BunchId, Mode};
 use vinebench_controller::params::{Checker, ParamError};
-use vinebench_controller::supervisor::{BunchId, Mode};
 
 use super::arm::HumanArm;
 use super::body::BodyMismatch;
