@@ -63,9 +63,11 @@ pub(super) struct Machine {
     pub(super) gaze: Option<Vector3<f64>>,
     /// The TCP pose at the first tick: where the arm retreats between bunches.
     pub(super) home: Option<Isometry3<f64>>,
-    /// The last contact of a hand-guiding left on a stall, s: a hand-guiding entered
-    /// after a missed grasp or cut starts from it (the contact time has always outlived
-    /// its phase on that path; every other entry starts without a contact).
+    /// The last contact of a hand-guiding that was given up on a stall, s (none after
+    /// any other end of a hand-guiding). A hand-guiding entered after a missed grasp or
+    /// cut starts from it, as this machine always has: if that stall is `release_s` or
+    /// more ago, the new hand-guiding ends at its first quiet tick, as a release. Every
+    /// other entry starts without a contact.
     pub(super) stalled_contact_s: Option<f64>,
     /// The time and TCP pose of the last tick (s; B).
     pub(super) now: f64,
