@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::ft::external_wrench_at_tcp;
-use crate::head::{HeadConfig, HeadController};
+use crate::head::{HeadConfig, HeadController, HeadOutput};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
 use crate::kinematics::Kinematics;
 use crate::messages::{Mode, ToolFeedback};
@@ -34,9 +34,9 @@ use crate::operator_pose::OperatorPose;
 use crate::params::{Checker, ParamError};
 use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
-use crate::supervisor::{Command, Observation, Supervisor, SupervisorConfig, Workspace};
+use crate::supervisor::{Command, Decision, Observation, Supervisor, SupervisorConfig, Workspace};
 use crate::teleop_pose::{PoseCommand, PoseInputs, TeleopPose};
-use crate::tick::{ArmController, ControllerConfig, ModeCommand};
+use crate::tick::{ArmController, ControllerConfig, ModeCommand, TickOutput};
 
 /// The on-board IMU arm estimator's parameters (the scenario file's `[estimator]`):
 /// what the robot assumes about the operator's arm.
@@ -132,6 +132,15 @@ impl Workspace for ArmWorkspace<'_> {
             crate::kinematics::reaches(self.model, pose, &start, self.tolerance).unwrap_or(false)
         })
     }
+}
+
+/// What a tick estimated besides the supervisor's decision (for its telemetry).
+struct Estimates {
+    x_be: Isometry3<f64>,
+    wrench: Wrench,
+    operator_offset: Option<Vector3<f64>>,
+    pose_command: PoseCommand,
+    robot_swivel_rad: Option<f64>,
 }
 
 /// The robot's on-board stack for one arm.
@@ -309,42 +318,61 @@ impl OnBoard {
             supervisor_s: (decided - estimated).as_secs_f64(),
             controller_s: decided.elapsed().as_secs_f64(),
         };
+        let estimates = Estimates {
+            x_be,
+            wrench,
+            operator_offset,
+            pose_command,
+            robot_swivel_rad,
+        };
+        Ok(self.output(decision, estimates, out, head))
+    }
+
+    /// The tick's output: what the robot acts on (the HQPs' joint velocities and the
+    /// decision's requests) and what it tells (the decision's details, the estimates,
+    /// whether every HQP solved).
+    fn output(
+        &self,
+        decision: Decision,
+        estimates: Estimates,
+        arm: TickOutput,
+        head: Option<HeadOutput>,
+    ) -> OnBoardOutput {
         let (head_qdot, gaze_error_rad, head_ok) = match head {
             Some(h) => (h.qdot, h.gaze_error_rad, h.hqp_ok),
             None => (DVector::zeros(0), None, true),
+        };
+        let (reference_b, teleop_position_b) = match &decision.command {
+            Command::Track(reference) => (Some(reference.pose), None),
+            Command::Teleop { input, .. } => (None, Some(input.position)),
+            Command::HandGuide => (None, None),
         };
         let telemetry = OnBoardTelemetry {
             mode: decision.mode,
             phase: decision.phase,
             target: self.supervisor.target_bunch(),
             events: decision.events,
-            reference_b: match &decision.command {
-                Command::Track(reference) => Some(reference.pose),
-                _ => None,
-            },
-            teleop_position_b: match &decision.command {
-                Command::Teleop { input, .. } => Some(input.position),
-                _ => None,
-            },
-            orientation_reference_b: pose_command.orientation,
-            swivel_reference_rad: pose_command.swivel_rad,
-            robot_swivel_rad,
-            x_be,
-            tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
-            wrench,
-            operator_offset,
+            reference_b,
+            teleop_position_b,
+            orientation_reference_b: estimates.pose_command.orientation,
+            swivel_reference_rad: estimates.pose_command.swivel_rad,
+            robot_swivel_rad: estimates.robot_swivel_rad,
+            x_be: estimates.x_be,
+            tcp_twist: Twist::from(arm.kinematics.j_be() * &arm.solution.qdot),
+            wrench: estimates.wrench,
+            operator_offset: estimates.operator_offset,
             held_payload: self.payload_id.payload(),
             gaze_error_rad,
-            hqp_ok: out.solution.ok() && head_ok,
+            hqp_ok: arm.solution.ok() && head_ok,
         };
         let command = OnBoardCommand {
-            qdot: out.solution.qdot,
+            qdot: arm.solution.qdot,
             head_qdot,
             tool: decision.tool,
             perception: decision.perception,
             gaze_b: decision.gaze,
         };
-        Ok(OnBoardOutput { command, telemetry })
+        OnBoardOutput { command, telemetry }
     }
 
     /// The orientation and swivel references in T (none in A and G, or when
@@ -434,7 +462,7 @@ impl OnBoard {
         command: &Command,
         wrench: &Wrench,
         pose: PoseCommand,
-    ) -> Result<crate::tick::TickOutput> {
+    ) -> Result<TickOutput> {
         let mode = match command {
             Command::Track(reference) => ModeCommand::Autonomous { reference, wrench },
             Command::Teleop { input, look_at } => ModeCommand::Teleoperation {
