@@ -122,7 +122,7 @@ impl ClosedLoop {
             head_qdot: &command.head_qdot,
             tool: command.tool,
             perception: command.perception,
-            mode: telemetry.mode,
+            mode: telemetry.mode(),
             target: telemetry.target,
         });
         let x_wb = *self.plant.x_wb();
@@ -135,7 +135,7 @@ impl ClosedLoop {
         Ok(TickRecord {
             force_limited: self.plant.force_limited_steps() > force_limited_before,
             time_s: sensors.time_s,
-            mode: telemetry.mode,
+            mode: telemetry.mode(),
             phase: telemetry.phase,
             q: sensors.q,
             qdot: command.qdot,

@@ -80,9 +80,8 @@ pub struct OnBoardCommand {
 /// how the controller fared. Nothing here moves the robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OnBoardTelemetry {
-    /// The control mode after this tick's decision.
-    pub mode: Mode,
-    /// The harvest phase after this tick's decision.
+    /// The harvest phase after this tick's decision (the control mode is the phase's:
+    /// [`OnBoardTelemetry::mode`]).
     pub phase: Phase,
     /// The bunch being worked on, if any.
     pub target: Option<BunchId>,
@@ -119,6 +118,13 @@ pub struct OnBoardTelemetry {
     pub gaze_error_rad: Option<f64>,
     /// Whether every HQP level solved, the arm's and the head's.
     pub hqp_ok: bool,
+}
+
+impl OnBoardTelemetry {
+    /// The control mode after this tick's decision: the one its phase runs in.
+    pub fn mode(&self) -> Mode {
+        self.phase.mode()
+    }
 }
 
 /// The three control modes.

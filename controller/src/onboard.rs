@@ -299,8 +299,12 @@ impl OnBoard {
             .teleop_tasks()
             .swivel()
             .and_then(|task| task.angle(&self.model, &kinematics));
-        let pose_command =
-            self.pose_command(decision.mode, operator_reanchored, &x_be, robot_swivel_rad);
+        let pose_command = self.pose_command(
+            decision.mode(),
+            operator_reanchored,
+            &x_be,
+            robot_swivel_rad,
+        );
         let head = match (self.head.as_mut(), &head_pose) {
             (Some(h), Some(pose)) => Some(h.tick_at(pose, decision.gaze.as_ref())?),
             _ => None,
@@ -348,7 +352,6 @@ impl OnBoard {
             Command::HandGuide => (None, None),
         };
         let telemetry = OnBoardTelemetry {
-            mode: decision.mode,
             phase: decision.phase,
             target: self.supervisor.target_bunch(),
             events: decision.events,

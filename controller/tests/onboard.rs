@@ -93,7 +93,7 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
             "tick {tick}: compensated wrench {:?}",
             out.telemetry.wrench
         );
-        assert_eq!(out.telemetry.mode, Mode::Autonomous);
+        assert_eq!(out.telemetry.mode(), Mode::Autonomous);
         // The head camera is asked once, on the first tick, and nothing moves without
         // an answer.
         let asked_head = out.command.perception == Some(PerceptionRequest::Head);
@@ -227,7 +227,7 @@ fn the_telemetry_names_level_twos_reference_in_each_mode() {
         let out = robot
             .step(&sensors(&model, &q, tick as f64 * 0.01))
             .unwrap();
-        assert_eq!(out.telemetry.mode, Mode::Autonomous, "tick {tick}");
+        assert_eq!(out.telemetry.mode(), Mode::Autonomous, "tick {tick}");
         assert!(out.telemetry.reference_b.is_some() && out.telemetry.teleop_position_b.is_none());
         q += &out.command.qdot * 0.01;
         tick += 1;
@@ -249,7 +249,7 @@ fn the_telemetry_names_level_twos_reference_in_each_mode() {
     });
     let handed_over = robot.step(&s).unwrap().telemetry;
     assert_eq!(
-        (handed_over.mode, handed_over.phase),
+        (handed_over.mode(), handed_over.phase),
         (Mode::Teleoperation, Phase::Teleoperate)
     );
     assert_eq!(handed_over.reference_b, None);

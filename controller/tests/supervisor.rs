@@ -111,8 +111,8 @@ fn run(world: &mut World, config: SupervisorConfig, seconds: f64) -> Trace {
             head: None,
         };
         let d = sup.step_in(&obs, &ReachUpTo(world.reach_x_m));
-        if trace.modes.last() != Some(&d.mode) {
-            trace.modes.push(d.mode);
+        if trace.modes.last() != Some(&d.mode()) {
+            trace.modes.push(d.mode());
         }
         trace.events.extend(d.events.iter().cloned());
         for e in &d.events {

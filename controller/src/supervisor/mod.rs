@@ -129,9 +129,7 @@ pub enum Command {
 /// The supervisor's answer for one tick.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decision {
-    /// Current mode.
-    pub mode: Mode,
-    /// Current phase.
+    /// Current phase (its mode: [`Decision::mode`]).
     pub phase: Phase,
     /// What level 2 does.
     pub command: Command,
@@ -144,6 +142,13 @@ pub struct Decision {
     pub gaze: Option<Vector3<f64>>,
     /// What happened this tick.
     pub events: Vec<Event>,
+}
+
+impl Decision {
+    /// Current mode: the phase's.
+    pub fn mode(&self) -> Mode {
+        self.phase.mode()
+    }
 }
 
 /// The state machine: its state and what the states share.
@@ -224,7 +229,6 @@ impl Supervisor {
             tool = Some(ToolCommand::OpenGripper);
         }
         Decision {
-            mode: self.mode(),
             phase: self.phase(),
             command: self.command(obs),
             tool,
