@@ -81,6 +81,11 @@ pub enum Command {
         #[arg(value_name = "ESTIMATE.csv")]
         estimate: PathBuf,
     },
+    /// Check a robot profile as a scenario would load it: the chain, tool, F/T frame,
+    /// cameras, head and harvest axes in words, where bunches are reachable, and every
+    /// problem with its fix (exit status 1 when there are problems). `--new NAME
+    /// --urdf PATH` writes a starting profile instead.
+    Robot(RobotArgs),
     /// Print a shell completion script (e.g. `vinebench completions bash >
     /// ~/.local/share/bash-completion/completions/vinebench`).
     Completions {
@@ -109,6 +114,47 @@ pub struct RunArgs {
     /// missing.
     #[arg(long, value_name = "PATH")]
     pub csv: Option<PathBuf>,
+}
+
+/// `robot PROFILE [--out DIR] [grid]` or `robot --new NAME --urdf PATH [--out FILE]`.
+#[derive(Debug, Args)]
+pub struct RobotArgs {
+    /// The profile: a bundled name (vinebench_dual_arm, tiago_dual) or a profile file's
+    /// path, as a scenario's `robot` key takes it.
+    #[arg(
+        value_name = "PROFILE",
+        required_unless_present = "new",
+        conflicts_with = "new"
+    )]
+    pub profile: Option<String>,
+    /// The doctor: folder of the reachability map, <name>-reach.png, .svg and .csv
+    /// (created if missing). With --new: the profile file to write (default stdout).
+    #[arg(long, value_name = "DIR|FILE")]
+    pub out: Option<PathBuf>,
+    /// The map's grid of bunch cut points in the base frame, forward, m (default
+    /// 0.2:1.2:0.1; 0.05 for a finer map).
+    #[arg(long, value_name = "FROM:TO:STEP", conflicts_with = "new")]
+    pub x: Option<crate::robot_doctor::Steps>,
+    /// ... left, m (default -0.8:0.8:0.1).
+    #[arg(
+        long,
+        value_name = "FROM:TO:STEP",
+        conflicts_with = "new",
+        allow_hyphen_values = true
+    )]
+    pub y: Option<crate::robot_doctor::Steps>,
+    /// ... the heights, one panel each, m (default 0.8:1.6:0.2).
+    #[arg(long, value_name = "FROM:TO:STEP", conflicts_with = "new")]
+    pub z: Option<crate::robot_doctor::Steps>,
+    /// Write a commented starting profile called NAME, guessed from --urdf.
+    #[arg(long, value_name = "NAME", requires = "urdf")]
+    pub new: Option<String>,
+    /// With --new: the robot's URDF.
+    #[arg(long, value_name = "PATH", requires = "new")]
+    pub urdf: Option<PathBuf>,
+    /// With --new: overwrite an existing --out file.
+    #[arg(long, requires = "new")]
+    pub force: bool,
 }
 
 /// `campaign FILE [...]` or `campaign merge DIR... --out DIR`.

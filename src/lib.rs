@@ -24,6 +24,8 @@
 //! * [`progress`] — the run's progress on stderr (a bar on a terminal, lines in a log).
 //! * [`robot_profile`] — robot profiles (`assets/robots/*.toml`) and a scenario's
 //!   `robot` key.
+//! * [`robot_doctor`] — `vinebench robot`: the profile doctor, the reachability map
+//!   and the profile template.
 //! * [`defaults`] — the annotated default scenario (`vinebench defaults`).
 //! * [`imu_data`] — IMU sample and orientation files: `imu-replay`, `imu-synth`,
 //!   `imu-error`.
@@ -49,6 +51,7 @@ pub mod profile;
 pub mod progress;
 pub mod record;
 pub mod recorder;
+pub mod robot_doctor;
 pub mod robot_profile;
 pub mod rrd_read;
 pub mod scenario;
