@@ -93,7 +93,7 @@ fn names(e: &Examined, found: &mut Vec<Problem>) {
         if !e.tree.has_link(root) {
             found.push(Problem::new(
                 format!("tool_root_link `{root}` is not a link of the URDF"),
-                "name the first link of the hand or tool after the wrist (the F/T sensor's child), or remove the key for a robot without a tool",
+                "name the first link of the hand or tool after the wrist (held by a fixed joint to the F/T frame, with the hand's mass below it)",
             ));
         }
     }
@@ -183,14 +183,7 @@ fn tool_mass(e: &Examined, found: &mut Vec<Problem>) {
     if !e.tree.has_link(root) {
         return;
     }
-    let mass_kg: f64 = e
-        .tree
-        .subtree(root)
-        .iter()
-        .filter_map(|l| e.tree.robot.links.iter().find(|k| k.name == *l))
-        .map(|l| l.inertial.mass.value)
-        .filter(|m| m.is_finite())
-        .sum();
+    let mass_kg = super::template::subtree_mass_kg(&e.tree, root);
     if mass_kg <= 0.0 {
         found.push(Problem::new(
             format!("the tool (the subtree of `{root}`, {} links) has no mass", e.tree.subtree(root).len()),

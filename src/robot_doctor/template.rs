@@ -5,10 +5,11 @@
 //!   joints, cut before the hand (the first link after three movable joints whose
 //!   subtree branches into several short movable chains: fingers); a right arm wins a
 //!   tie;
-//! * the tool: the first link fixed below the chain's last link (its subtree is the
-//!   hand), the F/T frame the link it is fixed to;
-//! * the TCP: a frame rigid with the tool whose name says so (tcp, grasp, tool0,
-//!   end_effector…), else the tool's root;
+//! * the TCP: a frame rigid with the chain's last link whose name says so (tcp, grasp,
+//!   tool0, end_effector…), else the tool's root;
+//! * the tool: the one link fixed below the chain's last link whose subtree has mass
+//!   (the hand); when there are several (fingers fixed straight to the wrist) or none,
+//!   the one that carries the TCP; the F/T frame is the link it is fixed to;
 //! * the cameras: the URDF's camera-like frames off the arm for the head (a fixed scene
 //!   camera is added on the root when there is none), a wrist camera added 10 cm
 //!   behind the TCP looking along the approach;
@@ -99,24 +100,45 @@ fn guess_chain<'a>(tree: &UrdfTree<'a>) -> Option<Guess<'a>> {
     let last = *movable_joints.last()?;
     let base = path.first()?.parent.link.as_str();
     let last_link = last.child.link.as_str();
-    // The tool: the first link fixed below the last chain link that carries others, or
-    // has mass (a flange with nothing on it is no tool).
-    let tool_root = tree
+    // The tool: the link fixed below the last chain link whose subtree has mass (the
+    // hand). Several such links (fingers fixed straight to the wrist) make no one
+    // subtree the whole hand: no tool is guessed.
+    let fixed_children: Vec<&'a str> = tree
         .children_of(last_link)
         .iter()
         .filter(|j| !movable(j))
         .map(|j| j.child.link.as_str())
-        .max_by_key(|l| tree.subtree(l).len());
+        .collect();
+    let with_mass: Vec<&'a str> = fixed_children
+        .iter()
+        .copied()
+        .filter(|l| subtree_mass_kg(tree, l) > 0.0)
+        .collect();
+    let rigid = tree.rigid_with(last_link);
+    let tip = TCP_WORDS
+        .iter()
+        .find_map(|w| rigid.iter().find(|l| l.to_lowercase().contains(w)).copied());
+    let tool_root = match with_mass.as_slice() {
+        [one] => Some(*one),
+        // Fingers fixed straight to the wrist: the child that carries the TCP, else
+        // the largest; the doctor then says what it lacks.
+        _ => fixed_children
+            .iter()
+            .copied()
+            .find(|l| tip.is_some_and(|t| tree.rigid_with(l).contains(&t)))
+            .or_else(|| {
+                fixed_children
+                    .iter()
+                    .copied()
+                    .max_by_key(|l| tree.subtree(l).len())
+            }),
+    };
     let ft_frame = tool_root.map_or(last_link, |root| {
         tree.joints_above(root)
             .last()
             .map_or(last_link, |j| j.parent.link.as_str())
     });
-    let rigid = tree.rigid_with(tool_root.unwrap_or(last_link));
-    let tip = TCP_WORDS
-        .iter()
-        .find_map(|w| rigid.iter().find(|l| l.to_lowercase().contains(w)).copied())
-        .unwrap_or(tool_root.unwrap_or(last_link));
+    let tip = tip.unwrap_or(tool_root.unwrap_or(last_link));
     Some(Guess {
         base,
         joints: movable_joints,
@@ -125,6 +147,16 @@ fn guess_chain<'a>(tree: &UrdfTree<'a>) -> Option<Guess<'a>> {
         ft_frame,
         tip,
     })
+}
+
+/// The summed mass of the links of the subtree rooted at `root`, kg.
+pub fn subtree_mass_kg(tree: &UrdfTree, root: &str) -> f64 {
+    tree.subtree_owned(root)
+        .iter()
+        .filter_map(|l| tree.robot.links.iter().find(|k| &k.name == l))
+        .map(|l| l.inertial.mass.value)
+        .filter(|m| m.is_finite())
+        .sum()
 }
 
 /// The path up to (not into) the hand: the first link after three movable joints from
@@ -260,10 +292,11 @@ fn write_profile(
         None => {
             let _ = writeln!(
                 w,
-                "# GUESS: no link hangs below `{}`: no tool. Name the hand's root link here.",
+                "# No link is fixed below `{}`: name the hand's root link (a link held by a fixed\n\
+                 # joint, with the hand's mass below it); every profile needs a tool.",
                 guess.last_link
             );
-            let _ = writeln!(w, "# tool_root_link = \"\"");
+            let _ = writeln!(w, "tool_root_link = \"\"");
         }
     }
     let _ = writeln!(
@@ -354,7 +387,7 @@ fn write_profile(
         "xyz = [{}, {}, {}]",
         wrist_xyz.x, wrist_xyz.y, wrist_xyz.z
     );
-    let _ = writeln!(w, "rpy = {:?}\n", rpy(a.cross(&-u), -u, a));
+    let _ = writeln!(w, "rpy = {:?}\n", rpy((-u).cross(&a), -u, a));
     let root = tree
         .roots()
         .first()

@@ -114,6 +114,14 @@ impl<'a> UrdfTree<'a> {
         links
     }
 
+    /// [`Self::subtree`] for a root name not borrowed from the URDF.
+    pub fn subtree_owned(&self, root: &str) -> Vec<&'a str> {
+        match self.robot.links.iter().find(|l| l.name == root) {
+            Some(l) => self.subtree(l.name.as_str()),
+            None => Vec::new(),
+        }
+    }
+
     /// The movable joints of the subtree rooted at `root`.
     pub fn movable_below(&self, root: &'a str) -> usize {
         self.subtree(root)
