@@ -157,6 +157,31 @@ pub struct RobotArgs {
     pub force: bool,
 }
 
+impl RobotArgs {
+    /// What the arguments ask of [`crate::robot_doctor::run`].
+    pub fn command(&self) -> crate::robot_doctor::RobotCommand {
+        use crate::robot_doctor::{DoctorOptions, Grid, RobotCommand};
+        if let (Some(name), Some(urdf)) = (&self.new, &self.urdf) {
+            return RobotCommand::New {
+                name: name.clone(),
+                urdf: urdf.clone(),
+                out: self.out.clone(),
+                force: self.force,
+            };
+        }
+        let defaults = Grid::default();
+        RobotCommand::Doctor(DoctorOptions {
+            profile: self.profile.clone().unwrap_or_default(),
+            out: self.out.clone(),
+            grid: Grid {
+                x: self.x.unwrap_or(defaults.x),
+                y: self.y.unwrap_or(defaults.y),
+                z: self.z.unwrap_or(defaults.z),
+            },
+        })
+    }
+}
+
 /// `campaign FILE [...]` or `campaign merge DIR... --out DIR`.
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]

@@ -88,7 +88,7 @@ fn dispatch(command: Command) -> Result<ExitCode> {
         Command::ImuReplay(args) => imu_replay(&args),
         Command::ImuSynth(args) => imu_synth(&args),
         Command::ImuError { truth, estimate } => imu_error(&truth, &estimate),
-        Command::Robot(args) => Ok(vinebench::robot_doctor::run(&args)?),
+        Command::Robot(args) => Ok(vinebench::robot_doctor::run(&args.command())?),
         Command::Completions { shell } => {
             clap_complete::generate(
                 shell,

@@ -11,33 +11,8 @@ use vinebench_controller::model::{joint_limits, RobotModel};
 
 use super::describe::{approach_vs_tool, margin};
 use super::reach::ReachMap;
-use super::tree::movable;
+use super::tree::{camera_candidates, movable};
 use super::{Examined, Problem};
-
-/// Words in link names that mark a camera frame.
-const CAMERA_WORDS: [&str; 8] = [
-    "camera",
-    "optical",
-    "rgb",
-    "depth",
-    "xtion",
-    "realsense",
-    "kinect",
-    "cam_",
-];
-
-/// The URDF's links that look like camera frames.
-pub fn camera_candidates(robot: &urdf_rs::Robot) -> Vec<&str> {
-    robot
-        .links
-        .iter()
-        .map(|l| l.name.as_str())
-        .filter(|n| {
-            let n = n.to_lowercase();
-            CAMERA_WORDS.iter().any(|w| n.contains(w))
-        })
-        .collect()
-}
 
 /// Every problem found before the map: the profile against its URDF, the models, the
 /// simulator.
@@ -183,7 +158,7 @@ fn tool_mass(e: &Examined, found: &mut Vec<Problem>) {
     if !e.tree.has_link(root) {
         return;
     }
-    let mass_kg = super::template::subtree_mass_kg(&e.tree, root);
+    let mass_kg = super::tree::subtree_mass_kg(&e.tree, root);
     if mass_kg <= 0.0 {
         found.push(Problem::new(
             format!("the tool (the subtree of `{root}`, {} links) has no mass", e.tree.subtree(root).len()),

@@ -264,44 +264,40 @@ fn write_map(dir: &Path, name: &str, map: &ReachMap) -> Result<Vec<PathBuf>, Ben
     Ok(written)
 }
 
-/// `vinebench robot …`: the doctor (exit status 1 with problems) or, with `--new`, the
-/// template.
-pub fn run(args: &crate::cli::RobotArgs) -> Result<std::process::ExitCode, BenchError> {
+/// What `vinebench robot` was asked: the doctor, or a starting profile.
+#[derive(Debug, Clone)]
+pub enum RobotCommand {
+    /// `robot PROFILE [--out DIR] [grid]`.
+    Doctor(DoctorOptions),
+    /// `robot --new NAME --urdf PATH [--out FILE] [--force]`.
+    New {
+        /// The profile's name.
+        name: String,
+        /// The robot's URDF.
+        urdf: PathBuf,
+        /// Where to write it (None: stdout).
+        out: Option<PathBuf>,
+        /// Overwrite an existing `out`.
+        force: bool,
+    },
+}
+
+/// `vinebench robot …`: the doctor (exit status 1 with problems) or the template.
+pub fn run(command: &RobotCommand) -> Result<std::process::ExitCode, BenchError> {
     use std::process::ExitCode;
-    if let (Some(name), Some(urdf)) = (&args.new, &args.urdf) {
-        let text = template::new_profile(name, urdf)?;
-        match &args.out {
-            None => print!("{text}"),
-            Some(path) => {
-                let existed = path.exists();
-                if existed && !args.force {
-                    return Err(BenchError::output(
-                        path,
-                        "exists; not overwritten (pass --force to overwrite it)",
-                    ));
-                }
-                AtomicFile::write_all(path, text.as_bytes())?.commit()?;
-                let how = if existed { "overwritten" } else { "written" };
-                eprintln!(
-                    "{how}: {} (check it: vinebench robot {})",
-                    path.display(),
-                    path.display()
-                );
-            }
+    let options = match command {
+        RobotCommand::Doctor(options) => options,
+        RobotCommand::New {
+            name,
+            urdf,
+            out,
+            force,
+        } => {
+            write_template(name, urdf, out.as_deref(), *force)?;
+            return Ok(ExitCode::SUCCESS);
         }
-        return Ok(ExitCode::SUCCESS);
-    }
-    let defaults = Grid::default();
-    let options = DoctorOptions {
-        profile: args.profile.clone().unwrap_or_default(),
-        out: args.out.clone(),
-        grid: Grid {
-            x: args.x.unwrap_or(defaults.x),
-            y: args.y.unwrap_or(defaults.y),
-            z: args.z.unwrap_or(defaults.z),
-        },
     };
-    let diagnosis = diagnose(&options)?;
+    let diagnosis = diagnose(options)?;
     print!("{}", diagnosis.text);
     for written in &diagnosis.written {
         eprintln!("written: {}", written.display());
@@ -311,4 +307,34 @@ pub fn run(args: &crate::cli::RobotArgs) -> Result<std::process::ExitCode, Bench
     } else {
         ExitCode::FAILURE
     })
+}
+
+/// The starting profile on stdout or in `out` (an existing file only with `force`,
+/// and then said).
+fn write_template(
+    name: &str,
+    urdf: &Path,
+    out: Option<&Path>,
+    force: bool,
+) -> Result<(), BenchError> {
+    let text = template::new_profile(name, urdf)?;
+    let Some(path) = out else {
+        print!("{text}");
+        return Ok(());
+    };
+    let existed = path.exists();
+    if existed && !force {
+        return Err(BenchError::output(
+            path,
+            "exists; not overwritten (pass --force to overwrite it)",
+        ));
+    }
+    AtomicFile::write_all(path, text.as_bytes())?.commit()?;
+    let how = if existed { "overwritten" } else { "written" };
+    eprintln!(
+        "{how}: {} (check it: vinebench robot {})",
+        path.display(),
+        path.display()
+    );
+    Ok(())
 }

@@ -26,8 +26,7 @@ use vinebench_controller::kinematics::Kinematics;
 use vinebench_controller::model::{joint_limits, ChainSpec, RobotModel};
 use vinebench_sim::bundled;
 
-use super::checks::camera_candidates;
-use super::tree::{movable, UrdfTree};
+use super::tree::{camera_candidates, movable, subtree_mass_kg, UrdfTree};
 use crate::error::BenchError;
 
 /// Names of TCP frames, best first.
@@ -147,16 +146,6 @@ fn guess_chain<'a>(tree: &UrdfTree<'a>) -> Option<Guess<'a>> {
         ft_frame,
         tip,
     })
-}
-
-/// The summed mass of the links of the subtree rooted at `root`, kg.
-pub fn subtree_mass_kg(tree: &UrdfTree, root: &str) -> f64 {
-    tree.subtree_owned(root)
-        .iter()
-        .filter_map(|l| tree.robot.links.iter().find(|k| &k.name == l))
-        .map(|l| l.inertial.mass.value)
-        .filter(|m| m.is_finite())
-        .sum()
 }
 
 /// The path up to (not into) the hand: the first link after three movable joints from

@@ -157,3 +157,38 @@ impl<'a> UrdfTree<'a> {
             .collect()
     }
 }
+
+/// Words in link names that mark a camera frame.
+const CAMERA_WORDS: [&str; 8] = [
+    "camera",
+    "optical",
+    "rgb",
+    "depth",
+    "xtion",
+    "realsense",
+    "kinect",
+    "cam_",
+];
+
+/// The URDF's links that look like camera frames.
+pub fn camera_candidates(robot: &urdf_rs::Robot) -> Vec<&str> {
+    robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| {
+            let n = n.to_lowercase();
+            CAMERA_WORDS.iter().any(|w| n.contains(w))
+        })
+        .collect()
+}
+
+/// The summed mass of the links of the subtree rooted at `root`, kg.
+pub fn subtree_mass_kg(tree: &UrdfTree, root: &str) -> f64 {
+    tree.subtree_owned(root)
+        .iter()
+        .filter_map(|l| tree.robot.links.iter().find(|k| &k.name == l))
+        .map(|l| l.inertial.mass.value)
+        .filter(|m| m.is_finite())
+        .sum()
+}
