@@ -293,10 +293,20 @@ pub(super) fn camera_motion(e: &Examined, frame: &str) -> String {
     } else if moved_by.is_empty() {
         "no chain joint moves it".to_string()
     } else {
-        format!(
-            "moved by chain joint(s) {} only: it sits before {}, which move(s) the TCP and not the camera",
-            moved_by.join(", "),
+        // Usually the joints it misses are the chain's tail: name the first and count.
+        let tail = chain.ends_with(&not_by.iter().map(|j| j.to_string()).collect::<Vec<_>>());
+        let missed = if tail && not_by.len() > 1 {
+            format!(
+                "{} (and the {} chain joints after it)",
+                not_by[0],
+                not_by.len() - 1
+            )
+        } else {
             not_by.join(", ")
+        };
+        format!(
+            "moved by chain joint(s) {} only: it sits before {missed}, which move the TCP and not the camera",
+            moved_by.join(", ")
         )
     };
     if !head.is_empty() {

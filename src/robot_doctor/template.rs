@@ -30,7 +30,7 @@ use super::tree::{camera_candidates, movable, subtree_mass_kg, UrdfTree};
 use crate::error::BenchError;
 
 /// Names of TCP frames, best first.
-const TCP_WORDS: [&str; 7] = [
+const TCP_WORDS: [&str; 8] = [
     "grasping_frame",
     "tcp",
     "grasp",
@@ -38,6 +38,7 @@ const TCP_WORDS: [&str; 7] = [
     "end_effector",
     "ee_link",
     "tool",
+    "gripper",
 ];
 
 /// The longest arm chain's guess.
@@ -295,7 +296,7 @@ fn write_profile(
     let _ = writeln!(w, "ft_sensor_frame = \"{}\"", guess.ft_frame);
     let _ = writeln!(w, "force_limit_n = 150.0\n");
 
-    let rigid = tree.rigid_with(guess.tool_root.unwrap_or(guess.last_link));
+    let rigid = tree.rigid_with(guess.last_link);
     let _ = writeln!(
         w,
         "# Frames rigid with the hand (candidates for the TCP): {}",
@@ -353,6 +354,21 @@ fn write_profile(
             candidates.join(", ")
         }
     );
+    let on_hand: Vec<&str> = candidates
+        .iter()
+        .copied()
+        .filter(|c| {
+            rigid.contains(c) || guess.tool_root.is_some_and(|t| tree.subtree(t).contains(c))
+        })
+        .collect();
+    if !on_hand.is_empty() {
+        let _ = writeln!(
+            w,
+            "# Camera frames on the hand: {} (name one in [cameras.wrist] instead of the frame\n\
+             # added below if it is an optical frame: z along the optical axis, x right, y down).",
+            on_hand.join(", ")
+        );
+    }
     // A wrist camera 10 cm behind the TCP, looking along the approach (optical frame:
     // z forward, x right, y down).
     let a = Vector3::from(approach);
