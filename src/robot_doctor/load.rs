@@ -57,3 +57,11 @@ pub fn profile_path(profile: &str, anchor: &Path) -> PathBuf {
         bundled::profile_path(profile)
     }
 }
+
+/// A load error without the stand-in scenario's name (the errors of the profile file
+/// itself name it).
+pub fn without_anchor(e: &BenchError) -> String {
+    e.to_string()
+        .replace(&format!("{}: key `robot`: ", anchor().display()), "")
+        .replace(&format!("{}: ", anchor().display()), "")
+}

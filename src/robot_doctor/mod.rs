@@ -129,7 +129,7 @@ pub fn diagnose(options: &DoctorOptions) -> Result<Diagnosis, BenchError> {
         Ok(l) => l,
         Err(e) => {
             let problem = Problem::new(
-                format!("the profile does not load: {e}"),
+                format!("the profile does not load: {}", load::without_anchor(&e)),
                 "correct the key or file the message names (`vinebench defaults` documents every key under [robot])",
             );
             let text = format!(
