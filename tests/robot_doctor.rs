@@ -519,3 +519,20 @@ fn the_template_does_not_overwrite_without_force() {
     assert!(std::fs::read_to_string(&out).unwrap().contains("[chain]"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A profile that does not load is a problem like any other: named, with a fix.
+#[test]
+fn a_profile_that_does_not_load_is_one_problem_naming_it() {
+    let d = doctor("no_such_robot");
+    assert_eq!(d.problems.len(), 1, "{}", d.text);
+    assert!(
+        has_problem(
+            &d,
+            "no robot profile `no_such_robot` (bundled: tiago_dual, vinebench_dual_arm",
+            "correct"
+        ),
+        "{}",
+        d.text
+    );
+    assert!(d.map.is_none() && d.written.is_empty());
+}
