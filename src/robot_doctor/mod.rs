@@ -32,6 +32,9 @@ use crate::error::BenchError;
 pub use reach::{Grid, ReachMap, Steps};
 use tree::UrdfTree;
 
+/// The largest grid swept (a few minutes on one core).
+pub const MAX_CELLS: usize = 100_000;
+
 /// A problem the doctor found, and what to do about it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Problem {
@@ -125,6 +128,14 @@ impl Examined<'_> {
 /// into `options.out` (created if missing) when given. A profile that does not load
 /// is a problem like any other (the load error names the file, line and key).
 pub fn diagnose(options: &DoctorOptions) -> Result<Diagnosis, BenchError> {
+    let g = &options.grid;
+    let cells = g.x.values().len() * g.y.values().len() * g.z.values().len();
+    if cells > MAX_CELLS {
+        return Err(BenchError::scenario(
+            "vinebench robot",
+            format!("the grid --x {} --y {} --z {} has {cells} cells, more than {MAX_CELLS}: take larger steps", g.x, g.y, g.z),
+        ));
+    }
     let loaded = match load::load(&options.profile) {
         Ok(l) => l,
         Err(e) => {
