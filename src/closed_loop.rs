@@ -7,18 +7,19 @@
 //!
 //! The on-board stack ([`OnBoard`]) is handed one [`Sensors`] value per tick and
 //! nothing else. The tick record the judge and the recorder read adds ground truth
-//! (the TCP in W) to the on-board telemetry.
+//! (the TCP in W) to the on-board telemetry. [`ClosedLoop::run`] hands every record to
+//! the [`Observer`]s it is given and knows nothing else of them; `crate::run::judged`
+//! is a run with the judge among them.
 
 use nalgebra::Vector3;
+use vinebench_controller::messages::Phase;
 use vinebench_controller::model::RobotModel;
 use vinebench_controller::onboard::{Mounting, OnBoard};
-use vinebench_controller::supervisor::{Command, Phase};
 use vinebench_sim::operator::GRAVITY;
 use vinebench_sim::plant::{Actuation, Plant};
 use vinebench_sim::world::Truth;
 
 use crate::error::BenchError;
-use crate::judge::{Judging, Summary};
 use crate::record::{LoopView, Observer, RunEnd};
 use crate::scenario::Scenario;
 
@@ -33,7 +34,6 @@ pub struct ClosedLoop {
     plant: Plant,
     onboard: OnBoard,
     duration_s: f64,
-    judge: crate::judge::JudgeConfig,
     /// The TCP in W at the previous tick (measured speed).
     previous_tcp_w: Option<Vector3<f64>>,
 }
@@ -77,7 +77,6 @@ impl ClosedLoop {
             plant,
             onboard,
             duration_s: scenario.meta.duration_s,
-            judge: scenario.judge.clone(),
             previous_tcp_w: None,
         })
     }
@@ -90,11 +89,6 @@ impl ClosedLoop {
     /// The plant.
     pub fn plant(&self) -> &Plant {
         &self.plant
-    }
-
-    /// Wall time of the on-board stack's stages in the last tick.
-    pub fn onboard_stage_times(&self) -> vinebench_controller::onboard::StageTimes {
-        self.onboard.stage_times()
     }
 
     /// The robot model the on-board controller uses.
@@ -115,18 +109,18 @@ impl ClosedLoop {
             time_s: sensors.time_s,
             message: e.to_string(),
         })?;
-        let decision = out.decision;
+        let (command, telemetry) = (out.command, out.telemetry);
         let force_limited_before = self.plant.force_limited_steps();
         self.plant.act(&Actuation {
-            qdot: &out.qdot,
-            head_qdot: &out.head_qdot,
-            tool: decision.tool,
-            perception: decision.perception,
-            mode: decision.mode,
-            target: out.target,
+            qdot: &command.qdot,
+            head_qdot: &command.head_qdot,
+            tool: command.tool,
+            perception: command.perception,
+            mode: telemetry.mode(),
+            target: telemetry.target,
         });
         let x_wb = *self.plant.x_wb();
-        let tcp_w = x_wb * out.x_be;
+        let tcp_w = x_wb * telemetry.x_be;
         let tick_s = self.plant.scene().tick_s();
         let tcp_speed_measured_m_s = self
             .previous_tcp_w
@@ -135,34 +129,32 @@ impl ClosedLoop {
         Ok(TickRecord {
             force_limited: self.plant.force_limited_steps() > force_limited_before,
             time_s: sensors.time_s,
-            mode: decision.mode,
-            phase: decision.phase,
+            mode: telemetry.mode(),
+            phase: telemetry.phase,
             q: sensors.q,
-            qdot: out.qdot,
+            qdot: command.qdot,
             tcp_w,
-            tcp_twist: out.tcp_twist,
+            tcp_twist: telemetry.tcp_twist,
             tcp_speed_measured_m_s,
-            wrench: out.wrench,
-            operator_offset: out.operator_offset,
+            wrench: telemetry.wrench,
+            operator_offset: telemetry.operator_offset,
             operator_offset_true: self.plant.hand_offset_true_b(),
             head_q: sensors.head_q,
-            gaze_w: decision
-                .gaze
+            gaze_w: command
+                .gaze_b
                 .map(|g| (x_wb * nalgebra::Point3::from(g)).coords),
-            gaze_error_rad: out.gaze_error_rad,
-            events: decision.events,
-            hqp_ok: out.hqp_ok,
-            target: out.target,
-            held_mass_identified_kg: out.held_payload.map(|p| p.mass_kg),
-            reference_w: match &decision.command {
-                Command::Track(reference) => Some(x_wb * reference.pose),
-                _ => None,
-            },
-            orientation_error_rad: out
-                .pose_command
-                .orientation
-                .map(|desired| out.x_be.rotation.angle_to(&desired)),
-            swivel_rad: out.pose_command.swivel_rad.zip(out.robot_swivel_rad),
+            gaze_error_rad: telemetry.gaze_error_rad,
+            events: telemetry.events,
+            hqp_ok: telemetry.hqp_ok,
+            target: telemetry.target,
+            held_mass_identified_kg: telemetry.held_payload.map(|p| p.mass_kg),
+            reference_w: telemetry.reference_b.map(|pose| x_wb * pose),
+            orientation_error_rad: telemetry
+                .orientation_reference_b
+                .map(|desired| telemetry.x_be.rotation.angle_to(&desired)),
+            swivel_rad: telemetry
+                .swivel_reference_rad
+                .zip(telemetry.robot_swivel_rad),
         })
     }
 
@@ -186,23 +178,20 @@ impl ClosedLoop {
         }
     }
 
-    /// Runs to the end, calling `on_tick` after every tick (progress).
-    pub fn run(&mut self, mut on_tick: impl FnMut(&TickRecord)) -> Result<Summary, BenchError> {
-        self.run_with(|_, r| on_tick(r))
-    }
-
     /// What observers see of the loop now.
     pub fn view(&self) -> LoopView<'_> {
         LoopView {
             truth: self.truth(),
             model: self.model(),
             tick_s: self.plant.scene().tick_s(),
+            plant_stages: self.plant.stage_times(),
+            onboard_stages: self.onboard.stage_times(),
         }
     }
 
     /// Runs to the end, handing every tick's record to each observer in turn, then
     /// how the run ended; returns that end. An observer's error stops the run.
-    pub fn observe(&mut self, observers: &mut [&mut dyn Observer]) -> Result<RunEnd, BenchError> {
+    pub fn run(&mut self, observers: &mut [&mut dyn Observer]) -> Result<RunEnd, BenchError> {
         while !self.finished() {
             let record = self.step()?;
             let view = self.view();
@@ -216,21 +205,5 @@ impl ClosedLoop {
             observer.finish(&view, &end)?;
         }
         Ok(end)
-    }
-
-    /// Runs to the end, calling `on_tick` with the loop after every tick (recording);
-    /// the judge watches the run and its summary is returned.
-    pub fn run_with(
-        &mut self,
-        mut on_tick: impl FnMut(&ClosedLoop, &TickRecord),
-    ) -> Result<Summary, BenchError> {
-        let mut judging = Judging::new(&self.view(), self.judge.clone());
-        while !self.finished() {
-            let record = self.step()?;
-            judging.tick(&self.view(), &record)?;
-            on_tick(self, &record);
-        }
-        judging.finish(&self.view(), &self.end())?;
-        Ok(judging.into_summary())
     }
 }

@@ -88,6 +88,7 @@ fn dispatch(command: Command) -> Result<ExitCode> {
         Command::ImuReplay(args) => imu_replay(&args),
         Command::ImuSynth(args) => imu_synth(&args),
         Command::ImuError { truth, estimate } => imu_error(&truth, &estimate),
+        Command::Robot(args) => Ok(vinebench::robot_doctor::run(&args.command())?),
         Command::Completions { shell } => {
             clap_complete::generate(
                 shell,
@@ -130,12 +131,13 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         scenario.meta.seed = seed;
     }
     let mut sim = ClosedLoop::new(&scenario)?;
-    let mut outputs = RunOutputs::create(&outputs_asked, &sim, &scenario, &args.scenario)?;
+    let mut outputs = RunOutputs::create(&outputs_asked, &sim.view(), &scenario, &args.scenario)?;
     let mut progress = RunProgress::new(scenario.meta.duration_s);
-    let result = sim.run_with(|sim, r| {
-        outputs.tick(sim, r);
-        progress.tick(r);
-    });
+    let result = vinebench::run::judged(
+        &mut sim,
+        &scenario.judge,
+        &mut [&mut outputs, &mut progress],
+    );
     progress.finish();
     let mut summary = match result {
         Ok(summary) => summary,
