@@ -134,7 +134,7 @@ impl FigureData {
                     ..
                 } => Some("release".into()),
                 EventKind::Harvested(_) => Some("harvested".into()),
-                EventKind::GaveUp(_) => Some("given up".into()),
+                EventKind::GaveUp(..) => Some("given up".into()),
                 _ => None,
             };
             if let Some(label) = label {

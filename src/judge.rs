@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 use vinebench_controller::model::{JointKind, JointLimits};
 use vinebench_controller::params::{Checker, ParamError};
-use vinebench_controller::supervisor::{BunchId, Event, EventKind, Mode, Phase};
+use vinebench_controller::supervisor::{BunchId, Event, EventKind, GiveUp, Mode, Phase};
 use vinebench_sim::scene::tick_time_s;
 
 use crate::error::BenchError;
@@ -121,8 +121,11 @@ pub enum BunchOutcome {
     GaveUp {
         /// When, s.
         time_s: f64,
-        /// The supervisor's reason.
+        /// The supervisor's reason (the text of `why`).
         reason: String,
+        /// Why, with the numbers (an unreachable pose: which, where, how close the arm
+        /// came and the joints at their limits).
+        why: GiveUp,
     },
     /// Cut, but not in the container at the end (`reason` says what the run saw).
     Dropped(String),
@@ -458,10 +461,11 @@ impl Summary {
                 EventKind::Harvested(b) if b.0 < self.bunches.len() => {
                     self.bunches[b.0] = BunchOutcome::Harvested(e.time_s)
                 }
-                EventKind::GaveUp(b) if b.0 < self.bunches.len() => {
+                EventKind::GaveUp(b, ref why) if b.0 < self.bunches.len() => {
                     self.bunches[b.0] = BunchOutcome::GaveUp {
                         time_s: e.time_s,
                         reason: e.reason.clone(),
+                        why: why.clone(),
                     }
                 }
                 EventKind::Query { .. } => self.queries += 1,
@@ -866,7 +870,7 @@ pub fn event_text(e: &Event) -> String {
             )
         }
         EventKind::Harvested(b) => format!("bunch {b} harvested"),
-        EventKind::GaveUp(b) => format!("bunch {b} given up"),
+        EventKind::GaveUp(b, _) => format!("bunch {b} given up"),
         EventKind::HeadView { look, count, seen } => {
             format!("head view {count} {look}: sees {}", bunch_list(seen))
         }

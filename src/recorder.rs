@@ -605,7 +605,7 @@ impl Recorder {
                 )
             }
             EventKind::Harvested(b) => (format!("bunch {b} harvested"), rr::TextLogLevel::INFO),
-            EventKind::GaveUp(b) => (
+            EventKind::GaveUp(b, _) => (
                 format!("bunch {b} given up: {}", e.reason),
                 rr::TextLogLevel::WARN,
             ),

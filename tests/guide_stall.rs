@@ -45,7 +45,7 @@ fn a_stalled_hand_guiding_gives_the_bunch_up_with_the_reason_before_the_time_lim
             .events
             .iter()
             .find(|e| {
-                matches!(e.kind, EventKind::GaveUp(_))
+                matches!(e.kind, EventKind::GaveUp(..))
                     && e.reason.starts_with("hand-guiding stalled: ")
             })
             .unwrap_or_else(|| panic!("seed {seed}: no stall\n{}", summary.table()));

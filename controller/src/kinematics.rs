@@ -9,6 +9,7 @@
 use nalgebra::{DVector, Isometry3, Matrix6xX, Point3, Vector3};
 
 use crate::error::{ControllerError, Result};
+use crate::messages::{JointAtLimit, LimitSide, ReachShortfall};
 use crate::model::{FrameId, JointKind, RobotModel};
 
 /// Kinematic state of the chain at one configuration q.
@@ -109,6 +110,64 @@ impl Kinematics {
     }
 }
 
+/// What the Newton steps of inverse kinematics reached: a configuration and how far its
+/// tip lies from the target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reach {
+    /// The configuration, inside the joint limits.
+    pub q: DVector<f64>,
+    /// Distance of the tip from the target's position, m.
+    pub position_error_m: f64,
+    /// Angle between the tip's orientation and the target's, rad.
+    pub angle_error_rad: f64,
+}
+
+/// A joint this close to a limit counts as at it, rad or m: the Newton steps clamp
+/// 1 mm (or mrad) inside the limits, so a joint they pressed against one stops there.
+const AT_LIMIT: f64 = 1.5e-3;
+
+impl Reach {
+    /// The residual the tolerances are compared with: position error in m plus
+    /// orientation error in rad.
+    pub fn residual(&self) -> f64 {
+        self.position_error_m + self.angle_error_rad
+    }
+
+    /// The chain joints at a position limit in [`Reach::q`], in chain order (never a
+    /// continuous joint: it has none).
+    pub fn at_limits(&self, model: &RobotModel) -> Vec<JointAtLimit> {
+        model
+            .limits()
+            .iter()
+            .zip(model.joint_names())
+            .zip(self.q.iter())
+            .filter_map(|((l, name), &q)| {
+                let side = if q <= l.position_min + AT_LIMIT {
+                    LimitSide::Lower
+                } else if q >= l.position_max - AT_LIMIT {
+                    LimitSide::Upper
+                } else {
+                    return None;
+                };
+                Some(JointAtLimit {
+                    joint: name.clone(),
+                    side,
+                    position: q,
+                })
+            })
+            .collect()
+    }
+
+    /// This reach as the shortfall of a pose it does not get to.
+    pub fn shortfall(&self, model: &RobotModel) -> ReachShortfall {
+        ReachShortfall {
+            position_error_m: self.position_error_m,
+            angle_error_rad: self.angle_error_rad,
+            at_limits: self.at_limits(model),
+        }
+    }
+}
+
 /// Joint positions that put the tip at `target` (pose in B): damped Newton steps on the
 /// full 6-D pose error, each joint kept inside its limits, from every start in
 /// `starts` (the best result wins). Returns the configuration and its residual
@@ -119,49 +178,73 @@ pub fn inverse_kinematics(
     target: &Isometry3<f64>,
     starts: &[DVector<f64>],
 ) -> Result<(DVector<f64>, f64)> {
-    let mut best: Option<(DVector<f64>, f64)> = None;
+    let mut best: Option<Reach> = None;
     for start in starts {
-        let (q, residual) = newton_from(model, target, start, None)?;
-        if best.as_ref().is_none_or(|(_, r)| residual < *r) {
-            best = Some((q, residual));
+        let reach = newton_from(model, target, start, None)?;
+        if best.as_ref().is_none_or(|b| reach.residual() < b.residual()) {
+            best = Some(reach);
         }
     }
-    best.ok_or_else(|| ControllerError::InvalidParameter {
+    let best = best.ok_or_else(|| ControllerError::InvalidParameter {
         name: "starts".into(),
         problem: "no start given".into(),
-    })
+    })?;
+    let residual = best.residual();
+    Ok((best.q, residual))
 }
 
 /// Whether the Newton steps of [`inverse_kinematics`] from `start` bring the tip
-/// within `tolerance` of `target` (position error in m plus orientation error in rad).
-/// They stop as soon as they do: a reach check needs no 1e-12 solution, and the steps
-/// halve the error each time, so that is about 30 steps fewer per pose. (The full
-/// solve judges its last step only; the two differ only if the error grows again
-/// after coming within the tolerance, at the joint limits.)
+/// within `tolerance` of `target` (position error in m plus orientation error in rad);
+/// [`reach`] says how close they came.
 pub fn reaches(
     model: &RobotModel,
     target: &Isometry3<f64>,
     start: &DVector<f64>,
     tolerance: f64,
 ) -> Result<bool> {
-    let (_, residual) = newton_from(model, target, start, Some(tolerance))?;
-    Ok(residual <= tolerance)
+    Ok(reach(model, target, start, tolerance)?.residual() <= tolerance)
 }
 
-/// Position error in m plus orientation error in rad of the tip at `x` from `target`.
-fn pose_residual(x: &Isometry3<f64>, target: &Isometry3<f64>) -> f64 {
-    (x.translation.vector - target.translation.vector).norm()
-        + x.rotation.angle_to(&target.rotation)
+/// The Newton steps of [`inverse_kinematics`] from `start` towards `target`, stopped
+/// as soon as they come within `tolerance` (position error in m plus orientation error
+/// in rad): a reach check needs no 1e-12 solution, and the steps halve the error each
+/// time, so that is about 30 steps fewer per pose. Returns the closest configuration
+/// they passed through (within the tolerance when any was).
+pub fn reach(
+    model: &RobotModel,
+    target: &Isometry3<f64>,
+    start: &DVector<f64>,
+    tolerance: f64,
+) -> Result<Reach> {
+    newton_from(model, target, start, Some(tolerance))
+}
+
+/// The tip at `x` against `target`: position error in m, orientation error in rad.
+fn pose_errors(x: &Isometry3<f64>, target: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (x.translation.vector - target.translation.vector).norm(),
+        x.rotation.angle_to(&target.rotation),
+    )
+}
+
+fn reach_at(q: DVector<f64>, x: &Isometry3<f64>, target: &Isometry3<f64>) -> Reach {
+    let (position_error_m, angle_error_rad) = pose_errors(x, target);
+    Reach {
+        q,
+        position_error_m,
+        angle_error_rad,
+    }
 }
 
 /// Damped Newton steps from `start` until converged, stalled, or (with `good_enough`)
-/// within that residual; the configuration reached and its residual.
+/// within that residual. Without `good_enough`, the configuration of the last step;
+/// with it, the closest one on the way.
 fn newton_from(
     model: &RobotModel,
     target: &Isometry3<f64>,
     start: &DVector<f64>,
     good_enough: Option<f64>,
-) -> Result<(DVector<f64>, f64)> {
+) -> Result<Reach> {
     // Newton converges in a handful of steps; an unreachable pose stalls at the joint
     // limits. Both end the iteration long before the cap (the supervisor asks this for
     // three poses before every bunch).
@@ -169,13 +252,20 @@ fn newton_from(
     const CONVERGED_ERROR: f64 = 1e-12;
     const STALLED_STEP: f64 = 1e-13;
     let mut q = start.clone();
+    let mut closest: Option<Reach> = None;
     for _ in 0..MAX_STEPS {
         let k = Kinematics::new(model, &q)?;
         let x = k.x_be();
         if let Some(enough) = good_enough {
-            let residual = pose_residual(x, target);
-            if residual <= enough {
-                return Ok((q, residual));
+            let here = reach_at(q.clone(), x, target);
+            if here.residual() <= enough {
+                return Ok(here);
+            }
+            if closest
+                .as_ref()
+                .is_none_or(|c| here.residual() < c.residual())
+            {
+                closest = Some(here);
             }
         }
         let mut e = nalgebra::DVector::zeros(6);
@@ -201,6 +291,10 @@ fn newton_from(
             break;
         }
     }
-    let residual = pose_residual(Kinematics::new(model, &q)?.x_be(), target);
-    Ok((q, residual))
+    let x = *Kinematics::new(model, &q)?.x_be();
+    let last = reach_at(q, &x, target);
+    Ok(match closest {
+        Some(c) if c.residual() < last.residual() => c,
+        _ => last,
+    })
 }

@@ -232,8 +232,9 @@ pub enum EventKind {
     },
     /// A bunch was placed in the container.
     Harvested(BunchId),
-    /// A bunch was given up.
-    GaveUp(BunchId),
+    /// A bunch was given up, and why (with the numbers; the event's reason is its
+    /// text).
+    GaveUp(BunchId, GiveUp),
     /// The head camera answered a look of the head.
     HeadView {
         /// Where the head looked.
@@ -279,6 +280,171 @@ impl HarvestPose {
             HarvestPose::View => "the view pose",
             HarvestPose::PreGrasp => "the pre-grasp pose",
             HarvestPose::Cut => "the cut point",
+        }
+    }
+}
+
+/// Which of a joint's two position limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LimitSide {
+    /// `position_min`.
+    Lower,
+    /// `position_max`.
+    Upper,
+}
+
+impl LimitSide {
+    /// "lower" or "upper".
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitSide::Lower => "lower",
+            LimitSide::Upper => "upper",
+        }
+    }
+}
+
+/// A chain joint at one of its position limits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointAtLimit {
+    /// The joint's URDF name.
+    pub joint: String,
+    /// Which limit.
+    pub side: LimitSide,
+    /// Its position there, rad or m.
+    pub position: f64,
+}
+
+/// How close the arm's inverse kinematics came to a pose it could not reach: the
+/// best residual over its starts, and the chain joints at a position limit there (what
+/// stopped it, when any did).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReachShortfall {
+    /// Distance of the TCP from the pose's position, m (infinite when the inverse
+    /// kinematics could not run at all).
+    pub position_error_m: f64,
+    /// Angle between the TCP's orientation and the pose's, rad.
+    pub angle_error_rad: f64,
+    /// The joints at a limit in that best configuration, in chain order.
+    pub at_limits: Vec<JointAtLimit>,
+}
+
+impl std::fmt::Display for ReachShortfall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if !self.position_error_m.is_finite() {
+            return write!(f, "its inverse kinematics could not run");
+        }
+        write!(
+            f,
+            "its inverse kinematics came within {:.3} m and {:.1} deg of it",
+            self.position_error_m,
+            self.angle_error_rad.to_degrees()
+        )?;
+        if self.at_limits.is_empty() {
+            return write!(f, ", no joint at a limit");
+        }
+        let joints: Vec<String> = self
+            .at_limits
+            .iter()
+            .map(|j| {
+                format!(
+                    "{} at its {} limit ({:.3})",
+                    j.joint,
+                    j.side.name(),
+                    j.position
+                )
+            })
+            .collect();
+        write!(f, ", with {}", joints.join(", "))
+    }
+}
+
+/// A harvest pose out of the arm's reach: which, where, and how close the arm came.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Unreachable {
+    /// Which of the three poses.
+    pub pose: HarvestPose,
+    /// Where the TCP would have to be, m, in B.
+    pub position_b: Vector3<f64>,
+    /// The best the inverse kinematics did.
+    pub shortfall: ReachShortfall,
+}
+
+/// Why a bunch was given up, with the numbers a user acts on. The text (its
+/// `Display`) is the reason of the [`EventKind::GaveUp`] event; [`GiveUp::summary`] is
+/// the shorter one the transitions it causes give.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GiveUp {
+    /// A harvest pose the arm cannot reach.
+    OutOfReach(Unreachable),
+    /// No button press in teleoperation for `timeout_s`.
+    TeleopTimeout {
+        /// `teleop_timeout_s`, s.
+        timeout_s: f64,
+    },
+    /// No contact in hand-guiding for `timeout_s`.
+    GuideTimeout {
+        /// `guide_timeout_s`, s.
+        timeout_s: f64,
+    },
+    /// A hand-guiding contact that did not move the tool.
+    GuideStalled {
+        /// Mean contact force over the stall, N.
+        force_n: f64,
+        /// How long the contact lasted without the tool moving, s.
+        held_s: f64,
+        /// How far the tool moved meanwhile, m.
+        moved_m: f64,
+    },
+    /// Grasps or cuts that missed, `misses` times.
+    ToolMisses {
+        /// What the last miss was.
+        miss: String,
+        /// How many times.
+        misses: u32,
+    },
+}
+
+impl GiveUp {
+    /// The reason without the numbers the event adds (what the mode and phase changes
+    /// it causes say).
+    pub fn summary(&self) -> String {
+        match self {
+            GiveUp::OutOfReach(u) => format!("out of reach: the arm cannot reach {}", u.pose.name()),
+            GiveUp::TeleopTimeout { .. } => "no button press within the teleoperation timeout".into(),
+            GiveUp::GuideTimeout { .. } => "no contact within the hand-guiding timeout".into(),
+            GiveUp::GuideStalled { .. } | GiveUp::ToolMisses { .. } => self.to_string(),
+        }
+    }
+}
+
+impl std::fmt::Display for GiveUp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GiveUp::OutOfReach(u) => {
+                let p = u.position_b;
+                write!(
+                    f,
+                    "{} at ({:.3}, {:.3}, {:.3}) m in the base frame; {}",
+                    self.summary(),
+                    p.x,
+                    p.y,
+                    p.z,
+                    u.shortfall
+                )
+            }
+            GiveUp::TeleopTimeout { timeout_s } | GiveUp::GuideTimeout { timeout_s } => {
+                write!(f, "{} ({timeout_s} s)", self.summary())
+            }
+            GiveUp::GuideStalled {
+                force_n,
+                held_s,
+                moved_m,
+            } => write!(
+                f,
+                "hand-guiding stalled: {force_n:.0} N of contact for {held_s:.0} s, the tool moved {:.0} mm",
+                moved_m * 1e3
+            ),
+            GiveUp::ToolMisses { miss, misses } => write!(f, "{miss}, {misses} times"),
         }
     }
 }

@@ -24,9 +24,9 @@ use crate::error::Result;
 use crate::ft::{external_wrench_at_tcp, Payload};
 use crate::head::{HeadConfig, HeadController};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
-use crate::kinematics::Kinematics;
+use crate::kinematics::{Kinematics, Reach};
 pub use crate::messages::Sensors;
-use crate::messages::{BunchId, Mode, ToolFeedback};
+use crate::messages::{BunchId, Mode, ReachShortfall, ToolFeedback};
 use crate::model::{FrameId, RobotModel};
 use crate::operator_pose::OperatorPose;
 use crate::params::{Checker, ParamError};
@@ -127,8 +127,10 @@ pub struct OnBoardOutput {
 }
 
 /// The arm's workspace as the on-board model knows it: a pose is reachable when
-/// inverse kinematics from the current joints, inside the joint limits, reaches it
-/// within `tolerance` (position error in m plus orientation error in rad).
+/// inverse kinematics from the current joints or from the middle of the joint box,
+/// inside the joint limits, reaches it within `tolerance` (position error in m plus
+/// orientation error in rad); when it is not, the answer is the closer of the two
+/// attempts and the joints at a limit there.
 pub struct ArmWorkspace<'a> {
     model: &'a RobotModel,
     q: &'a DVector<f64>,
@@ -148,21 +150,36 @@ impl<'a> ArmWorkspace<'a> {
 }
 
 impl Workspace for ArmWorkspace<'_> {
-    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
-        // From the joints now and from the middle of the joint box: damped Newton steps
-        // clamped at the limits can stall from one start.
-        let middle = DVector::from_iterator(
-            self.q.len(),
-            self.model
-                .limits()
-                .iter()
-                .map(|l| 0.5 * (l.position_min + l.position_max)),
-        );
-        // The second start only when the first falls short (the answer is the same:
-        // reachable when any start gets there).
-        [self.q.clone(), middle].into_iter().any(|start| {
-            crate::kinematics::reaches(self.model, pose, &start, self.tolerance).unwrap_or(false)
-        })
+    fn check(&self, pose: &Isometry3<f64>) -> std::result::Result<(), ReachShortfall> {
+        // From the joints now and from the middle of the joint box (0 for a joint
+        // without limits): damped Newton steps clamped at the limits can stall from one
+        // start. The second start only when the first falls short; if both do, the
+        // closer one tells how far the arm got.
+        let mut closest: Option<Reach> = None;
+        for start in [self.q.clone(), self.model.mid_range()] {
+            // Joints the encoders cannot give (not finite, wrong length) reach nothing.
+            let Ok(reach) = crate::kinematics::reach(self.model, pose, &start, self.tolerance)
+            else {
+                continue;
+            };
+            if reach.residual() <= self.tolerance {
+                return Ok(());
+            }
+            if closest
+                .as_ref()
+                .is_none_or(|c| reach.residual() < c.residual())
+            {
+                closest = Some(reach);
+            }
+        }
+        Err(closest.map_or(
+            ReachShortfall {
+                position_error_m: f64::INFINITY,
+                angle_error_rad: f64::INFINITY,
+                at_limits: Vec::new(),
+            },
+            |c| c.shortfall(self.model),
+        ))
     }
 }
 

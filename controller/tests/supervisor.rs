@@ -5,6 +5,7 @@
 //! transition carries a reason.
 
 use nalgebra::{Isometry3, Vector3};
+use vinebench_controller::messages::{HarvestPose, JointAtLimit, LimitSide};
 use vinebench_controller::spatial::Wrench;
 use vinebench_controller::supervisor::*;
 
@@ -49,12 +50,24 @@ struct World {
     scissors_cut: bool,
 }
 
-/// The arm reaches every pose up to `.0` forward.
+/// The arm reaches every pose up to `.0` forward; beyond, it falls short by the
+/// difference, stopped by a joint `reach_x` at its upper limit.
 struct ReachUpTo(f64);
 
 impl Workspace for ReachUpTo {
-    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
-        pose.translation.x <= self.0
+    fn check(&self, pose: &Isometry3<f64>) -> Result<(), ReachShortfall> {
+        if pose.translation.x <= self.0 {
+            return Ok(());
+        }
+        Err(ReachShortfall {
+            position_error_m: pose.translation.x - self.0,
+            angle_error_rad: 0.0,
+            at_limits: vec![JointAtLimit {
+                joint: "reach_x".into(),
+                side: LimitSide::Upper,
+                position: self.0,
+            }],
+        })
     }
 }
 
@@ -378,10 +391,10 @@ fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
             && e.reason.contains("closed on nothing")
     ));
     assert_eq!(
-        count(&trace.events, |k| matches!(k, EventKind::GaveUp(_))),
+        count(&trace.events, |k| matches!(k, EventKind::GaveUp(..))),
         1
     );
-    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(_)));
+    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(..)));
     let teleop_since = first(&trace.events, |k| entered(k, Mode::Teleoperation));
     let waited = gave_up - teleop_since;
     assert!(
@@ -408,7 +421,7 @@ fn a_missed_grasp_asks_for_help_and_idle_operators_time_out() {
         ]
     );
     let g = first(&trace.events, |k| entered(k, Mode::HandGuiding));
-    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(_)));
+    let gave_up = first(&trace.events, |k| matches!(k, EventKind::GaveUp(..)));
     assert!(
         gave_up - g > 4.0 && gave_up - g < 4.0 + 2.0 * TS,
         "gave up {} s after G",
@@ -445,7 +458,7 @@ fn a_push_that_does_not_move_the_tool_gives_the_bunch_up() {
     let gave_up = trace
         .events
         .iter()
-        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .find(|e| matches!(e.kind, EventKind::GaveUp(..)))
         .expect("the bunch is given up");
     assert!(
         (gave_up.time_s - 38.0).abs() < 2.0 * TS,
@@ -529,9 +542,12 @@ fn a_push_that_moves_the_tool_or_no_push_does_not_stall() {
     let gave_up = trace
         .events
         .iter()
-        .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+        .find(|e| matches!(e.kind, EventKind::GaveUp(..)))
         .expect("given up");
-    assert_eq!(gave_up.reason, "no contact within the hand-guiding timeout");
+    assert_eq!(
+        gave_up.reason,
+        "no contact within the hand-guiding timeout (10 s)"
+    );
 }
 
 /// What the supervisor waits for is said in words, and a bad stall parameter is an
@@ -656,7 +672,7 @@ fn no_bunch_idle_operator_and_several_bunches() {
     assert_eq!(
         count(&trace.events, |k| matches!(
             k,
-            EventKind::GaveUp(BunchId(0))
+            EventKind::GaveUp(BunchId(0), _)
         )),
         1
     );
@@ -696,7 +712,7 @@ fn an_unreachable_bunch_is_skipped_and_the_next_harvested() {
     let gave_up = trace
         .events
         .iter()
-        .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(0))))
+        .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(0), _)))
         .expect("bunch 0 given up");
     assert!(
         gave_up.reason.contains("out of reach"),
@@ -988,4 +1004,90 @@ fn a_missed_grasp_tells_the_camera_where_the_stem_is_not() {
         "asked again after the cut missed"
     );
     assert!(w.wrist_requests.iter().all(|r| r.missed_b.is_empty()));
+}
+
+/// Every way of giving a bunch up — out of reach, the teleoperation and hand-guiding
+/// timeouts, a stalled push, tool misses — carries why, with numbers: the event's
+/// reason is that text, it has the numbers of the case, and the transitions it causes
+/// keep the short summary (their texts are what they were).
+#[test]
+fn every_give_up_carries_a_reason_with_numbers() {
+    let cut = Vector3::new(0.4, -0.3, 1.59);
+    let mut far = world(vec![Vector3::new(0.9, -0.3, 1.59)], |_, _| true);
+    far.reach_x_m = 0.6;
+    let mut idle = world(vec![cut], |_, _| false);
+    let mut unguided = world(vec![cut], |_, _| false);
+    unguided.presses = vec![10.0, 12.0, 14.0];
+    let mut blunt = world(vec![cut], |_, _| true);
+    blunt.scissors_cut = false;
+    blunt.presses = (1..=20).map(|k| 5.0 * k as f64).collect();
+    let config = SupervisorConfig {
+        teleop_timeout_s: 5.0,
+        guide_timeout_s: 4.0,
+        ..SupervisorConfig::default()
+    };
+    let cases: Vec<(&str, Trace, Vec<&str>)> = vec![
+        (
+            "out of reach",
+            run(&mut far, config.clone(), 30.0),
+            vec![
+                "the view pose at (0.", // where, m
+                " m in the base frame",
+                "came within 0.",
+                " deg of it",
+                "reach_x at its upper limit (0.600)",
+            ],
+        ),
+        (
+            "teleoperation timeout",
+            run(&mut idle, config.clone(), 60.0),
+            vec!["teleoperation timeout (5 s)"],
+        ),
+        (
+            "hand-guiding timeout",
+            run(&mut unguided, config.clone(), 60.0),
+            vec!["hand-guiding timeout (4 s)"],
+        ),
+        (
+            "stall",
+            guided(Vector3::zeros(), 100.0, SupervisorConfig::default()),
+            vec!["8 N of contact for 8 s, the tool moved 0 mm"],
+        ),
+        ("tool misses", run(&mut blunt, config, 200.0), vec![", 2 times"]),
+    ];
+    for (case, trace, expected) in cases {
+        let gave_up: Vec<&Event> = trace
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::GaveUp(..)))
+            .collect();
+        assert_eq!(gave_up.len(), 1, "{case}: {:?}", trace.events);
+        let e = gave_up[0];
+        let EventKind::GaveUp(_, why) = &e.kind else {
+            unreachable!()
+        };
+        assert_eq!(e.reason, why.to_string(), "{case}");
+        assert!(
+            e.reason.chars().any(|c| c.is_ascii_digit()),
+            "{case}: no number in {:?}",
+            e.reason
+        );
+        for text in expected {
+            assert!(e.reason.contains(text), "{case}: {text:?} not in {:?}", e.reason);
+        }
+        let retreat = trace
+            .events
+            .iter()
+            .find(|x| {
+                x.time_s == e.time_s && matches!(x.kind, EventKind::Phase { to: Phase::Retreat, .. })
+            })
+            .expect("the retreat that follows");
+        assert_eq!(retreat.reason, why.summary(), "{case}");
+        if let GiveUp::OutOfReach(u) = why {
+            assert_eq!(u.pose, HarvestPose::View);
+            // The view pose lies `view_distance_m` before the bunch, along B's x.
+            assert!((u.position_b.x - (0.9 - 0.25)).abs() < 1e-9, "{:?}", u.position_b);
+            assert!((u.shortfall.position_error_m - 0.05).abs() < 1e-9);
+        }
+    }
 }

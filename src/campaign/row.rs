@@ -137,7 +137,7 @@ impl TrialRow {
         } else if let Some(e) = summary
             .events
             .iter()
-            .find(|e| matches!(e.kind, EventKind::GaveUp(_)))
+            .find(|e| matches!(e.kind, EventKind::GaveUp(..)))
         {
             format!("given up: {}", e.reason)
         } else if let Some((i, b)) = summary

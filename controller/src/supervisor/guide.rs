@@ -3,7 +3,7 @@
 
 use nalgebra::Isometry3;
 
-use super::{Observation, Phase, StallWindow, Supervisor};
+use super::{GiveUp, Observation, Phase, StallWindow, Supervisor};
 use crate::trajectory::Segment;
 
 impl Supervisor {
@@ -18,9 +18,9 @@ impl Supervisor {
         let (release_s, guide_timeout_s) = (c.release_s, c.guide_timeout_s);
         if contact {
             self.last_contact_s = Some(self.now);
-            if let Some(reason) = self.stalled(&obs.x_be, force_n) {
-                self.say("I cannot be guided there; I leave this bunch.", &reason);
-                self.give_up(&obs.x_be, &reason);
+            if let Some(why) = self.stalled(&obs.x_be, force_n) {
+                self.say("I cannot be guided there; I leave this bunch.", &why.to_string());
+                self.give_up(&obs.x_be, why);
                 return;
             }
         }
@@ -40,18 +40,21 @@ impl Supervisor {
                     "Nobody guided me; I leave this bunch.",
                     "hand-guiding timed out",
                 );
-                self.give_up(&obs.x_be, "no contact within the hand-guiding timeout");
+                let why = GiveUp::GuideTimeout {
+                    timeout_s: guide_timeout_s,
+                };
+                self.give_up(&obs.x_be, why);
             }
             _ => {}
         }
     }
 
-    /// A contact this tick (with `force_n`): the reason, once the wrench has stayed
+    /// A contact this tick (with `force_n`): why to give up, once the wrench has stayed
     /// above threshold for `guide_stall_s` while the TCP at `x_be` stayed within
     /// `guide_stall_m` and `guide_stall_rad` of where it was. Moving farther starts the
     /// count again from there; gaps in the contact shorter than `release_s` (longer ones
     /// end G) do not.
-    fn stalled(&mut self, x_be: &Isometry3<f64>, force_n: f64) -> Option<String> {
+    fn stalled(&mut self, x_be: &Isometry3<f64>, force_n: f64) -> Option<GiveUp> {
         let c = &self.config;
         let now = self.now;
         let w = self
@@ -67,12 +70,10 @@ impl Supervisor {
         w.force_sum_n += force_n;
         w.ticks += 1;
         let held_s = now - w.since_s;
-        (held_s >= c.guide_stall_s).then(|| {
-            format!(
-                "hand-guiding stalled: {:.0} N of contact for {held_s:.0} s, the tool moved {:.0} mm",
-                w.force_sum_n / f64::from(w.ticks),
-                w.moved_m * 1e3
-            )
+        (held_s >= c.guide_stall_s).then(|| GiveUp::GuideStalled {
+            force_n: w.force_sum_n / f64::from(w.ticks),
+            held_s,
+            moved_m: w.moved_m,
         })
     }
 }

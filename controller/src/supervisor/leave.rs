@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Vector3};
 
 use super::{Observation, Phase, Supervisor, Workspace};
-use crate::messages::{EventKind, HarvestPose};
+use crate::messages::{EventKind, GiveUp, HarvestPose, Unreachable};
 
 impl Supervisor {
     /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
@@ -16,33 +16,52 @@ impl Supervisor {
         with_view: bool,
         workspace: &dyn Workspace,
     ) -> bool {
-        let Some(what) = HarvestPose::ALL
+        let Some(unreachable) = HarvestPose::ALL
             .into_iter()
             .skip(usize::from(!with_view))
-            .find(|p| !workspace.reachable(&self.harvest_pose(cut, self.config.back_m(*p))))
-            .map(HarvestPose::name)
+            .find_map(|p| self.unreachable(cut, p, workspace))
         else {
             return true;
         };
         let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
-        let reason = format!("out of reach: the arm cannot reach {what}");
-        self.say(&format!("Bunch {bunch} is out of reach."), &reason);
-        self.give_up(&obs.x_be, &reason);
+        let why = GiveUp::OutOfReach(unreachable);
+        self.say(&format!("Bunch {bunch} is out of reach."), &why.summary());
+        self.give_up(&obs.x_be, why);
         false
     }
 
-    /// Gives the target up: said, recorded, the gripper opened, and back to the starting
-    /// pose before looking for the next bunch (from there the head camera sees the row).
-    pub(super) fn give_up(&mut self, x_be: &Isometry3<f64>, reason: &str) {
+    /// The harvest pose `pose` of a harvest at `cut`, when the arm cannot reach it.
+    fn unreachable(
+        &self,
+        cut: Vector3<f64>,
+        pose: HarvestPose,
+        workspace: &dyn Workspace,
+    ) -> Option<Unreachable> {
+        let target = self.harvest_pose(cut, self.config.back_m(pose));
+        let shortfall = workspace.check(&target).err()?;
+        Some(Unreachable {
+            pose,
+            position_b: target.translation.vector,
+            shortfall,
+        })
+    }
+
+    /// Gives the target up: said, recorded (the event's reason is `why` with its
+    /// numbers; the transitions give its summary), the gripper opened, and back to the
+    /// starting pose before looking for the next bunch (from there the head camera sees
+    /// the row).
+    pub(super) fn give_up(&mut self, x_be: &Isometry3<f64>, why: GiveUp) {
+        let reason = why.summary();
         if let Some(t) = self.target.take() {
             self.done_bunches.push(t.bunch);
-            self.event(EventKind::GaveUp(t.bunch), reason);
+            let text = why.to_string();
+            self.event(EventKind::GaveUp(t.bunch, why), text);
         }
         self.gaze = None;
         self.release_tool = true;
         self.awaiting = None;
         let home = self.home.unwrap_or(*x_be);
         self.move_to(x_be, home);
-        self.enter(Phase::Retreat, reason, reason);
+        self.enter(Phase::Retreat, &reason, &reason);
     }
 }

@@ -53,8 +53,8 @@ pub use self::config::SupervisorConfig;
 use crate::gaze::LookRound;
 use crate::head::HeadView;
 pub use crate::messages::{
-    BunchId, Detection, Event, EventKind, Mode, PerceptionAnswer, PerceptionRequest, Phase,
-    ToolCommand, ToolFeedback, WristRequest,
+    BunchId, Detection, Event, EventKind, GiveUp, Mode, PerceptionAnswer, PerceptionRequest,
+    Phase, ReachShortfall, ToolCommand, ToolFeedback, Unreachable, WristRequest,
 };
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;
@@ -89,8 +89,14 @@ pub struct Observation {
 /// What the arm can reach: the on-board stack answers with its kinematic model (joint
 /// limits included); the supervisor asks before it heads for a bunch.
 pub trait Workspace {
+    /// Whether the TCP can be put at `pose` (B); if not, how close the arm comes and
+    /// which joints stop it.
+    fn check(&self, pose: &Isometry3<f64>) -> Result<(), ReachShortfall>;
+
     /// Whether the TCP can be put at `pose` (B).
-    fn reachable(&self, pose: &Isometry3<f64>) -> bool;
+    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
+        self.check(pose).is_ok()
+    }
 }
 
 /// A workspace that reaches everywhere (for tests of the logic alone).
@@ -98,8 +104,8 @@ pub trait Workspace {
 pub struct Everywhere;
 
 impl Workspace for Everywhere {
-    fn reachable(&self, _: &Isometry3<f64>) -> bool {
-        true
+    fn check(&self, _: &Isometry3<f64>) -> Result<(), ReachShortfall> {
+        Ok(())
     }
 }
 

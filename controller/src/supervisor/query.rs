@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Observation, Pending, Phase, Supervisor, Workspace};
+use super::{GiveUp, Observation, Pending, Phase, Supervisor, Workspace};
 use crate::messages::{
     BunchId, EventKind, Mode, PerceptionAnswer, PerceptionRequest, WristRequest,
 };
@@ -130,10 +130,10 @@ impl Supervisor {
                 "Nobody answered; I leave this bunch.",
                 "teleoperation timed out",
             );
-            self.give_up(
-                &obs.x_be,
-                "no button press within the teleoperation timeout",
-            );
+            let why = GiveUp::TeleopTimeout {
+                timeout_s: self.config.teleop_timeout_s,
+            };
+            self.give_up(&obs.x_be, why);
         }
     }
 

@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 
-use super::{Observation, Pending, Phase, Supervisor};
+use super::{GiveUp, Observation, Pending, Phase, Supervisor};
 use crate::messages::{EventKind, ToolCommand, ToolFeedback};
 
 impl Supervisor {
@@ -84,7 +84,11 @@ impl Supervisor {
         if self.tool_misses >= self.config.max_tool_misses {
             let misses = self.tool_misses;
             self.say("I cannot harvest this bunch; I leave it.", reason);
-            self.give_up(&obs.x_be, &format!("{reason}, {misses} times"));
+            let why = GiveUp::ToolMisses {
+                miss: reason.to_string(),
+                misses,
+            };
+            self.give_up(&obs.x_be, why);
             return;
         }
         self.say("I missed the peduncle. Please help me.", reason);
