@@ -16,7 +16,9 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Matrix3, Vector3};
 
-use vinebench_controller::model::{add_frames, urdf_pose as urdf_pose_of, FrameSpec, JointKind};
+use vinebench_controller::model::{
+    add_frames, joint_limits, urdf_pose as urdf_pose_of, FrameSpec, JointKind,
+};
 
 use crate::error::SimError;
 
@@ -195,7 +197,7 @@ pub fn prepare(
                 | urdf_rs::JointType::Prismatic
         );
         if movable && !keep_moving(&joint.name) {
-            let q = frozen_position(&joint.name);
+            let q = frozen_at(joint, &frozen_position);
             let axis = nalgebra::Vector3::from(joint.axis.xyz.0);
             let Some(axis) = nalgebra::Unit::try_new(axis, 1e-9) else {
                 continue;
@@ -248,6 +250,23 @@ pub fn prepare(
         original,
         link_map,
     })
+}
+
+/// Where a joint that is not commanded is frozen: at `frozen_position` of its name, or,
+/// for a mimic joint (a gripper's second finger), where its leader's frozen position puts
+/// it (`multiplier · q_leader + offset`); inside its own position limits either way, so
+/// the frozen posture is one the robot can take.
+fn frozen_at(joint: &urdf_rs::Joint, frozen_position: &impl Fn(&str) -> f64) -> f64 {
+    let q = match &joint.mimic {
+        Some(m) => {
+            m.multiplier.unwrap_or(1.0) * frozen_position(&m.joint) + m.offset.unwrap_or(0.0)
+        }
+        None => frozen_position(&joint.name),
+    };
+    match joint_limits(joint) {
+        Ok(l) => q.clamp(l.position_min, l.position_max),
+        Err(_) => q,
+    }
 }
 
 fn urdf_pose(x: &Isometry3<f64>) -> urdf_rs::Pose {
