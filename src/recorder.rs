@@ -27,7 +27,7 @@ use std::sync::Arc;
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 use vinebench_controller::params::{Checker, ParamError};
-use vinebench_controller::supervisor::{Event, EventKind, Mode};
+use vinebench_controller::supervisor::{BunchId, Event, EventKind, GiveUp, Mode, Unreachable};
 use vinebench_sim::scene::CameraSpec;
 use vinebench_sim::sensors::camera::PinholeCamera;
 use vinebench_sim::world::Truth;
@@ -517,6 +517,9 @@ impl Recorder {
         self.time_s = r.time_s;
         for e in &r.events {
             self.log_event(e)?;
+            if let EventKind::GaveUp(bunch, GiveUp::OutOfReach(u)) = &e.kind {
+                self.log_unreachable(truth, *bunch, u)?;
+            }
         }
         self.buffer_scalars(r);
         if self.scalars.buffered_ticks >= SCALAR_FLUSH_TICKS {
@@ -613,6 +616,30 @@ impl Recorder {
         };
         self.rec
             .log("events", &rr::TextLog::new(text).with_level(level))
+    }
+
+    /// A harvest pose the arm could not reach: a red point where the TCP would have had
+    /// to be (W), labelled with the pose and how close the arm came, at
+    /// `world/out_of_reach/<bunch>`.
+    fn log_unreachable(&mut self, truth: &Truth, bunch: BunchId, u: &Unreachable) -> LogResult {
+        let base = &truth.scene().robot.chain.base_link;
+        let Some(x_wb) = truth.frame_pose(base) else {
+            return Ok(());
+        };
+        let at = v3(&(x_wb * nalgebra::Point3::from(u.position_b)).coords);
+        let label = format!(
+            "{}: {:.3} m, {:.1} deg short",
+            u.pose.name(),
+            u.shortfall.position_error_m,
+            u.shortfall.angle_error_rad.to_degrees()
+        );
+        self.rec.log(
+            format!("world/out_of_reach/{bunch}"),
+            &rr::Points3D::new([at])
+                .with_radii([0.015])
+                .with_colors([rr::Color::from_rgb(230, 40, 40)])
+                .with_labels([label]),
+        )
     }
 
     fn log_tcp(&mut self, r: &TickRecord) -> LogResult {

@@ -154,6 +154,15 @@ fn for_each_chunk(path: &Path, mut visit: impl FnMut(&Chunk)) -> Result<(), Benc
     Ok(())
 }
 
+/// The `events` log of the recording in `path`: each text with its simulated time, s.
+pub fn event_texts(path: &Path) -> Result<Vec<(f64, String)>, BenchError> {
+    Ok(read(path)?
+        .events
+        .into_iter()
+        .map(|(t, text)| (seconds(t), text))
+        .collect())
+}
+
 fn seconds(ns: i64) -> f64 {
     ns as f64 * 1e-9
 }

@@ -178,3 +178,33 @@ fn the_recorded_frames_are_where_the_run_put_them() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A bunch out of reach is in the recording with its numbers: the event text read back
+/// with Rerun's decoder names the pose, where it is, how close the arm came and the
+/// joint at its limit.
+#[test]
+fn an_out_of_reach_bunch_is_recorded_with_its_numbers() {
+    let scenario = Scenario::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/out_of_reach.toml"),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("vinebench-rec-reach-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("out_of_reach.rrd");
+    let mut sim = ClosedLoop::new(&scenario).unwrap();
+    let mut rec = Recorder::create(&path, &sim.truth(), &scenario.recording).unwrap();
+    let mut ok = true;
+    sim.run_with(|s, r| ok &= rec.log_tick(&s.truth(), r).is_ok())
+        .unwrap();
+    assert!(ok, "logging failed");
+    rec.finish().unwrap();
+    let events = vinebench::rrd_read::event_texts(&path).unwrap();
+    let given_up = events
+        .iter()
+        .find(|(_, text)| text.starts_with("bunch 0 given up: out of reach: the arm cannot reach"))
+        .unwrap_or_else(|| panic!("no out-of-reach event in {events:?}"));
+    for needle in [" m in the base frame", "came within 0.", " deg of it", "at its lower limit ("] {
+        assert!(given_up.1.contains(needle), "{needle:?} not in {:?}", given_up.1);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
