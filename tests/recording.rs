@@ -203,8 +203,17 @@ fn an_out_of_reach_bunch_is_recorded_with_its_numbers() {
         .iter()
         .find(|(_, text)| text.starts_with("bunch 0 given up: out of reach: the arm cannot reach"))
         .unwrap_or_else(|| panic!("no out-of-reach event in {events:?}"));
-    for needle in [" m in the base frame", "came within 0.", " deg of it", "at its lower limit ("] {
-        assert!(given_up.1.contains(needle), "{needle:?} not in {:?}", given_up.1);
+    for needle in [
+        " m in the base frame",
+        "came within 0.",
+        " deg of it",
+        "at its lower limit (",
+    ] {
+        assert!(
+            given_up.1.contains(needle),
+            "{needle:?} not in {:?}",
+            given_up.1
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

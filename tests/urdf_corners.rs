@@ -45,8 +45,9 @@ fn finger_link(name: &str) -> String {
 
 /// The bundled URDF with the corners.
 fn corner_urdf() -> String {
-    let urdf = std::fs::read_to_string(Path::new(CLONE).join("assets/robot/vinebench_dual_arm.urdf"))
-        .unwrap();
+    let urdf =
+        std::fs::read_to_string(Path::new(CLONE).join("assets/robot/vinebench_dual_arm.urdf"))
+            .unwrap();
     // The wrist roll: continuous, with a velocity limit but no position limits.
     let urdf = once(
         &urdf,
@@ -137,8 +138,8 @@ fn a_robot_with_urdf_corners_harvests_the_clear_view() {
     std::fs::write(&urdf, corner_urdf()).unwrap();
     let profile = dir.0.join("corner.toml");
     std::fs::write(&profile, corner_profile(&urdf)).unwrap();
-    let scenario = std::fs::read_to_string(Path::new(CLONE).join("scenarios/clear_view.toml"))
-        .unwrap();
+    let scenario =
+        std::fs::read_to_string(Path::new(CLONE).join("scenarios/clear_view.toml")).unwrap();
     let scenario = format!("robot = {:?}\n{scenario}", profile.display().to_string());
     let path = dir.0.join("corner_clear_view.toml");
     std::fs::write(&path, &scenario).unwrap();
@@ -167,5 +168,8 @@ fn a_robot_with_urdf_corners_harvests_the_clear_view() {
     let failures = summary.failures(&scenario.expect, &scenario.judge);
     assert!(failures.is_empty(), "{failures:?}\n{}", summary.table());
     assert_eq!(modes, vec![Mode::Autonomous]);
-    eprintln!("wrist roll between {:.3} and {:.3} rad", roll_rad.0, roll_rad.1);
+    eprintln!(
+        "wrist roll between {:.3} and {:.3} rad",
+        roll_rad.0, roll_rad.1
+    );
 }

@@ -181,7 +181,10 @@ pub fn inverse_kinematics(
     let mut best: Option<Reach> = None;
     for start in starts {
         let reach = newton_from(model, target, start, None)?;
-        if best.as_ref().is_none_or(|b| reach.residual() < b.residual()) {
+        if best
+            .as_ref()
+            .is_none_or(|b| reach.residual() < b.residual())
+        {
             best = Some(reach);
         }
     }

@@ -409,8 +409,12 @@ impl GiveUp {
     /// it causes say).
     pub fn summary(&self) -> String {
         match self {
-            GiveUp::OutOfReach(u) => format!("out of reach: the arm cannot reach {}", u.pose.name()),
-            GiveUp::TeleopTimeout { .. } => "no button press within the teleoperation timeout".into(),
+            GiveUp::OutOfReach(u) => {
+                format!("out of reach: the arm cannot reach {}", u.pose.name())
+            }
+            GiveUp::TeleopTimeout { .. } => {
+                "no button press within the teleoperation timeout".into()
+            }
             GiveUp::GuideTimeout { .. } => "no contact within the hand-guiding timeout".into(),
             GiveUp::GuideStalled { .. } | GiveUp::ToolMisses { .. } => self.to_string(),
         }

@@ -1053,7 +1053,11 @@ fn every_give_up_carries_a_reason_with_numbers() {
             guided(Vector3::zeros(), 100.0, SupervisorConfig::default()),
             vec!["8 N of contact for 8 s, the tool moved 0 mm"],
         ),
-        ("tool misses", run(&mut blunt, config, 200.0), vec![", 2 times"]),
+        (
+            "tool misses",
+            run(&mut blunt, config, 200.0),
+            vec![", 2 times"],
+        ),
     ];
     for (case, trace, expected) in cases {
         let gave_up: Vec<&Event> = trace
@@ -1073,20 +1077,35 @@ fn every_give_up_carries_a_reason_with_numbers() {
             e.reason
         );
         for text in expected {
-            assert!(e.reason.contains(text), "{case}: {text:?} not in {:?}", e.reason);
+            assert!(
+                e.reason.contains(text),
+                "{case}: {text:?} not in {:?}",
+                e.reason
+            );
         }
         let retreat = trace
             .events
             .iter()
             .find(|x| {
-                x.time_s == e.time_s && matches!(x.kind, EventKind::Phase { to: Phase::Retreat, .. })
+                x.time_s == e.time_s
+                    && matches!(
+                        x.kind,
+                        EventKind::Phase {
+                            to: Phase::Retreat,
+                            ..
+                        }
+                    )
             })
             .expect("the retreat that follows");
         assert_eq!(retreat.reason, why.summary(), "{case}");
         if let GiveUp::OutOfReach(u) = why {
             assert_eq!(u.pose, HarvestPose::View);
             // The view pose lies `view_distance_m` before the bunch, along B's x.
-            assert!((u.position_b.x - (0.9 - 0.25)).abs() < 1e-9, "{:?}", u.position_b);
+            assert!(
+                (u.position_b.x - (0.9 - 0.25)).abs() < 1e-9,
+                "{:?}",
+                u.position_b
+            );
             assert!((u.shortfall.position_error_m - 0.05).abs() < 1e-9);
         }
     }

@@ -110,7 +110,10 @@ fn assert_box_sane(model: &RobotModel, q: &DVector<f64>) -> (DVector<f64>, DVect
     let limits = JointLimitBox::new(model, GAMMA, TS, MARGIN).unwrap();
     let b = limits.joint_box(q);
     for i in 0..q.len() {
-        assert!(!b.lower[i].is_nan() && !b.upper[i].is_nan(), "joint {i}: {b:?}");
+        assert!(
+            !b.lower[i].is_nan() && !b.upper[i].is_nan(),
+            "joint {i}: {b:?}"
+        );
         assert!(b.lower[i] <= b.upper[i], "joint {i}: {b:?}");
     }
     (b.lower, b.upper)
@@ -140,13 +143,18 @@ fn a_continuous_roll_has_no_position_limits_anywhere() {
     let goal = DVector::from_vec(vec![0.2, 0.5, -0.4, 3.0]);
     let target = *Kinematics::new(&model, &goal).unwrap().x_be();
     let start = DVector::from_vec(vec![0.2, 0.5, -0.4, -3.0]);
-    let (q, residual) = inverse_kinematics(&model, &target, &[start.clone()]).unwrap();
+    let (q, residual) = inverse_kinematics(&model, &target, std::slice::from_ref(&start)).unwrap();
     assert!(residual < 1e-9, "residual {residual} at {q}");
     // The workspace check: reachable from the encoders, and from the middle when the
     // encoders give something unusable.
-    assert!(ArmWorkspace::new(&model, &start, 0.02).check(&target).is_ok());
+    assert!(ArmWorkspace::new(&model, &start, 0.02)
+        .check(&target)
+        .is_ok());
     let broken = DVector::from_vec(vec![0.2, 0.5, f64::NAN, -3.0]);
-    assert_eq!(ArmWorkspace::new(&model, &broken, 0.02).check(&target), Ok(()));
+    assert_eq!(
+        ArmWorkspace::new(&model, &broken, 0.02).check(&target),
+        Ok(())
+    );
 }
 
 /// A pose beyond the arm: the check says how far it got, and which joints stopped it;
@@ -156,10 +164,7 @@ fn an_unreachable_pose_names_the_joints_at_their_limits() {
     let model = arm();
     let q = DVector::from_vec(vec![0.1, 0.2, 0.3, 1.0]);
     // 2 m up: the lift at its top, the elbow turned as high as it can.
-    let far = Isometry3::from_parts(
-        Translation3::new(0.3, 0.0, 2.6),
-        UnitQuaternion::identity(),
-    );
+    let far = Isometry3::from_parts(Translation3::new(0.3, 0.0, 2.6), UnitQuaternion::identity());
     let shortfall = ArmWorkspace::new(&model, &q, 0.02)
         .check(&far)
         .expect_err("out of reach");
@@ -168,7 +173,11 @@ fn an_unreachable_pose_names_the_joints_at_their_limits() {
         "{shortfall:?}"
     );
     assert!(shortfall.angle_error_rad.is_finite(), "{shortfall:?}");
-    let names: Vec<&str> = shortfall.at_limits.iter().map(|j| j.joint.as_str()).collect();
+    let names: Vec<&str> = shortfall
+        .at_limits
+        .iter()
+        .map(|j| j.joint.as_str())
+        .collect();
     assert!(names.contains(&"lift_joint"), "{shortfall:?}");
     assert!(!names.contains(&"roll_joint"), "{shortfall:?}");
     let lift = &shortfall.at_limits[0];
@@ -189,7 +198,10 @@ fn a_joint_without_velocity_or_effort_limits_is_bounded_by_its_position_cbf() {
     let (lower, upper) = assert_box_sane(&model, &q);
     let expected_upper = GAMMA * (2.0 - MARGIN - 0.3);
     assert!((upper[ELBOW] - expected_upper).abs() < 1e-9, "{upper}");
-    assert!((lower[ELBOW] + GAMMA * (0.3 + 2.0 - MARGIN)).abs() < 1e-9, "{lower}");
+    assert!(
+        (lower[ELBOW] + GAMMA * (0.3 + 2.0 - MARGIN)).abs() < 1e-9,
+        "{lower}"
+    );
     let mut controller = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
     let here = *Kinematics::new(&model, &q).unwrap().x_be();
     let ahead = Isometry3::from_parts(
@@ -208,7 +220,11 @@ fn a_joint_without_velocity_or_effort_limits_is_bounded_by_its_position_cbf() {
         )
         .unwrap();
     assert!(out.solution.ok());
-    assert!(out.solution.qdot.iter().all(|v| v.is_finite()), "{}", out.solution.qdot);
+    assert!(
+        out.solution.qdot.iter().all(|v| v.is_finite()),
+        "{}",
+        out.solution.qdot
+    );
 }
 
 /// A camera on the upper arm, before the roll: a frame of the chain whose pose and
@@ -225,16 +241,23 @@ fn a_camera_before_the_wrist_moves_with_the_arm_not_the_roll() {
     assert_eq!(j.column(ROLL).norm(), 0.0);
     let mut rolled = q.clone();
     rolled[ROLL] += 2.0;
-    let x_rolled = Kinematics::new(&model, &rolled).unwrap().frame_pose(&model, camera);
+    let x_rolled = Kinematics::new(&model, &rolled)
+        .unwrap()
+        .frame_pose(&model, camera);
     assert!((x_rolled.translation.vector - x.translation.vector).norm() < 1e-12);
     const H: f64 = 1e-7;
     for i in 0..model.dof() {
         let mut ahead = q.clone();
         ahead[i] += H;
-        let moved = Kinematics::new(&model, &ahead).unwrap().frame_pose(&model, camera);
+        let moved = Kinematics::new(&model, &ahead)
+            .unwrap()
+            .frame_pose(&model, camera);
         let v = (moved.translation.vector - x.translation.vector) / H;
         let column = j.column(i);
-        assert!((v - column.fixed_rows::<3>(0)).norm() < 1e-5, "joint {i}: {v} vs {column}");
+        assert!(
+            (v - column.fixed_rows::<3>(0)).norm() < 1e-5,
+            "joint {i}: {v} vs {column}"
+        );
     }
     CameraCenteringTask::new(&model, "forearm_camera", 2.0, 1.0).unwrap();
 }
@@ -246,7 +269,10 @@ fn a_camera_before_the_wrist_moves_with_the_arm_not_the_roll() {
 fn a_mimic_finger_in_the_tool_follows_its_leader() {
     let model = arm();
     let err = model.frame("finger_right").unwrap_err().to_string();
-    assert!(err.contains("finger_right") && err.contains("corners.urdf"), "{err}");
+    assert!(
+        err.contains("finger_right") && err.contains("corners.urdf"),
+        "{err}"
+    );
     let mut spec = arm_spec();
     spec.tip_link = "finger_right".into();
     spec.joints.push("finger_left_joint".into());
@@ -278,8 +304,15 @@ fn a_head_with_a_continuous_pan_turns_round() {
     )
     .unwrap();
     assert_eq!(head_model.mid_range()[0], 0.0);
-    let mut head =
-        HeadController::new(&model, head_model, &HeadConfig::default(), GAMMA, TS, MARGIN).unwrap();
+    let mut head = HeadController::new(
+        &model,
+        head_model,
+        &HeadConfig::default(),
+        GAMMA,
+        TS,
+        MARGIN,
+    )
+    .unwrap();
     let arm_q = DVector::from_vec(vec![0.1, 0.2, 0.3, 1.0]);
     let kinematics = Kinematics::new(&model, &arm_q).unwrap();
     let behind = Vector3::new(-2.0, 0.3, 1.0);
@@ -300,9 +333,15 @@ fn a_head_with_a_continuous_pan_turns_round() {
 /// error names the file and the attribute.
 #[test]
 fn a_limit_without_velocity_is_a_clear_error() {
-    let text = URDF.replace(r#"<limit lower="-2" upper="2" velocity="0"/>"#, r#"<limit lower="-2" upper="2"/>"#);
+    let text = URDF.replace(
+        r#"<limit lower="-2" upper="2" velocity="0"/>"#,
+        r#"<limit lower="-2" upper="2"/>"#,
+    );
     let err = RobotModel::from_urdf_str(&text, "corners.urdf", &arm_spec())
         .unwrap_err()
         .to_string();
-    assert!(err.contains("corners.urdf") && err.contains("velocity"), "{err}");
+    assert!(
+        err.contains("corners.urdf") && err.contains("velocity"),
+        "{err}"
+    );
 }

@@ -19,7 +19,10 @@ impl Supervisor {
         if contact {
             self.last_contact_s = Some(self.now);
             if let Some(why) = self.stalled(&obs.x_be, force_n) {
-                self.say("I cannot be guided there; I leave this bunch.", &why.to_string());
+                self.say(
+                    "I cannot be guided there; I leave this bunch.",
+                    &why.to_string(),
+                );
                 self.give_up(&obs.x_be, why);
                 return;
             }

@@ -53,8 +53,8 @@ pub use self::config::SupervisorConfig;
 use crate::gaze::LookRound;
 use crate::head::HeadView;
 pub use crate::messages::{
-    BunchId, Detection, Event, EventKind, GiveUp, Mode, PerceptionAnswer, PerceptionRequest,
-    Phase, ReachShortfall, ToolCommand, ToolFeedback, Unreachable, WristRequest,
+    BunchId, Detection, Event, EventKind, GiveUp, Mode, PerceptionAnswer, PerceptionRequest, Phase,
+    ReachShortfall, ToolCommand, ToolFeedback, Unreachable, WristRequest,
 };
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;

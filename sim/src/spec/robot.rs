@@ -67,9 +67,8 @@ pub struct RobotConfig {
     #[serde(default)]
     pub head: HeadChain,
     /// Initial positions of any movable joints by name, rad or m (others start at 0,
-    /// clamped into range; a mimic joint not listed starts where its leader puts it).
-    /// Joints outside the commanded chains keep theirs for the whole run: they are
-    /// frozen.
+    /// clamped into range). Joints outside the commanded chains keep theirs for the
+    /// whole run: they are frozen (a mimic joint where its leader's position puts it).
     pub initial_positions: BTreeMap<String, f64>,
 }
 

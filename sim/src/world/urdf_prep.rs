@@ -112,8 +112,9 @@ pub struct Additions<'a> {
 /// `detach` links (the tool, whose body the F/T sensor weighs) are fused into their
 /// roots and taken out, to be simulated as dynamic bodies; none of their joints may
 /// keep moving. Movable joints for which `keep_moving` is false are frozen at
-/// `frozen_position(name)` and then fused like fixed joints: joints that are never
-/// commanded need no body of their own.
+/// `frozen_position(name)` (a mimic joint where its leader's puts it; inside its
+/// limits) and then fused like fixed joints: joints that are never commanded need no
+/// body of their own.
 pub fn prepare(
     urdf_path: &Path,
     additions: &Additions,
