@@ -163,3 +163,79 @@ fn the_head_chain_turns_the_head_camera_and_keeps_its_limits() {
         );
     }
 }
+
+/// `text` with `from` replaced by `to`, which must occur exactly once.
+fn once(text: &str, from: &str, to: &str) -> String {
+    assert_eq!(text.matches(from).count(), 1, "{from:?}");
+    text.replacen(from, to, 1)
+}
+
+/// The plant with URDF corners: the wrist roll made continuous turns on past ±π (no
+/// position clamp, its velocity limit kept), and joint 5 with `velocity="0"` (unset)
+/// follows a command faster than its old limit; the link poses still agree with the
+/// controller's kinematics.
+#[test]
+fn a_continuous_joint_turns_on_and_an_unset_velocity_limit_clamps_nothing() {
+    let text = std::fs::read_to_string(urdf()).unwrap();
+    let text = once(
+        &text,
+        r#"<joint name="arm_right_7_joint" type="revolute">"#,
+        r#"<joint name="arm_right_7_joint" type="continuous">"#,
+    );
+    let text = once(
+        &text,
+        r#"<limit lower="-2.09" upper="2.09" velocity="1.76" effort="6.6"/>
+  </joint>
+  <link name="right_ft_sensor">"#,
+        r#"<limit velocity="1.76" effort="6.6"/>
+  </joint>
+  <link name="right_ft_sensor">"#,
+    );
+    let text = once(
+        &text,
+        r#"<limit lower="-2.09" upper="2.09" velocity="1.95" effort="3"/>
+  </joint>
+  <link name="arm_right_6_link">"#,
+        r#"<limit lower="-2.09" upper="2.09" velocity="0"/>
+  </joint>
+  <link name="arm_right_6_link">"#,
+    );
+    let dir = std::env::temp_dir().join(format!("vinebench-corner-plant-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("corner.urdf");
+    std::fs::write(&path, text).unwrap();
+    let mut w = world();
+    let mut robot = SimRobot::build(
+        &mut w,
+        &RobotConfig::vinebench(path.clone()),
+        &Isometry3::identity(),
+    )
+    .unwrap();
+    let model = RobotModel::from_urdf_file(&path, &ChainSpec::vinebench_right_arm()).unwrap();
+    // Joint 5 (index 6) at 3 rad/s for 0.5 s; the roll (index 8) asked for 3 rad/s,
+    // turned at its 1.76 rad/s for 4 s.
+    let mut qdot = DVector::zeros(9);
+    qdot[6] = 3.0;
+    qdot[8] = 3.0;
+    robot.set_command(&qdot);
+    for step in 0..4000 {
+        if step == 500 {
+            qdot[6] = 0.0;
+            robot.set_command(&qdot);
+        }
+        robot.actuate(&mut w, 0.001);
+        w.step();
+    }
+    let (q, _) = robot.joint_state();
+    assert!((q[6] - 1.5).abs() < 1e-9, "joint 5 at {}", q[6]);
+    assert!((q[8] - 1.76 * 4.0).abs() < 1e-9, "the roll at {}", q[8]);
+    let k = Kinematics::new(&model, &q).unwrap();
+    for frame in ["right_tcp", "right_wrist_camera"] {
+        let sim = robot.frame_pose(&w, frame).unwrap();
+        let fk = k.frame_pose(&model, model.frame(frame).unwrap());
+        let dp = (sim.translation.vector - fk.translation.vector).norm();
+        let dr = sim.rotation.angle_to(&fk.rotation);
+        assert!(dp < 1e-4 && dr < 1e-4, "{frame}: {dp} m, {dr} rad");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
