@@ -202,8 +202,26 @@ fn a_joint_without_velocity_or_effort_limits_is_bounded_by_its_position_cbf() {
         (lower[ELBOW] + GAMMA * (0.3 + 2.0 - MARGIN)).abs() < 1e-9,
         "{lower}"
     );
+    // And the roll without a velocity limit either: a joint free both ways.
+    let free = URDF.replace(
+        r#"<limit velocity="2" effort="10"/>"#,
+        r#"<limit velocity="0" effort="0"/>"#,
+    );
+    let free = RobotModel::from_urdf_str(&free, "corners.urdf", &arm_spec()).unwrap();
+    let (lower, upper) = assert_box_sane(&free, &q);
+    assert_eq!(
+        (lower[ROLL], upper[ROLL]),
+        (f64::NEG_INFINITY, f64::INFINITY)
+    );
+    for model in [model, free] {
+        tick_ahead(&model, &q);
+    }
+}
+
+/// One controller tick towards a pose 2 cm ahead of the TCP at `q`: solved, finite.
+fn tick_ahead(model: &RobotModel, q: &DVector<f64>) {
     let mut controller = ArmController::new(model.clone(), &ControllerConfig::default()).unwrap();
-    let here = *Kinematics::new(&model, &q).unwrap().x_be();
+    let here = *Kinematics::new(model, q).unwrap().x_be();
     let ahead = Isometry3::from_parts(
         Translation3::from(here.translation.vector + Vector3::new(0.02, 0.0, 0.01)),
         here.rotation,
@@ -212,7 +230,7 @@ fn a_joint_without_velocity_or_effort_limits_is_bounded_by_its_position_cbf() {
     let wrench = Wrench::zeros();
     let out = controller
         .tick(
-            &q,
+            q,
             ModeCommand::Autonomous {
                 reference: &reference,
                 wrench: &wrench,
