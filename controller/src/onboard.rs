@@ -1,9 +1,11 @@
 //! The on-board side of one control tick, behind one type boundary.
 //!
 //! [`OnBoard::step`] takes the tick's [`Sensors`] — what the robot's own sensors
-//! report — and nothing else, and returns what the robot does: a joint-velocity
-//! command, a tool command, a perception request, and its telemetry. Inside, in the
-//! paper's order:
+//! report — and nothing else, and returns an [`OnBoardOutput`]: the
+//! [`OnBoardCommand`] the robot acts on (joint velocities of the arm and the head, a
+//! tool command, a perception request, the gaze point) and the [`OnBoardTelemetry`]
+//! that tells about the tick (mode, phase, events, level 2's references, estimates).
+//! Inside, in the paper's order:
 //!
 //! ```text
 //! Sensors ─► FK at the encoders ─► F/T compensation (h at E, in B)
@@ -21,12 +23,12 @@ use nalgebra::{DVector, Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::ft::{external_wrench_at_tcp, Payload};
-use crate::head::{HeadConfig, HeadController};
+use crate::ft::external_wrench_at_tcp;
+use crate::head::{HeadConfig, HeadController, HeadOutput};
 use crate::imu_arm::{AhrsGains, ArmEstimator, ArmGeometry};
 use crate::kinematics::{Kinematics, Reach};
-pub use crate::messages::Sensors;
-use crate::messages::{BunchId, Mode, ReachShortfall, ToolFeedback};
+use crate::messages::{Mode, ReachShortfall, ToolFeedback};
+pub use crate::messages::{OnBoardCommand, OnBoardOutput, OnBoardTelemetry, Sensors};
 use crate::model::{FrameId, RobotModel};
 use crate::operator_pose::OperatorPose;
 use crate::params::{Checker, ParamError};
@@ -34,7 +36,7 @@ use crate::payload::{PayloadId, PayloadIdConfig};
 use crate::spatial::{Twist, Wrench};
 use crate::supervisor::{Command, Decision, Observation, Supervisor, SupervisorConfig, Workspace};
 use crate::teleop_pose::{PoseCommand, PoseInputs, TeleopPose};
-use crate::tick::{ArmController, ControllerConfig, ModeCommand};
+use crate::tick::{ArmController, ControllerConfig, ModeCommand, TickOutput};
 
 /// The on-board IMU arm estimator's parameters (the scenario file's `[estimator]`):
 /// what the robot assumes about the operator's arm.
@@ -92,40 +94,6 @@ pub struct Mounting {
     pub gravity_b: Vector3<f64>,
 }
 
-/// What the on-board side decided this tick, and its telemetry.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OnBoardOutput {
-    /// The supervisor's decision: mode, phase, level-2 command, tool and perception
-    /// requests, events.
-    pub decision: Decision,
-    /// The joint-velocity command, inside the joint box.
-    pub qdot: DVector<f64>,
-    /// The head chain's joint-velocity command, inside its joint box (empty without a
-    /// head).
-    pub head_qdot: DVector<f64>,
-    /// Angle between the head camera's optical axis and the gaze point, rad.
-    pub gaze_error_rad: Option<f64>,
-    /// Whether every HQP level solved (the arm's and the head's).
-    pub hqp_ok: bool,
-    /// TCP pose from the encoders (B).
-    pub x_be: Isometry3<f64>,
-    /// Commanded TCP twist J q̇ (B).
-    pub tcp_twist: Twist,
-    /// Compensated external wrench at E, in B.
-    pub wrench: Wrench,
-    /// Operator hand offset estimated on board (B), once calibrated.
-    pub operator_offset: Option<Vector3<f64>>,
-    /// The bunch the supervisor works on.
-    pub target: Option<BunchId>,
-    /// What the gripper holds, as identified from the F/T reading.
-    pub held_payload: Option<Payload>,
-    /// The orientation and swivel references of this tick (T with
-    /// `controller.teleop_pose` on).
-    pub pose_command: PoseCommand,
-    /// The robot arm's swivel, rad (when the swivel is commanded and defined).
-    pub robot_swivel_rad: Option<f64>,
-}
-
 /// The arm's workspace as the on-board model knows it: a pose is reachable when
 /// inverse kinematics from the current joints or from the middle of the joint box,
 /// inside the joint limits, reaches it within `tolerance` (position error in m plus
@@ -181,6 +149,15 @@ impl Workspace for ArmWorkspace<'_> {
             |c| c.shortfall(self.model),
         ))
     }
+}
+
+/// What a tick estimated besides the supervisor's decision (for its telemetry).
+struct Estimates {
+    x_be: Isometry3<f64>,
+    wrench: Wrench,
+    operator_offset: Option<Vector3<f64>>,
+    pose_command: PoseCommand,
+    robot_swivel_rad: Option<f64>,
 }
 
 /// The robot's on-board stack for one arm.
@@ -330,7 +307,7 @@ impl OnBoard {
         };
         let estimated = Instant::now();
         let decision = self.supervisor.step_in(&observation, &workspace);
-        if decision.tool == Some(crate::supervisor::ToolCommand::OpenGripper) {
+        if decision.tool == Some(crate::messages::ToolCommand::OpenGripper) {
             self.payload_id.release();
         }
         let decided = Instant::now();
@@ -339,8 +316,12 @@ impl OnBoard {
             .teleop_tasks()
             .swivel()
             .and_then(|task| task.angle(&self.model, &kinematics));
-        let pose_command =
-            self.pose_command(decision.mode, operator_reanchored, &x_be, robot_swivel_rad);
+        let pose_command = self.pose_command(
+            decision.mode(),
+            operator_reanchored,
+            &x_be,
+            robot_swivel_rad,
+        );
         let head = match (self.head.as_mut(), &head_pose) {
             (Some(h), Some(pose)) => Some(h.tick_at(pose, decision.gaze.as_ref())?),
             _ => None,
@@ -358,25 +339,60 @@ impl OnBoard {
             supervisor_s: (decided - estimated).as_secs_f64(),
             controller_s: decided.elapsed().as_secs_f64(),
         };
+        let estimates = Estimates {
+            x_be,
+            wrench,
+            operator_offset,
+            pose_command,
+            robot_swivel_rad,
+        };
+        Ok(self.output(decision, estimates, out, head))
+    }
+
+    /// The tick's output: what the robot acts on (the HQPs' joint velocities and the
+    /// decision's requests) and what it tells (the decision's details, the estimates,
+    /// whether every HQP solved).
+    fn output(
+        &self,
+        decision: Decision,
+        estimates: Estimates,
+        arm: TickOutput,
+        head: Option<HeadOutput>,
+    ) -> OnBoardOutput {
         let (head_qdot, gaze_error_rad, head_ok) = match head {
             Some(h) => (h.qdot, h.gaze_error_rad, h.hqp_ok),
             None => (DVector::zeros(0), None, true),
         };
-        Ok(OnBoardOutput {
-            hqp_ok: out.solution.ok() && head_ok,
-            head_qdot,
-            gaze_error_rad,
-            tcp_twist: Twist::from(out.kinematics.j_be() * &out.solution.qdot),
-            qdot: out.solution.qdot,
-            decision,
-            x_be,
-            wrench,
-            operator_offset,
+        let (reference_b, teleop_position_b) = match &decision.command {
+            Command::Track(reference) => (Some(reference.pose), None),
+            Command::Teleop { input, .. } => (None, Some(input.position)),
+            Command::HandGuide => (None, None),
+        };
+        let telemetry = OnBoardTelemetry {
+            phase: decision.phase,
             target: self.supervisor.target_bunch(),
+            events: decision.events,
+            reference_b,
+            teleop_position_b,
+            orientation_reference_b: estimates.pose_command.orientation,
+            swivel_reference_rad: estimates.pose_command.swivel_rad,
+            robot_swivel_rad: estimates.robot_swivel_rad,
+            x_be: estimates.x_be,
+            tcp_twist: Twist::from(arm.kinematics.j_be() * &arm.solution.qdot),
+            wrench: estimates.wrench,
+            operator_offset: estimates.operator_offset,
             held_payload: self.payload_id.payload(),
-            pose_command,
-            robot_swivel_rad,
-        })
+            gaze_error_rad,
+            hqp_ok: arm.solution.ok() && head_ok,
+        };
+        let command = OnBoardCommand {
+            qdot: arm.solution.qdot,
+            head_qdot,
+            tool: decision.tool,
+            perception: decision.perception,
+            gaze_b: decision.gaze,
+        };
+        OnBoardOutput { command, telemetry }
     }
 
     /// The orientation and swivel references in T (none in A and G, or when
@@ -466,7 +482,7 @@ impl OnBoard {
         command: &Command,
         wrench: &Wrench,
         pose: PoseCommand,
-    ) -> Result<crate::tick::TickOutput> {
+    ) -> Result<TickOutput> {
         let mode = match command {
             Command::Track(reference) => ModeCommand::Autonomous { reference, wrench },
             Command::Teleop { input, look_at } => ModeCommand::Teleoperation {

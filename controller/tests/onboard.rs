@@ -89,31 +89,35 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
             .unwrap();
         // The tool's own weight is compensated away.
         assert!(
-            out.wrench.norm() < 1e-9,
+            out.telemetry.wrench.norm() < 1e-9,
             "tick {tick}: compensated wrench {:?}",
-            out.wrench
+            out.telemetry.wrench
         );
-        assert_eq!(out.decision.mode, Mode::Autonomous);
+        assert_eq!(out.telemetry.mode(), Mode::Autonomous);
         // The head camera is asked once, on the first tick, and nothing moves without
         // an answer.
-        let asked_head = out.decision.perception == Some(PerceptionRequest::Head);
+        let asked_head = out.command.perception == Some(PerceptionRequest::Head);
         assert_eq!(
             asked_head,
             tick == 0,
             "tick {tick}: {:?}",
-            out.decision.perception
+            out.command.perception
         );
-        assert_eq!(out.decision.phase, Phase::Detect);
-        assert!(out.qdot.norm() < 1e-9, "tick {tick}: q̇ = {}", out.qdot);
-        assert!(out.hqp_ok);
+        assert_eq!(out.telemetry.phase, Phase::Detect);
+        assert!(
+            out.command.qdot.norm() < 1e-9,
+            "tick {tick}: q̇ = {}",
+            out.command.qdot
+        );
+        assert!(out.telemetry.hqp_ok);
         // No operator offset before t0 is set, one after.
         assert_eq!(
-            out.operator_offset.is_some(),
+            out.telemetry.operator_offset.is_some(),
             tick >= calibration_tick,
             "tick {tick}: offset {:?}",
-            out.operator_offset
+            out.telemetry.operator_offset
         );
-        if let Some(offset) = out.operator_offset {
+        if let Some(offset) = out.telemetry.operator_offset {
             assert!(offset.norm() < 1e-3, "a still arm moved by {offset}");
         }
     }
@@ -127,8 +131,8 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
         position: bunch,
     }]));
     let out = robot.step(&s).unwrap();
-    assert_eq!(out.decision.phase, Phase::ApproachView);
-    assert_eq!(out.target, Some(BunchId(3)));
+    assert_eq!(out.telemetry.phase, Phase::ApproachView);
+    assert_eq!(out.telemetry.target, Some(BunchId(3)));
     let mut moving = false;
     let mut q = q;
     for tick in 0..100 {
@@ -136,10 +140,10 @@ fn the_onboard_tick_works_from_its_sensors_alone() {
             .step(&sensors(&model, &q, 0.61 + tick as f64 * 0.01))
             .unwrap();
         for (i, l) in model.limits().iter().enumerate() {
-            assert!(out.qdot[i].abs() <= l.velocity_max + 1e-12);
+            assert!(out.command.qdot[i].abs() <= l.velocity_max + 1e-12);
         }
-        moving |= out.tcp_twist.linear().norm() > 1e-3;
-        q += &out.qdot * 0.01;
+        moving |= out.telemetry.tcp_twist.linear().norm() > 1e-3;
+        q += &out.command.qdot * 0.01;
     }
     assert!(moving, "the TCP never moved toward the bunch");
 }
@@ -164,9 +168,10 @@ fn a_push_at_the_tcp_is_the_onboard_wrench() {
     s.ft_s = Wrench::from_parts(&f, &t);
     let out = robot.step(&s).unwrap();
     assert!(
-        (out.wrench.linear() - push_b).norm() < 1e-9 && out.wrench.angular().norm() < 1e-9,
+        (out.telemetry.wrench.linear() - push_b).norm() < 1e-9
+            && out.telemetry.wrench.angular().norm() < 1e-9,
         "on-board wrench {}",
-        out.wrench
+        out.telemetry.wrench
     );
 }
 
@@ -186,4 +191,70 @@ fn bad_mounting_names_the_frame() {
     .err()
     .expect("refused");
     assert!(e.to_string().contains("no_such_sensor"), "{e}");
+}
+
+/// The output's two halves: the command holds what the robot acts on, the telemetry
+/// what level 2 was asked to do. In A the telemetry carries the tracked TCP pose and
+/// no teleoperation position; once a failed wrist query hands over to T, the other way
+/// round, the operator's position starting where the tool is. A robot without a head
+/// has no gaze point and no head command.
+#[test]
+fn the_telemetry_names_level_twos_reference_in_each_mode() {
+    let mut robot = onboard();
+    let model = robot.model().clone();
+    let mut q = ready_pose();
+    let first = robot.step(&sensors(&model, &q, 0.0)).unwrap();
+    // Detect holds the measured pose.
+    assert_eq!(first.telemetry.reference_b, Some(first.telemetry.x_be));
+    assert_eq!(first.telemetry.teleop_position_b, None);
+    assert_eq!(first.command.perception, Some(PerceptionRequest::Head));
+    assert_eq!(
+        (first.command.gaze_b, first.command.head_qdot.len()),
+        (None, 0)
+    );
+    let kin = Kinematics::new(&model, &q).unwrap();
+    let bunch = kin.x_be().translation.vector + Vector3::new(0.2, 0.0, -0.05);
+    let mut s = sensors(&model, &q, 0.01);
+    s.perception = Some(PerceptionAnswer::Head(vec![Detection {
+        bunch: BunchId(3),
+        position: bunch,
+    }]));
+    robot.step(&s).unwrap();
+    // On to the view pose with the arm following its command exactly, until the wrist
+    // camera is asked.
+    let mut tick = 2;
+    let asked = loop {
+        let out = robot
+            .step(&sensors(&model, &q, tick as f64 * 0.01))
+            .unwrap();
+        assert_eq!(out.telemetry.mode(), Mode::Autonomous, "tick {tick}");
+        assert!(out.telemetry.reference_b.is_some() && out.telemetry.teleop_position_b.is_none());
+        q += &out.command.qdot * 0.01;
+        tick += 1;
+        if let Some(PerceptionRequest::Wrist(request)) = out.command.perception {
+            break request;
+        }
+        assert!(
+            tick < 3000,
+            "no wrist query by {tick}: {:?}",
+            out.telemetry.phase
+        );
+    };
+    assert_eq!(asked.bunch, BunchId(3));
+    let mut s = sensors(&model, &q, tick as f64 * 0.01);
+    s.perception = Some(PerceptionAnswer::Wrist {
+        bunch: BunchId(3),
+        cut_point: None,
+        reason: "occluded".into(),
+    });
+    let handed_over = robot.step(&s).unwrap().telemetry;
+    assert_eq!(
+        (handed_over.mode(), handed_over.phase),
+        (Mode::Teleoperation, Phase::Teleoperate)
+    );
+    assert_eq!(handed_over.reference_b, None);
+    assert_eq!(
+        handed_over.teleop_position_b,
+        Some(handed_over.x_be.translation.vector)
+    );
 }

@@ -2,10 +2,12 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use super::{Observation, Phase, Supervisor, Workspace};
+use super::machine::Machine;
+use super::state::State;
+use super::{Observation, Workspace};
 use crate::messages::{EventKind, GiveUp, HarvestPose, Unreachable};
 
-impl Supervisor {
+impl Machine {
     /// Whether the poses of a harvest at `cut` still ahead are reachable — the view pose
     /// (when `with_view`), the pre-grasp pose and the cut point; if not, the bunch is
     /// said to be out of reach and given up.
@@ -23,7 +25,11 @@ impl Supervisor {
         else {
             return true;
         };
-        let bunch = self.target.map(|t| t.bunch.to_string()).unwrap_or_default();
+        let bunch = self
+            .target
+            .as_ref()
+            .map(|t| t.detection.bunch.to_string())
+            .unwrap_or_default();
         let why = GiveUp::OutOfReach(unreachable);
         self.say(&format!("Bunch {bunch} is out of reach."), &why.summary());
         self.give_up(&obs.x_be, why);
@@ -53,15 +59,14 @@ impl Supervisor {
     pub(super) fn give_up(&mut self, x_be: &Isometry3<f64>, why: GiveUp) {
         let reason = why.summary();
         if let Some(t) = self.target.take() {
-            self.done_bunches.push(t.bunch);
+            self.done_bunches.push(t.detection.bunch);
             let text = why.to_string();
-            self.event(EventKind::GaveUp(t.bunch, why), text);
+            self.event(EventKind::GaveUp(t.detection.bunch, why), text);
         }
         self.gaze = None;
         self.release_tool = true;
-        self.awaiting = None;
         let home = self.home.unwrap_or(*x_be);
-        self.move_to(x_be, home);
-        self.enter(Phase::Retreat, &reason, &reason);
+        let motion = self.move_to(x_be, home);
+        self.enter(State::Retreat(motion), &reason, &reason);
     }
 }
