@@ -61,8 +61,8 @@ use self::machine::Machine;
 use self::state::{Detecting, State};
 use crate::head::HeadView;
 pub use crate::messages::{
-    BunchId, Detection, Event, EventKind, Mode, PerceptionAnswer, PerceptionRequest, Phase,
-    ToolCommand, ToolFeedback, WristRequest,
+    BunchId, Detection, Event, EventKind, GiveUp, Mode, PerceptionAnswer, PerceptionRequest, Phase,
+    ReachShortfall, ToolCommand, ToolFeedback, Unreachable, WristRequest,
 };
 use crate::spatial::Wrench;
 use crate::tasks::admittance::Reference;
@@ -96,8 +96,14 @@ pub struct Observation {
 /// What the arm can reach: the on-board stack answers with its kinematic model (joint
 /// limits included); the supervisor asks before it heads for a bunch.
 pub trait Workspace {
+    /// Whether the TCP can be put at `pose` (B); if not, how close the arm comes and
+    /// which joints stop it.
+    fn check(&self, pose: &Isometry3<f64>) -> Result<(), ReachShortfall>;
+
     /// Whether the TCP can be put at `pose` (B).
-    fn reachable(&self, pose: &Isometry3<f64>) -> bool;
+    fn reachable(&self, pose: &Isometry3<f64>) -> bool {
+        self.check(pose).is_ok()
+    }
 }
 
 /// A workspace that reaches everywhere (for tests of the logic alone).
@@ -105,8 +111,8 @@ pub trait Workspace {
 pub struct Everywhere;
 
 impl Workspace for Everywhere {
-    fn reachable(&self, _: &Isometry3<f64>) -> bool {
-        true
+    fn check(&self, _: &Isometry3<f64>) -> Result<(), ReachShortfall> {
+        Ok(())
     }
 }
 

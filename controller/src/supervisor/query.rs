@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use super::machine::Machine;
 use super::state::{Guiding, Querying, State, Teleoperating};
-use super::{Observation, Workspace};
+use super::{GiveUp, Observation, Workspace};
 use crate::messages::{
     BunchId, EventKind, Mode, PerceptionAnswer, PerceptionRequest, WristRequest,
 };
@@ -54,10 +54,10 @@ impl Machine {
                 "Nobody answered; I leave this bunch.",
                 "teleoperation timed out",
             );
-            self.give_up(
-                &obs.x_be,
-                "no button press within the teleoperation timeout",
-            );
+            let why = GiveUp::TeleopTimeout {
+                timeout_s: self.config.teleop_timeout_s,
+            };
+            self.give_up(&obs.x_be, why);
         }
     }
 

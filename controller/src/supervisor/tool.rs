@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 
 use super::machine::Machine;
 use super::state::{Guiding, Releasing, State, Teleoperating, ToolWait};
-use super::Observation;
+use super::{GiveUp, Observation};
 use crate::messages::{EventKind, ToolCommand, ToolFeedback};
 
 impl Machine {
@@ -105,7 +105,11 @@ impl Machine {
         };
         if misses >= self.config.max_tool_misses {
             self.say("I cannot harvest this bunch; I leave it.", reason);
-            self.give_up(&obs.x_be, &format!("{reason}, {misses} times"));
+            let why = GiveUp::ToolMisses {
+                miss: reason.to_string(),
+                misses,
+            };
+            self.give_up(&obs.x_be, why);
             return;
         }
         self.say("I missed the peduncle. Please help me.", reason);

@@ -68,7 +68,7 @@ pub struct RobotConfig {
     pub head: HeadChain,
     /// Initial positions of any movable joints by name, rad or m (others start at 0,
     /// clamped into range). Joints outside the commanded chains keep theirs for the
-    /// whole run: they are frozen.
+    /// whole run: they are frozen (a mimic joint where its leader's position puts it).
     pub initial_positions: BTreeMap<String, f64>,
 }
 
