@@ -198,8 +198,8 @@ fn an_out_of_reach_bunch_is_recorded_with_its_numbers() {
     let mut sim = ClosedLoop::new(&scenario).unwrap();
     let mut rec = Recorder::create(&path, &sim.truth(), &scenario.recording).unwrap();
     let mut ok = true;
-    sim.run_with(|s, r| ok &= rec.log_tick(&s.truth(), r).is_ok())
-        .unwrap();
+    let mut logging = EachTick::new(|run, r| ok &= rec.log_tick(&run.truth, r).is_ok());
+    sim.run(&mut [&mut logging]).unwrap();
     assert!(ok, "logging failed");
     rec.finish().unwrap();
     let events = vinebench::rrd_read::event_texts(&path).unwrap();

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use vinebench::closed_loop::ClosedLoop;
+use vinebench::record::EachTick;
 use vinebench::scenario::Scenario;
 use vinebench_controller::supervisor::Mode;
 
@@ -154,17 +155,17 @@ fn a_robot_with_urdf_corners_harvests_the_clear_view() {
     assert!((gap_m - 0.04).abs() < 1e-9, "fingers {gap_m} m apart");
     let mut modes = vec![];
     let mut roll_rad = (f64::INFINITY, f64::NEG_INFINITY);
-    let summary = sim
-        .run(|r| {
-            if modes.last() != Some(&r.mode) {
-                modes.push(r.mode);
-            }
-            assert!(r.q.iter().all(|q| q.is_finite()), "q {:?}", r.q);
-            assert!(r.qdot.iter().all(|v| v.is_finite()), "q̇ {:?}", r.qdot);
-            let roll = r.q[8];
-            roll_rad = (roll_rad.0.min(roll), roll_rad.1.max(roll));
-        })
-        .unwrap();
+    let mut watch = EachTick::new(|_, r| {
+        if modes.last() != Some(&r.mode) {
+            modes.push(r.mode);
+        }
+        assert!(r.q.iter().all(|q| q.is_finite()), "q {:?}", r.q);
+        assert!(r.qdot.iter().all(|v| v.is_finite()), "q̇ {:?}", r.qdot);
+        let roll = r.q[8];
+        roll_rad = (roll_rad.0.min(roll), roll_rad.1.max(roll));
+    });
+    let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
+    drop(watch);
     let failures = summary.failures(&scenario.expect, &scenario.judge);
     assert!(failures.is_empty(), "{failures:?}\n{}", summary.table());
     assert_eq!(modes, vec![Mode::Autonomous]);
