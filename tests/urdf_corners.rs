@@ -165,7 +165,6 @@ fn a_robot_with_urdf_corners_harvests_the_clear_view() {
         roll_rad = (roll_rad.0.min(roll), roll_rad.1.max(roll));
     });
     let summary = vinebench::run::judged(&mut sim, &scenario.judge, &mut [&mut watch]).unwrap();
-    drop(watch);
     let failures = summary.failures(&scenario.expect, &scenario.judge);
     assert!(failures.is_empty(), "{failures:?}\n{}", summary.table());
     assert_eq!(modes, vec![Mode::Autonomous]);
