@@ -1110,3 +1110,83 @@ fn every_give_up_carries_a_reason_with_numbers() {
         }
     }
 }
+
+/// A hand-guiding entered after a missed grasp starts afresh: the contact of an earlier
+/// hand-guiding that stalled (on another bunch) is not taken for this one's, so nobody
+/// touching the tool is not read as "the operator let go at the cut point". Bunch 0:
+/// four failed queries, G, a push that does not move the tool, given up. Bunch 1: the
+/// fourth query succeeds, the grasp misses (the estimate is 5 cm off), so the queries
+/// are spent and the miss hands over to G at once, where nobody comes.
+#[test]
+fn a_hand_guiding_after_a_miss_does_not_inherit_a_stalled_contact() {
+    let trace_with = |contact_until_s: f64| {
+        let mut w = world(
+            vec![Vector3::new(0.4, -0.3, 1.59), Vector3::new(0.4, -0.1, 1.59)],
+            |bunch, query| bunch == 1 && query >= 4,
+        );
+        w.presses = (0..150).map(|k| 10.0 + 2.0 * f64::from(k)).collect();
+        w.guide = Some((0.0, contact_until_s));
+        w.guide_velocity = Some(Vector3::zeros());
+        w.estimate_error = Vector3::new(0.0, 0.05, 0.0);
+        let config = SupervisorConfig {
+            guide_timeout_s: 4.0,
+            ..SupervisorConfig::default()
+        };
+        run(&mut w, config, 300.0)
+    };
+    // Where bunch 0's push stalls (every hand-guiding is pushed in this run).
+    let stalled_s = first(&trace_with(f64::INFINITY).events, |k| {
+        matches!(k, EventKind::GaveUp(BunchId(0), _))
+    });
+    // The same run, with the push over a second after that stall.
+    let trace = trace_with(stalled_s + 1.0);
+    let gave_up_0 = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(0), _)))
+        .expect("bunch 0 is given up");
+    assert!(
+        gave_up_0.reason.starts_with("hand-guiding stalled"),
+        "{}",
+        gave_up_0.reason
+    );
+    let guided: Vec<f64> = trace
+        .events
+        .iter()
+        .filter(|e| entered(&e.kind, Mode::HandGuiding))
+        .map(|e| e.time_s)
+        .collect();
+    assert_eq!(guided.len(), 2, "two hand-guidings: {:?}", trace.modes);
+    assert!(
+        trace.events.iter().any(|e| e.time_s == guided[1]
+            && matches!(&e.kind, EventKind::Say(t) if t.contains("missed"))),
+        "the second hand-guiding follows a miss"
+    );
+    let let_go = trace.events.iter().find(|e| {
+        e.time_s >= guided[1]
+            && e.kind
+                == EventKind::Phase {
+                    from: Phase::HandGuide,
+                    to: Phase::CloseGripper,
+                }
+    });
+    assert!(
+        let_go.is_none(),
+        "nobody touched the tool, yet at {:?} s it was read as let go",
+        let_go.map(|e| e.time_s)
+    );
+    let gave_up_1 = trace
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, EventKind::GaveUp(BunchId(1), _)))
+        .expect("bunch 1 is given up");
+    assert_eq!(
+        gave_up_1.reason,
+        "no contact within the hand-guiding timeout (4 s)"
+    );
+    assert!(
+        (gave_up_1.time_s - guided[1] - 4.0).abs() < 2.0 * TS,
+        "gave up {} s after G",
+        gave_up_1.time_s - guided[1]
+    );
+}

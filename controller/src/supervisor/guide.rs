@@ -20,7 +20,6 @@ impl Machine {
         if contact {
             g.last_contact_s = Some(self.now);
             if let Some(why) = self.stalled(g, &obs.x_be, force_n) {
-                self.stalled_contact_s = g.last_contact_s;
                 self.say(
                     "I cannot be guided there; I leave this bunch.",
                     &why.to_string(),
@@ -31,7 +30,6 @@ impl Machine {
         }
         match g.last_contact_s {
             Some(t) if self.now - t >= release_s => {
-                self.stalled_contact_s = None;
                 let wait = ToolWait {
                     motion: Motion::hold(&obs.x_be, self.now),
                     sent: false,
@@ -43,7 +41,6 @@ impl Machine {
                 );
             }
             None if self.now - g.since_s > guide_timeout_s => {
-                self.stalled_contact_s = None;
                 self.say(
                     "Nobody guided me; I leave this bunch.",
                     "hand-guiding timed out",

@@ -63,12 +63,6 @@ pub(super) struct Machine {
     pub(super) gaze: Option<Vector3<f64>>,
     /// The TCP pose at the first tick: where the arm retreats between bunches.
     pub(super) home: Option<Isometry3<f64>>,
-    /// The last contact of a hand-guiding that was given up on a stall, s (none after
-    /// any other end of a hand-guiding). A hand-guiding entered after a missed grasp or
-    /// cut starts from it, as this machine always has: if that stall is `release_s` or
-    /// more ago, the new hand-guiding ends at its first quiet tick, as a release. Every
-    /// other entry starts without a contact.
-    pub(super) stalled_contact_s: Option<f64>,
     /// The time and TCP pose of the last tick (s; B).
     pub(super) now: f64,
     pub(super) last_x_be: Option<Isometry3<f64>>,
@@ -90,7 +84,6 @@ impl Machine {
             known: Vec::new(),
             gaze: None,
             home: None,
-            stalled_contact_s: None,
             now: 0.0,
             last_x_be: None,
             events: Vec::new(),

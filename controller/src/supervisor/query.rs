@@ -153,7 +153,7 @@ impl Machine {
                 reason,
             );
             let failed = format!("{count} queries failed");
-            let guiding = Guiding::begin(self.now, None);
+            let guiding = Guiding::begin(self.now);
             self.enter(State::HandGuide(guiding), &failed, &failed);
         } else if wrist.mode != Mode::Teleoperation {
             self.say(

@@ -150,12 +150,12 @@ pub(super) struct Guiding {
 }
 
 impl Guiding {
-    /// Hand-guiding entered at `now_s`, with the last contact known then (none: no
-    /// contact yet).
-    pub(super) fn begin(now_s: f64, last_contact_s: Option<f64>) -> Self {
+    /// Hand-guiding entered at `now_s`, before any contact: a contact felt in an earlier
+    /// hand-guiding is not this one's (it would read as a release).
+    pub(super) fn begin(now_s: f64) -> Self {
         Self {
             since_s: now_s,
-            last_contact_s,
+            last_contact_s: None,
             stall: None,
         }
     }

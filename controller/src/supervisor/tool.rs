@@ -117,7 +117,7 @@ impl Machine {
             target.cut_point = None;
         }
         if counted_queries >= self.config.max_queries {
-            let guiding = Guiding::begin(self.now, self.stalled_contact_s);
+            let guiding = Guiding::begin(self.now);
             self.enter(State::HandGuide(guiding), reason, reason);
         } else {
             let teleoperating = Teleoperating::begin(obs, self.now);
