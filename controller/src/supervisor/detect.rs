@@ -8,7 +8,9 @@ use super::state::{Detecting, Motion, State};
 use super::{Observation, Workspace};
 use crate::gaze::{LookRound, LookStep};
 use crate::head::HeadView;
-use crate::messages::{BunchId, Detection, EventKind, Look, PerceptionAnswer, PerceptionRequest};
+use crate::messages::{
+    BunchId, Detection, EventKind, HarvestPose, Look, PerceptionAnswer, PerceptionRequest,
+};
 
 impl Machine {
     /// Detect: ask the head camera; on its answer, head for the nearest bunch not yet
@@ -166,7 +168,9 @@ impl Machine {
         if !self.check_reach(obs, view_point, true, workspace) {
             return;
         }
-        let view = self.harvest_pose(view_point, self.config.view_distance_m);
+        let view = self
+            .config
+            .harvest_pose(view_point, self.config.back_m(HarvestPose::View));
         let motion = self.move_to(&obs.x_be, view);
         self.set_phase(
             State::ApproachView(motion),

@@ -43,7 +43,7 @@ impl Machine {
         pose: HarvestPose,
         workspace: &dyn Workspace,
     ) -> Option<Unreachable> {
-        let target = self.harvest_pose(cut, self.config.back_m(pose));
+        let target = self.config.harvest_pose(cut, self.config.back_m(pose));
         let shortfall = workspace.check(&target).err()?;
         Some(Unreachable {
             pose,

@@ -1,7 +1,7 @@
 //! The waypoint phases (ApproachView, PreGrasp, Grasp, Lift, Place, Retreat):
 //! trajectories to harvest poses and whether the TCP has arrived.
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::Isometry3;
 
 use super::config::SupervisorConfig;
 use super::machine::Machine;
@@ -104,7 +104,7 @@ impl Machine {
         if self.reached(motion, x_be, "the pre-grasp pose", self.near()) {
             let cut_point = self.target.as_ref().and_then(|t| t.cut_point);
             let grasp = match cut_point {
-                Some(cut) => self.move_to(x_be, self.harvest_pose(cut, 0.0)),
+                Some(cut) => self.move_to(x_be, self.config.harvest_pose(cut, 0.0)),
                 None => *motion,
             };
             self.set_phase(State::Grasp(grasp), "at the pre-grasp pose");
@@ -167,10 +167,6 @@ impl Machine {
     /// A fresh trajectory from `from` to `to`, starting now.
     pub(super) fn move_to(&self, from: &Isometry3<f64>, to: Isometry3<f64>) -> Motion {
         Motion::plan(&self.config, from, to, self.now)
-    }
-
-    pub(super) fn harvest_pose(&self, point: Vector3<f64>, back_m: f64) -> Isometry3<f64> {
-        self.config.harvest_pose(point, back_m)
     }
 
     /// Whether the waypoint `what` is reached. The workspace check found it reachable,

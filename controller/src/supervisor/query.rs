@@ -7,7 +7,7 @@ use super::machine::Machine;
 use super::state::{Guiding, Querying, State, Teleoperating};
 use super::{GiveUp, Observation, Workspace};
 use crate::messages::{
-    BunchId, EventKind, Mode, PerceptionAnswer, PerceptionRequest, WristRequest,
+    BunchId, EventKind, HarvestPose, Mode, PerceptionAnswer, PerceptionRequest, WristRequest,
 };
 
 impl Machine {
@@ -135,7 +135,9 @@ impl Machine {
                     target.cut_point = Some(cut);
                 }
                 self.gaze = Some(cut);
-                let pre = self.harvest_pose(cut, self.config.pregrasp_distance_m);
+                let pre = self
+                    .config
+                    .harvest_pose(cut, self.config.back_m(HarvestPose::PreGrasp));
                 let motion = self.move_to(&wrist.obs.x_be, pre);
                 let found = "the wrist camera found the cut point";
                 self.enter(State::PreGrasp(motion), found, found);
